@@ -1,0 +1,256 @@
+"""Reading force diagrams and writing design outputs.
+
+Readers: our JSON (``{"vertices": …, "cells": [[face, …], …]}``), the JSON COMPAS writes
+for a VolMesh or CellNetwork (with or without its ``dtype``/``data`` wrapper), and OBJ with
+one group (``g``) or object (``o``) per cell. Writers are atomic: each file is written to a
+temporary name in its folder and renamed, so a failed run leaves no half-written output.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .errors import InputError
+from .force import ForceDiagram, build_force_diagram
+from .surface import Surface
+
+__all__ = ["read_force_diagram", "atomic_write", "write_json", "write_obj", "write_ply",
+           "write_force_json", "read_obj_surface"]
+
+
+def read_force_diagram(path: str | os.PathLike[str]) -> ForceDiagram:
+    """Read a force diagram from ``.json`` (ours or COMPAS) or ``.obj``."""
+    p = Path(path)
+    src = str(p)
+    if not p.is_file():
+        raise InputError("no such file", source=src)
+    suffix = p.suffix.lower()
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", source=src) from None
+    if suffix == ".obj":
+        return _read_obj(text, src)
+    if suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"not valid JSON ({exc.msg} at line {exc.lineno})", source=src) from None
+        return _from_json(data, src)
+    raise InputError(f"unknown format {suffix or '(none)'}; use .json or .obj", source=src)
+
+
+def _from_json(data: Any, src: str) -> ForceDiagram:
+    if not isinstance(data, dict):
+        raise InputError("top level must be an object", source=src)
+    if "vertices" in data and "cells" in data:
+        verts = data["vertices"]
+        cells = data["cells"]
+        if not isinstance(verts, list) or not isinstance(cells, list):
+            raise InputError('"vertices" and "cells" must be lists', source=src)
+        try:
+            arr = np.array(verts, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError('"vertices" must be a list of [x, y, z] numbers', source=src) from None
+        for ci, c in enumerate(cells):
+            if not isinstance(c, list) or not all(isinstance(f, list) for f in c):
+                raise InputError("a cell must be a list of faces, each a list of vertex indices",
+                                 source=src, obj=f"cell {ci}")
+        return build_force_diagram(arr, cells, source=src, loads=data.get("loads", []),
+                                   supports=data.get("supports", []), units=str(data.get("units", "")))
+    inner = data.get("data", data.get("value", data))
+    if isinstance(inner, dict) and "vertex" in inner and "cell" in inner:
+        return _from_compas(inner, src)
+    raise InputError('expected {"vertices", "cells"} or a COMPAS VolMesh/CellNetwork', source=src)
+
+
+def _from_compas(d: dict[str, Any], src: str) -> ForceDiagram:
+    """COMPAS VolMesh (2.x: cell → list of faces; 1.x: cell → u → v → face) or CellNetwork
+    (cell → list of face keys into ``face``). Orientation is re-derived per cell."""
+    vertex = d["vertex"]
+    keys = list(vertex.keys())
+    index = {str(k): i for i, k in enumerate(keys)}
+    try:
+        verts = np.array([[float(vertex[k][c]) for c in "xyz"] if isinstance(vertex[k], dict)
+                          else [float(x) for x in vertex[k][:3]] for k in keys])
+    except (KeyError, TypeError, ValueError):
+        raise InputError("every COMPAS vertex needs x, y and z", source=src) from None
+    faces_by_key = d.get("face") or d.get("halfface") or {}
+    cells_out: list[list[list[int]]] = []
+    names: list[str] = []
+
+    def vids(face: Any, ck: str) -> list[int]:
+        if isinstance(face, dict):  # CellNetwork-style face attributes are not faces
+            raise InputError("unexpected face record", source=src, obj=f"cell {ck}")
+        try:
+            return [index[str(v)] for v in face]
+        except KeyError as exc:
+            raise InputError(f"face refers to unknown vertex {exc.args[0]}", source=src, obj=f"cell {ck}") from None
+
+    for ck, cell in d["cell"].items():
+        faces: list[list[int]] = []
+        if isinstance(cell, dict):  # u -> v -> face (vertex list or face key)
+            seen: set[tuple[int, ...]] = set()
+            for u in cell.values():
+                for f in u.values():
+                    fverts = faces_by_key.get(str(f)) if not isinstance(f, list) else f
+                    if fverts is None:
+                        raise InputError(f"unknown face {f}", source=src, obj=f"cell {ck}")
+                    fl = vids(fverts, ck)
+                    key = tuple(sorted(fl))
+                    if key not in seen:
+                        seen.add(key)
+                        faces.append(fl)
+        elif isinstance(cell, list):
+            for f in cell:
+                if isinstance(f, list):
+                    faces.append(vids(f, ck))
+                else:
+                    fverts = faces_by_key.get(str(f))
+                    if fverts is None:
+                        raise InputError(f"unknown face {f}", source=src, obj=f"cell {ck}")
+                    faces.append(vids(fverts, ck))
+        else:
+            raise InputError("cell must be a list of faces", source=src, obj=f"cell {ck}")
+        cells_out.append(faces)
+        names.append(f"cell {ck}")
+    return build_force_diagram(verts, cells_out, source=src, orient=True, cell_names=names)
+
+
+def _read_obj(text: str, src: str) -> ForceDiagram:
+    verts: list[list[float]] = []
+    groups: dict[str, list[list[int]]] = {}
+    order: list[str] = []
+    current = None
+    for ln, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        tag, *rest = line.split()
+        if tag == "v":
+            try:
+                verts.append([float(x) for x in rest[:3]])
+            except ValueError:
+                raise InputError("bad vertex", source=src, obj=f"line {ln}") from None
+            if len(verts[-1]) != 3:
+                raise InputError("a vertex needs x y z", source=src, obj=f"line {ln}")
+        elif tag in ("g", "o"):
+            current = " ".join(rest) or f"group{len(order)}"
+            if current not in groups:
+                groups[current] = []
+                order.append(current)
+        elif tag == "f":
+            if current is None:
+                current = "default"
+                groups[current] = []
+                order.append(current)
+            face = []
+            for tok in rest:
+                try:
+                    i = int(tok.split("/")[0])
+                except ValueError:
+                    raise InputError(f"bad face index {tok!r}", source=src, obj=f"line {ln}") from None
+                face.append(i - 1 if i > 0 else len(verts) + i)
+            groups[current].append(face)
+    cells = [groups[g] for g in order if groups[g]]
+    names = [f"group {g!r}" for g in order if groups[g]]
+    if not verts or not cells:
+        raise InputError("no vertices or no faces in groups", source=src)
+    return build_force_diagram(np.array(verts), cells, source=src, cell_names=names)
+
+
+def read_obj_surface(path: str | os.PathLike[str]) -> Surface:
+    """Read an OBJ polygon surface (all faces, groups ignored)."""
+    src = str(path)
+    verts: list[list[float]] = []
+    faces: list[list[int]] = []
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        parts = line.split("#", 1)[0].split()
+        if not parts:
+            continue
+        if parts[0] == "v":
+            verts.append([float(x) for x in parts[1:4]])
+        elif parts[0] == "f":
+            faces.append([int(t.split("/")[0]) - 1 for t in parts[1:]])
+    if not faces:
+        raise InputError("no faces", source=src)
+    fo = np.concatenate(([0], np.cumsum([len(f) for f in faces])))
+    return Surface(np.array(verts), np.concatenate([np.array(f) for f in faces]), fo,
+                   np.full((len(faces), 2), -1), 0)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator[Any]:
+    """Open a temporary file next to ``path``; rename it over ``path`` on success."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": "\n"})) as fh:
+            yield fh
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_json(path: str | os.PathLike[str], data: Any) -> None:
+    with atomic_write(path) as fh:
+        json.dump(data, fh, indent=1, default=_jsonable)
+        fh.write("\n")
+
+
+def write_obj(path: str | os.PathLike[str], surface: Surface, comment: str = "") -> None:
+    """Polygon OBJ (faces are not triangulated)."""
+    with atomic_write(path) as fh:
+        if comment:
+            fh.write(f"# {comment}\n")
+        np.savetxt(fh, surface.vertices, fmt="v %.10g %.10g %.10g")
+        for f in surface.faces():
+            fh.write("f " + " ".join(str(i + 1) for i in f) + "\n")
+
+
+def write_ply(path: str | os.PathLike[str], surface: Surface) -> None:
+    """ASCII PLY with polygon faces."""
+    faces = surface.faces()
+    with atomic_write(path) as fh:
+        fh.write("ply\nformat ascii 1.0\ncomment sfs-cam shellular surface\n")
+        fh.write(f"element vertex {len(surface.vertices)}\nproperty double x\nproperty double y\nproperty double z\n")
+        fh.write(f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+        np.savetxt(fh, surface.vertices, fmt="%.10g")
+        for f in faces:
+            fh.write(f"{len(f)} " + " ".join(map(str, f)) + "\n")
+
+
+def write_force_json(path: str | os.PathLike[str], vertices: np.ndarray, cells: Any) -> None:
+    """A force diagram in our JSON format."""
+    write_json(path, {"vertices": vertices, "cells": [[list(f) for f in c] for c in cells]})

@@ -1,0 +1,84 @@
+"""PNG preview of designed surfaces with their labyrinths drawn through them.
+
+A force vertex is a cell of the form diagram; it is drawn at the centroid of the form
+nodes of its tets, so each labyrinth graph runs through the tunnels on its side of the
+surface (A red, B blue). Several solutions are drawn side by side, like the paper's
+figure 9.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .labyrinth import labyrinth_edges
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .design import Design, Solution
+
+__all__ = ["write_preview"]
+
+MAX_FACES = 8000  # beyond this the preview draws a subsample: matplotlib is not a renderer
+
+
+def _labyrinth_points(sol: "Solution") -> np.ndarray:
+    cx = sol.complex
+    nodes = sol.form.nodes
+    n = len(cx.vertices)
+    acc = np.zeros((n, 3))
+    cnt = np.zeros(n)
+    for k in range(4):
+        np.add.at(acc, cx.tets[:, k], nodes)
+        np.add.at(cnt, cx.tets[:, k], 1)
+    return acc / np.maximum(cnt, 1)[:, None]
+
+
+def _draw(ax: "object", sol: "Solution", title: str) -> None:
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    s = sol.smooth if sol.smooth is not None and sol.smooth.n_faces <= MAX_FACES else sol.surface
+    faces = s.faces()
+    step = max(1, len(faces) // MAX_FACES)
+    polys = [s.vertices[f] for f in faces[::step]]
+    pc = Poly3DCollection(polys, facecolor=(0.85, 0.85, 0.8, 0.55), edgecolor=(0.3, 0.3, 0.3, 0.35),
+                          linewidth=0.2)
+    ax.add_collection3d(pc)
+    pts = _labyrinth_points(sol)
+    la, lb = labyrinth_edges(sol.complex.tets, sol.colours)
+    for edges, colour in ((la, "#c0392b"), (lb, "#2471a3")):
+        if len(edges):
+            ax.add_collection3d(Line3DCollection(pts[edges], colors=colour, linewidths=1.2))
+    lo, hi = s.vertices.min(axis=0), s.vertices.max(axis=0)
+    ext = np.maximum(hi - lo, 1e-9 * float((hi - lo).max() or 1.0))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(ext / ext.max()), zoom=1.25)  # equal scale on every axis
+    ax.set_axis_off()
+    ax.view_init(elev=24, azim=-58)
+    ax.set_title(title, fontsize=9)
+
+
+def write_preview(path: str | Path, d: "Design") -> None:
+    """Render ``d``'s solutions into one PNG (written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import atomic_write
+
+    k = len(d.solutions)
+    fig = plt.figure(figsize=(5 * k, 5), dpi=110)
+    for i, sol in enumerate(d.solutions):
+        ax = fig.add_subplot(1, k, i + 1, projection="3d")
+        r = sol.report
+        title = (f"labyrinth solution {sol.split}: {r['surface']['F']} faces, χ = {r['surface']['chi']}\n"
+                 f"A {r['labyrinths']['A_edges']} (red) / B {r['labyrinths']['B_edges']} (blue) labyrinth edges")
+        _draw(ax, sol, title)
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=0.9, wspace=0)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png")
+    plt.close(fig)

@@ -1,0 +1,351 @@
+"""Tetrahedralisation of a force diagram into a conforming tet complex.
+
+Methods:
+
+``fan``
+    the paper's: every cell is split into tets joining an apex to the triangles of the
+    faces that do not contain it. A shared polygon is triangulated identically from
+    both sides: a face containing a cell's apex is fanned from that apex, any other face
+    from its lowest vertex index. The ``lowest`` apex rule is always conforming; other
+    rules fall back to the next candidate apex of a cell when a neighbour already fixed
+    a shared face differently.
+``five``
+    hexahedral cells into one central tet and four corner tets (the class of four
+    pairwise non-adjacent corners is chosen to agree with neighbours); other cells fan.
+``barycentric``
+    one tet per flag vertex ⊂ edge ⊂ face ⊂ cell (new vertices at edge midpoints, face
+    centroids and cell centroids). Every interior edge has an even number of tets, so the
+    labyrinth colouring never meets a singular cell.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable, Literal, Mapping
+
+import numpy as np
+
+from .complex import tet_adjacency, tet_volumes
+from .errors import GeometryError, InputError
+from .force import Cell, ForceDiagram, Face, cell_volume, face_normal_area
+
+__all__ = ["TetComplex", "tetrahedralise", "check_tet_complex", "orient_tets", "METHODS", "APEX_RULES"]
+
+METHODS = ("fan", "five", "barycentric")
+APEX_RULES = ("lowest", "valence")
+
+#: vertex kinds (for barycentric complexes and refinements)
+KIND_VERTEX, KIND_EDGE, KIND_FACE, KIND_CELL, KIND_REFINE = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class TetComplex:
+    """A conforming complex of positively oriented tetrahedra.
+
+    vertices : (n, 3) float
+    tets : (t, 4) int — positive volume
+    tet_cell : (t,) int — source cell of each tet in the force diagram
+    vertex_kind : (n,) int8 — 0 force vertex, 1 edge midpoint, 2 face centroid,
+        3 cell centroid (barycentric), 4 added by a later refinement
+    periodic : topology wraps around (vertex positions are one unwrapped copy only)
+    method : how it was made
+    """
+
+    vertices: np.ndarray
+    tets: np.ndarray
+    tet_cell: np.ndarray
+    vertex_kind: np.ndarray
+    periodic: bool = False
+    method: str = "fan"
+
+    @property
+    def n_tets(self) -> int:
+        return len(self.tets)
+
+    def volumes(self) -> np.ndarray:
+        """(t,) float signed volumes (meaningless for periodic complexes)."""
+        return tet_volumes(self.vertices, self.tets)
+
+
+def _fan(face: Face, pivot: int) -> frozenset[tuple[int, int, int]]:
+    k = face.index(pivot)
+    f = face[k:] + face[:k]
+    return frozenset(tuple(sorted((f[0], f[i], f[i + 1]))) for i in range(1, len(f) - 1))
+
+
+def _cell_order(cells: tuple[Cell, ...]) -> list[int]:
+    """Cells in breadth-first order over shared faces, so constraints propagate."""
+    owners: dict[tuple[int, ...], list[int]] = {}
+    for ci, c in enumerate(cells):
+        for f in c:
+            owners.setdefault(tuple(sorted(f)), []).append(ci)
+    nbrs: list[list[int]] = [[] for _ in cells]
+    for cs in owners.values():
+        if len(cs) == 2:
+            nbrs[cs[0]].append(cs[1])
+            nbrs[cs[1]].append(cs[0])
+    seen = [False] * len(cells)
+    order: list[int] = []
+    for root in range(len(cells)):
+        if seen[root]:
+            continue
+        seen[root] = True
+        q = deque([root])
+        while q:
+            c = q.popleft()
+            order.append(c)
+            for d in nbrs[c]:
+                if not seen[d]:
+                    seen[d] = True
+                    q.append(d)
+    return order
+
+
+def _hex_classes(cell: Cell) -> tuple[list[int], list[int]] | None:
+    """The two classes of pairwise non-adjacent corners of a combinatorial cube."""
+    if len(cell) != 6 or any(len(f) != 4 for f in cell):
+        return None
+    adj: dict[int, set[int]] = {}
+    for f in cell:
+        for k in range(4):
+            u, v = f[k], f[(k + 1) % 4]
+            adj.setdefault(u, set()).add(v)
+            adj.setdefault(v, set()).add(u)
+    if len(adj) != 8 or any(len(n) != 3 for n in adj.values()):
+        return None
+    colour = {min(adj): 0}
+    q = deque([min(adj)])
+    while q:
+        u = q.popleft()
+        for v in adj[u]:
+            if v not in colour:
+                colour[v] = 1 - colour[u]
+                q.append(v)
+            elif colour[v] == colour[u]:
+                return None
+    a = sorted(v for v, c in colour.items() if c == 0)
+    b = sorted(v for v, c in colour.items() if c == 1)
+    return a, b
+
+
+def tetrahedralise(
+    force: ForceDiagram,
+    method: Literal["fan", "five", "barycentric"] = "fan",
+    apex: str | Mapping[int, int] = "lowest",
+) -> TetComplex:
+    """Split every cell of ``force`` into tets, conforming across shared faces.
+
+    apex : ``"lowest"`` (always conforming), ``"valence"`` (highest vertex valence in the
+        complex), or a mapping cell index → apex vertex (cells not listed use lowest).
+    Raises :class:`InputError` for an unknown method or an impossible explicit apex, and
+    :class:`GeometryError` if the result fails :func:`check_tet_complex`.
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown tetrahedralisation {method!r}; choose one of {', '.join(METHODS)}")
+    if method == "barycentric":
+        tc = _barycentric(force)
+    else:
+        tc = _fan_or_five(force, method, apex)
+    check_tet_complex(tc, force)
+    return tc
+
+
+def _apex_candidates(force: ForceDiagram, apex: str | Mapping[int, int]) -> Callable[[int], list[int]]:
+    cells = force.cells
+    if isinstance(apex, Mapping):
+        explicit = dict(apex)
+        for c, v in explicit.items():
+            if not 0 <= c < len(cells):
+                raise InputError(f"apex given for cell {c}, but there are {len(cells)} cells")
+            if v not in {u for f in cells[c] for u in f}:
+                raise InputError(f"apex vertex {v} is not a vertex of cell {c}")
+
+        def cand(ci: int) -> list[int]:
+            vs = sorted({u for f in cells[ci] for u in f})
+            return [explicit[ci]] if ci in explicit else vs
+        return cand
+    if apex == "lowest":
+        return lambda ci: sorted({u for f in cells[ci] for u in f})
+    if apex == "valence":
+        nbr: dict[int, set[int]] = {}
+        for c in cells:
+            for f in c:
+                for k in range(len(f)):
+                    u, v = f[k], f[(k + 1) % len(f)]
+                    nbr.setdefault(u, set()).add(v)
+                    nbr.setdefault(v, set()).add(u)
+        return lambda ci: sorted({u for f in cells[ci] for u in f}, key=lambda u: (-len(nbr[u]), u))
+    raise InputError(f"unknown apex rule {apex!r}; choose one of {', '.join(APEX_RULES)} or give one per cell")
+
+
+def _fan_or_five(force: ForceDiagram, method: str, apex: str | Mapping[int, int]) -> TetComplex:
+    verts = force.vertices
+    cells = force.cells
+    candidates = _apex_candidates(force, apex)
+    fixed: dict[tuple[int, ...], frozenset[tuple[int, int, int]]] = {}
+    tets: list[tuple[int, int, int, int]] = []
+    owner: list[int] = []
+    diag = force.diagonal
+
+    def coplanar(v: int, f: Face) -> bool:
+        p = verts[list(f)]
+        n, _ = face_normal_area(p)
+        return abs(float(np.dot(verts[v] - p.mean(axis=0), n))) <= 1e-9 * diag
+
+    for ci in _cell_order(cells):
+        cell = cells[ci]
+        keys = [tuple(sorted(f)) for f in cell]
+        done = False
+        if method == "five":
+            classes = _hex_classes(cell)
+            for cls in (classes or ()):
+                kset = set(cls)
+                tris = []
+                for f in cell:
+                    piv = next(v for v in f if v in kset)
+                    tris.append(_fan(f, piv))
+                if all(fixed.get(k, t) == t for k, t in zip(keys, tris)):
+                    for k, t in zip(keys, tris):
+                        fixed[k] = t
+                    central = tuple(cls)
+                    tets.append(central)  # type: ignore[arg-type]
+                    owner.append(ci)
+                    adj: dict[int, set[int]] = {}
+                    for f in cell:
+                        for j in range(4):
+                            adj.setdefault(f[j], set()).update((f[j - 1], f[(j + 1) % 4]))
+                    for u in sorted(set(adj) - kset):
+                        tets.append((u, *sorted(adj[u])))  # type: ignore[arg-type]
+                        owner.append(ci)
+                    done = True
+                    break
+        if done:
+            continue
+        for a in candidates(ci):
+            ok = True
+            for f, k in zip(cell, keys):
+                if a in f:
+                    if k in fixed and fixed[k] != _fan(f, a):
+                        ok = False
+                        break
+                elif coplanar(a, f):
+                    ok = False
+                    break
+            if not ok:
+                continue
+            for f, k in zip(cell, keys):
+                if a in f:
+                    fixed[k] = _fan(f, a)
+                elif k not in fixed:
+                    fixed[k] = _fan(f, min(f))
+                if a not in f:
+                    for tri in fixed[k]:
+                        tets.append((a, *tri))
+                        owner.append(ci)
+            done = True
+            break
+        if not done:
+            raise InputError("no apex gives a tetrahedralisation that conforms with the neighbouring cells "
+                             "(try --apex lowest)", obj=f"cell {ci}")
+    arr = np.array(tets, dtype=np.int64)
+    own = np.array(owner, dtype=np.int64)
+    order = np.argsort(own, kind="stable")
+    arr, own = arr[order], own[order]
+    arr = orient_tets(verts, arr)
+    return TetComplex(verts, arr, own, np.zeros(len(verts), dtype=np.int8), False, method)
+
+
+def orient_tets(verts: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """Swap the last two vertices of negatively oriented tets. tets : (t, 4) int"""
+    vol = tet_volumes(verts, tets)
+    neg = vol < 0
+    tets = tets.copy()
+    tets[neg, 2], tets[neg, 3] = tets[neg, 3].copy(), tets[neg, 2].copy()
+    return tets
+
+
+def _barycentric(force: ForceDiagram) -> TetComplex:
+    verts = force.vertices
+    n0 = len(verts)
+    edge_id: dict[tuple[int, int], int] = {}
+    face_id: dict[tuple[int, ...], int] = {}
+    new_pts: list[np.ndarray] = []
+    kinds: list[int] = []
+    tets: list[tuple[int, int, int, int]] = []
+    owner: list[int] = []
+    for ci, cell in enumerate(force.cells):
+        cv = sorted({v for f in cell for v in f})
+        c_idx = n0 + len(new_pts)
+        new_pts.append(verts[cv].mean(axis=0))
+        kinds.append(KIND_CELL)
+        for f in cell:
+            fk = tuple(sorted(f))
+            if fk not in face_id:
+                face_id[fk] = n0 + len(new_pts)
+                new_pts.append(verts[list(f)].mean(axis=0))
+                kinds.append(KIND_FACE)
+            f_idx = face_id[fk]
+            for k in range(len(f)):
+                u, v = f[k], f[(k + 1) % len(f)]
+                ek = (min(u, v), max(u, v))
+                if ek not in edge_id:
+                    edge_id[ek] = n0 + len(new_pts)
+                    new_pts.append(0.5 * (verts[u] + verts[v]))
+                    kinds.append(KIND_EDGE)
+                e_idx = edge_id[ek]
+                tets.append((u, e_idx, f_idx, c_idx))
+                tets.append((v, e_idx, f_idx, c_idx))
+                owner.extend((ci, ci))
+    allv = np.vstack([verts, np.array(new_pts)])
+    kind = np.concatenate([np.zeros(n0, dtype=np.int8), np.array(kinds, dtype=np.int8)])
+    arr = orient_tets(allv, np.array(tets, dtype=np.int64))
+    return TetComplex(allv, arr, np.array(owner, dtype=np.int64), kind, False, "barycentric")
+
+
+def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> dict[str, float]:
+    """Check a geometric tet complex; return its measures.
+
+    Checks: every tet positive and not degenerate, every triangle on at most two tets,
+    per-cell volumes equal to the cell volumes and boundary triangles covering exactly
+    the force diagram's boundary (so shared faces were triangulated alike on both sides).
+    Raises :class:`GeometryError` naming the cell on failure.
+    """
+    vol = tc.volumes()
+    p = tc.vertices[tc.tets]
+    edges = p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]]
+    longest = np.linalg.norm(edges, axis=2).max(axis=1)
+    quality = vol / np.maximum(longest, 1e-300) ** 3
+    worst = int(np.argmin(quality))
+    if quality[worst] <= 1e-9:
+        raise GeometryError(f"degenerate tet {worst} in cell {tc.tet_cell[worst]} "
+                            f"(volume {vol[worst]:.3g})")
+    try:
+        adj = tet_adjacency(tc.tets)
+    except ValueError as exc:
+        raise GeometryError(f"tet complex is not conforming: {exc}") from None
+    out = {"min_tet_quality": float(quality[worst]), "volume": float(vol.sum())}
+    if force is not None:
+        per_cell = np.bincount(tc.tet_cell, weights=vol, minlength=len(force.cells))
+        expect = np.array([cell_volume(force.vertices, c) for c in force.cells])
+        err = np.abs(per_cell - expect) / np.maximum(expect, 1e-300)
+        bad = int(np.argmax(err))
+        if err[bad] > 1e-9:
+            raise GeometryError(f"tets of cell {bad} have volume {per_cell[bad]:.12g}, the cell {expect[bad]:.12g}")
+        out["volume_error"] = float(err.max())
+        owners: dict[tuple[int, ...], int] = {}
+        for c in force.cells:
+            for f in c:
+                k = tuple(sorted(f))
+                owners[k] = owners.get(k, 0) + 1
+        barea = 0.0
+        for c in force.cells:
+            for f in c:
+                if owners[tuple(sorted(f))] == 1:
+                    barea += face_normal_area(force.vertices[list(f)])[1]
+        tri = tc.vertices[adj.faces[adj.boundary_faces]]
+        tarea = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+        if abs(tarea - barea) > 1e-9 * max(barea, 1e-300):
+            raise GeometryError("tet complex is not conforming: a shared face was triangulated differently "
+                                f"from its two sides (boundary area {tarea:.12g} vs {barea:.12g})")
+    return out

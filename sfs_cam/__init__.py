@@ -1,0 +1,1 @@
+"""The ``sfs-cam`` command line: parses arguments, calls the libraries, reports."""

@@ -1,0 +1,40 @@
+"""``sfs-cam`` entry point. Each subcommand lives in its own module and registers itself."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from sfs import __version__
+from sfs.errors import SfsCamError
+
+from . import cmd_design
+
+COMMANDS = (cmd_design,)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sfs-cam",
+        description="Design shellular funicular structures with 3D graphic statics and make them from flat sheet.",
+    )
+    parser.add_argument("--version", action="version", version=f"sfs-cam {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for cmd in COMMANDS:
+        cmd.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except SfsCamError as exc:
+        print(f"sfs-cam {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"sfs-cam {args.command}: interrupted", file=sys.stderr)
+        return 130

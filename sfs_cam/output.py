@@ -1,0 +1,49 @@
+"""Terminal helpers for the CLI: progress lines and an all-or-nothing output folder."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Callable, Iterator
+
+
+def progress_printer(prefix: str) -> tuple[Callable[[str], None], Callable[[], None]]:
+    """A progress callback that prints each stage with its time, on a terminal only."""
+    tty = sys.stderr.isatty()
+    state: dict[str, object] = {"name": None, "t": 0.0}
+
+    def close() -> None:
+        if state["name"] is not None and tty:
+            print(f" {time.perf_counter() - float(state['t']):.2f} s", file=sys.stderr, flush=True)
+        state["name"] = None
+
+    def step(name: str) -> None:
+        close()
+        state["name"], state["t"] = name, time.perf_counter()
+        if tty:
+            print(f"{prefix}: {name} ...", end="", file=sys.stderr, flush=True)
+
+    return step, close
+
+
+@contextmanager
+def staged_folder(outdir: str | os.PathLike[str]) -> Iterator[Path]:
+    """Write into a temporary sibling folder; move the files into ``outdir`` only on success."""
+    out = Path(outdir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        yield tmp
+        out.mkdir(parents=True, exist_ok=True)
+        for path in sorted(tmp.rglob("*")):
+            if path.is_file():
+                dest = out / path.relative_to(tmp)
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(path, dest)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -1,0 +1,91 @@
+"""``sfs-cam design`` end to end in a temporary folder, through the real entry point."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sfs_cam.cli import main
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "sfs_cam", *args], capture_output=True, text=True)
+
+
+def test_design_example_writes_every_output(tmp_path):
+    out = tmp_path / "bridge"
+    assert main(["design", "--example", "bridge", "-o", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"force.json", "form.json", "surface.obj", "surface.ply", "surface_smooth.obj", "report.json",
+            "preview.png"} <= names
+    rep = json.loads((out / "report.json").read_text())
+    sol = rep["solutions"][0]
+    assert sol["surface"]["manifold"] and sol["reciprocal"]["max_angle_deg"] <= 1e-6
+    # the files alone are enough to re-check perpendicularity
+    force = json.loads((out / "force.json").read_text())
+    form = json.loads((out / "form.json").read_text())
+    v = np.array(force["vertices"])
+    nodes = np.array(form["nodes"])
+    worst = 0.0
+    for e in form["edges"]:
+        a, b = e["nodes"]
+        tri = v[e["force_face"]]
+        n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        d = nodes[b] - nodes[a]
+        worst = max(worst, np.linalg.norm(np.cross(d, n)) / (np.linalg.norm(d) * np.linalg.norm(n)))
+    assert worst < 1e-9
+    assert (out / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    obj = (out / "surface.obj").read_text().splitlines()
+    assert sum(1 for ln in obj if ln.startswith("f ")) == sol["surface"]["F"]
+
+
+def test_design_all_three_solutions(tmp_path):
+    out = tmp_path / "cube"
+    r = run("design", "--example", "lattice:2x2x1", "--labyrinth", "all", "--subdivide", "2x1", "--no-preview",
+            "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    for k in range(3):
+        assert (out / f"labyrinth-{k}" / "surface.obj").is_file()
+    rep = json.loads((out / "report.json").read_text())
+    assert [s["split"] for s in rep["solutions"]] == [0, 1, 2]
+    assert "labyrinth 2" in r.stdout
+
+
+def test_design_from_file(tmp_path):
+    src = tmp_path / "cube.json"
+    src.write_text(json.dumps({
+        "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1]],
+        "cells": [[[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]]}))
+    r = run("design", str(src), "--tets", "five", "--smooth", "2", "--no-preview", "-o", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "o" / "surface_smooth.ply").read_text().startswith("ply")
+
+
+def test_bad_input_one_line_no_output(tmp_path):
+    src = tmp_path / "bad.json"
+    src.write_text('{"vertices": [[0,0,0],[1,0,0],[0,1,0],[0,0,1]], "cells": [[[0,1,2],[0,1,3]]]}')
+    out = tmp_path / "never"
+    r = run("design", str(src), "-o", str(out))
+    assert r.returncode == 1
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.json" in lines[0] and "cell 0" in lines[0]
+    assert not out.exists()
+    assert not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--example", "nosuch"], "unknown example"),
+    (["--example", "lattice:ax2"], "whole numbers"),
+])
+def test_bad_example_errors(tmp_path, args, msg):
+    r = run("design", *args, "-o", str(tmp_path / "o"))
+    assert r.returncode == 1 and msg in r.stderr
+
+
+def test_usage_errors_exit_2(tmp_path):
+    r = run("design", "--example", "cube", "--patch", "2", "-o", str(tmp_path / "o"))
+    assert r.returncode == 2 and "patch" in r.stderr
+    assert run("--help").returncode == 0
+    assert "--subdivide" in run("design", "--help").stdout

@@ -1,0 +1,159 @@
+"""Force diagram input: validation errors name the object; readers agree with each other."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sfs import examples as ex
+from sfs.errors import InputError
+from sfs.force import build_force_diagram, cell_volume
+from sfs.io import read_force_diagram, write_force_json
+
+CUBE_V = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1]]
+CUBE_F = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+
+
+def test_cube_is_valid_and_outward():
+    f = build_force_diagram(CUBE_V, [CUBE_F])
+    assert cell_volume(f.vertices, f.cells[0]) == pytest.approx(1.0)
+    assert f.topology_counts() == {"V": 8, "E": 12, "F": 6, "C": 1}
+
+
+def test_inward_cell_is_flipped_and_reported():
+    f = build_force_diagram(CUBE_V, [[face[::-1] for face in CUBE_F]])
+    assert cell_volume(f.vertices, f.cells[0]) == pytest.approx(1.0)
+    assert any("flipped" in r for r in f.repairs)
+
+
+@pytest.mark.parametrize("name", ["lattice:3x2x2", "column", "bridge", "voronoi:12"])
+def test_examples_are_topological_balls(name):
+    f = ex.example(name, seed=3)
+    c = f.topology_counts()
+    assert c["V"] - c["E"] + c["F"] - c["C"] == 1
+
+
+def test_near_duplicate_vertices_are_merged():
+    v = CUBE_V + [[1 + 1e-12, 1, 1]]
+    faces = [list(face) for face in CUBE_F]
+    faces[1] = [4, 5, 8, 6]  # uses the near-duplicate of vertex 7
+    f = build_force_diagram(v, [faces])
+    assert len(f.vertices) == 8
+    assert any("merged" in r for r in f.repairs)
+
+
+def _bad(cells, verts=CUBE_V, match=""):
+    with pytest.raises(InputError, match=match) as exc:
+        build_force_diagram(verts, cells, source="model.json")
+    assert "model.json" in str(exc.value)
+    return str(exc.value)
+
+
+def test_non_planar_face_named():
+    v = [list(p) for p in CUBE_V]
+    v[7] = [1, 1, 1.2]
+    msg = _bad([CUBE_F], v, "non-planar")
+    assert "cell 0 face" in msg
+
+
+def test_open_cell_named():
+    assert "cell 0" in _bad([CUBE_F[:-1]], match="open cell")
+
+
+def test_inconsistent_orientation_named():
+    faces = [list(f) for f in CUBE_F]
+    faces[2] = faces[2][::-1]
+    _bad([faces], match="inconsistent orientation")
+
+
+def test_degenerate_face_named():
+    faces = [list(f) for f in CUBE_F] + [[0, 1, 0]]
+    _bad([faces], match="degenerate face")
+
+
+def test_non_convex_cell_named():
+    # an L-shaped prism: planar faces, closed, but not convex
+    pts = [[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2, 0]]
+    v = pts + [[x, y, 1] for x, y, _ in pts]
+    faces = [[5, 4, 3, 2, 1, 0], [6, 7, 8, 9, 10, 11]] + [[i, (i + 1) % 6, (i + 1) % 6 + 6, i + 6] for i in range(6)]
+    _bad([faces], v, "non-convex")
+
+
+def test_face_on_three_cells_named():
+    _bad([CUBE_F, CUBE_F, CUBE_F], match="at most two")
+
+
+def test_zero_area_face_named():
+    # a sliver triangle on the midpoint of edge 0-1 closes the cell but has no area
+    v = CUBE_V + [[0.5, 0, 0]]
+    faces = [list(f) for f in CUBE_F]
+    faces[2] = [0, 8, 1, 5, 4]
+    msg = _bad([faces + [[0, 1, 8]]], v, "zero-area face")
+    assert "face 6" in msg
+
+
+def test_json_and_obj_readers_agree(tmp_path):
+    f = ex.bridge(3, 1, 1)
+    p = tmp_path / "bridge.json"
+    write_force_json(p, f.vertices, f.cells)
+    g = read_force_diagram(p)
+    obj = tmp_path / "bridge.obj"
+    with open(obj, "w") as fh:
+        for x in f.vertices:
+            fh.write("v %.17g %.17g %.17g\n" % tuple(x))
+        for i, c in enumerate(f.cells):
+            fh.write(f"g cell{i}\n")
+            for face in c:
+                fh.write("f " + " ".join(str(k + 1) for k in face) + "\n")
+    h = read_force_diagram(obj)
+    for other in (g, h):
+        assert np.allclose(other.vertices, f.vertices)
+        assert other.topology_counts() == f.topology_counts()
+
+
+def test_compas_volmesh_and_cellnetwork_json(tmp_path):
+    f = ex.lattice(2, 1, 1)
+    vertex = {str(i): {"x": x, "y": y, "z": z} for i, (x, y, z) in enumerate(f.vertices.tolist())}
+    volmesh = {"dtype": "compas.datastructures/VolMesh",
+               "data": {"vertex": vertex, "cell": {str(i): [list(face) for face in c] for i, c in enumerate(f.cells)}}}
+    faces = {}
+    cell = {}
+    for i, c in enumerate(f.cells):
+        keys = []
+        for face in c:
+            k = tuple(sorted(face))
+            if k not in faces:
+                faces[k] = (str(len(faces)), list(face))
+            keys.append(int(faces[k][0]))
+        cell[str(i)] = keys
+    network = {"dtype": "compas.datastructures/CellNetwork",
+               "data": {"vertex": vertex, "edge": {}, "face": {key: fv for key, fv in faces.values()}, "cell": cell}}
+    for name, data in (("vm.json", volmesh), ("cn.json", network)):
+        p = tmp_path / name
+        p.write_text(json.dumps(data))
+        g = read_force_diagram(p)
+        assert g.topology_counts() == f.topology_counts()
+        assert sum(cell_volume(g.vertices, c) for c in g.cells) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("text,match", [
+    ("{not json", "not valid JSON"),
+    ('{"vertices": [[0,0,0]], "cells": []}', "at least 4 vertices"),
+    ('{"foo": 1}', "expected"),
+    ('{"vertices": [[0,0,0],[1,0,0],[0,1,0],[0,0,1]], "cells": [[[0,1,2],[0,1,9],[0,2,3],[1,2,3]]]}', "out of range"),
+])
+def test_bad_files_name_the_file(tmp_path, text, match):
+    p = tmp_path / "bad.json"
+    p.write_text(text)
+    with pytest.raises(InputError, match=match) as exc:
+        read_force_diagram(p)
+    assert str(p) in str(exc.value)
+
+
+def test_unknown_format_and_missing_file(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        read_force_diagram(tmp_path / "nope.json")
+    q = tmp_path / "x.stl"
+    q.write_text("solid")
+    with pytest.raises(InputError, match="unknown format"):
+        read_force_diagram(q)

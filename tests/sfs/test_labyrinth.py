@@ -1,0 +1,103 @@
+"""Labyrinth colourings: 2+2 tets, the three solutions, singular cells resolved."""
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from sfs import examples as ex
+from sfs.complex import tet_adjacency
+from sfs.labyrinth import labyrinth_edges, labyrinths
+from sfs.tets import check_tet_complex, tetrahedralise
+
+
+def _edge_kinds(v, edges):
+    d = np.abs(v[edges[:, 1]] - v[edges[:, 0]]) > 1e-9
+    return sorted(int(k) for k in d.sum(axis=1))
+
+
+def test_cube_kuhn_three_solutions():
+    f = ex.cube()
+    tc = tetrahedralise(f)
+    found = []
+    for split in range(3):
+        lab = labyrinths(tc, split)
+        assert not lab.singular
+        a, b = labyrinth_edges(tc.tets, lab.colours)
+        found.append((_edge_kinds(tc.vertices, a), _edge_kinds(tc.vertices, b)))
+        # labyrinth edges join equal colours
+        assert np.all(lab.colours[a] == 0) and np.all(lab.colours[b] == 1)
+    found = sorted(tuple(sorted(p)) for p in found)
+    # (3 cube edges at a corner ×2), (3 face diagonals at a corner ×2), (body diagonal, hexagon of 6 cube edges)
+    assert found == sorted([([1, 1, 1], [1, 1, 1]), ([2, 2, 2], [2, 2, 2]), tuple(sorted(([3], [1] * 6)))])
+
+
+def test_cube_five_tet_paths_through_the_central_tet():
+    tc = tetrahedralise(ex.cube(), "five")
+    central = set(tc.tets[np.argmax(tc.volumes())].tolist())
+    for split in range(3):
+        lab = labyrinths(tc, split)
+        for edges in labyrinth_edges(tc.tets, lab.colours):
+            assert len(edges) == 3
+            assert len(np.unique(edges)) == 4  # a path of 3 edges
+            inside = [set(e) <= central for e in edges.tolist()]
+            assert sum(inside) == 1  # exactly one edge of the central tet
+
+
+@pytest.mark.parametrize("method", ["six", "five"])
+def test_periodic_lattice_labyrinth_counts(method):
+    pc = ex.periodic_lattice(4, method)
+    counts = []
+    for split in range(3):
+        lab = labyrinths(pc, split)
+        assert not lab.singular
+        a, b = labyrinth_edges(pc.tets, lab.colours)
+        counts.append(len(a) + len(b))
+    assert sorted(counts) == ([128, 128, 192] if method == "six" else [128, 128, 128])
+
+
+def _all_2_2(cx, colours):
+    return np.all(colours[cx.tets].sum(axis=1) == 2)
+
+
+def _mixed_even(cx, colours):
+    adj = tet_adjacency(cx.tets)
+    c = colours[adj.edges]
+    mixed = (c[:, 0] != c[:, 1]) & ~adj.edge_boundary
+    return np.all(adj.edge_valence[mixed] % 2 == 0)
+
+
+@given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=16), st.integers(0, 2))
+def test_random_complexes_resolve_to_2_2(seed, cells, split):
+    f = ex.voronoi(cells, seed=seed)
+    tc = tetrahedralise(f)
+    lab = labyrinths(tc, split)
+    cx = lab.complex
+    assert _all_2_2(cx, lab.colours)
+    assert _mixed_even(cx, lab.colours)
+    check_tet_complex(cx, f)  # still conforming, same volume
+    for s in lab.singular:
+        assert s.monochrome  # every reported singular tet names its monochrome triangles
+    if lab.singular:
+        assert lab.added_vertices > 0
+
+
+@given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=12))
+def test_barycentric_is_never_singular(seed, cells):
+    f = ex.voronoi(cells, seed=seed)
+    tc = tetrahedralise(f, "barycentric")
+    adj = tet_adjacency(tc.tets)
+    assert np.all(adj.edge_valence[~adj.edge_boundary] % 2 == 0)
+    for split in range(3):
+        lab = labyrinths(tc, split)
+        assert not lab.singular and _all_2_2(tc, lab.colours)
+
+
+def test_column_singularities_are_reported_and_resolved():
+    f = ex.column()
+    tc = tetrahedralise(f)
+    lab = labyrinths(tc, 0)
+    assert lab.singular
+    assert set(lab.singular_cells) <= set(range(len(f.cells)))
+    assert any(s.odd_edges for s in lab.singular)
+    unresolved = labyrinths(tc, 0, resolve=False)
+    assert unresolved.complex is tc and not _all_2_2(tc, unresolved.colours)
