@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from .errors import InputError
 
-__all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "face_normal_area"]
+__all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area"]
 
 Face = tuple[int, ...]
 Cell = tuple[Face, ...]
@@ -86,6 +86,25 @@ def cell_volume(vertices: np.ndarray, cell: Cell) -> float:
     return vol / 6.0
 
 
+def cell_volumes(vertices: np.ndarray, cells: Sequence[Cell]) -> np.ndarray:
+    """Signed volumes of all cells at once (positive when faces point outward).
+
+    returns : (c,) float
+    """
+    ff = _flatten(cells)
+    origin = np.array([vertices[c[0][0]] for c in cells])
+    rel = vertices[ff.idx] - origin[ff.cell][:, None]
+    # fan every face from its first vertex; padded corners give zero-volume triangles
+    tri = np.einsum("fj,fkj->fk", rel[:, 0], np.cross(rel[:, 1:-1], rel[:, 2:]))
+    return np.bincount(ff.cell, weights=tri.sum(axis=1) / 6.0, minlength=len(cells))
+
+
+def face_areas(vertices: np.ndarray, faces: Sequence[Face]) -> np.ndarray:
+    """Areas of planar polygons. returns : (f,) float"""
+    ff = _flatten([list(faces)])
+    return _newell(vertices[ff.idx])[1]
+
+
 def _merge_vertices(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Merge vertices closer than ``tol``; return (unique vertices, old → new map)."""
     tree = cKDTree(vertices)
@@ -150,7 +169,7 @@ def build_force_diagram(
     if len(merged) < len(verts):
         repairs.append(f"merged {len(verts) - len(merged)} near-duplicate vertices")
 
-    out_cells: list[Cell] = []
+    raw_cells: list[list[Face]] = []
     for ci, cell in enumerate(cells):
         cname = names[ci]
         if len(cell) < 4:
@@ -170,9 +189,8 @@ def build_force_diagram(
                 raise InputError("degenerate face (fewer than 3 distinct vertices, or a repeated vertex)",
                                  source=source, obj=f"{cname} face {fi}")
             faces.append(tuple(dedup))
-        if orient:
-            faces = _orient_outward(merged, faces)
-        out_cells.append(_check_cell(merged, faces, diag, cname, source, repairs))
+        raw_cells.append(faces)
+    out_cells = _check_cells(merged, raw_cells, diag, names, source, repairs, orient)
 
     _check_shared_faces(out_cells, names, source)
     # keep only vertices some cell uses, in their original order
@@ -190,60 +208,151 @@ def build_force_diagram(
                         tuple(repairs))
 
 
-def _orient_outward(verts: np.ndarray, faces: list[Face]) -> list[Face]:
-    centre = verts[sorted({v for f in faces for v in f})].mean(axis=0)
-    out = []
-    for f in faces:
-        p = verts[list(f)]
-        n, _ = face_normal_area(p)
-        out.append(f if np.dot(n, p.mean(axis=0) - centre) >= 0 else tuple(reversed(f)))
-    return out
+@dataclass(frozen=True)
+class _FlatFaces:
+    """All faces of all cells, padded with their first vertex to a common width."""
+
+    cell: np.ndarray  # (f,) cell of each face
+    local: np.ndarray  # (f,) index of the face within its cell
+    size: np.ndarray  # (f,)
+    idx: np.ndarray  # (f, kmax) vertex ids, padded
 
 
-def _check_cell(verts: np.ndarray, faces: list[Face], diag: float, cname: str,
-                source: str | None, repairs: list[str]) -> Cell:
+def _flatten(cells: Sequence[Sequence[Face]]) -> _FlatFaces:
+    flat = [f for c in cells for f in c]
+    size = np.fromiter((len(f) for f in flat), dtype=np.int64, count=len(flat))
+    kmax = int(size.max())
+    idx = np.empty((len(flat), kmax), dtype=np.int64)
+    for k in range(3, kmax + 1):  # fill rows face size by face size
+        rows = np.flatnonzero(size == k)
+        if len(rows):
+            arr = np.array([flat[r] for r in rows], dtype=np.int64)
+            idx[rows, :k] = arr
+            idx[rows, k:] = arr[:, :1]
+    counts = np.fromiter((len(c) for c in cells), dtype=np.int64, count=len(cells))
+    cell = np.repeat(np.arange(len(cells)), counts)
+    local = np.arange(len(flat)) - np.repeat(np.cumsum(counts) - counts, counts)
+    return _FlatFaces(cell, local, size, idx)
+
+
+def _newell(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals and areas of padded polygons. p : (f, k, 3)"""
+    vec = 0.5 * np.cross(p, np.roll(p, -1, axis=1)).sum(axis=1)
+    area = np.linalg.norm(vec, axis=1)
+    return vec / np.where(area > 0, area, 1.0)[:, None], area
+
+
+def _check_cells(verts: np.ndarray, cells: list[list[Face]], diag: float, names: list[str],
+                 source: str | None, repairs: list[str], orient: bool) -> list[Cell]:
+    """Vectorised cell checks; the first failing cell (in input order) is reported."""
+    ff = _flatten(cells)
+    nc = len(cells)
+    p = verts[ff.idx]  # (f, k, 3)
+    real = np.arange(ff.idx.shape[1])[None, :] < ff.size[:, None]
+    fcen = (p * real[..., None]).sum(axis=1) / ff.size[:, None]
+    normal, area = _newell(p)
+    # cell vertices: (cell, vertex) pairs, unique
+    n = len(verts)
+    pairs = np.unique(ff.cell[:, None] * n + ff.idx, axis=None)
+    pc, pv = pairs // n, pairs % n
+    cnt = np.bincount(pc, minlength=nc)
+    ccen = np.zeros((nc, 3))
+    np.add.at(ccen, pc, verts[pv])
+    ccen /= cnt[:, None]
+    if orient:  # formats without orientation: turn every face away from its cell centre
+        flip = np.einsum("ij,ij->i", normal, fcen - ccen[ff.cell]) < 0
+        for r in np.flatnonzero(flip):
+            c, k = ff.cell[r], ff.local[r]
+            cells[c][k] = tuple(reversed(cells[c][k]))
+        ff = _flatten(cells)
+        p = verts[ff.idx]
+        normal, area = _newell(p)
     # closed and consistently oriented: every directed edge once, its reverse once
-    directed: dict[tuple[int, int], int] = {}
-    for fi, f in enumerate(faces):
-        for k in range(len(f)):
-            e = (f[k], f[(k + 1) % len(f)])
-            if e in directed:
-                raise InputError(
-                    f"inconsistent orientation: edge {e[0]}-{e[1]} runs the same way in faces "
-                    f"{directed[e]} and {fi}", source=source, obj=f"{cname} face {fi}")
-            directed[e] = fi
-    for (u, v), fi in directed.items():
-        if (v, u) not in directed:
-            raise InputError(f"open cell: edge {u}-{v} of face {fi} has no neighbouring face",
-                             source=source, obj=f"{cname} face {fi}")
-    cell_vids = sorted({v for f in faces for v in f})
-    cpts = verts[cell_vids]
-    size = float(np.linalg.norm(np.ptp(cpts, axis=0)))
-    for fi, f in enumerate(faces):
-        p = verts[list(f)]
-        n, area = face_normal_area(p)
-        if area <= AREA_TOL * diag * diag:
-            raise InputError("zero-area face", source=source, obj=f"{cname} face {fi}")
-        dev = float(np.abs((p - p.mean(axis=0)) @ n).max())
-        if dev > PLANAR_TOL * size:
-            raise InputError(f"non-planar face: a vertex is {dev:.3g} off its plane "
-                             f"({dev / size:.2e} of the cell size)", source=source, obj=f"{cname} face {fi}")
-    vol = cell_volume(verts, tuple(faces))
-    if vol < 0:
-        faces = [tuple(reversed(f)) for f in faces]
-        repairs.append(f"{cname}: faces pointed inward; flipped")
-        vol = -vol
-    if vol <= AREA_TOL * diag ** 3:
-        raise InputError("cell has zero volume", source=source, obj=cname)
-    for fi, f in enumerate(faces):
-        p = verts[list(f)]
-        n, _ = face_normal_area(p)
-        height = (cpts - p.mean(axis=0)) @ n
-        if height.max() > CONVEX_TOL * size:
-            worst = cell_vids[int(np.argmax(height))]
-            raise InputError(f"non-convex cell: vertex {worst} lies {height.max():.3g} outside "
-                             f"the plane of face {fi}", source=source, obj=f"{cname} face {fi}")
-    return tuple(faces)
+    nxt = np.roll(ff.idx, -1, axis=1)
+    emask = real & (ff.idx != nxt)
+    u, v = ff.idx[emask], nxt[emask]
+    ecell = np.broadcast_to(ff.cell[:, None], ff.idx.shape)[emask]
+    eface = np.broadcast_to(np.arange(len(ff.cell))[:, None], ff.idx.shape)[emask]
+    key = (ecell * n + u) * n + v
+    rkey = (ecell * n + v) * n + u
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    dup = np.zeros(len(key), dtype=bool)
+    dup[order[1:][sk[1:] == sk[:-1]]] = True
+    pos = np.minimum(np.searchsorted(sk, rkey), len(sk) - 1)
+    missing = sk[pos] != rkey
+    # sizes for tolerances
+    lo = np.full((nc, 3), np.inf)
+    hi = np.full((nc, 3), -np.inf)
+    np.minimum.at(lo, pc, verts[pv])
+    np.maximum.at(hi, pc, verts[pv])
+    csize = np.linalg.norm(hi - lo, axis=1)
+    zero_area = area <= AREA_TOL * diag * diag
+    dev = np.abs(np.einsum("fkj,fj->fk", p - fcen[:, None], normal)).max(axis=1)
+    nonplanar = dev > PLANAR_TOL * csize[ff.cell]
+    # signed volume: faces fanned from their first vertex, against the cell centre
+    rel = p - ccen[ff.cell][:, None]
+    tri = np.einsum("fkj,fkj->fk", np.broadcast_to(rel[:, :1], rel[:, 1:-1].shape), np.cross(rel[:, 1:-1], rel[:, 2:]))
+    vol = np.bincount(ff.cell, weights=np.sum(tri, axis=1) / 6.0, minlength=nc)
+    inward = vol < 0
+    vsign = np.where(inward, -1.0, 1.0)
+    # convexity: every cell vertex on the inner side of every face plane of its cell
+    vstart = np.concatenate(([0], np.cumsum(cnt)))
+    # (face, cell-vertex) pairs
+    reps = cnt[ff.cell]
+    fi = np.repeat(np.arange(len(ff.cell)), reps)
+    vi = pv[np.repeat(vstart[ff.cell], reps) + (np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps))]
+    height = np.einsum("ij,ij->i", verts[vi] - fcen[fi], normal[fi]) * vsign[ff.cell[fi]]
+    hmax = np.full(len(ff.cell), -np.inf)
+    np.maximum.at(hmax, fi, height)
+    nonconvex = hmax > CONVEX_TOL * csize[ff.cell]
+
+    bad_cells = set()
+    for arr in (ff.cell[zero_area], ff.cell[nonplanar], ff.cell[nonconvex], ecell[dup], ecell[missing]):
+        bad_cells.update(arr.tolist())
+    tiny = np.flatnonzero(np.abs(vol) <= AREA_TOL * diag ** 3)
+    bad_cells.update(tiny.tolist())
+    if bad_cells:
+        c = min(bad_cells)
+        name = names[c]
+
+        def first(mask: np.ndarray, of: np.ndarray) -> int:
+            return int(np.flatnonzero(mask & (of == c))[0])
+
+        if np.any(dup & (ecell == c)):
+            k = first(dup, ecell)
+            fa = int(ff.local[eface[k]])
+            same = np.flatnonzero((key == key[k]) & ~dup)
+            fb = int(ff.local[eface[same[0]]]) if len(same) else fa
+            raise InputError(f"inconsistent orientation: edge {u[k]}-{v[k]} runs the same way in faces "
+                             f"{min(fa, fb)} and {max(fa, fb)}", source=source, obj=f"{name} face {max(fa, fb)}")
+        if np.any(missing & (ecell == c)):
+            k = first(missing, ecell)
+            fa = int(ff.local[eface[k]])
+            raise InputError(f"open cell: edge {u[k]}-{v[k]} of face {fa} has no neighbouring face",
+                             source=source, obj=f"{name} face {fa}")
+        if np.any(zero_area & (ff.cell == c)):
+            r = first(zero_area, ff.cell)
+            raise InputError("zero-area face", source=source, obj=f"{name} face {ff.local[r]}")
+        if np.any(nonplanar & (ff.cell == c)):
+            r = first(nonplanar, ff.cell)
+            raise InputError(f"non-planar face: a vertex is {dev[r]:.3g} off its plane "
+                             f"({dev[r] / csize[c]:.2e} of the cell size)", source=source,
+                             obj=f"{name} face {ff.local[r]}")
+        if c in set(tiny.tolist()):
+            raise InputError("cell has zero volume", source=source, obj=name)
+        r = first(nonconvex, ff.cell)
+        sel = np.flatnonzero(fi == r)
+        worst = int(vi[sel[np.argmax(height[sel])]])
+        raise InputError(f"non-convex cell: vertex {worst} lies {hmax[r]:.3g} outside the plane of face "
+                         f"{ff.local[r]}", source=source, obj=f"{name} face {ff.local[r]}")
+    out: list[Cell] = []
+    for ci, faces in enumerate(cells):
+        if inward[ci]:
+            faces = [tuple(reversed(f)) for f in faces]
+            repairs.append(f"{names[ci]}: faces pointed inward; flipped")
+        out.append(tuple(faces))
+    return out
 
 
 def _check_shared_faces(cells: list[Cell], names: list[str], source: str | None) -> None:

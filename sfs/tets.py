@@ -28,7 +28,7 @@ import numpy as np
 
 from .complex import tet_adjacency, tet_volumes
 from .errors import GeometryError, InputError
-from .force import Cell, ForceDiagram, Face, cell_volume, face_normal_area
+from .force import Cell, ForceDiagram, Face, cell_volumes, face_areas, face_normal_area
 
 __all__ = ["TetComplex", "tetrahedralise", "check_tet_complex", "orient_tets", "METHODS", "APEX_RULES"]
 
@@ -145,6 +145,8 @@ def tetrahedralise(
         raise InputError(f"unknown tetrahedralisation {method!r}; choose one of {', '.join(METHODS)}")
     if method == "barycentric":
         tc = _barycentric(force)
+    elif method == "fan" and apex == "lowest":
+        tc = _fan_lowest(force) or _fan_or_five(force, method, apex)
     else:
         tc = _fan_or_five(force, method, apex)
     check_tet_complex(tc, force)
@@ -177,6 +179,47 @@ def _apex_candidates(force: ForceDiagram, apex: str | Mapping[int, int]) -> Call
                     nbr.setdefault(v, set()).add(u)
         return lambda ci: sorted({u for f in cells[ci] for u in f}, key=lambda u: (-len(nbr[u]), u))
     raise InputError(f"unknown apex rule {apex!r}; choose one of {', '.join(APEX_RULES)} or give one per cell")
+
+
+def _fan_lowest(force: ForceDiagram) -> TetComplex | None:
+    """Vectorised fan from every cell's lowest vertex, faces fanned from their lowest.
+
+    Always conforming: a face containing its cell's apex contains no lower vertex, so
+    both rules agree on it. Returns None when an apex is coplanar with a face it is not
+    on (degenerate tets); the general path then picks another apex for that cell.
+    """
+    from .force import _flatten
+
+    ff = _flatten(force.cells)
+    nc = len(force.cells)
+    big = np.iinfo(np.int64).max
+    apex = np.full(nc, big)
+    np.minimum.at(apex, ff.cell, ff.idx.min(axis=1))
+    k = ff.idx.shape[1]
+    real = np.arange(k)[None, :] < ff.size[:, None]
+    has_apex = np.any((ff.idx == apex[ff.cell][:, None]) & real, axis=1)
+    rows = np.flatnonzero(~has_apex)
+    idx, size = ff.idx[rows], ff.size[rows]
+    start = np.argmin(np.where(real[rows], idx, big), axis=1)
+    j = (start[:, None] + np.arange(k)[None, :]) % size[:, None]
+    rot = np.take_along_axis(idx, j, axis=1)
+    tets, owner = [], []
+    for i in range(1, k - 1):
+        ok = i + 1 < size
+        r = np.flatnonzero(ok)
+        tets.append(np.stack([apex[ff.cell[rows[r]]], rot[r, 0], rot[r, i], rot[r, i + 1]], axis=1))
+        owner.append(ff.cell[rows[r]])
+    arr = np.vstack(tets)
+    own = np.concatenate(owner)
+    order = np.argsort(own, kind="stable")
+    arr, own = arr[order], own[order]
+    verts = force.vertices
+    vol = tet_volumes(verts, arr)
+    p = verts[arr]
+    longest = np.linalg.norm(p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]], axis=2).max(axis=1)
+    if np.any(np.abs(vol) <= 1e-9 * longest ** 3):
+        return None
+    return TetComplex(verts, orient_tets(verts, arr), own, np.zeros(len(verts), dtype=np.int8), False, "fan")
 
 
 def _fan_or_five(force: ForceDiagram, method: str, apex: str | Mapping[int, int]) -> TetComplex:
@@ -327,22 +370,21 @@ def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> dict
     out = {"min_tet_quality": float(quality[worst]), "volume": float(vol.sum())}
     if force is not None:
         per_cell = np.bincount(tc.tet_cell, weights=vol, minlength=len(force.cells))
-        expect = np.array([cell_volume(force.vertices, c) for c in force.cells])
+        expect = cell_volumes(force.vertices, force.cells)
         err = np.abs(per_cell - expect) / np.maximum(expect, 1e-300)
         bad = int(np.argmax(err))
         if err[bad] > 1e-9:
             raise GeometryError(f"tets of cell {bad} have volume {per_cell[bad]:.12g}, the cell {expect[bad]:.12g}")
         out["volume_error"] = float(err.max())
-        owners: dict[tuple[int, ...], int] = {}
+        keys: dict[tuple[int, ...], Face] = {}
+        count: dict[tuple[int, ...], int] = {}
         for c in force.cells:
             for f in c:
                 k = tuple(sorted(f))
-                owners[k] = owners.get(k, 0) + 1
-        barea = 0.0
-        for c in force.cells:
-            for f in c:
-                if owners[tuple(sorted(f))] == 1:
-                    barea += face_normal_area(force.vertices[list(f)])[1]
+                keys[k] = f
+                count[k] = count.get(k, 0) + 1
+        boundary = [keys[k] for k, n in count.items() if n == 1]
+        barea = float(face_areas(force.vertices, boundary).sum()) if boundary else 0.0
         tri = tc.vertices[adj.faces[adj.boundary_faces]]
         tarea = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
         if abs(tarea - barea) > 1e-9 * max(barea, 1e-300):
