@@ -28,7 +28,7 @@ from .errors import TopologyError
 from .tets import KIND_REFINE, TetComplex, orient_tets
 
 __all__ = ["Labyrinths", "Singularity", "SEED_SPLITS", "labyrinth_colouring", "resolve_singular",
-           "labyrinth_edges", "labyrinths"]
+           "labyrinth_edges", "labyrinths", "reduce_monochrome"]
 
 #: the three 2+2 splits of a seed tet's local vertices: (colour of local 0..3)
 SEED_SPLITS = ((0, 0, 1, 1), (0, 1, 0, 1), (0, 1, 1, 0))
@@ -114,6 +114,48 @@ def labyrinth_colouring(tets: np.ndarray, n_vertices: int, seed_tet: int = 0, sp
                 col[vs[k]] = 1 if rest == 1 else 0
             q.append(n)
     return np.array(col, dtype=np.int8)
+
+
+def reduce_monochrome(faces: np.ndarray, colours: np.ndarray, fixed: np.ndarray | None = None,
+                      max_rounds: int = 100) -> np.ndarray:
+    """Flip vertex colours while that lowers the number of monochrome triangles.
+
+    After a march that met singular cells, fewer monochrome triangles mean fewer splits in
+    the resolution. Each round flips an independent set of vertices with positive gain
+    (no two on one triangle), so the count strictly drops and the loop ends.
+
+    faces : (f, 3) int — all triangles of the complex
+    fixed : vertex ids never flipped (the seed tet keeps its split)
+    """
+    col = colours.copy()
+    n = len(col)
+    lock = np.zeros(n, dtype=bool)
+    if fixed is not None:
+        lock[fixed] = True
+    rng = np.random.default_rng(0)
+    prio = rng.permutation(n)  # deterministic tie-break
+    for _ in range(max_rounds):
+        c = col[faces]
+        mono_now = (c[:, 0] == c[:, 1]) & (c[:, 1] == c[:, 2])
+        gain = np.zeros(n)
+        for k in range(3):
+            o1, o2 = c[:, (k + 1) % 3], c[:, (k + 2) % 3]
+            after = (o1 == o2) & (o1 != c[:, k])
+            np.add.at(gain, faces[:, k], mono_now.astype(float) - after)
+        gain[lock] = 0
+        cand = gain > 0
+        if not cand.any():
+            break
+        # keep a vertex only if it beats every candidate sharing a triangle with it
+        key = gain * (n + 1) + prio
+        best = np.full(n, -np.inf)
+        for a in range(3):
+            for b in range(3):
+                if a != b:
+                    np.maximum.at(best, faces[:, a], np.where(cand[faces[:, b]], key[faces[:, b]], -np.inf))
+        pick = cand & (key > best)
+        col[pick] = 1 - col[pick]
+    return col
 
 
 def _singularities(tc: TetComplex, colours: np.ndarray, adj: TetAdjacency) -> list[Singularity]:
@@ -211,6 +253,9 @@ def labyrinths(tc: TetComplex, split: int = 0, seed_tet: int = 0, resolve: bool 
             t0 = int(np.flatnonzero(colours[tc.tets].min(axis=1) < 0)[0])
             sub = labyrinth_colouring(tc.tets, len(tc.vertices), t0, split, adj)
             colours = np.where(colours < 0, sub, colours)
+    if np.any(colours[tc.tets].sum(axis=1) != 2):
+        seed = tc.tets[seed_tet]
+        colours = reduce_monochrome(adj.faces, colours, fixed=seed)
     sing = _singularities(tc, colours, adj)
     refined, cols, added = tc, colours, 0
     if sing and resolve:
