@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from sfs.design import DesignOptions, design, write_design
@@ -68,8 +69,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tets", choices=METHODS, default="fan",
                    help="tetrahedralisation: fan from an apex per cell (the paper's), five tets per hexahedron, "
                         "or barycentric (never singular); default fan")
-    p.add_argument("--apex", choices=APEX_RULES, default="lowest",
-                   help="apex rule of the fan: lowest vertex index (always conforming) or highest valence")
+    p.add_argument("--apex", default="lowest", metavar="RULE|FILE",
+                   help=f"apex of the fan per cell: a rule ({' or '.join(APEX_RULES)}: lowest vertex index, always "
+                        "conforming, or highest valence) or a JSON file mapping cell index to apex vertex")
     p.add_argument("--subdivide", type=_split, metavar="N[xM]",
                    help="anticlastic subdivision: split every A labyrinth edge in N and B edge in M parts, then "
                         "recompute the exact reciprocal")
@@ -90,9 +92,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def _apex(text: str) -> str | dict[int, int]:
+    if text in APEX_RULES:
+        return text
+    path = Path(text)
+    if not path.is_file():
+        raise InputError(f"--apex must be {' or '.join(APEX_RULES)} or a JSON file of cell -> vertex", source=text)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return {int(k): int(v) for k, v in data.items()}
+    except (ValueError, AttributeError, TypeError):
+        raise InputError('expected a JSON object {"cell": vertex, ...}', source=text) from None
+
+
 def run(args: argparse.Namespace) -> int:
     force = example(args.example, seed=args.seed) if args.example else read_force_diagram(args.force_file)
-    opts = DesignOptions(method=args.tets, apex=args.apex, splits=args.labyrinth, seed_tet=args.seed_tet,
+    opts = DesignOptions(method=args.tets, apex=_apex(args.apex), splits=args.labyrinth, seed_tet=args.seed_tet,
                          patch=args.patch, weights=args.weights, subdivide=args.subdivide, smooth=args.smooth,
                          boundary_length=args.boundary_length, size=args.size)
     if args.smooth < 0:

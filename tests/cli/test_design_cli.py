@@ -89,3 +89,23 @@ def test_usage_errors_exit_2(tmp_path):
     assert r.returncode == 2 and "patch" in r.stderr
     assert run("--help").returncode == 0
     assert "--subdivide" in run("design", "--help").stdout
+
+
+def test_apex_file_and_bad_apex(tmp_path):
+    apex = tmp_path / "apex.json"
+    apex.write_text('{"0": 7}')
+    r = run("design", "--example", "cube", "--apex", str(apex), "--no-preview", "-o", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    tets = json.loads((tmp_path / "o" / "force.json").read_text())["tets"]
+    assert all(7 in t for t in tets)
+    r = run("design", "--example", "cube", "--apex", "nosuchrule", "-o", str(tmp_path / "p"))
+    assert r.returncode == 1 and "--apex" in r.stderr
+
+
+def test_singular_example_reports_resolution(tmp_path):
+    r = run("design", "--example", "voronoi:12", "--seed", "3", "--no-preview", "-o", str(tmp_path / "v"))
+    assert r.returncode == 0, r.stderr
+    lab = json.loads((tmp_path / "v" / "report.json").read_text())["solutions"][0]["labyrinths"]
+    assert lab["all_tets_2_2"]
+    if lab["singular_tets"]:
+        assert lab["singular"][0]["monochrome_triangles"] and lab["resolution_added_vertices"] > 0

@@ -101,3 +101,20 @@ def test_column_singularities_are_reported_and_resolved():
     assert any(s.odd_edges for s in lab.singular)
     unresolved = labyrinths(tc, 0, resolve=False)
     assert unresolved.complex is tc and not _all_2_2(tc, unresolved.colours)
+
+
+@given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=14))
+def test_reduce_monochrome_never_adds_and_keeps_the_seed(seed, cells):
+    from sfs.labyrinth import labyrinth_colouring, reduce_monochrome
+
+    tc = tetrahedralise(ex.voronoi(cells, seed=seed, relax=0))
+    adj = tet_adjacency(tc.tets)
+    raw = labyrinth_colouring(tc.tets, len(tc.vertices), 0, 0, adj)
+
+    def mono(c):
+        f = c[adj.faces]
+        return int(((f[:, 0] == f[:, 1]) & (f[:, 1] == f[:, 2])).sum())
+
+    better = reduce_monochrome(adj.faces, raw, fixed=tc.tets[0])
+    assert mono(better) <= mono(raw)
+    assert np.array_equal(better[tc.tets[0]], raw[tc.tets[0]])
