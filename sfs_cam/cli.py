@@ -9,9 +9,9 @@ from typing import Sequence
 from sfs import __version__
 from sfs.errors import SfsCamError
 
-from . import cmd_design
+from . import cmd_design, cmd_unfold
 
-COMMANDS = (cmd_design,)
+COMMANDS = (cmd_design, cmd_unfold)
 
 
 def build_parser() -> argparse.ArgumentParser:

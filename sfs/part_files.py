@@ -1,0 +1,157 @@
+"""Writing parts: ``parts.json`` (the hand-over to CAM), DXF and SVG per part, an overview.
+
+Coordinates are millimetres with every part moved so its bounding box starts at (0, 0).
+DXF is R2010 with ``$INSUNITS = 4`` and layers CUT, FOLD_VALLEY, FOLD_MOUNTAIN, SCREW and
+LABEL; SVG has the same layers as groups. All writes are atomic.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+from xml.sax.saxutils import escape
+
+import numpy as np
+
+from .fabrication import Part, Unfolding
+from .io import atomic_write, write_json
+
+__all__ = ["LAYERS", "part_record", "write_parts_json", "write_part_dxf", "write_part_svg", "write_overview",
+           "write_assembly"]
+
+#: layer → (DXF colour index, SVG colour)
+LAYERS = {
+    "CUT": (1, "#ff0000"),
+    "FOLD_VALLEY": (5, "#0000ff"),
+    "FOLD_MOUNTAIN": (3, "#00a000"),
+    "SCREW": (6, "#ff00ff"),
+    "LABEL": (7, "#000000"),
+}
+
+
+def _origin(p: Part) -> np.ndarray:
+    return p.outline.min(axis=0)
+
+
+def part_record(p: Part, hole: float) -> dict[str, Any]:
+    """One entry of ``parts.json``, in part-local millimetres."""
+    o = _origin(p)
+
+    def ring(r: np.ndarray) -> list[list[float]]:
+        return np.round(r - o, 6).tolist()
+
+    return {
+        "id": p.id,
+        "pattern": p.pattern,
+        "outline": ring(p.outline),
+        "cutouts": [ring(c) for c in p.cutouts],
+        "folds": [{"kind": f.kind, "points": ring(f.points)} for f in p.folds],
+        "screws": ring(p.screws) if len(p.screws) else [],
+        "labels": [{"text": lb.text, "at": np.round(lb.at - o, 6).tolist(), "height": lb.height} for lb in p.labels],
+        "faces": p.faces.tolist(),
+        "neighbours": p.neighbours,
+        "hole_diameter_hint": hole,
+    }
+
+
+def write_parts_json(path: str | Path, u: Unfolding, hole: float) -> None:
+    write_json(path, {"units": "mm", "parts": [part_record(p, hole) for p in u.parts]})
+
+
+def write_part_dxf(path: str | Path, p: Part, hole: float) -> None:
+    import ezdxf
+
+    doc = ezdxf.new("R2010", setup=False)
+    doc.header["$INSUNITS"] = 4
+    doc.header["$MEASUREMENT"] = 1
+    for name, (colour, _) in LAYERS.items():
+        doc.layers.add(name, color=colour)
+    msp = doc.modelspace()
+    o = _origin(p)
+    msp.add_lwpolyline((p.outline - o).tolist(), close=True, dxfattribs={"layer": "CUT"})
+    for c in p.cutouts:
+        msp.add_lwpolyline((c - o).tolist(), close=True, dxfattribs={"layer": "CUT"})
+    for f in p.folds:
+        layer = "FOLD_VALLEY" if f.kind == "valley" else "FOLD_MOUNTAIN"
+        msp.add_lwpolyline((f.points - o).tolist(), dxfattribs={"layer": layer})
+    for h in p.screws:
+        msp.add_circle((h - o).tolist(), hole / 2, dxfattribs={"layer": "SCREW"})
+    for lb in p.labels:
+        t = msp.add_text(lb.text, height=lb.height, dxfattribs={"layer": "LABEL"})
+        t.set_placement((lb.at - o).tolist(), align=ezdxf.enums.TextEntityAlignment.MIDDLE_CENTER)
+    with atomic_write(path) as fh:
+        doc.write(fh)
+
+
+def write_part_svg(path: str | Path, p: Part, hole: float) -> None:
+    o = _origin(p)
+    size = p.outline.max(axis=0) - o
+    w, h = float(size[0]), float(size[1])
+
+    def pts(r: np.ndarray) -> str:
+        q = r - o
+        return " ".join(f"{x:.4f},{h - y:.4f}" for x, y in q)
+
+    groups: dict[str, list[str]] = {k: [] for k in LAYERS}
+    for ring in (p.outline, *p.cutouts):
+        groups["CUT"].append(f'<polygon points="{pts(ring)}"/>')
+    for f in p.folds:
+        groups["FOLD_VALLEY" if f.kind == "valley" else "FOLD_MOUNTAIN"].append(f'<polyline points="{pts(f.points)}"/>')
+    for c in p.screws:
+        x, y = c - o
+        groups["SCREW"].append(f'<circle cx="{x:.4f}" cy="{h - y:.4f}" r="{hole / 2:.4f}"/>')
+    for lb in p.labels:
+        x, y = lb.at - o
+        groups["LABEL"].append(f'<text x="{x:.3f}" y="{h - y:.3f}" font-size="{lb.height:.2f}" '
+                               f'text-anchor="middle" dominant-baseline="middle" stroke="none" '
+                               f'fill="{LAYERS["LABEL"][1]}">{escape(lb.text)}</text>')
+    body = []
+    for name, items in groups.items():
+        colour = LAYERS[name][1]
+        body.append(f'<g id="{name}" inkscape:groupmode="layer" inkscape:label="{name}" fill="none" '
+                    f'stroke="{colour}" stroke-width="0.1">')
+        body.extend("  " + it for it in items)
+        body.append("</g>")
+    svg = (f'<?xml version="1.0" encoding="UTF-8"?>\n'
+           f'<svg xmlns="http://www.w3.org/2000/svg" '
+           f'xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape" '
+           f'width="{w:.3f}mm" height="{h:.3f}mm" viewBox="0 0 {w:.4f} {h:.4f}">\n'
+           f'<title>{escape(p.id)}</title>\n' + "\n".join(body) + "\n</svg>\n")
+    with atomic_write(path) as fh:
+        fh.write(svg)
+
+
+def write_overview(path: str | Path, u: Unfolding) -> None:
+    """All patterns side by side, parts shaded, creases coloured by kind, labels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    patterns = sorted({p.pattern for p in u.parts})
+    fig, axes = plt.subplots(1, len(patterns), figsize=(6 * len(patterns), 6.5), dpi=110, squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for ax, k in zip(axes[0], patterns):
+        mine = [p for p in u.parts if p.pattern == k]
+        for i, p in enumerate(mine):
+            ax.fill(*p.outline.T, color=cmap(i % 10), alpha=0.35, ec="#d00", lw=0.6)
+            for c in p.cutouts:
+                ax.fill(*c.T, color="white", ec="#d00", lw=0.4)
+            for f in p.folds:
+                ax.plot(*f.points.T, color="#1f4fd0" if f.kind == "valley" else "#16a016", lw=0.35)
+            if len(p.screws):
+                ax.plot(*p.screws.T, "o", ms=1.2, color="#b000b0")
+            ax.text(*p.labels[0].at, p.id, ha="center", va="center", fontsize=8, weight="bold")
+        ax.set_aspect("equal")
+        ax.set_title(f"pattern {k}: {len(mine)} parts (valley blue, mountain green, cut red)", fontsize=9)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png")
+    plt.close(fig)
+
+
+def write_assembly(path: str | Path, u: Unfolding) -> None:
+    """Which part joins which, with the number of bolted seam edges."""
+    write_json(path, {"parts": {p.id: {"pattern": p.pattern, "faces": len(p.faces), "joins": p.neighbours}
+                                for p in u.parts}})

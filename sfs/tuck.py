@@ -1,0 +1,367 @@
+"""Flattening a disk pattern with tucking molecules (Tachi's Origamizer layout).
+
+Every face of a pattern is placed by a planar rigid motion of its isometric frame
+(rotation φ_f, translation t_f). Across every tucked edge (u, v) between faces f and g the
+two copies of the edge must be mirror images: then the strip between them is an isosceles
+trapezoid — the edge-tucking molecule (ETM) — whose valley crease on the mirror axis brings
+the copies together when folded. Two linear steps solve it exactly:
+
+1. **Angles.** With θ_e the angle from f's copy to g's copy, φ_g − φ_f = θ_e + a_f − a_g
+   (a = the edge's angle in each frame). Going around an interior vertex the rotations
+   must close, which is one linear equation per interior vertex: Σ ±θ = 2π − Σα up to
+   sign (the angle defect). The θ of least Σ (L θ)² meeting them is one sparse solve.
+2. **Widths.** With the rotations fixed, the mirror condition (U_g − U_f) · m = 0 (m the
+   bisector of the copies) is linear in the translations, and so are the widths of the
+   ETM at both ends. A sparse LP minimises the ETM area Σ L (w_u + w_v) / 2 subject to
+   both widths ≥ the minimum tuck width (room for the screw holes).
+
+The polygon left at an interior vertex — the vertex-tucking molecule (VTM) — is closed by
+construction; it must be simple and convex, and nothing may overlap: both are checked.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from .errors import GeometryError
+from .polymesh import PolyTopology
+from .surface import Surface, face_corners
+
+__all__ = ["PatternLayout", "NeedsCut", "flatten_pattern", "rot"]
+
+
+class NeedsCut(GeometryError):
+    """The layout failed around these vertices; cutting toward them may fix it."""
+
+    def __init__(self, message: str, vertices: list[int]):
+        super().__init__(message)
+        self.vertices = vertices
+
+
+def rot(phi: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) rotation matrices."""
+    c, s = np.cos(phi), np.sin(phi)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+@dataclass(frozen=True)
+class PatternLayout:
+    """A flattened pattern.
+
+    faces : (f,) int — surface face ids
+    phi : (f,) float, t : (f, 2) float — pose of each face frame
+    flat : (Σ k, 2) float — every corner of the surface placed (rows of other faces unused)
+    tucks : (m,) int — tucked edge ids; tuck_faces (m, 2) the faces f, g; tuck_uv (m, 2)
+        the edge's vertices as f traverses it
+    etm : (m, 4, 2) float — U_f, V_f, V_g, U_g
+    theta : (m,) float — signed angle between the copies at u; around an interior vertex
+        the signed sum is the angle defect 2π − Σα
+    widths : (m, 2) float — ETM width at u and at v
+    vtms : interior vertex id → (k, 2) polygon
+    vertex_defect : interior vertex id → (signed Σθ around it, 2π − Σα)
+    """
+
+    faces: np.ndarray
+    phi: np.ndarray
+    t: np.ndarray
+    flat: np.ndarray
+    tucks: np.ndarray
+    tuck_faces: np.ndarray
+    tuck_uv: np.ndarray
+    etm: np.ndarray
+    theta: np.ndarray
+    widths: np.ndarray
+    vtms: dict[int, np.ndarray]
+    vertex_defect: dict[int, tuple[float, float]]
+
+    def face_polygon(self, surface: Surface, f: int) -> np.ndarray:
+        a, b = surface.face_offsets[f], surface.face_offsets[f + 1]
+        return self.flat[a:b]
+
+
+def _edge_corners(topo: PolyTopology, s: Surface, tucks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each tucked edge: the corner starting it in face f (u → v) and in face g (v → u)."""
+    ce = topo.corner_edge
+    fv = s.face_vertices
+    e0 = topo.edges[tucks, 0]
+    order = np.argsort(ce, kind="stable")
+    starts = np.searchsorted(ce[order], tucks)
+    c1, c2 = order[starts], order[starts + 1]
+    # f is the face traversing the edge from its lower vertex
+    first_is_f = fv[c1] == e0
+    cf = np.where(first_is_f, c1, c2)
+    cg = np.where(first_is_f, c2, c1)
+    return cf, cg
+
+
+def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np.ndarray,
+                    min_width: float, max_turn: float = np.radians(60),
+                    fan_gap: float = np.radians(10)) -> PatternLayout:
+    """Lay a disk pattern flat with ETMs of at least ``min_width`` (see module docstring).
+
+    Raises :class:`NeedsCut` (naming the vertices) when a VTM comes out non-convex or a
+    tuck would need to turn by ``max_turn`` or more: the pattern needs more cuts there.
+    """
+    face, nxt, _ = face_corners(s.face_offsets)
+    fv = s.face_vertices
+    loc = topo.local
+    nf_all = len(topo.areas)
+    idx = np.full(nf_all, -1)
+    idx[faces] = np.arange(len(faces))
+    m = len(tucks)
+    cf, cg = _edge_corners(topo, s, tucks)
+    ff, gg = face[cf], face[cg]
+    u, v = fv[cf], fv[nxt[cf]]
+    pf_u, pf_v = loc[cf], loc[nxt[cf]]
+    pg_v, pg_u = loc[cg], loc[nxt[cg]]
+    af = np.arctan2(*(pf_v - pf_u)[:, ::-1].T)
+    ag = np.arctan2(*(pg_v - pg_u)[:, ::-1].T)
+    delta = af - ag
+    length = np.linalg.norm(pf_v - pf_u, axis=1)
+
+    # interior vertices: every face and edge around them is in the pattern and tucked
+    tucked = np.zeros(len(topo.edges), dtype=bool)
+    tucked[tucks] = True
+    in_pat = np.zeros(nf_all, dtype=bool)
+    in_pat[faces] = True
+    nv = len(s.vertices)
+    corners_at = np.bincount(fv, minlength=nv)
+    pat_corners = np.bincount(fv, weights=in_pat[face], minlength=nv)
+    side_tucked = np.bincount(fv, weights=tucked[topo.corner_edge] & in_pat[face], minlength=nv)
+    boundary_v = np.zeros(nv, dtype=bool)
+    be = topo.edges[topo.edge_faces[:, 1] < 0]
+    boundary_v[be.ravel()] = True
+    interior = (corners_at > 0) & (pat_corners == corners_at) & (side_tucked == corners_at) & ~boundary_v
+    iv = np.flatnonzero(interior)
+
+    # step 1: angles, by an LP over the fans of faces around every vertex
+    theta, iv, cw, pos, violated = _tuck_angles(s, topo, face, nxt, in_pat, tucked, tucks, cf, cg, length,
+                                                interior, max_turn, fan_gap)
+    if violated:
+        raise NeedsCut(f"the faces around vertices {violated[:8]} cannot close or open flat with tucks "
+                       f"under {np.degrees(max_turn):.0f} degrees: the pattern needs more cuts there", violated)
+
+    # rotations along a spanning tree of tucked edges
+    phi = np.full(len(faces), np.nan)
+    nb: list[list[tuple[int, int, float]]] = [[] for _ in faces]
+    for k in range(m):
+        a, c = idx[ff[k]], idx[gg[k]]
+        step = theta[k] + delta[k]
+        nb[a].append((c, k, step))
+        nb[c].append((a, k, -step))
+    phi[0] = 0.0
+    q = deque([0])
+    while q:
+        a = q.popleft()
+        for c, _, step in nb[a]:
+            if np.isnan(phi[c]):
+                phi[c] = phi[a] + step
+                q.append(c)
+    if np.isnan(phi).any():
+        raise GeometryError("pattern is not connected through its tucks")
+    R = rot(phi)
+    Rf, Rg = R[idx[ff]], R[idx[gg]]
+    df = np.einsum("kij,kj->ki", Rf, pf_v - pf_u)
+    dg = np.einsum("kij,kj->ki", Rg, pg_v - pg_u)
+    mdir = df / np.linalg.norm(df, axis=1)[:, None] + dg / np.linalg.norm(dg, axis=1)[:, None]
+    mdir /= np.linalg.norm(mdir, axis=1)[:, None]
+    ndir = np.stack([mdir[:, 1], -mdir[:, 0]], axis=1)
+    right_f = np.stack([df[:, 1], -df[:, 0]], axis=1)
+    ndir *= np.sign(np.einsum("ij,ij->i", ndir, right_f))[:, None]
+
+    # step 2: translations by LP. x = t flattened (2 per face); face 0 fixed at the origin
+    F = len(faces)
+    ru = np.einsum("kij,kj->ki", Rg, pg_u) - np.einsum("kij,kj->ki", Rf, pf_u)
+    rv = np.einsum("kij,kj->ki", Rg, pg_v) - np.einsum("kij,kj->ki", Rf, pf_v)
+
+    def diff_rows(direction: np.ndarray) -> sp.csr_matrix:
+        rows = np.repeat(np.arange(m), 4)
+        cols = np.stack([2 * idx[gg], 2 * idx[gg] + 1, 2 * idx[ff], 2 * idx[ff] + 1], axis=1).ravel()
+        vals = np.stack([direction[:, 0], direction[:, 1], -direction[:, 0], -direction[:, 1]], axis=1).ravel()
+        return sp.csr_matrix((vals, (rows, cols)), shape=(m, 2 * F))
+
+    Gm = diff_rows(mdir)
+    Gn = diff_rows(ndir)
+    cu = np.einsum("ij,ij->i", ru, ndir)
+    cv = np.einsum("ij,ij->i", rv, ndir)
+    a_eq = Gm
+    b_eq = -np.einsum("ij,ij->i", ru, mdir)
+    a_ub = sp.vstack([-Gn, -Gn], format="csr")
+    b_ub = np.concatenate([cu - min_width, cv - min_width])
+    cost = np.asarray(Gn.T @ length).ravel()
+    bounds = [(0.0, 0.0), (0.0, 0.0)] + [(None, None)] * (2 * F - 2)
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if res.status != 0:
+        raise GeometryError(f"no tuck widths satisfy the pattern ({res.message})")
+    t = res.x.reshape(F, 2)
+    # place every corner of the pattern's faces
+    flat = np.zeros((len(fv), 2))
+    pc = np.flatnonzero(in_pat[face])
+    fi = idx[face[pc]]
+    flat[pc] = np.einsum("kij,kj->ki", R[fi], loc[pc]) + t[fi]
+    U_f, V_f = flat[cf], flat[nxt[cf]]
+    V_g, U_g = flat[cg], flat[nxt[cg]]
+    etm = np.stack([U_f, V_f, V_g, U_g], axis=1)
+    wu = np.einsum("ij,ij->i", U_g - U_f, ndir)
+    wv = np.einsum("ij,ij->i", V_g - V_f, ndir)
+
+    vtms: dict[int, np.ndarray] = {}
+    defects: dict[int, tuple[float, float]] = {}
+    # corner angles of the 3D faces
+    p = s.vertices
+    e1 = p[fv[nxt]] - p[fv]
+    prv = np.empty_like(nxt)
+    prv[nxt] = np.arange(len(nxt))
+    e0 = p[fv[prv]] - p[fv]
+    ang = np.mod(np.arctan2(np.einsum("ij,ij->i", np.cross(e1, e0), topo.normals[face]),
+                            np.einsum("ij,ij->i", e0, e1)), 2 * np.pi)
+    bad_vtm = []
+    for w in iv.tolist():
+        cs = cw[fv[cw] == w]
+        # walk around w: from corner c cross its outgoing edge into the other face
+        order = [int(cs[0])]
+        by_face = {int(face[c]): int(c) for c in cs}
+        for _ in range(len(cs) - 1):
+            k = pos[topo.corner_edge[order[-1]]]
+            other = gg[k] if cf[k] == order[-1] else ff[k]
+            order.append(by_face[int(other)])
+        poly = flat[order]
+        vtms[w] = poly
+        ks = pos[topo.corner_edge[order]]
+        sgn = np.where(cf[ks] == np.array(order), 1.0, -1.0)
+        defects[w] = (float((sgn * theta[ks]).sum()), float(2 * np.pi - ang[cs].sum()))
+        if not _convex(poly):
+            bad_vtm.append(w)
+    if bad_vtm:
+        raise NeedsCut(f"vertex-tucking molecules at vertices {bad_vtm[:8]} are not convex: "
+                       "the pattern needs more cuts there", bad_vtm)
+    # report θ with the sign of the closure formula Σθ = 2π − Σα
+    return PatternLayout(faces, phi, t, flat, tucks, np.stack([ff, gg], axis=1), np.stack([u, v], axis=1),
+                         etm, -theta, np.stack([wu, wv], axis=1), vtms,
+                         {w: (-a, b) for w, (a, b) in defects.items()})
+
+
+def _tuck_angles(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray, in_pat: np.ndarray,
+                 tucked: np.ndarray, tucks: np.ndarray, cf: np.ndarray, cg: np.ndarray, length: np.ndarray,
+                 interior: np.ndarray, max_turn: float, fan_gap: float):
+    """θ per tuck: Σ L|θ| least subject to, at every vertex, each fan of faces joined by
+    tucks spanning exactly 2π when it closes (interior vertex) and at most 2π − gap when it
+    is open. Elastic: violations are paid for and reported as the vertices to cut at.
+
+    The span of a fan is Σα − Σ s·θ (α the 3D corner angles, s the side the walk crosses).
+    """
+    fv = s.face_vertices
+    m = len(tucks)
+    pos = np.full(len(topo.edges), -1)
+    pos[tucks] = np.arange(m)
+    # corner angles
+    p = s.vertices
+    prv = np.empty_like(nxt)
+    prv[nxt] = np.arange(len(nxt))
+    e1, e0 = p[fv[nxt]] - p[fv], p[fv[prv]] - p[fv]
+    # interior corner angle in (0, 2π): reflex corners of non-convex faces count as such
+    turn = np.einsum("ij,ij->i", np.cross(e1, e0), topo.normals[face])
+    alpha = np.mod(np.arctan2(turn, np.einsum("ij,ij->i", e0, e1)), 2 * np.pi)
+    corners = np.flatnonzero(in_pat[face])
+    succ = np.full(len(fv), -1)
+    out_k = pos[topo.corner_edge[corners]]
+    has = out_k >= 0
+    c, k = corners[has], out_k[has]
+    succ[c] = np.where(cf[k] == c, nxt[cg[k]], nxt[cf[k]])
+    pred = np.full(len(fv), -1)
+    pred[succ[c]] = c
+    rows_eq, rows_ub = [], []  # (vertex, corners, crossed tucks with signs)
+    seen = np.zeros(len(fv), dtype=bool)
+    for start in corners.tolist():
+        if seen[start] or pred[start] >= 0:
+            continue
+        chain = [start]
+        seen[start] = True
+        while succ[chain[-1]] >= 0:
+            chain.append(int(succ[chain[-1]]))
+            seen[chain[-1]] = True
+        if len(chain) > 1:
+            rows_ub.append((int(fv[start]), chain[:], chain[:-1]))
+    for start in corners.tolist():  # what is left are closed cycles
+        if seen[start]:
+            continue
+        chain = [start]
+        seen[start] = True
+        while not seen[succ[chain[-1]]]:
+            chain.append(int(succ[chain[-1]]))
+            seen[chain[-1]] = True
+        rows_eq.append((int(fv[start]), chain[:], chain[:]))
+
+    def row(cross: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        ks = pos[topo.corner_edge[cross]]
+        sg = np.where(cf[ks] == np.array(cross), 1.0, -1.0)
+        return ks, sg
+
+    n_eq, n_ub = len(rows_eq), len(rows_ub)
+    # variables: θ+ (m), θ- (m), slack_eq+ (n_eq), slack_eq- (n_eq), slack_ub (n_ub), τ ≥ |θ|
+    # cost: violations first, then the largest turn (so turning spreads), then Σ L|θ|
+    nvar = 2 * m + 2 * n_eq + n_ub + 1
+    lsum = float(length.sum() or 1.0)
+    big = 1e6 * lsum
+    cost = np.concatenate([length, length, np.full(2 * n_eq + n_ub, big), [1e2 * lsum]])
+    A_eq = sp.lil_matrix((n_eq, nvar))
+    b_eq = np.zeros(n_eq)
+    for r, (_, chain, cross) in enumerate(rows_eq):
+        ks, sg = row(cross)
+        for kk, ss in zip(ks, sg):  # Σα − Σ s θ = 2π
+            A_eq[r, kk] += -ss
+            A_eq[r, m + kk] += ss
+        A_eq[r, 2 * m + r] = 1.0
+        A_eq[r, 2 * m + n_eq + r] = -1.0
+        b_eq[r] = 2 * np.pi - alpha[chain].sum()
+    A_ub = sp.lil_matrix((n_ub, nvar))
+    b_ub = np.zeros(n_ub)
+    for r, (_, chain, cross) in enumerate(rows_ub):
+        ks, sg = row(cross)
+        for kk, ss in zip(ks, sg):  # Σα − Σ s θ ≤ 2π − gap
+            A_ub[r, kk] += -ss
+            A_ub[r, m + kk] += ss
+        A_ub[r, 2 * m + 2 * n_eq + r] = -1.0
+        b_ub[r] = 2 * np.pi - fan_gap - alpha[chain].sum()
+    bounds = [(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (2 * n_eq + n_ub + 1)
+    # θ+ + θ- - τ <= 0 for every tuck
+    tau = sp.csr_matrix((np.concatenate([np.ones(2 * m), -np.ones(m)]),
+                         (np.concatenate([np.arange(m), np.arange(m), np.arange(m)]),
+                          np.concatenate([np.arange(m), m + np.arange(m), np.full(m, nvar - 1)]))), shape=(m, nvar))
+    theta = np.zeros(m)
+    violated: list[int] = []
+    if n_eq + n_ub:
+        a_ub = sp.vstack([A_ub.tocsr(), tau], format="csr")
+        res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate([b_ub, np.zeros(m)]),
+                      A_eq=A_eq.tocsr() if n_eq else None, b_eq=b_eq if n_eq else None,
+                      bounds=bounds, method="highs")
+        if res.status != 0:
+            raise GeometryError(f"tuck angle LP failed: {res.message}")
+        x = res.x
+        theta = x[:m] - x[m:2 * m]
+        slack_eq = x[2 * m:2 * m + n_eq] + x[2 * m + n_eq:2 * m + 2 * n_eq]
+        slack_ub = x[2 * m + 2 * n_eq:2 * m + 2 * n_eq + n_ub]
+        tol = 1e-9
+        violated = sorted({rows_eq[i][0] for i in np.flatnonzero(slack_eq > tol)}
+                          | {rows_ub[i][0] for i in np.flatnonzero(slack_ub > tol)})
+    iv = np.flatnonzero(interior)
+    cw = np.flatnonzero(interior[fv] & in_pat[face])
+    return theta, iv, cw, pos, violated
+
+
+def _convex(poly: np.ndarray) -> bool:
+    """Strictly convex simple polygon (either orientation); degenerate sides tolerated."""
+    d = np.roll(poly, -1, axis=0) - poly
+    cross = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
+    scale = float(np.abs(cross).max(initial=0.0)) or 1.0
+    nz = cross[np.abs(cross) > 1e-9 * scale]
+    if len(nz) == 0:
+        return True
+    same = np.all(nz > 0) or np.all(nz < 0)
+    turning = np.arctan2(cross, np.einsum("ij,ij->i", d, np.roll(d, -1, axis=0))).sum()
+    return bool(same and abs(abs(turning) - 2 * np.pi) < 1e-6)

@@ -1,0 +1,154 @@
+"""Patterns and parts: the oracles of oracles.md → "Patterns and parts"."""
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from sfs import examples as ex
+from sfs.errors import InputError
+from sfs.fabrication import UnfoldOptions, etm_holes, unfold
+from sfs.labyrinth import labyrinths
+from sfs.reciprocal import reciprocal
+from sfs.surface import Surface, shellular_surface
+from sfs.tets import tetrahedralise
+from sfs.tuck import _convex
+
+
+def saddle(n=12, size=600.0, k=0.0015, holes=()):
+    """z = k (x² − y²) on a grid: a translational surface, so every quad is planar."""
+    xs = np.linspace(-size / 2, size / 2, n + 1)
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    V = np.stack([X.ravel(), Y.ravel(), (k * (X ** 2 - Y ** 2)).ravel()], 1)
+    faces = [[i * (n + 1) + j, (i + 1) * (n + 1) + j, (i + 1) * (n + 1) + j + 1, i * (n + 1) + j + 1]
+             for i in range(n) for j in range(n) if (i, j) not in set(holes)]
+    return Surface(V, np.concatenate(faces), np.arange(0, 4 * len(faces) + 1, 4), np.full((len(faces), 2), -1), 0)
+
+
+def sfs_surface(scale=400.0):
+    lab = labyrinths(tetrahedralise(ex.lattice(2, 2, 1)))
+    form, _ = reciprocal(lab.complex, size=scale)
+    return shellular_surface(lab.complex, lab.colours, form)
+
+
+@pytest.fixture(scope="module")
+def hp():
+    s = saddle()
+    return s, unfold(s, UnfoldOptions(patterns=4, parts=7))
+
+
+def test_counts_and_limits(hp):
+    s, u = hp
+    assert len(u.patterns) == 4 and len(u.parts) == 28
+    assert sorted(np.concatenate([p.faces for p in u.parts]).tolist()) == list(range(s.n_faces))
+    for rp in u.report["patterns"]:
+        assert rp["fits"]
+    assert u.report["hole_problems"] == []
+    assert u.report["material_overhead"] > 0
+
+
+def test_faces_congruent_and_positive(hp):
+    s, u = hp
+    fo, fv = s.face_offsets, s.face_vertices
+    for lay in u.patterns:
+        for f in lay.faces.tolist():
+            P = lay.flat[fo[f]:fo[f + 1]]
+            Q = s.vertices[fv[fo[f]:fo[f + 1]]]
+            dP = np.linalg.norm(P[:, None] - P[None], axis=2)
+            dQ = np.linalg.norm(Q[:, None] - Q[None], axis=2)
+            assert np.abs(dP - dQ).max() < 1e-9
+            x, y = P.T
+            assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0
+
+
+def test_etms_are_isosceles_trapezoids(hp):
+    s, u = hp
+    for lay in u.patterns:
+        q = lay.etm
+        Uf, Vf, Vg, Ug = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        L = np.linalg.norm(s.vertices[lay.tuck_uv[:, 1]] - s.vertices[lay.tuck_uv[:, 0]], axis=1)
+        assert np.allclose(np.linalg.norm(Vf - Uf, axis=1), L) and np.allclose(np.linalg.norm(Vg - Ug, axis=1), L)
+        bu, bv = Ug - Uf, Vg - Vf
+        cross = bu[:, 0] * bv[:, 1] - bu[:, 1] * bv[:, 0]
+        assert np.abs(cross).max() < 1e-7 * (np.linalg.norm(bu, axis=1) * np.linalg.norm(bv, axis=1)).max()
+        assert np.allclose(np.linalg.norm(Vg - Uf, axis=1), np.linalg.norm(Vf - Ug, axis=1))
+        axis = (Vf + Vg) / 2 - (Uf + Ug) / 2
+        assert np.abs(np.einsum("ij,ij->i", axis, bu)).max() < 1e-7 * np.abs(axis).max() * np.abs(bu).max()
+        assert lay.widths.min() >= u.report["tuck_width_mm"] - 1e-7
+
+
+def test_angle_closure_and_convex_vtms(hp):
+    _, u = hp
+    n = 0
+    for lay in u.patterns:
+        for w, (theta_sum, defect) in lay.vertex_defect.items():
+            assert theta_sum == pytest.approx(defect, abs=1e-9)
+            assert _convex(lay.vtms[w])
+            n += 1
+    assert n > 0
+
+
+def test_no_overlap(hp):
+    s, u = hp
+    for k in range(1, 5):
+        polys = [p.polygon for p in u.parts if p.pattern == k]
+        assert unary_union(polys).area == pytest.approx(sum(p.area for p in polys), rel=1e-9)
+        assert all(p.is_valid for p in polys)
+
+
+def test_screws_mirrored_and_seams_matched(hp):
+    _, u = hp
+    for lay in u.patterns:
+        for q in lay.etm:
+            a, b = etm_holes(q)
+            Um, Vm = (q[0] + q[3]) / 2, (q[1] + q[2]) / 2
+            ax = (Vm - Um) / np.linalg.norm(Vm - Um)
+            rel = a - Um
+            mirrored = Um + 2 * np.dot(rel, ax) * ax - rel
+            assert np.allclose(mirrored, b)
+    by_id = {p.id: p for p in u.parts}
+    for p in u.parts:
+        for other, n in p.neighbours.items():
+            assert by_id[other].neighbours.get(p.id) == n
+
+
+def test_fold_back(hp):
+    _, u = hp
+    assert u.report["fold_back_max_deviation_mm"] < 1e-6
+
+
+def test_saddle_with_holes():
+    s = saddle(10, 500.0, holes=[(3, 3), (6, 6), (6, 2)])
+    u = unfold(s, UnfoldOptions(patterns=4, parts=5))
+    assert sorted(np.concatenate([p.faces for p in u.parts]).tolist()) == list(range(s.n_faces))
+    assert u.report["fold_back_max_deviation_mm"] < 1e-6
+    for lay in u.patterns:
+        for w, (a, b) in lay.vertex_defect.items():
+            assert a == pytest.approx(b, abs=1e-9)
+
+
+def test_design_core_surface_unfolds():
+    s = sfs_surface()
+    u = unfold(s, UnfoldOptions(patterns=4, parts=3, max_size=(3000, 3000)))
+    assert u.report["fold_back_max_deviation_mm"] < 1e-6
+    for p in u.parts:
+        assert p.polygon.is_valid
+
+
+def test_bad_inputs_named():
+    s = saddle(4, 200.0)
+    v = s.vertices.copy()
+    v[6, 2] += 5.0  # lift one vertex: its four quads stop being planar
+    bent = Surface(v, s.face_vertices, s.face_offsets, s.face_source, 0)
+    with pytest.raises(InputError, match="non-planar") as exc:
+        unfold(bent, source="bent.obj")
+    assert "bent.obj" in str(exc.value) and "faces" in str(exc.value)
+    big = saddle(2, 3000.0, k=0.0)
+    with pytest.raises(InputError, match="limit"):
+        unfold(big)
+    # an edge on three faces
+    fv = np.concatenate([s.face_vertices, [6, 7, 24]])  # 6-7 is an interior edge of the grid
+    fo = np.concatenate([s.face_offsets, [s.face_offsets[-1] + 3]])
+    nm = Surface(s.vertices, fv, fo, np.full((len(fo) - 1, 2), -1), 0)
+    with pytest.raises(InputError, match="non-manifold"):
+        unfold(nm)
