@@ -174,6 +174,17 @@ def _layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: U
             rounds += 1
             if rounds > opts.max_cut_rounds or not exc.vertices:
                 raise GeometryError(f"{exc} (faces {faces[:12].tolist()}{' ...' if len(faces) > 12 else ''})") from None
+            dist, _ = _pattern_boundary_distance(topo, s, faces, tucked)
+            if len(faces) > 1 and not any(dist.get(int(w), 0) > 0 for w in exc.vertices):
+                # only boundary vertices fail: the region is too curved to lie flat in one
+                # piece, so halve it (balanced, compact) rather than peel faces off
+                allowed = np.zeros(len(topo.edges), dtype=bool)
+                allowed[tucked] = True
+                halves = partition_faces(topo, 2, faces=faces, allowed_edges=allowed)
+                out = []
+                for h in range(2):
+                    out += _layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts)
+                return out
             cut = _cuts_for(topo, s, faces, tucked, exc.vertices)
             if not cut:
                 raise GeometryError(f"{exc}; no tucked edge left to cut (faces {faces[:12].tolist()})") from None

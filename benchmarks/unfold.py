@@ -1,0 +1,69 @@
+"""Speed and material of the unfolding: a ~2,000-face SFS into 4 patterns × 7 parts.
+
+The SFS is the design core's surface of a 6×5×3 block lattice after one Catmull–Clark
+level is *not* used (its faces are not planar); instead the anticlastic subdivision keeps
+every face planar. The size limit is relaxed: this measures time per stage and the
+material overhead (ETM area / face area), the target being under 60 s on this machine.
+
+Run: python benchmarks/unfold.py [--faces N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sfs import examples  # noqa: E402
+from sfs.fabrication import UnfoldOptions, unfold  # noqa: E402
+from sfs.labyrinth import labyrinths  # noqa: E402
+from sfs.reciprocal import reciprocal  # noqa: E402
+from sfs.surface import shellular_surface  # noqa: E402
+from sfs.tets import tetrahedralise  # noqa: E402
+
+
+def sfs_with_faces(target: int, size_mm: float):
+    n = 2
+    while True:
+        lab = labyrinths(tetrahedralise(examples.lattice(n + 2, n + 1, n)), split=0)
+        form, _ = reciprocal(lab.complex, size=size_mm)
+        s = shellular_surface(lab.complex, lab.colours, form)
+        if s.n_faces >= target or n > 12:
+            return s
+        n += 1
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--faces", type=int, default=2000)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    s = sfs_with_faces(args.faces, size_mm=6000.0)
+    print(f"surface: {s.n_faces} faces ({time.perf_counter() - t0:.1f} s to design)")
+    stages: dict[str, float] = {}
+    last = [time.perf_counter(), None]
+
+    def progress(name: str) -> None:
+        now = time.perf_counter()
+        if last[1] is not None:
+            stages[last[1]] = stages.get(last[1], 0.0) + now - last[0]
+        last[0], last[1] = now, name.split(" pattern")[0]
+
+    t1 = time.perf_counter()
+    u = unfold(s, UnfoldOptions(patterns=4, parts=7, max_size=(1e6, 1e6)), progress=progress)
+    progress("end")
+    total = time.perf_counter() - t1
+    for name, dt in stages.items():
+        print(f"  {name:<10} {dt:7.2f} s")
+    r = u.report
+    print(f"unfold total {total:.2f} s (target < 60 s): {len(r['patterns'])} patterns "
+          f"(4 asked), {len(r['parts'])} parts")
+    print(f"material overhead {r['material_overhead']:.1%}, fold-back deviation "
+          f"{r['fold_back_max_deviation_mm']:.1e} mm, closure residual {r['closure_residual_max']:.1e} rad")
+
+
+if __name__ == "__main__":
+    main()
