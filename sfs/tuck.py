@@ -195,9 +195,13 @@ def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np
     b_ub = np.concatenate([cu - min_width, cv - min_width])
     cost = np.asarray(Gn.T @ length).ravel()
     bounds = [(0.0, 0.0), (0.0, 0.0)] + [(None, None)] * (2 * F - 2)
-    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if res.status != 0:
-        raise GeometryError(f"no tuck widths satisfy the pattern ({res.message})")
+    for method in ("highs-ds", "highs-ipm"):
+        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method=method)
+        if res.status == 0:
+            break
+    else:
+        raise NeedsCut(f"no tuck widths satisfy the pattern ({res.message})",
+                       sorted({int(x) for x in topo.edges[tucks].ravel()}))
     t = res.x.reshape(F, 2)
     # place every corner of the pattern's faces
     flat = np.zeros((len(fv), 2))
@@ -304,11 +308,13 @@ def _tuck_angles(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarr
 
     n_eq, n_ub = len(rows_eq), len(rows_ub)
     # variables: θ+ (m), θ- (m), slack_eq+ (n_eq), slack_eq- (n_eq), slack_ub (n_ub), τ ≥ |θ|
-    # cost: violations first, then the largest turn (so turning spreads), then Σ L|θ|
+    # cost: violations first, then the largest width growth (so turning spreads), then material
     nvar = 2 * m + 2 * n_eq + n_ub + 1
     lsum = float(length.sum() or 1.0)
     big = 1e6 * lsum
-    cost = np.concatenate([length, length, np.full(2 * n_eq + n_ub, big), [1e2 * lsum]])
+    # material: a tuck turning by θ grows by about L·θ over its length L, costing L²θ/2
+    area = length ** 2
+    cost = np.concatenate([area, area, np.full(2 * n_eq + n_ub, big), [1e2 * float(area.sum() or 1.0) / lsum]])
     A_eq = sp.lil_matrix((n_eq, nvar))
     b_eq = np.zeros(n_eq)
     for r, (_, chain, cross) in enumerate(rows_eq):
@@ -329,8 +335,8 @@ def _tuck_angles(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarr
         A_ub[r, 2 * m + 2 * n_eq + r] = -1.0
         b_ub[r] = 2 * np.pi - fan_gap - alpha[chain].sum()
     bounds = [(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (2 * n_eq + n_ub + 1)
-    # θ+ + θ- - τ <= 0 for every tuck
-    tau = sp.csr_matrix((np.concatenate([np.ones(2 * m), -np.ones(m)]),
+    # L (θ+ + θ-) - τ <= 0 for every tuck: τ is the largest width growth
+    tau = sp.csr_matrix((np.concatenate([length, length, -np.ones(m)]),
                          (np.concatenate([np.arange(m), np.arange(m), np.arange(m)]),
                           np.concatenate([np.arange(m), m + np.arange(m), np.full(m, nvar - 1)]))), shape=(m, nvar))
     theta = np.zeros(m)
