@@ -1,0 +1,1 @@
+"""cam — from parts to laser jobs: profiles, perforation, kerf, nesting, cut order, G-code."""

@@ -1,0 +1,172 @@
+"""GRBL laser G-code from a toolpath, its run-time estimate, and a re-parser for checks.
+
+Laser mode: ``G21 G90``, ``M4`` (dynamic power: off whenever the head is not moving)
+with ``S`` scaled to the machine's ``$30``; ``G0`` for travel (never fires); ``S0`` through
+perforation bridges so the head keeps moving; ``M8``/``M9`` for air assist; ``M5`` at the
+end. ASCII only, every line at most 79 characters; a comment line ``; contour N kind part``
+before every contour lets a streamer resume there (comments are stripped before sending).
+
+The estimate follows GRBL's planner: trapezoidal blocks with the machine's acceleration,
+junction speeds from the junction deviation, forward and backward passes.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from sfs.errors import InputError
+
+from .profiles import MachineProfile, MaterialProfile
+from .toolpath import Toolpath
+
+__all__ = ["Move", "gcode_lines", "parse_gcode", "motion_time", "estimate_gcode_time", "MAX_LINE"]
+
+MAX_LINE = 79
+JUNCTION_DEVIATION = 0.01  # mm, GRBL's $11 default
+
+
+@dataclass(frozen=True)
+class Move:
+    """One linear move: rapid (G0) or feed (G1) with the laser power it fires at."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    rapid: bool
+    feed: float  # mm/min
+    power: float  # S value (0 for off)
+
+
+def _fmt(v: float) -> str:
+    s = f"{v:.3f}".rstrip("0").rstrip(".")
+    return "0" if s in ("-0", "") else s
+
+
+def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile, sheet_size: tuple[float, float],
+                title: str = "") -> list[str]:
+    """G-code for one sheet. Raises :class:`InputError` when anything leaves the bed."""
+    bw, bh = machine.bed_width, machine.bed_height
+    if sheet_size[0] > bw + 1e-9 or sheet_size[1] > bh + 1e-9:
+        raise InputError(f"a {sheet_size[0]:g} x {sheet_size[1]:g} mm sheet does not fit the "
+                         f"{bw:g} x {bh:g} mm bed of {machine.name}")
+    for c in tp.contours:
+        if c.points.min() < -1e-9 or c.points[:, 0].max() > bw + 1e-9 or c.points[:, 1].max() > bh + 1e-9:
+            raise InputError(f"a contour of part {c.part} leaves the {bw:g} x {bh:g} mm bed")
+    ops = {"cut": material.cut, "perforate": material.perforate, "engrave": material.engrave}
+    out = [f"; sfs-cam job {title}".rstrip()[:MAX_LINE], f"; material {material.name}, machine {machine.name}"[:MAX_LINE],
+           "G21 G90 G17", "G0 X0 Y0", "M4 S0"]
+    air = False
+    feed_now = None
+    for n, c in enumerate(tp.contours):
+        op = ops[c.op]
+        s_val = int(round(op.power / 100.0 * machine.max_s))
+        feed = min(op.speed, machine.max_feed)
+        want_air = op.air and machine.air_assist
+        if want_air != air:
+            out.append("M8" if want_air else "M9")
+            air = want_air
+        out.append(f"; contour {n} {c.kind} {c.part}"[:MAX_LINE])
+        pts = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
+        off = c.segments_off if c.segments_off is not None else np.zeros(len(pts) - 1, dtype=bool)
+        for _ in range(op.passes):
+            out.append(f"G0 X{_fmt(pts[0, 0])} Y{_fmt(pts[0, 1])}")
+            for k in range(1, len(pts)):
+                s_k = 0 if off[k - 1] else s_val
+                line = f"G1 X{_fmt(pts[k, 0])} Y{_fmt(pts[k, 1])} S{s_k}"
+                if feed_now != feed:
+                    line += f" F{_fmt(feed)}"
+                    feed_now = feed
+                out.append(line)
+    if air:
+        out.append("M9")
+    out += ["M5", "G0 X0 Y0", "M2"]
+    for ln in out:
+        if len(ln) > MAX_LINE or not ln.isascii():
+            raise InputError(f"G-code line is not plain ASCII of at most {MAX_LINE} characters: {ln[:40]!r}")
+    return out
+
+
+_WORD = re.compile(r"([A-Z])\s*(-?\d+(?:\.\d*)?|-?\.\d+)")
+
+
+def parse_gcode(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Move]:
+    """Moves of a G-code program (absolute mm, G0/G1, laser mode M3/M4/M5 and S)."""
+    x, y = start
+    feed, s_val, laser_on, mode = 0.0, 0.0, False, "G0"
+    moves: list[Move] = []
+    for raw in lines:
+        line = raw.split(";", 1)[0]
+        line = re.sub(r"\(.*?\)", "", line).strip().upper()
+        if not line:
+            continue
+        words = _WORD.findall(line)
+        nx, ny = x, y
+        for letter, val in words:
+            v = float(val)
+            if letter == "G" and v in (0, 1):
+                mode = f"G{int(v)}"
+            elif letter == "M" and v in (3, 4):
+                laser_on = True
+            elif letter == "M" and v == 5:
+                laser_on = False
+            elif letter == "S":
+                s_val = v
+            elif letter == "F":
+                feed = v
+            elif letter == "X":
+                nx = v
+            elif letter == "Y":
+                ny = v
+        if (nx, ny) != (x, y):
+            rapid = mode == "G0"
+            moves.append(Move((x, y), (nx, ny), rapid, feed, 0.0 if rapid or not laser_on else s_val))
+            x, y = nx, ny
+    return moves
+
+
+def motion_time(moves: list[Move], accel: float, rapid_feed: float,
+                junction_deviation: float = JUNCTION_DEVIATION) -> float:
+    """Seconds to run ``moves`` under GRBL's planner model (accel in mm/s²)."""
+    if not moves:
+        return 0.0
+    p0 = np.array([m.start for m in moves])
+    p1 = np.array([m.end for m in moves])
+    d = p1 - p0
+    L = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(L, 1e-12)[:, None]
+    v = np.array([(rapid_feed if m.rapid else max(m.feed, 1.0)) / 60.0 for m in moves])
+    # junction speed limits between consecutive moves
+    cos_t = -np.einsum("ij,ij->i", u[:-1], u[1:])  # angle between reversed incoming and outgoing
+    cos_t = np.clip(cos_t, -1.0, 1.0)
+    sin_half = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos_t)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vj = np.sqrt(accel * junction_deviation * sin_half / np.maximum(1.0 - sin_half, 1e-12))
+    vj = np.minimum(vj, np.minimum(v[:-1], v[1:]))
+    # rapids start and end at rest
+    rapid = np.array([m.rapid for m in moves])
+    vj[rapid[:-1] | rapid[1:]] = 0.0
+    entry = np.concatenate([[0.0], vj, [0.0]])  # speed at each block boundary
+    n = len(moves)
+    # backward pass: decelerate into every boundary
+    for i in range(n - 1, -1, -1):
+        entry[i] = min(entry[i], np.sqrt(entry[i + 1] ** 2 + 2 * accel * L[i]))
+    # forward pass
+    for i in range(n):
+        entry[i + 1] = min(entry[i + 1], np.sqrt(entry[i] ** 2 + 2 * accel * L[i]))
+    vi, vo = entry[:-1], entry[1:]
+    # trapezoid (or triangle) per block
+    acc_d = (v ** 2 - vi ** 2) / (2 * accel)
+    dec_d = (v ** 2 - vo ** 2) / (2 * accel)
+    cruise = L - acc_d - dec_d
+    t = np.where(cruise >= 0, (v - vi) / accel + (v - vo) / accel + cruise / np.maximum(v, 1e-12), 0.0)
+    tri = cruise < 0
+    if tri.any():
+        vp = np.sqrt(np.maximum((2 * accel * L[tri] + vi[tri] ** 2 + vo[tri] ** 2) / 2, 0.0))
+        t[tri] = (vp - vi[tri]) / accel + (vp - vo[tri]) / accel
+    return float(t.sum())
+
+
+def estimate_gcode_time(lines: list[str], machine: MachineProfile) -> float:
+    return motion_time(parse_gcode(lines), machine.acceleration, machine.rapid)

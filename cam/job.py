@@ -1,0 +1,87 @@
+"""A laser job from parts: prepare, nest, order, G-code, and the job's numbers."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+from sfs.errors import InputError
+
+from .gcode import estimate_gcode_time, gcode_lines
+from .nesting import NestedSheet, nest_sheets
+from .parts import CamPart
+from .prepare import PreparedPart, prepare_part
+from .profiles import MachineProfile, MaterialProfile
+from .toolpath import Toolpath, file_order, order_cuts, sheet_contours, travel_length
+
+__all__ = ["SheetJob", "Job", "make_job"]
+
+
+@dataclass(frozen=True)
+class SheetJob:
+    sheet: NestedSheet
+    toolpath: Toolpath
+    gcode: list[str]
+    seconds: float
+    utilisation: float
+    file_order_travel: float
+
+
+@dataclass(frozen=True)
+class Job:
+    material: MaterialProfile
+    machine: MachineProfile
+    parts: dict[str, PreparedPart]
+    sheets: tuple[SheetJob, ...]
+    summary: dict
+
+
+def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,
+             sheet: tuple[float, float] | None = None, seconds: float = 20.0, seed: int = 0,
+             rotations: str | None = None, progress: Callable[[str], None] | None = None) -> Job:
+    size = sheet or (material.sheet.width, material.sheet.height)
+    if size[0] > machine.bed_width + 1e-9 or size[1] > machine.bed_height + 1e-9:
+        raise InputError(f"a {size[0]:g} x {size[1]:g} mm sheet does not fit the {machine.bed_width:g} x "
+                         f"{machine.bed_height:g} mm bed of {machine.name}")
+    if progress:
+        progress("preparing parts")
+    prepared = {}
+    for p in parts:
+        try:
+            prepared[p.id] = prepare_part(p, material)
+        except InputError as exc:
+            raise InputError(exc.reason, obj=exc.obj or f"part {p.id}") from None
+    shapes = {k: v.nest_shape for k, v in prepared.items()}
+    sheets = nest_sheets(shapes, size, material.sheet.gap, material.sheet.margin,
+                         rotations or material.sheet.rotations, seconds, seed, progress)
+    jobs = []
+    for sh in sheets:
+        if progress:
+            progress(f"cut order, sheet {sh.index + 1}")
+        contours = sheet_contours(sh, prepared)
+        tp = order_cuts(contours)
+        lines = gcode_lines(tp, material, machine, size, title=f"sheet {sh.index + 1} of {len(sheets)}")
+        area = sum(prepared[p.part].area for p in sh.placements)
+        jobs.append(SheetJob(sh, tp, lines, estimate_gcode_time(lines, machine), area / (size[0] * size[1]),
+                             travel_length(file_order(contours))))
+    total_area = sum(p.area for p in prepared.values())
+    sheet_area = size[0] * size[1]
+    used = (len(sheets) - 1) * size[0] + sheets[-1].used_length if sheets else 0.0
+    summary = {
+        "material": material.name, "machine": machine.name, "sheet_mm": list(size),
+        "parts": len(prepared), "sheets": len(sheets),
+        "sheets_lower_bound": math.ceil(total_area / sheet_area),
+        "utilisation_overall": total_area / (len(sheets) * sheet_area) if sheets else 0.0,
+        "sheet_length_in_use_mm": used,
+        "cut_length_mm": sum(j.toolpath.cut_length for j in jobs),
+        "travel_mm": sum(j.toolpath.travel for j in jobs),
+        "estimated_seconds": sum(j.seconds for j in jobs),
+        "per_sheet": [{"sheet": j.sheet.index + 1, "parts": [p.part for p in j.sheet.placements],
+                       "utilisation": j.utilisation, "used_length_mm": j.sheet.used_length,
+                       "cut_length_mm": j.toolpath.cut_length, "travel_mm": j.toolpath.travel,
+                       "file_order_travel_mm": j.file_order_travel, "contours": len(j.toolpath.contours),
+                       "gcode_lines": len(j.gcode), "estimated_seconds": j.seconds} for j in jobs],
+        "seed": seed, "time_budget_s": seconds,
+    }
+    return Job(material, machine, prepared, tuple(jobs), summary)

@@ -1,0 +1,161 @@
+"""Turning a part into laser contours with a material profile.
+
+- **Kerf**: the outline is offset out and cut-outs and holes in by half a kerf (mitre
+  joins); fold lines are never offset.
+- **Holes**: screw centres become circles of the profile's diameter.
+- **Perforation** (the paper's dash-line folds): slots of (1 − ρ)·p and bridges of ρ·p
+  along every fold, a bridge at both ends, no slot within the clearance of a cut contour;
+  slots as wide as the kerf are one pass, wider ones thin closed contours.
+- **Engraving**: labels as glyph outlines (matplotlib's text paths).
+Features the profile cannot make (a hole or slot below the minimum feature, a bridge
+shorter than the kerf, a cut-out that vanishes under the kerf) are rejected by name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiLineString, Point, Polygon
+from shapely.ops import unary_union
+
+from sfs.errors import InputError
+
+from .parts import CamPart
+from .profiles import MaterialProfile, Perforation
+
+__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "OPS", "KIND_ORDER"]
+
+#: operations, in cutting order within a part
+OPS = ("engrave", "hole", "perforate", "cutout", "outline")
+KIND_ORDER = {k: i for i, k in enumerate(OPS)}
+
+
+@dataclass(frozen=True)
+class Contour:
+    """One laser path: ``kind`` in :data:`OPS`; closed rings do not repeat their first point."""
+
+    kind: str
+    points: np.ndarray  # (k, 2)
+    closed: bool
+    part: str
+    segments_off: np.ndarray | None = None  # (k-1,) bool: move with the laser off (bridges)
+
+    @property
+    def op(self) -> str:
+        return {"engrave": "engrave", "perforate": "perforate"}.get(self.kind, "cut")
+
+    def length(self, lit_only: bool = True) -> float:
+        p = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        if lit_only and self.segments_off is not None:
+            seg = seg[~self.segments_off]
+        return float(seg.sum())
+
+
+@dataclass(frozen=True)
+class PreparedPart:
+    id: str
+    nest_shape: Polygon  # the kerfed outline (no holes), what nesting places
+    contours: tuple[Contour, ...]
+    area: float
+
+
+def _ring(geom) -> np.ndarray:
+    return np.asarray(geom.coords)[:-1]
+
+
+def _circle(c: np.ndarray, r: float, tol: float = 0.01) -> np.ndarray:
+    n = max(16, int(np.ceil(np.pi / np.arccos(max(1 - tol / r, -1.0)))))
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return c + r * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: str) -> list[Contour]:
+    """Dash-line contours along a fold polyline, clear of ``keep_out`` (a shapely area)."""
+    free = LineString(line).difference(keep_out) if keep_out is not None else LineString(line)
+    pieces = list(free.geoms) if isinstance(free, MultiLineString) else ([free] if not free.is_empty else [])
+    out: list[Contour] = []
+    s, b, p = perf.slot, perf.bridge, perf.period
+    for piece in pieces:
+        if piece.geom_type != "LineString":
+            continue
+        L = piece.length
+        n = int(np.floor((L - b) / p))
+        if n < 1:
+            continue
+        end = (L - n * p + b) / 2  # end bridges, each at least one bridge long
+        starts = end + np.arange(n) * p
+        # the beam adds half a kerf at both ends of a slot: program it shorter
+        a0, a1 = starts + kerf / 2, starts + s - kerf / 2
+        if perf.dash_width <= kerf * 1.01:
+            dists = np.ravel(np.column_stack([a0, a1]))
+            pts = np.array([piece.interpolate(d).coords[0] for d in dists])
+            off = np.zeros(len(pts) - 1, dtype=bool)
+            off[1::2] = True  # bridges between slots: head keeps moving with the laser off
+            out.append(Contour("perforate", pts, False, part, off))
+        else:
+            for d0, d1 in zip(a0, a1):
+                seg = LineString([piece.interpolate(d0), piece.interpolate(d1)])
+                slot = seg.buffer((perf.dash_width - kerf) / 2, cap_style="flat", join_style="mitre")
+                if not slot.is_empty:
+                    out.append(Contour("perforate", _ring(slot.exterior), True, part))
+    return out
+
+
+def _glyphs(text: str, at: np.ndarray, height: float, part: str) -> list[Contour]:
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextPath
+
+    path = TextPath((0, 0), text, size=height, prop=FontProperties(family="DejaVu Sans"))
+    polys = [np.asarray(q) for q in path.to_polygons(closed_only=True) if len(q) >= 4]
+    if not polys:
+        return []
+    allp = np.vstack(polys)
+    centre = (allp.min(axis=0) + allp.max(axis=0)) / 2
+    return [Contour("engrave", q[:-1] - centre + at, True, part) for q in polys]
+
+
+def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
+    """Contours of one part (see module docstring)."""
+    kerf = profile.kerf
+    half = kerf / 2
+    name = f"part {part.id}"
+    poly = part.polygon
+    contours: list[Contour] = []
+    outer = Polygon(poly.exterior).buffer(half, join_style="mitre")
+    contours.append(Contour("outline", _ring(shapely.geometry.polygon.orient(outer, 1.0).exterior), True, part.id))
+    cut_lines = [poly.exterior]
+    for i, ring in enumerate(poly.interiors):
+        inner = Polygon(ring).buffer(-half, join_style="mitre")
+        if inner.is_empty or inner.geom_type != "Polygon" or min(
+                inner.bounds[2] - inner.bounds[0], inner.bounds[3] - inner.bounds[1]) < profile.min_feature:
+            raise InputError(f"cut-out {i} is smaller than the {profile.min_feature} mm minimum feature "
+                             f"once the kerf is taken off", obj=name)
+        contours.append(Contour("cutout", _ring(shapely.geometry.polygon.orient(inner, -1.0).exterior), True, part.id))
+        cut_lines.append(ring)
+    r = profile.hole_diameter / 2
+    if profile.hole_diameter - kerf < profile.min_feature:
+        raise InputError(f"screw holes of {profile.hole_diameter} mm are below the minimum feature with a "
+                         f"{kerf} mm kerf", obj=name)
+    for c in part.screws:
+        if not poly.contains(Point(c)):
+            raise InputError(f"screw hole at ({c[0]:.1f}, {c[1]:.1f}) is outside the part", obj=name)
+        contours.append(Contour("hole", _circle(c, r - half)[::-1], True, part.id))
+        cut_lines.append(Point(c).buffer(r, 32).exterior)
+    for perf in (profile.valley, profile.mountain):
+        if perf.bridge < kerf:
+            raise InputError(f"perforation bridges of {perf.bridge:.3f} mm are shorter than the {kerf} mm kerf",
+                             obj=f"profile {profile.name}")
+        if perf.slot <= kerf:
+            raise InputError(f"perforation slots of {perf.slot:.3f} mm vanish under the {kerf} mm kerf",
+                             obj=f"profile {profile.name}")
+    for kind, perf in (("valley", profile.valley), ("mountain", profile.mountain)):
+        keep_out = unary_union([g.buffer(perf.clearance + half) for g in cut_lines])
+        for f in part.folds:
+            if f.kind == kind:
+                contours += perforate(f.points, keep_out, perf, kerf, part.id)
+    for lb in part.labels:
+        contours += _glyphs(lb.text, lb.at, lb.height, part.id)
+    return PreparedPart(part.id, outer, tuple(contours), float(poly.area))

@@ -1,0 +1,156 @@
+"""Cut order on a sheet: precedence first, then as little travel as possible.
+
+Within a part the order is fixed by kind — engraving, holes, perforations, cut-outs, then
+the outline — so every inner contour is cut before the outline that holds it and one part
+is finished before the next. Within each kind and across parts, travel is cut by nearest
+neighbour (closed contours may start at any vertex, open ones at either end) and then a
+2-opt pass over the order of the parts. The result is never worse than the given order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+from shapely import affinity
+from shapely.geometry import MultiPoint
+
+from .nesting import NestedSheet, Placement
+from .prepare import KIND_ORDER, Contour, PreparedPart
+
+__all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "file_order"]
+
+
+@dataclass(frozen=True)
+class Toolpath:
+    contours: tuple[Contour, ...]  # in cutting order, each starting where it is entered
+    travel: float
+    cut_length: float
+
+
+def _transform(c: Contour, pl: Placement) -> Contour:
+    a = np.radians(pl.rotation)
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return replace(c, points=c.points @ R.T + np.asarray(pl.translation))
+
+
+def sheet_contours(sheet: NestedSheet, parts: dict[str, PreparedPart]) -> list[list[Contour]]:
+    """Every placed part's contours in sheet coordinates, part by part."""
+    return [[_transform(c, pl) for c in parts[pl.part].contours] for pl in sheet.placements]
+
+
+def _enter(c: Contour, at: np.ndarray) -> tuple[Contour, np.ndarray, float]:
+    """Enter contour ``c`` from ``at``: best start vertex (closed) or end (open)."""
+    p = c.points
+    if c.closed:
+        k = int(np.argmin(np.einsum("ij,ij->i", p - at, p - at)))
+        q = np.roll(p, -k, axis=0)
+        return replace(c, points=q), q[0], float(np.linalg.norm(q[0] - at))
+    d0, d1 = np.linalg.norm(p[0] - at), np.linalg.norm(p[-1] - at)
+    if d1 < d0:
+        off = None if c.segments_off is None else c.segments_off[::-1].copy()
+        c = replace(c, points=p[::-1].copy(), segments_off=off)
+        return c, c.points[-1], float(d1)
+    return c, p[-1], float(d0)
+
+
+def _exit_point(c: Contour) -> np.ndarray:
+    return c.points[0] if c.closed else c.points[-1]
+
+
+def _order_part(contours: list[Contour], at: np.ndarray) -> tuple[list[Contour], np.ndarray, float]:
+    out: list[Contour] = []
+    travel = 0.0
+    for kind in sorted({c.kind for c in contours}, key=KIND_ORDER.__getitem__):
+        group = [c for c in contours if c.kind == kind]
+        # nearest neighbour over a k-d tree of every vertex of the group
+        verts = np.vstack([c.points for c in group])
+        owner = np.concatenate([np.full(len(c.points), i) for i, c in enumerate(group)])
+        if not all(c.closed for c in group):  # open contours can only be entered at their ends
+            mask = np.concatenate([np.r_[True, np.zeros(len(c.points) - 2, bool), True] if not c.closed
+                                   else np.ones(len(c.points), bool) for c in group])
+            verts, owner = verts[mask], owner[mask]
+        tree = cKDTree(verts)
+        done = np.zeros(len(group), dtype=bool)
+        for _ in range(len(group)):
+            k = min(len(verts), 8)
+            while True:
+                _, idx = tree.query(at, k=k)
+                idx = np.atleast_1d(idx)
+                cand = [owner[i] for i in idx if i < len(owner) and not done[owner[i]]]
+                if cand or k >= len(verts):
+                    break
+                k = min(len(verts), k * 4)
+            if not cand:
+                cand = [int(np.flatnonzero(~done)[0])]
+            j = int(cand[0])
+            done[j] = True
+            c, end, d = _enter(group[j], at)
+            travel += d
+            out.append(c)
+            at = end if not c.closed else c.points[0]
+    return out, at, travel
+
+
+def travel_length(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> float:
+    at = np.asarray(start, float)
+    total = 0.0
+    for c in contours:
+        total += float(np.linalg.norm(c.points[0] - at))
+        at = _exit_point(c)
+    return total
+
+
+def file_order(parts: list[list[Contour]]) -> list[Contour]:
+    """The order as given (parts as placed, contours as prepared, starts unchanged)."""
+    return [c for part in parts for c in sorted(part, key=lambda c: KIND_ORDER[c.kind])]
+
+
+def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2)) -> Toolpath:
+    """Order the contours of a sheet (see module docstring)."""
+    start = np.asarray(start, float)
+    n = len(parts)
+    centres = np.array([MultiPoint(np.vstack([c.points for c in p])).centroid.coords[0] for p in parts]) \
+        if n else np.zeros((0, 2))
+
+    def run(order: list[int]) -> tuple[list[Contour], float]:
+        at, total, seq = start, 0.0, []
+        for i in order:
+            cs, at, t = _order_part(parts[i], at)
+            seq += cs
+            total += t
+        return seq, total
+
+    # nearest neighbour over parts by centre, then 2-opt on centre distances
+    order: list[int] = []
+    left = set(range(n))
+    at = start
+    while left:
+        j = min(left, key=lambda i: float(np.linalg.norm(centres[i] - at)))
+        order.append(j)
+        left.discard(j)
+        at = centres[j]
+    pts = np.vstack([start[None], centres[order]]) if n else start[None]
+    idx = list(range(1, n + 1))
+    improved = True
+    while improved and n > 3:
+        improved = False
+        for a in range(0, n - 1):
+            for b in range(a + 2, n + 1):
+                i0, i1 = idx[a - 1] if a > 0 else 0, idx[a]
+                j0 = idx[b - 1]
+                j1 = idx[b] if b < n else None
+                before = np.linalg.norm(pts[i0] - pts[i1]) + (np.linalg.norm(pts[j0] - pts[j1]) if j1 is not None else 0)
+                after = np.linalg.norm(pts[i0] - pts[j0]) + (np.linalg.norm(pts[i1] - pts[j1]) if j1 is not None else 0)
+                if after < before - 1e-9:
+                    idx[a:b] = idx[a:b][::-1]
+                    improved = True
+    order = [order[i - 1] for i in idx]
+    seq, total = run(order)
+    given = file_order(parts)
+    given_travel = travel_length(given, start)
+    if given_travel < total:
+        seq, total = given, given_travel
+    cut = sum(c.length() for c in seq)
+    return Toolpath(tuple(seq), total, cut)

@@ -1,0 +1,88 @@
+"""``sfs-cam nest`` and ``sfs-cam profiles``: parts → nested sheets → G-code."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from cam.job import make_job
+from cam.parts import read_parts
+from cam.profiles import MaterialProfile, list_profiles, load_machine, load_material, load_profile, user_profile_dir
+from cam.sheet_files import write_job
+
+from .output import progress_printer, staged_folder
+
+
+def _size(text: str) -> tuple[float, float]:
+    try:
+        w, h = (float(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH in mm, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError("sizes must be positive")
+    return w, h
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("nest", help="nest parts on sheets and write the laser job (G-code)",
+                       description="Apply a material profile to parts.json (kerf, perforated folds, holes, "
+                                   "engraving), nest every part onto stock sheets, order the cuts and write "
+                                   "G-code per sheet with DXF, SVG and PNG previews.")
+    p.add_argument("parts", metavar="PARTS.json", help="parts from 'sfs-cam unfold' (or written by hand)")
+    p.add_argument("--profile", default="stainless-0.5", help="material profile name or .toml (default stainless-0.5)")
+    p.add_argument("--machine", help="machine profile name or .toml (default: the material's)")
+    p.add_argument("--sheet", type=_size, metavar="WxH", help="stock sheet in mm (default: the material's)")
+    p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
+    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
+    p.add_argument("-o", "--output", required=True, metavar="JOBDIR", help="folder for the job")
+    p.set_defaults(run=run)
+
+    q = sub.add_parser("profiles", help="list, show or check material and machine profiles",
+                       description=f"Profiles ship with sfs-cam; a file of the same name in {user_profile_dir()} "
+                                   "(or $SFS_CAM_PROFILES) overrides the shipped one.")
+    q.add_argument("action", choices=("list", "show", "check"))
+    q.add_argument("name", nargs="?", help="profile name (show) or file (check)")
+    q.set_defaults(run=run_profiles)
+
+
+def run(args: argparse.Namespace) -> int:
+    parts = read_parts(args.parts)
+    material = load_material(args.profile)
+    machine = load_machine(args.machine or material.machine)
+    step, close = progress_printer("nest")
+    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step)
+    step("writing")
+    with staged_folder(args.output) as tmp:
+        write_job(job, Path(tmp))
+    close()
+    s = job.summary
+    mins = s["estimated_seconds"] / 60
+    print(f"{s['parts']} parts on {s['sheets']} sheet(s) of {s['sheet_mm'][0]:g} x {s['sheet_mm'][1]:g} mm "
+          f"(lower bound {s['sheets_lower_bound']}), {s['utilisation_overall']:.0%} used; "
+          f"{s['sheet_length_in_use_mm']:.0f} mm of sheet length in use")
+    for ps in s["per_sheet"]:
+        print(f"  sheet {ps['sheet']}: {len(ps['parts'])} parts, {ps['utilisation']:.0%}, cut {ps['cut_length_mm'] / 1000:.1f} m, "
+              f"travel {ps['travel_mm'] / 1000:.1f} m (file order {ps['file_order_travel_mm'] / 1000:.1f} m), "
+              f"~{ps['estimated_seconds'] / 60:.0f} min")
+    print(f"{material.name} on {machine.name}: estimated {mins:.0f} min in all")
+    print(f"wrote {args.output}/")
+    return 0
+
+
+def run_profiles(args: argparse.Namespace) -> int:
+    if args.action == "list":
+        for name, kind, path in list_profiles():
+            print(f"{name:<20} {kind:<9} {path}")
+        return 0
+    if not args.name:
+        print(f"sfs-cam profiles {args.action}: a profile name or file is needed")
+        return 2
+    prof = load_profile(args.name)
+    if args.action == "check":
+        kind = "material" if isinstance(prof, MaterialProfile) else "machine"
+        print(f"{prof.source}: valid {kind} profile {prof.name!r}")
+        return 0
+    for key, value in vars(prof).items():
+        print(f"{key:<14} {value}")
+    return 0
