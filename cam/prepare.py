@@ -66,10 +66,12 @@ def _ring(geom) -> np.ndarray:
     return np.asarray(geom.coords)[:-1]
 
 
-def _circle(c: np.ndarray, r: float, tol: float = 0.01) -> np.ndarray:
+def _circle(c: np.ndarray, r: float, tol: float = 0.005) -> np.ndarray:
+    """A polygon with chords within ``tol`` of the circle and the circle's exact area."""
     n = max(16, int(np.ceil(np.pi / np.arccos(max(1 - tol / r, -1.0)))))
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    return c + r * np.stack([np.cos(a), np.sin(a)], axis=1)
+    k = np.sqrt((2 * np.pi / n) / np.sin(2 * np.pi / n))
+    return c + r * k * np.stack([np.cos(a), np.sin(a)], axis=1)
 
 
 def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: str) -> list[Contour]:

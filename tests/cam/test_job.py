@@ -1,0 +1,131 @@
+"""Nesting validity, cut order precedence and travel, G-code that re-parses to the toolpath."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import ezdxf
+import numpy as np
+import pytest
+from shapely.geometry import Polygon, box
+
+from cam.gcode import MAX_LINE, Move, gcode_lines, motion_time, parse_gcode
+from cam.job import make_job
+from cam.nesting import place
+from cam.prepare import KIND_ORDER
+from cam.profiles import load_machine, load_material
+from cam.sheet_files import SHEET_LAYERS, write_job
+from sfs.errors import InputError
+
+
+@pytest.fixture(scope="module")
+def job():
+    from tests.cam.conftest import part_record
+    from cam.parts import parts_from_data
+
+    parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(10)]})
+    m = load_material("cardstock-0.3")
+    return make_job(parts, m, load_machine(m.machine), seconds=4, seed=3)
+
+
+def test_nest_valid(job):
+    sheet_w, sheet_h = job.summary["sheet_mm"]
+    margin, gap = job.material.sheet.margin, job.material.sheet.gap
+    seen = []
+    for sj in job.sheets:
+        polys = []
+        for pl in sj.sheet.placements:
+            shape = job.parts[pl.part].nest_shape
+            placed = place(shape, pl)
+            assert placed.area == pytest.approx(shape.area)  # rigid
+            assert box(margin, margin, sheet_w - margin, sheet_h - margin).buffer(1e-6).contains(placed)
+            polys.append(placed)
+            seen.append(pl.part)
+        for i in range(len(polys)):
+            for j in range(i + 1, len(polys)):
+                assert polys[i].distance(polys[j]) >= gap - 1e-6
+    assert sorted(seen) == sorted(job.parts)
+    assert job.summary["sheets"] >= job.summary["sheets_lower_bound"]
+
+
+def test_cut_order_precedence_and_travel(job):
+    for sj in job.sheets:
+        done = set()
+        last_kind = {}
+        for c in sj.toolpath.contours:
+            assert c.part not in done, "a part is finished before the next starts"
+            if last_kind.get(c.part) is not None:
+                assert KIND_ORDER[c.kind] >= KIND_ORDER[last_kind[c.part]]
+            last_kind[c.part] = c.kind
+            if c.kind == "outline":
+                done.add(c.part)
+        outline = {c.part: Polygon(c.points) for c in sj.toolpath.contours if c.kind == "outline"}
+        for c in sj.toolpath.contours:  # every inner contour lies inside its outline
+            if c.kind != "outline":
+                assert outline[c.part].buffer(1e-6).contains(Polygon(c.points) if c.closed and len(c.points) > 2
+                                                              else outline[c.part].centroid)
+        assert sj.toolpath.travel <= sj.file_order_travel + 1e-6
+
+
+def test_gcode_reparses(job):
+    sj = job.sheets[0]
+    lines = sj.gcode
+    assert all(len(ln) <= MAX_LINE and ln.isascii() for ln in lines)
+    assert lines[-3:] == ["M5", "G0 X0 Y0", "M2"] and "M4 S0" in lines
+    moves = parse_gcode(lines)
+    assert all(m.power == 0 for m in moves if m.rapid)
+    cut = sum(np.hypot(m.end[0] - m.start[0], m.end[1] - m.start[1]) for m in moves if m.power > 0)
+    assert cut == pytest.approx(sj.toolpath.cut_length, rel=1e-4)
+    bw, bh = job.machine.bed_width, job.machine.bed_height
+    xs = np.array([m.end for m in moves])
+    assert xs.min() >= 0 and xs[:, 0].max() <= bw and xs[:, 1].max() <= bh
+    assert sj.seconds > cut / (job.material.cut.speed / 60) * 0.5
+
+
+def test_motion_time_trapezoid():
+    accel = 100.0
+    one = [Move((0, 0), (100, 0), False, 600.0, 1)]  # 10 mm/s, 100 mm
+    assert motion_time(one, accel, 6000) == pytest.approx(10 + 10 / accel, rel=1e-6)
+    # a straight line cut in 100 pieces keeps its speed through the junctions
+    pieces = [Move((i, 0), (i + 1, 0), False, 600.0, 1) for i in range(100)]
+    assert motion_time(pieces, accel, 6000) == pytest.approx(10 + 10 / accel, rel=1e-3)
+    # a zig-zag must slow down at every corner
+    zig = [Move((i, (i % 2) * 1.0), (i + 1, ((i + 1) % 2) * 1.0), False, 600.0, 1) for i in range(100)]
+    assert motion_time(zig, accel, 6000) > 1.2 * np.sqrt(2) * 100 / 10
+
+
+def test_golden_gcode():
+    """A small job pinned line by line (the format, not the numbers of a big one)."""
+    from cam.prepare import Contour
+    from cam.toolpath import Toolpath
+
+    sq = Contour("outline", np.array([[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]]), True, "A")
+    perf = Contour("perforate", np.array([[12.0, 15.0], [13.0, 15.0], [14.0, 15.0], [15.0, 15.0]]), False, "A",
+                   np.array([False, True, False]))
+    tp = Toolpath((perf, sq), 0.0, 0.0)
+    m = load_material("stainless-0.5")
+    lines = gcode_lines(tp, m, load_machine("grblhal-fibre"), (100, 100), title="golden")
+    golden = (Path(__file__).parent / "golden_small.gcode").read_text().splitlines()
+    assert lines == golden
+
+
+def test_outputs_read_back(tmp_path, job):
+    write_job(job, tmp_path)
+    doc = ezdxf.readfile(tmp_path / "sheet-01.dxf")
+    assert doc.header["$INSUNITS"] == 4
+    assert set(SHEET_LAYERS) <= {layer.dxf.name for layer in doc.layers}
+    assert len(doc.modelspace().query('LWPOLYLINE[layer=="CUT"]')) >= len(job.sheets[0].sheet.placements)
+    svg = (tmp_path / "sheet-01.svg").read_text()
+    for name, (_, colour) in SHEET_LAYERS.items():
+        assert f'id="{name}" fill="none" stroke="{colour}"' in svg
+    assert (tmp_path / "summary.json").is_file() and (tmp_path / "sheet-01.gcode").is_file()
+
+
+def test_oversize_part_and_bed_errors(job):
+    from cam.parts import parts_from_data
+
+    big = parts_from_data({"parts": [{"id": "huge", "outline": [[0, 0], [900, 0], [900, 50], [0, 50]]}]})
+    m = load_material("cardstock-0.3")
+    with pytest.raises(InputError, match="part huge"):
+        make_job(big, m, load_machine("grbl-1.1-laser"), seconds=1)
+    with pytest.raises(InputError, match="bed"):
+        make_job(big, m, load_machine("grbl-1.1-laser"), sheet=(2500, 1250), seconds=1)

@@ -1,0 +1,70 @@
+"""Perforation, kerf and holes: the CAM oracles."""
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+from shapely.geometry import LineString, Point, Polygon
+
+from cam.prepare import perforate, prepare_part
+from cam.profiles import Perforation, load_material
+from sfs.errors import InputError
+
+
+@given(st.floats(10, 400), st.floats(0.8, 4.0), st.floats(0.1, 0.9))
+def test_perforation_fraction_period_and_end_bridges(length, period, density):
+    perf = Perforation(period=period, density=density, dash_width=0.05, clearance=1.0)
+    kerf = 0.05
+    if perf.bridge < kerf or perf.slot <= kerf:
+        return
+    (c,) = perforate(np.array([[0.0, 0.0], [length, 0.0]]), None, perf, kerf, "p") or [None]
+    if c is None:
+        assert length < perf.bridge + period + 1e-9
+        return
+    x = c.points[:, 0]
+    # slots as the beam cuts them (half a kerf longer at each end)
+    starts, ends = x[0::2] - kerf / 2, x[1::2] + kerf / 2
+    assert starts[0] >= perf.bridge - 1e-9 and length - ends[-1] >= perf.bridge - 1e-9  # bridges at both ends
+    assert np.allclose(ends - starts, perf.slot)
+    assert np.allclose(np.diff(starts), period)
+    uncut = length - np.sum(ends - starts)
+    assert abs(uncut / length - density) <= (period + kerf) / length
+    assert np.all(c.segments_off[1::2]) and not np.any(c.segments_off[0::2])
+
+
+def test_slots_keep_clear_of_cuts():
+    perf = Perforation(period=1.5, density=0.4, dash_width=0.05, clearance=1.0)
+    hole = Point(50, 0).buffer(5)
+    contours = perforate(np.array([[0.0, 0.0], [100.0, 0.0]]), hole.buffer(1.0), perf, 0.05, "p")
+    for c in contours:
+        for a, b in zip(c.points[0::2], c.points[1::2]):
+            assert LineString([a, b]).distance(hole.exterior) >= 1.0 - 1e-9
+
+
+def test_kerf_by_area(parts):
+    m = load_material("stainless-0.5")
+    k = m.kerf
+    for part in parts:
+        pp = prepare_part(part, m)
+        outline = Polygon(next(c.points for c in pp.contours if c.kind == "outline"))
+        ext = Polygon(part.polygon.exterior)
+        assert outline.area == pytest.approx(ext.area + ext.length * k / 2, rel=2e-3)
+        cut = Polygon(next(c.points for c in pp.contours if c.kind == "cutout"))
+        orig = Polygon(part.polygon.interiors[0])
+        assert cut.area == pytest.approx(orig.area - orig.length * k / 2, rel=2e-3)
+        holes = [Polygon(c.points) for c in pp.contours if c.kind == "hole"]
+        assert len(holes) == len(part.screws)
+        r = (m.hole_diameter - k) / 2
+        assert all(h.area == pytest.approx(np.pi * r * r, rel=2e-3) for h in holes)
+
+
+def test_features_too_small_are_named(parts):
+    m = load_material("stainless-0.5")
+    from dataclasses import replace
+
+    tiny = replace(m, hole_diameter=0.5, min_feature=0.6)
+    with pytest.raises(InputError, match="minimum feature") as exc:
+        prepare_part(parts[0], tiny)
+    assert "T0" in str(exc.value)
+    short = replace(m, valley=replace(m.valley, density=0.02))
+    with pytest.raises(InputError, match="bridges"):
+        prepare_part(parts[0], short)

@@ -1,0 +1,55 @@
+"""Profiles: shipped ones load; bad files give file, key and allowed range."""
+
+import pytest
+
+from cam.profiles import ProfileError, list_profiles, load_machine, load_material, load_profile
+
+
+def test_shipped_profiles_load():
+    names = {n for n, _, _ in list_profiles()}
+    assert {"stainless-0.5", "cardstock-0.3", "grbl-1.1-laser", "grblhal-fibre"} <= names
+    m = load_material("stainless-0.5")
+    assert m.thickness == 0.5 and m.valley.period == 1.5 and m.hole_diameter == pytest.approx(3.4)
+    assert load_machine(m.machine).dialect == "grblhal"
+    assert load_machine("grbl-1.1-laser").rx_buffer == 128
+
+
+def _write(tmp_path, text, name="p.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+BASE = (open(__import__("profiles").SHIPPED / "stainless-0.5.toml").read())
+
+
+@pytest.mark.parametrize("change,match", [
+    (("speed = 1500.0", "speed = -3.0", 1), r"cut.speed' = -3.0 is out of range \[1.0, 200000.0\]"),
+    (("kerf = 0.05", "kerf = 0.05\nlaser_colour = 3", 1), "unknown key 'laser_colour'"),
+    (("density = 0.4", "density = 1.4", 1), r"perforation.valley.density' = 1.4 is out of range"),
+    (('rotations = "90"', 'rotations = "45"', 1), "allowed: free, 90, fixed"),
+    (("passes = 1", "passes = 1.5", 1), "must be an integer"),
+    (("air = true", "air = 1", 1), "true or false"),
+])
+def test_bad_profiles(tmp_path, change, match):
+    old, new, count = change
+    p = _write(tmp_path, BASE.replace(old, new, count))
+    with pytest.raises(ProfileError, match=match) as exc:
+        load_profile(str(p))
+    assert str(p) in str(exc.value)
+
+
+def test_missing_key_and_bad_toml(tmp_path):
+    with pytest.raises(ProfileError, match="missing key 'thickness'"):
+        load_profile(str(_write(tmp_path, BASE.replace("thickness = 0.5\n", ""))))
+    with pytest.raises(ProfileError, match="not valid TOML"):
+        load_profile(str(_write(tmp_path, "kind = \n")))
+    with pytest.raises(ProfileError, match="no profile named"):
+        load_profile("nosuch")
+
+
+def test_user_folder_overrides(tmp_path, monkeypatch):
+    monkeypatch.setenv("SFS_CAM_PROFILES", str(tmp_path))
+    _write(tmp_path, BASE.replace("kerf = 0.05", "kerf = 0.08"), "stainless-0.5.toml")
+    assert load_material("stainless-0.5").kerf == pytest.approx(0.08)
+    assert next(p for n, _, p in list_profiles() if n == "stainless-0.5").parent == tmp_path
