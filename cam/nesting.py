@@ -92,13 +92,15 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
             raise InputError(f"{maxx - minx:.0f} x {maxy - miny:.0f} mm does not fit a {sheet[0]:g} x {sheet[1]:g} mm "
                              f"sheet inside its {margin:g} mm margin", obj=f"part {pid}")
     remaining = sorted(shapes, key=lambda i: -shapes[i].area)
-    total_area = sum(s.area for s in shapes.values())
-    est_sheets = max(1, int(np.ceil(total_area / (w_use * h_use * 0.75))))
-    deadline = time.monotonic() + seconds
+    t_end = time.monotonic() + seconds
+    deadline = t_end - 0.15 * seconds  # the rest refills earlier sheets from the last one
     sheets: list[NestedSheet] = []
     while remaining:
         left = max(1.0, deadline - time.monotonic())
-        per = max(1.0, left / max(1, (est_sheets - len(sheets))) / 2)
+        # the first strip sees every part: give it the lion's share; later strips half of what is left
+        per = max(1.0, left * (0.45 if not sheets else 0.5))
+        if sum(shapes[i].area for i in remaining) <= 0.8 * w_use * h_use:
+            per = left  # very likely the last sheet
         if progress:
             progress(f"sheet {len(sheets) + 1}: packing {len(remaining)} parts")
         width, placed = _solve(remaining, shapes, h_use, gap, rot, per, seed + len(sheets))
@@ -117,15 +119,16 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
             leftovers = [i for i in remaining if i not in set(chosen)]
             free_area = w_use * h_use - sum(shapes[i].area for i in chosen)
             tries = 0
+            refill_s = max(1.0, min(3.0, (deadline - time.monotonic()) / 6))
             for cand in leftovers:
-                if time.monotonic() > deadline - 1.0 or tries >= 6:
+                if time.monotonic() + refill_s > deadline - 0.25 * seconds or tries >= 3:
                     break
-                if shapes[cand].area > free_area * 0.9:
+                if shapes[cand].area > free_area * 0.8:
                     continue
                 tries += 1
                 if progress:
                     progress(f"sheet {len(sheets) + 1}: refilling with {cand}")
-                w2, p2 = _solve(chosen + [cand], shapes, h_use, gap, rot, 1.0, seed + tries)
+                w2, p2 = _solve(chosen + [cand], shapes, h_use, gap, rot, refill_s, seed + tries)
                 if w2 <= w_use + 1e-6:
                     chosen = chosen + [cand]
                     placement = p2
@@ -137,4 +140,44 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
         sheets.append(NestedSheet(len(sheets), sheet[0], sheet[1], final, float(used)))
         done = {p.part for p in final}
         remaining = [i for i in remaining if i not in done]
+    return _empty_last_sheet(sheets, shapes, (w_use, h_use), gap, margin, rot, seed, t_end, progress)
+
+
+def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usable: tuple[float, float], gap: float,
+                      margin: float, rot: list[float] | None, seed: int, t_end: float,
+                      progress: Callable[[str], None] | None) -> list[NestedSheet]:
+    """Move the last sheet's parts, smallest first, onto earlier sheets where sparrow still
+    fits them; a sheet emptied this way is dropped."""
+    w_use, h_use = usable
+    while len(sheets) > 1 and time.monotonic() < t_end - 1.0:
+        last = sheets[-1]
+        moved_any = False
+        for pl in sorted(last.placements, key=lambda p: shapes[p.part].area):
+            for k in range(len(sheets) - 1):
+                sh = sheets[k]
+                ids = [p.part for p in sh.placements] + [pl.part]
+                if sum(shapes[i].area for i in ids) > 0.92 * w_use * h_use:
+                    continue
+                budget = min(3.0, t_end - time.monotonic() - 0.5)
+                if budget < 1.0:
+                    return sheets
+                if progress:
+                    progress(f"moving {pl.part} from sheet {len(sheets)} to sheet {k + 1}")
+                width, placed = _solve(ids, shapes, h_use, gap, rot, budget, seed + 101 + k)
+                if width <= w_use + 1e-6:
+                    final = tuple(Placement(p.part, p.rotation, (p.translation[0] + margin, p.translation[1] + margin))
+                                  for p in placed)
+                    used = max(place(shapes[p.part], p).bounds[2] for p in final) + margin
+                    sheets[k] = NestedSheet(k, sh.width, sh.height, final, float(used))
+                    rest = tuple(p for p in last.placements if p.part != pl.part)
+                    last = NestedSheet(last.index, last.width, last.height, rest,
+                                       max((place(shapes[p.part], p).bounds[2] for p in rest), default=0.0) + margin)
+                    sheets[-1] = last
+                    moved_any = True
+                    break
+        if not last.placements:
+            sheets.pop()
+            continue
+        if not moved_any:
+            break
     return sheets

@@ -1,0 +1,141 @@
+"""Nesting quality against the peers.
+
+(a) The paper-sized job: 28 random star-shaped parts (3.89 m² in all, at most 760 mm) on
+    2500 × 1250 sheets, 5 mm gap, 4 rotations, 20 s: sheets used against the area lower
+    bound, utilisation and sheet length in use, next to OpenNest (``compas_nest``) on the
+    same parts and budget when it is installed. Reference on this machine: OpenNest uses
+    2 sheets with about 4,350 mm of sheet length in use; targets: never more sheets, and
+    at least 8 % less length in use.
+(b) ESICUP strip-packing instances (``../shared/data/esicup``) through our nesting path
+    with one very long sheet, density next to plain spyrrow at the same budget (target:
+    ≥ 98 % of spyrrow's density).
+
+Run: python benchmarks/nest.py [--time 20] [--skip-esicup] [--skip-opennest]
+OpenNest runs in another interpreter that has it (``pip install compas-nest`` in a separate
+venv, then ``--opennest-python that/venv/bin/python``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from shapely.geometry import Polygon
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cam.nesting import nest_sheets, place  # noqa: E402
+
+
+def stars(n: int = 28, total_area: float = 3.89e6, max_size: float = 760.0, seed: int = 7) -> dict[str, Polygon]:
+    rng = np.random.default_rng(seed)
+    shapes = []
+    for _ in range(n):
+        k = int(rng.integers(5, 9))
+        a = np.sort(rng.uniform(0, 2 * np.pi, 2 * k))
+        r = np.where(np.arange(2 * k) % 2 == 0, 1.0, rng.uniform(0.45, 0.8)) * rng.uniform(0.8, 1.0, 2 * k)
+        pts = np.stack([r * np.cos(a), r * np.sin(a)], 1) * rng.uniform(0.5, 1.0)
+        shapes.append(Polygon(pts).buffer(0))
+    scale = np.sqrt(total_area / sum(s.area for s in shapes))
+    out = {}
+    for i, s in enumerate(shapes):
+        xy = np.asarray(s.exterior.coords)[:-1] * scale
+        ext = np.ptp(xy, axis=0).max()
+        if ext > max_size:
+            xy *= max_size / ext
+        xy -= xy.min(axis=0)
+        out[f"star{i}"] = Polygon(xy)
+    return out
+
+
+def ours(shapes: dict[str, Polygon], seconds: float, seed: int) -> dict:
+    t0 = time.perf_counter()
+    sheets = nest_sheets(shapes, (2500.0, 1250.0), gap=5.0, margin=0.0, rotations="90", seconds=seconds, seed=seed)
+    dt = time.perf_counter() - t0
+    used = (len(sheets) - 1) * 2500.0 + sheets[-1].used_length
+    area = sum(s.area for s in shapes.values())
+    for sh in sheets:  # validity
+        polys = [place(shapes[p.part], p) for p in sh.placements]
+        for i in range(len(polys)):
+            for j in range(i + 1, len(polys)):
+                assert polys[i].distance(polys[j]) >= 5.0 - 1e-6
+    return {"sheets": len(sheets), "length_in_use_mm": used, "utilisation": area / (len(sheets) * 2500 * 1250),
+            "seconds": dt}
+
+
+def opennest(shapes: dict[str, Polygon], seconds: float, python: str) -> dict | None:
+    """OpenNest in another interpreter (``--opennest-python``), on the same parts and budget."""
+    import subprocess
+
+    job = {"parts": [np.asarray(s.exterior.coords)[:-1].tolist() for s in shapes.values()], "sheet": [2500, 1250],
+           "count": 4, "gap": 5.0, "rotations": 4, "seconds": seconds}
+    r = subprocess.run([python, str(Path(__file__).with_name("opennest_runner.py"))], input=json.dumps(job),
+                       capture_output=True, text=True, timeout=seconds * 10 + 120)
+    if r.returncode != 0:
+        print(f"  OpenNest failed: {r.stderr.strip().splitlines()[-1:]}")
+        return None
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def esicup(seconds: float) -> None:
+    import spyrrow
+
+    data_dir = ROOT.parent / "shared" / "data" / "esicup"
+    print("\nESICUP strip packing: our nesting path (one very long sheet) vs plain spyrrow, same budget")
+    print(f"  {'instance':<10} {'ours':>8} {'spyrrow':>8} {'ratio':>7}")
+    for path in sorted(data_dir.glob("*.json")):
+        inst = json.loads(path.read_text())
+        h = float(inst["strip_height"])
+        shapes, items = {}, []
+        for k, it in enumerate(inst["items"]):
+            xy = np.array(it["shape"]["data"], float)
+            rots = it.get("allowed_orientations")
+            for d in range(int(it.get("demand", 1))):
+                shapes[f"{k}_{d}"] = Polygon(xy)
+            items.append(spyrrow.Item(str(k), [tuple(p) for p in xy], demand=int(it.get("demand", 1)),
+                                      allowed_orientations=rots))
+        area = sum(s.area for s in shapes.values())
+        rots = inst["items"][0].get("allowed_orientations")
+        rot = "fixed" if rots in ([0], [0.0]) else ("90" if rots and len(rots) == 4 else "free")
+        sheets = nest_sheets(shapes, (1e6, h), gap=0.0, margin=0.0, rotations=rot, seconds=seconds, seed=1)
+        ours_d = area / (sheets[0].used_length * h)
+        cfg = spyrrow.StripPackingConfig(total_computation_time=int(seconds), seed=1, num_workers=1)
+        sol = spyrrow.StripPackingInstance(path.stem, h, items).solve(cfg)
+        print(f"  {path.stem:<10} {ours_d:8.1%} {sol.density:8.1%} {ours_d / sol.density:7.3f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--time", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--skip-esicup", action="store_true")
+    ap.add_argument("--opennest-python", metavar="PYTHON", help="an interpreter with compas_nest installed")
+    args = ap.parse_args()
+    shapes = stars()
+    area = sum(s.area for s in shapes.values())
+    print(f"(a) 28 stars, {area / 1e6:.2f} m2, largest {max(np.ptp(np.asarray(s.exterior.coords), 0).max() for s in shapes.values()):.0f} mm, "
+          f"2500 x 1250 sheets, 5 mm gap, 4 rotations, {args.time:g} s")
+    r = ours(shapes, args.time, args.seed)
+    lb = int(np.ceil(area / (2500 * 1250)))
+    print(f"  ours:     {r['sheets']} sheets (lower bound {lb}), {r['length_in_use_mm']:.0f} mm in use, "
+          f"utilisation {r['utilisation']:.1%}, {r['seconds']:.1f} s")
+    on = opennest(shapes, args.time, args.opennest_python) if args.opennest_python else None
+    if on:
+        print(f"  OpenNest: {on['sheets']} sheets, {on['length_in_use_mm']:.0f} mm in use, {on['placed']}/28 placed")
+        ref = on["length_in_use_mm"]
+    else:
+        print("  OpenNest: not run (--opennest-python); reference on the issue's parts: 2 sheets, ~4,350 mm")
+        ref = 4350.0
+    print(f"  length in use: {1 - r['length_in_use_mm'] / ref:+.1%} vs OpenNest (target: at least 8 % shorter, "
+          "never more sheets)")
+    if not args.skip_esicup:
+        esicup(args.time)
+
+
+if __name__ == "__main__":
+    main()
