@@ -107,6 +107,36 @@ def file_order(parts: list[list[Contour]]) -> list[Contour]:
     return [c for part in parts for c in sorted(part, key=lambda c: KIND_ORDER[c.kind])]
 
 
+def _two_opt(pts: np.ndarray, max_rounds: int = 50) -> list[int]:
+    """2-opt on an open path that starts at ``pts[0]`` (fixed); returns the order of 1..n.
+
+    Each round scans every first cut ``a`` and evaluates every second cut at once."""
+    n = len(pts) - 1
+    idx = np.arange(1, n + 1)
+    if n < 4:
+        return idx.tolist()
+    for _ in range(max_rounds):
+        improved = False
+        for a in range(0, n - 1):
+            path = np.concatenate([[0], idx])  # positions 0..n
+            p = pts[path]
+            i0, i1 = p[a], p[a + 1]
+            b = np.arange(a + 2, n + 1)
+            j0 = p[b]
+            j1 = np.vstack([p[b[:-1] + 1], np.full((1, 2), np.nan)]) if len(b) else p[b]
+            before = np.linalg.norm(i0 - i1) + np.nan_to_num(np.linalg.norm(j0 - j1, axis=1))
+            after = np.linalg.norm(j0 - i0, axis=1) + np.nan_to_num(np.linalg.norm(i1 - j1, axis=1))
+            gain = before - after
+            k = int(np.argmax(gain)) if len(gain) else -1
+            if k >= 0 and gain[k] > 1e-9:
+                bb = b[k]
+                idx[a:bb] = idx[a:bb][::-1]
+                improved = True
+        if not improved:
+            break
+    return idx.tolist()
+
+
 def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2)) -> Toolpath:
     """Order the contours of a sheet (see module docstring)."""
     start = np.asarray(start, float)
@@ -132,20 +162,7 @@ def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2)) -> T
         left.discard(j)
         at = centres[j]
     pts = np.vstack([start[None], centres[order]]) if n else start[None]
-    idx = list(range(1, n + 1))
-    improved = True
-    while improved and n > 3:
-        improved = False
-        for a in range(0, n - 1):
-            for b in range(a + 2, n + 1):
-                i0, i1 = idx[a - 1] if a > 0 else 0, idx[a]
-                j0 = idx[b - 1]
-                j1 = idx[b] if b < n else None
-                before = np.linalg.norm(pts[i0] - pts[i1]) + (np.linalg.norm(pts[j0] - pts[j1]) if j1 is not None else 0)
-                after = np.linalg.norm(pts[i0] - pts[j0]) + (np.linalg.norm(pts[i1] - pts[j1]) if j1 is not None else 0)
-                if after < before - 1e-9:
-                    idx[a:b] = idx[a:b][::-1]
-                    improved = True
+    idx = _two_opt(pts)
     order = [order[i - 1] for i in idx]
     seq, total = run(order)
     given = file_order(parts)
