@@ -1,0 +1,1 @@
+"""drivers — GRBL over serial: connections, the streamer, a simulated controller, the job queue."""

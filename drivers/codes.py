@@ -1,0 +1,49 @@
+"""GRBL 1.1 error and alarm codes with their meanings (from the GRBL 1.1 interface docs)."""
+
+ERRORS = {
+    1: "G-code words consist of a letter and a value. Letter was not found.",
+    2: "Numeric value format is not valid or missing an expected value.",
+    3: "Grbl '$' system command was not recognized or supported.",
+    4: "Negative value received for an expected positive value.",
+    5: "Homing cycle is not enabled via settings.",
+    6: "Minimum step pulse time must be greater than 3usec.",
+    7: "EEPROM read failed. Reset and restored to default values.",
+    8: "Grbl '$' command cannot be used unless Grbl is IDLE.",
+    9: "G-code locked out during alarm or jog state.",
+    10: "Soft limits cannot be enabled without homing also enabled.",
+    11: "Max characters per line exceeded. Line was not processed and executed.",
+    12: "Grbl '$' setting value exceeds the maximum step rate supported.",
+    13: "Safety door detected as opened and door state initiated.",
+    14: "Build info or startup line exceeded EEPROM line length limit.",
+    15: "Jog target exceeds machine travel. Command ignored.",
+    16: "Jog command with no '=' or contains prohibited g-code.",
+    17: "Laser mode requires PWM output.",
+    20: "Unsupported or invalid g-code command found in block.",
+    21: "More than one g-code command from same modal group found in block.",
+    22: "Feed rate has not yet been set or is undefined.",
+    23: "G-code command in block requires an integer value.",
+    24: "Two G-code commands that both require the use of the XYZ axis words were detected in the block.",
+    25: "A G-code word was repeated in the block.",
+    26: "A G-code command implicitly or explicitly requires XYZ axis words in the block, but none were detected.",
+    33: "The motion command has an invalid target.",
+}
+
+ALARMS = {
+    1: "Hard limit triggered. Machine position is likely lost due to sudden and immediate halt. Re-homing is highly recommended.",
+    2: "G-code motion target exceeds machine travel. Machine position safely retained. Alarm may be unlocked.",
+    3: "Reset while in motion. Grbl cannot guarantee position. Lost steps are likely. Re-homing is highly recommended.",
+    4: "Probe fail. The probe is not in the expected initial state before starting probe cycle.",
+    5: "Probe fail. Probe did not contact the workpiece within the programmed travel.",
+    6: "Homing fail. Reset during active homing cycle.",
+    7: "Homing fail. Safety door was opened during active homing cycle.",
+    8: "Homing fail. Cycle failed to clear limit switch when pulling off.",
+    9: "Homing fail. Could not find limit switch within search distance.",
+}
+
+
+def error_text(code: int) -> str:
+    return f"error:{code} {ERRORS.get(code, 'unknown error')}"
+
+
+def alarm_text(code: int) -> str:
+    return f"ALARM:{code} {ALARMS.get(code, 'unknown alarm')}"

@@ -1,0 +1,237 @@
+"""The job queue on the shop PC: SQLite (WAL) in the user's data folder.
+
+A job keeps a copy of its G-code by content hash (a file edited later cannot change a
+queued job), its machine, profile, port, state, progress and an event log. States:
+``queued → running → done | failed | cancelled``; ``paused`` and ``interrupted`` wait for
+``resume``/``retry``. Every state change is committed before the next line is sent, so a
+crash — even ``kill -9`` — leaves a truthful record: a job found ``running`` whose worker
+is gone is marked ``interrupted`` with its progress, ready to resume from its contour
+marker. One worker per port, guarded by an exclusive lock file (released by the OS when
+the worker dies).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sqlite3
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+from sfs.errors import SfsCamError
+
+__all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "STATES"]
+
+STATES = ("queued", "running", "paused", "interrupted", "done", "failed", "cancelled")
+
+
+class QueueError(SfsCamError, RuntimeError):
+    """A queue operation is not allowed (unknown job, wrong state, port busy)."""
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    id: int
+    name: str
+    hash: str
+    port: str
+    machine: str
+    profile: str
+    state: str
+    lines: int
+    acked: int
+    resume_line: int
+    resume_contour: int | None
+    message: str
+    worker_pid: int | None
+    created: float
+    updated: float
+
+
+def default_db() -> Path:
+    env = os.environ.get("SFS_CAM_DATA")
+    if env:
+        return Path(env) / "queue.db"
+    if sys.platform == "win32":
+        base = Path(os.environ.get("LOCALAPPDATA", Path.home() / "AppData" / "Local"))
+    elif sys.platform == "darwin":
+        base = Path.home() / "Library" / "Application Support"
+    else:
+        base = Path(os.environ.get("XDG_DATA_HOME", Path.home() / ".local" / "share"))
+    return base / "sfs-cam" / "queue.db"
+
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS blobs (hash TEXT PRIMARY KEY, gcode TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS jobs (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL, hash TEXT NOT NULL REFERENCES blobs(hash),
+    port TEXT NOT NULL, machine TEXT NOT NULL, profile TEXT NOT NULL, state TEXT NOT NULL,
+    lines INTEGER NOT NULL DEFAULT 0, acked INTEGER NOT NULL DEFAULT 0, resume_line INTEGER NOT NULL DEFAULT 0,
+    resume_contour INTEGER, message TEXT NOT NULL DEFAULT '', worker_pid INTEGER,
+    created REAL NOT NULL, updated REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS events (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, job INTEGER NOT NULL REFERENCES jobs(id), time REAL NOT NULL,
+    kind TEXT NOT NULL, detail TEXT NOT NULL DEFAULT '');
+"""
+
+
+def _alive(pid: int | None) -> bool:
+    if not pid:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class JobQueue:
+    def __init__(self, path: str | Path | None = None):
+        self.path = Path(path) if path else default_db()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        self.db.executescript(_SCHEMA)
+        self.db.row_factory = sqlite3.Row
+
+    def close(self) -> None:
+        self.db.close()
+
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            yield self.db
+            self.db.execute("COMMIT")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+
+    def _event(self, job: int, kind: str, detail: str = "") -> None:
+        self.db.execute("INSERT INTO events (job, time, kind, detail) VALUES (?, ?, ?, ?)",
+                        (job, time.time(), kind, detail))
+
+    # -- operations -----------------------------------------------------------------
+    def add(self, gcode_text: str, name: str, port: str, machine: str = "", profile: str = "", lines: int = 0) -> int:
+        digest = hashlib.sha256(gcode_text.encode("utf-8")).hexdigest()
+        now = time.time()
+        with self._tx() as db:
+            db.execute("INSERT OR IGNORE INTO blobs (hash, gcode) VALUES (?, ?)", (digest, gcode_text))
+            cur = db.execute("INSERT INTO jobs (name, hash, port, machine, profile, state, lines, created, updated) "
+                             "VALUES (?, ?, ?, ?, ?, 'queued', ?, ?, ?)",
+                             (name, digest, port, machine, profile, lines, now, now))
+            job = int(cur.lastrowid)
+            self._event(job, "queued", name)
+        return job
+
+    def get(self, job: int) -> JobRecord:
+        row = self.db.execute("SELECT * FROM jobs WHERE id = ?", (job,)).fetchone()
+        if row is None:
+            raise QueueError(f"no job {job}")
+        return JobRecord(**dict(row))
+
+    def gcode(self, job: int) -> str:
+        rec = self.get(job)
+        return self.db.execute("SELECT gcode FROM blobs WHERE hash = ?", (rec.hash,)).fetchone()[0]
+
+    def list(self) -> list[JobRecord]:
+        return [JobRecord(**dict(r)) for r in self.db.execute("SELECT * FROM jobs ORDER BY id")]
+
+    def events(self, job: int) -> list[tuple[float, str, str]]:
+        return [(r["time"], r["kind"], r["detail"])
+                for r in self.db.execute("SELECT * FROM events WHERE job = ? ORDER BY id", (job,))]
+
+    def set_state(self, job: int, state: str, message: str = "", allowed_from: tuple[str, ...] | None = None,
+                  **fields) -> None:
+        if state not in STATES:
+            raise QueueError(f"unknown state {state}")
+        with self._tx() as db:
+            rec = self.get(job)
+            if allowed_from is not None and rec.state not in allowed_from:
+                raise QueueError(f"job {job} is {rec.state}; cannot make it {state}")
+            sets = ["state = ?", "updated = ?", "message = ?"] + [f"{k} = ?" for k in fields]
+            db.execute(f"UPDATE jobs SET {', '.join(sets)} WHERE id = ?",
+                       (state, time.time(), message, *fields.values(), job))
+            self._event(job, state, message)
+
+    def progress(self, job: int, acked: int, resume_line: int, resume_contour: int | None) -> None:
+        with self._tx() as db:
+            db.execute("UPDATE jobs SET acked = ?, resume_line = ?, resume_contour = ?, updated = ? WHERE id = ?",
+                       (acked, resume_line, resume_contour, time.time(), job))
+
+    def cancel(self, job: int) -> None:
+        self.set_state(job, "cancelled", "cancelled by the operator",
+                       allowed_from=("queued", "paused", "interrupted", "failed"))
+
+    def pause(self, job: int) -> None:
+        self.set_state(job, "paused", "paused by the operator", allowed_from=("queued",))
+
+    def resume(self, job: int) -> None:
+        self.set_state(job, "queued", "resumed", allowed_from=("paused", "interrupted"))
+
+    def retry(self, job: int) -> None:
+        self.set_state(job, "queued", "retry from the start", allowed_from=("failed", "interrupted", "cancelled"),
+                       acked=0, resume_line=0, resume_contour=None)
+
+    def recover(self) -> list[int]:
+        """Jobs left ``running`` by a worker that is gone become ``interrupted``."""
+        found = []
+        for rec in self.list():
+            if rec.state == "running" and not _alive(rec.worker_pid):
+                self.set_state(rec.id, "interrupted",
+                               f"worker {rec.worker_pid} stopped; {rec.acked} of {rec.lines} lines acknowledged, "
+                               f"resume from line {rec.resume_line + 1}")
+                found.append(rec.id)
+        return found
+
+    def next_for(self, port: str) -> JobRecord | None:
+        row = self.db.execute("SELECT * FROM jobs WHERE state = 'queued' AND port = ? ORDER BY id LIMIT 1",
+                              (port,)).fetchone()
+        return JobRecord(**dict(row)) if row else None
+
+    def claim(self, job: int) -> JobRecord:
+        """queued → running for this process, atomically (nothing runs twice)."""
+        with self._tx() as db:
+            cur = db.execute("UPDATE jobs SET state = 'running', worker_pid = ?, updated = ? "
+                             "WHERE id = ? AND state = 'queued'", (os.getpid(), time.time(), job))
+            if cur.rowcount != 1:
+                raise QueueError(f"job {job} is no longer queued")
+            self._event(job, "running", f"worker {os.getpid()}")
+        return self.get(job)
+
+    @contextmanager
+    def port_lock(self, port: str) -> Iterator[None]:
+        """Exclusive worker lock for a port; a second worker gets :class:`QueueError`."""
+        safe = hashlib.sha1(port.encode()).hexdigest()[:16]
+        lock_path = self.path.parent / f"worker-{safe}.lock"
+        fh = open(lock_path, "a+")
+        try:
+            if sys.platform == "win32":  # pragma: no cover
+                import msvcrt
+
+                try:
+                    msvcrt.locking(fh.fileno(), msvcrt.LK_NBLCK, 1)
+                except OSError:
+                    raise QueueError(f"another worker is already running for {port}") from None
+            else:
+                import fcntl
+
+                try:
+                    fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    raise QueueError(f"another worker is already running for {port}") from None
+            fh.seek(0)
+            fh.truncate()
+            fh.write(json.dumps({"pid": os.getpid(), "port": port}))
+            fh.flush()
+            yield
+        finally:
+            fh.close()

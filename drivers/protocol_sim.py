@@ -1,0 +1,133 @@
+"""pyserial URL handler for ``sim://``: a simulated GRBL controller in this process.
+
+``sim://?baud=115200&rx=128&planner=15&time_scale=0.01&error_line=40`` — every
+:class:`~drivers.sim.SimConfig` field can be set in the query. The opened port's ``sim``
+attribute is the engine (its laser record, counters and state), for tests and for users
+trying the tool without a machine.
+"""
+
+from __future__ import annotations
+
+import time
+import urllib.parse
+from dataclasses import fields
+
+import serial
+from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+from .sim import GrblSim, SimConfig
+
+_ALIASES = {"rx": "rx_size"}
+
+
+def config_from_url(url: str) -> SimConfig:
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme != "sim":
+        raise SerialException(f"expected a sim:// URL, got {url!r}")
+    cfg = SimConfig()
+    types = {f.name: f.type for f in fields(SimConfig)}
+    for key, values in urllib.parse.parse_qs(parts.query).items():
+        name = _ALIASES.get(key, key)
+        if name not in types:
+            raise SerialException(f"unknown sim:// option {key!r} (options: {', '.join(sorted(types))})")
+        raw = values[-1]
+        cur = getattr(cfg, name)
+        try:
+            value = (raw.lower() in ("1", "true", "yes")) if isinstance(cur, bool) else type(cur)(float(raw) if isinstance(cur, int) else raw)
+        except ValueError:
+            raise SerialException(f"sim:// option {key}={raw!r} is not a number") from None
+        setattr(cfg, name, value)
+    return cfg
+
+
+class Serial(SerialBase):
+    """A serial port whose other end is a :class:`~drivers.sim.GrblSim`."""
+
+    sim: GrblSim | None = None
+
+    def open(self) -> None:
+        if self._port is None:
+            raise SerialException("port must be set before opening")
+        if self.is_open:
+            raise SerialException("port already open")
+        self.sim = GrblSim(config_from_url(self._port))
+        self.is_open = True
+
+    def close(self) -> None:
+        if self.is_open and self.sim is not None:
+            self.sim.close()
+        self.is_open = False
+
+    def from_url(self, url: str) -> str:
+        return url
+
+    def _reconfigure_port(self) -> None:
+        pass
+
+    @property
+    def in_waiting(self) -> int:
+        if not self.is_open or self.sim is None:
+            raise PortNotOpenError()
+        try:
+            return self.sim.in_waiting()
+        except ConnectionError as exc:
+            raise SerialException(str(exc)) from None
+
+    def read(self, size: int = 1) -> bytes:
+        if not self.is_open or self.sim is None:
+            raise PortNotOpenError()
+        out = bytearray()
+        deadline = None if self._timeout is None else time.monotonic() + self._timeout
+        try:
+            while len(out) < size:
+                remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+                chunk = self.sim.read(size - len(out), timeout=remaining)
+                out += chunk
+                if not chunk and (deadline is not None and time.monotonic() >= deadline):
+                    break
+        except ConnectionError as exc:
+            if out:
+                return bytes(out)
+            raise SerialException(str(exc)) from None
+        return bytes(out)
+
+    def write(self, data: bytes) -> int:
+        if not self.is_open or self.sim is None:
+            raise PortNotOpenError()
+        try:
+            self.sim.write(bytes(data))
+        except ConnectionError as exc:
+            raise SerialException(str(exc)) from None
+        return len(data)
+
+    def reset_input_buffer(self) -> None:
+        if self.sim is not None:
+            with self.sim._lock:
+                self.sim._out.clear()
+
+    def reset_output_buffer(self) -> None:
+        pass
+
+    @property
+    def cts(self) -> bool:
+        return True
+
+    @property
+    def dsr(self) -> bool:
+        return True
+
+    @property
+    def ri(self) -> bool:
+        return False
+
+    @property
+    def cd(self) -> bool:
+        return True
+
+
+def _register() -> None:
+    if "drivers" not in serial.protocol_handler_packages:
+        serial.protocol_handler_packages.append("drivers")
+
+
+_register()
