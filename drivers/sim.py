@@ -97,6 +97,7 @@ class GrblSim:
         self._wire_free_at = 0.0
         self.rx = bytearray()
         self._out = bytearray()
+        self._late: deque[tuple[float, bytes]] = deque()
         self._out_cond = threading.Condition(self._lock)
         self.dropped = 0
         self.lines_received = 0
@@ -142,11 +143,16 @@ class GrblSim:
     def read(self, size: int = 1, timeout: float | None = 0.0) -> bytes:
         with self._out_cond:
             end = None if timeout is None else time.monotonic() + timeout
+            self._release()
             while not self._out and self.connected:
                 remaining = None if end is None else end - time.monotonic()
                 if remaining is not None and remaining <= 0:
                     break
-                self._out_cond.wait(remaining if remaining is not None else 0.05)
+                wait = 0.05 if remaining is None else remaining
+                if self._late:
+                    wait = min(wait, max(0.0, self._late[0][0] - time.monotonic()))
+                self._out_cond.wait(wait)
+                self._release()
             if not self._out and not self.connected:
                 raise ConnectionError("simulated controller disconnected")
             data = bytes(self._out[:size])
@@ -157,6 +163,7 @@ class GrblSim:
         with self._lock:
             if not self.connected:
                 raise ConnectionError("simulated controller disconnected")
+            self._release()
             return len(self._out)
 
     def close(self) -> None:
@@ -176,11 +183,18 @@ class GrblSim:
 
     # -- device side -----------------------------------------------------------------
     def _emit(self, text: str) -> None:
+        data = (text + "\r\n").encode("ascii")
         with self._out_cond:
-            if self.cfg.latency_ms:
-                time.sleep(self.cfg.latency_ms / 1000.0)
-            self._out += (text + "\r\n").encode("ascii")
+            if self.cfg.latency_ms:  # the link delivers it later; the controller goes on meanwhile
+                self._late.append((time.monotonic() + self.cfg.latency_ms / 1000.0, data))
+            else:
+                self._out += data
             self._out_cond.notify_all()
+
+    def _release(self) -> None:
+        now = time.monotonic()
+        while self._late and self._late[0][0] <= now:
+            self._out += self._late.popleft()[1]
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -430,12 +444,27 @@ class GrblSim:
             return min(vmax, math.sqrt(a * self.cfg.junction_deviation * sin_half / (1 - sin_half)))
 
         v_in = self._prev_exit_speed if not b.rapid else 0.0
-        v_out = 0.0
-        if nxt is not None and not nxt.rapid and not b.rapid:
-            L2 = math.dist(nxt.start, nxt.end)
-            if L2 > 0:
-                w = ((nxt.end[0] - nxt.start[0]) / L2, (nxt.end[1] - nxt.start[1]) / L2)
-                v_out = junction(d, w, min(v, nxt.feed / 60.0))
+        # look ahead over every queued block, as GRBL's planner does: the last one must stop
+        chain = list(self.planner)
+        limits = []  # junction speed limit at the end of chain[k]
+        for k in range(len(chain) - 1):
+            p_, q_ = chain[k], chain[k + 1]
+            if p_.rapid or q_.rapid:
+                limits.append(0.0)
+                continue
+            L1, L2 = math.dist(p_.start, p_.end), math.dist(q_.start, q_.end)
+            if L1 <= 0 or L2 <= 0:
+                limits.append(0.0)
+                continue
+            u = ((p_.end[0] - p_.start[0]) / L1, (p_.end[1] - p_.start[1]) / L1)
+            w = ((q_.end[0] - q_.start[0]) / L2, (q_.end[1] - q_.start[1]) / L2)
+            limits.append(junction(u, w, min(p_.feed, q_.feed) / 60.0))
+        limits.append(0.0)
+        exit_max = 0.0
+        for k in range(len(chain) - 1, 0, -1):  # backward pass down to the current block's exit
+            Lk = math.dist(chain[k].start, chain[k].end)
+            exit_max = min(limits[k - 1], math.sqrt(exit_max ** 2 + 2 * a * Lk))
+        v_out = exit_max if len(chain) > 1 else 0.0
         v_out = min(v_out, math.sqrt(v_in ** 2 + 2 * a * L))
         v_in = min(v_in, math.sqrt(v_out ** 2 + 2 * a * L))
         acc_d = (v * v - v_in * v_in) / (2 * a)

@@ -109,9 +109,17 @@ def run_send(args: argparse.Namespace) -> int:
         if tty:
             print("\r" + msg, end="", file=sys.stderr, flush=True)
 
+    from drivers.grbl import StreamError
+
     try:
         res = run_gcode(args.port, text, check=args.check, start_line=args.resume_line, on_progress=progress,
                         baud=args.baud, source=str(path))
+    except StreamError as exc:
+        p = exc.progress
+        raise StreamError(f"{exc} — laser off; {p.acked} of {p.total} lines acknowledged, last position "
+                          f"X{p.pos[0]:.1f} Y{p.pos[1]:.1f}; resume with --resume-line {p.resume_line}"
+                          + (f" (contour {p.resume_contour})" if p.resume_contour is not None else ""),
+                          p, exc.kind) from None
     finally:
         if tty:
             print(file=sys.stderr)

@@ -1,0 +1,50 @@
+"""``sfs-cam send`` and ``sfs-cam queue`` through the real entry point."""
+
+import subprocess
+import sys
+
+from tests.drivers.test_stream import FAST, job
+
+
+def run(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "sfs_cam", *args], capture_output=True, text=True, **kw)
+
+
+def test_send_to_the_simulator(tmp_path):
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(job(10)) + "\n")
+    r = run("send", str(g), "--port", f"sim://?{FAST}", "--yes", "--frame")
+    assert r.returncode == 0, r.stderr
+    assert "done:" in r.stdout and "framed" in r.stdout
+
+
+def test_send_needs_yes_off_a_terminal_and_refuses_bad_gcode(tmp_path):
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(job(2)) + "\n")
+    r = run("send", str(g), "--port", f"sim://?{FAST}", stdin=subprocess.DEVNULL)
+    assert r.returncode == 1 and "--yes" in r.stderr
+    bad = tmp_path / "bad.gcode"
+    bad.write_text("G21\nG1 X1 Y1 F100 ~\n")
+    r = run("send", str(bad), "--port", "sim://", "--yes")
+    assert r.returncode == 1 and "bad.gcode" in r.stderr and "line 2" in r.stderr
+
+
+def test_send_reports_a_fault(tmp_path):
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(job(20)) + "\n")
+    r = run("send", str(g), "--port", f"sim://?{FAST}&alarm_after=100", "--yes")
+    assert r.returncode == 1 and "ALARM:1" in r.stderr and "Hard limit" in r.stderr
+
+
+def test_queue_cli(tmp_path):
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(job(5)) + "\n")
+    db = str(tmp_path / "q.db")
+    url = f"sim://?{FAST}"
+    assert run("queue", "add", str(g), "--port", url, "--db", db).returncode == 0
+    r = run("queue", "run", "--port", url, "--db", db)
+    assert r.returncode == 0 and "done" in r.stdout
+    r = run("queue", "list", "--db", db)
+    assert "done" in r.stdout
+    r = run("queue", "cancel", "1", "--db", db)
+    assert r.returncode == 1 and "cannot" in r.stderr

@@ -1,0 +1,95 @@
+"""The job queue: survives restarts, kill -9 leaves jobs interrupted, one worker per port."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from drivers.jobqueue import JobQueue, QueueError
+from drivers.worker import run_queue
+
+from .test_stream import FAST, job
+
+
+def gcode(n=20):
+    return "\n".join(job(n)) + "\n"
+
+
+def test_jobs_survive_a_restart(tmp_path):
+    db = tmp_path / "q.db"
+    q = JobQueue(db)
+    a = q.add(gcode(), "a.gcode", "sim://", lines=10)
+    b = q.add(gcode(), "b.gcode", "sim://", lines=10)
+    q.pause(b)
+    q.close()
+    q2 = JobQueue(db)
+    assert [(r.id, r.state) for r in q2.list()] == [(a, "queued"), (b, "paused")]
+    assert q2.gcode(a) == gcode()
+    assert [e[1] for e in q2.events(b)] == ["queued", "paused"]
+    q2.close()
+
+
+def test_run_streams_in_order_and_only_once(tmp_path):
+    q = JobQueue(tmp_path / "q.db")
+    url = f"sim://?{FAST}"
+    ids = [q.add(gcode(8), f"j{i}.gcode", url, lines=1) for i in range(3)]
+    q.cancel(ids[1])
+    assert run_queue(q, url) == 2
+    assert [q.get(i).state for i in ids] == ["done", "cancelled", "done"]
+    assert run_queue(q, url) == 0  # nothing runs twice
+    with pytest.raises(QueueError):
+        q.claim(ids[0])
+
+
+def test_failure_is_recorded_and_retry_requeues(tmp_path):
+    q = JobQueue(tmp_path / "q.db")
+    url = f"sim://?{FAST}&error_line=60"
+    j = q.add(gcode(20), "bad.gcode", url, lines=1)
+    run_queue(q, url)
+    rec = q.get(j)
+    assert rec.state == "failed" and "error:20" in rec.message and rec.acked > 0
+    q.retry(j)
+    assert q.get(j).state == "queued" and q.get(j).acked == 0
+
+
+def test_second_worker_refused(tmp_path):
+    q = JobQueue(tmp_path / "q.db")
+    with q.port_lock("sim://x"):
+        other = JobQueue(tmp_path / "q.db")
+        with pytest.raises(QueueError, match="another worker"):
+            with other.port_lock("sim://x"):
+                pass
+        with other.port_lock("sim://y"):  # another port is fine
+            pass
+
+
+def test_kill_9_leaves_the_job_interrupted_with_progress(tmp_path):
+    db = tmp_path / "q.db"
+    url = "sim://?time_scale=0.05&baud=115200&status_mask=3"  # slow enough to kill mid-job
+    q = JobQueue(db)
+    j = q.add(gcode(60), "long.gcode", url, lines=1000)
+    env = dict(os.environ, SFS_CAM_DATA=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-m", "sfs_cam", "queue", "run", "--port", url, "--db", str(db)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            rec = q.get(j)
+            if rec.state == "running" and rec.acked > 50:
+                break
+            time.sleep(0.1)
+        assert q.get(j).state == "running"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert q.get(j).state == "running"  # the record says what it was doing ...
+    assert q.recover() == [j]  # ... and the next start marks it interrupted
+    rec = q.get(j)
+    assert rec.state == "interrupted" and rec.acked > 50 and "resume from line" in rec.message
+    q.resume(j)
+    assert q.get(j).state == "queued"
