@@ -182,6 +182,14 @@ class GrblStreamer:
             lines.append(ln)
         raise ConnectionError(f"no answer to {text!r} within {wait:g} s")
 
+    def _wait_welcome(self, seconds: float) -> str | None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ln = self._readline(0.1)
+            if ln and ln.startswith("Grbl"):
+                return ln
+        return None
+
     def query_status(self, wait: float = 1.0) -> Status:
         self._write(b"?")
         end = time.monotonic() + wait
@@ -197,21 +205,10 @@ class GrblStreamer:
     # -- session ----------------------------------------------------------------------
     def connect(self) -> dict:
         """Handshake: welcome (soft reset if none), ``$$``, ``$I``; refuse in Alarm."""
-        welcome = None
-        end = time.monotonic() + 2.5
-        while time.monotonic() < end:
-            ln = self._readline(0.1)
-            if ln and ln.startswith("Grbl"):
-                welcome = ln
-                break
+        welcome = self._wait_welcome(2.5)
         if welcome is None:
             self._write(b"\x18")
-            end = time.monotonic() + 3.0
-            while time.monotonic() < end:
-                ln = self._readline(0.1)
-                if ln and ln.startswith("Grbl"):
-                    welcome = ln
-                    break
+            welcome = self._wait_welcome(3.0)
         if welcome is None:
             raise ConnectionError("no GRBL welcome message, even after a soft reset")
         time.sleep(0.05)
@@ -358,11 +355,7 @@ class GrblStreamer:
                 except ConnectionError:
                     break
         self._write(b"\x18")
-        end = time.monotonic() + 3
-        while time.monotonic() < end:
-            ln = self._readline(0.1)
-            if ln and ln.startswith("Grbl"):
-                break
+        self._wait_welcome(3.0)
         time.sleep(0.05)
         while self._readline(0.05):
             pass

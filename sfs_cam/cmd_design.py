@@ -12,6 +12,7 @@ from sfs.examples import EXAMPLES, example
 from sfs.io import read_force_diagram
 from sfs.tets import APEX_RULES, METHODS
 
+from .argtypes import positive, unit
 from .output import progress_printer, staged_folder
 
 
@@ -34,20 +35,6 @@ def _labyrinth(text: str) -> tuple[int, ...]:
     if text in ("0", "1", "2"):
         return (int(text),)
     raise argparse.ArgumentTypeError("choose 0, 1, 2 or all")
-
-
-def _unit(text: str) -> float:
-    v = float(text)
-    if not 0 < v <= 1:
-        raise argparse.ArgumentTypeError("must be in (0, 1]")
-    return v
-
-
-def _positive(text: str) -> float:
-    v = float(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError("must be positive")
-    return v
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -77,15 +64,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "recompute the exact reciprocal")
     p.add_argument("--smooth", type=int, default=1, metavar="K", help="Catmull-Clark levels of the smoothed surface "
                    "(0 for none; default 1)")
-    p.add_argument("--patch", type=_unit, default=1.0, metavar="P",
+    p.add_argument("--patch", type=unit, default=1.0, metavar="P",
                    help="patch size in (0, 1]: target length of members inside a force cell relative to members "
                         "between cells; smaller pulls each anticlastic patch toward its CFS node (default 1)")
     p.add_argument("--weights", choices=("even", "lp"), default="even",
                    help="reciprocal weights: even (least squares toward even members, LP fallback) or lp (maximise "
                         "the smallest member); both are exact (default even)")
-    p.add_argument("--boundary-length", type=_positive, metavar="L",
+    p.add_argument("--boundary-length", type=positive, metavar="L",
                    help="drawn length of the external force edges closing boundary faces (default: mean member)")
-    p.add_argument("--size", type=_positive, metavar="D",
+    p.add_argument("--size", type=positive, metavar="D",
                    help="bounding-box diagonal of the form diagram (default: the force diagram's)")
     p.add_argument("--no-preview", action="store_true", help="skip the PNG preview")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs")

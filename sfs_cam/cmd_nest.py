@@ -10,17 +10,8 @@ from cam.parts import read_parts
 from cam.profiles import MaterialProfile, list_profiles, load_machine, load_material, load_profile, user_profile_dir
 from cam.sheet_files import write_job
 
+from .argtypes import size
 from .output import progress_printer, staged_folder
-
-
-def _size(text: str) -> tuple[float, float]:
-    try:
-        w, h = (float(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH in mm, got {text!r}") from None
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError("sizes must be positive")
-    return w, h
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("parts", metavar="PARTS.json", help="parts from 'sfs-cam unfold' (or written by hand)")
     p.add_argument("--profile", default="stainless-0.5", help="material profile name or .toml (default stainless-0.5)")
     p.add_argument("--machine", help="machine profile name or .toml (default: the material's)")
-    p.add_argument("--sheet", type=_size, metavar="WxH", help="stock sheet in mm (default: the material's)")
+    p.add_argument("--sheet", type=size, metavar="WxH", help="stock sheet in mm (default: the material's)")
     p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
     p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")

@@ -10,24 +10,8 @@ from sfs.fabrication import UnfoldOptions, default_tuck_width, unfold
 from sfs.io import read_obj_surface, write_json
 from sfs.part_files import write_assembly, write_overview, write_part_dxf, write_part_svg, write_parts_json
 
+from .argtypes import positive, size
 from .output import progress_printer, staged_folder
-
-
-def _size(text: str) -> tuple[float, float]:
-    try:
-        w, h = (float(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH in mm, got {text!r}") from None
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError("sizes must be positive")
-    return w, h
-
-
-def _positive(text: str) -> float:
-    v = float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError("must be positive")
-    return v
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,15 +23,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("surface", metavar="SURFACE.obj", help="polygon surface in millimetres (see --scale)")
     p.add_argument("--patterns", type=int, default=4, help="number of patterns (default 4, as in the paper)")
     p.add_argument("--parts", type=int, default=7, help="parts per pattern (default 7, as in the paper)")
-    p.add_argument("--max-size", type=_size, default=(760.0, 700.0), metavar="WxH",
+    p.add_argument("--max-size", type=size, default=(760.0, 700.0), metavar="WxH",
                    help="every pattern must fit this rectangle, in mm (default 760x700)")
-    p.add_argument("--thickness", type=_positive, default=0.5, help="sheet thickness in mm (default 0.5)")
-    p.add_argument("--tuck-width", type=_positive, metavar="MM",
+    p.add_argument("--thickness", type=positive, default=0.5, help="sheet thickness in mm (default 0.5)")
+    p.add_argument("--tuck-width", type=positive, metavar="MM",
                    help="smallest tuck width in mm (default: room for an M3 pair with margins of two "
                         f"thicknesses, {default_tuck_width(0.5):.1f} mm at 0.5 mm)")
-    p.add_argument("--hole", type=_positive, default=3.4, metavar="MM",
+    p.add_argument("--hole", type=positive, default=3.4, metavar="MM",
                    help="screw clearance hole diameter for previews and the margin checks (default 3.4, M3)")
-    p.add_argument("--scale", type=_positive, default=1.0, help="multiply the surface coordinates first (default 1)")
+    p.add_argument("--scale", type=positive, default=1.0, help="multiply the surface coordinates first (default 1)")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs")
     p.set_defaults(run=run)
 
