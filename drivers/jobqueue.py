@@ -168,11 +168,13 @@ class JobQueue:
                        (acked, resume_line, resume_contour, time.time(), job))
 
     def cancel(self, job: int) -> None:
+        """A running job's worker sees this within a fraction of a second and stops safely."""
         self.set_state(job, "cancelled", "cancelled by the operator",
-                       allowed_from=("queued", "paused", "interrupted", "failed"))
+                       allowed_from=("queued", "running", "paused", "interrupted", "failed"))
 
     def pause(self, job: int) -> None:
-        self.set_state(job, "paused", "paused by the operator", allowed_from=("queued",))
+        """A running job stops safely at once and keeps its place to resume from."""
+        self.set_state(job, "paused", "paused by the operator", allowed_from=("queued", "running"))
 
     def resume(self, job: int) -> None:
         self.set_state(job, "queued", "resumed", allowed_from=("paused", "interrupted"))

@@ -80,6 +80,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 on_event(f"job {rec.id} {rec.name}: running")
             text = q.gcode(rec.id).splitlines()
             last = [0.0]
+            asked: list[str] = []
 
             def progress(p: Progress, jid: int = rec.id) -> None:
                 now = time.monotonic()
@@ -87,14 +88,27 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     q.progress(jid, p.acked, p.resume_line, p.resume_contour)
                     last[0] = now
 
+            def should_stop(jid: int = rec.id, seen: list[float] = [0.0]) -> bool:
+                now = time.monotonic()
+                if now - seen[0] >= 0.2:  # the operator may pause or cancel from another shell
+                    seen[0] = now
+                    state = q.get(jid).state
+                    if state in ("paused", "cancelled"):
+                        asked.append(state)
+                return bool(asked)
+
             try:
                 res = run_gcode(port_url, text, start_line=rec.resume_line, on_progress=progress, baud=baud,
-                                source=rec.name)
+                                source=rec.name, should_stop=should_stop)
             except StreamError as exc:
                 p = exc.progress
                 q.progress(rec.id, p.acked, p.resume_line, p.resume_contour)
-                q.set_state(rec.id, "interrupted" if exc.kind in ("disconnect", "aborted", "timeout") else "failed",
-                            str(exc))
+                if asked:
+                    q.set_state(rec.id, asked[0], f"{asked[0]} while running: laser off, resume from line "
+                                                  f"{p.resume_line + 1}")
+                else:
+                    q.set_state(rec.id, "interrupted" if exc.kind in ("disconnect", "aborted", "timeout")
+                                else "failed", str(exc))
                 if on_event:
                     on_event(f"job {rec.id} {rec.name}: {exc}")
             except Exception as exc:  # noqa: BLE001 - recorded, then re-raised

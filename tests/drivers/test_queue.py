@@ -93,3 +93,25 @@ def test_kill_9_leaves_the_job_interrupted_with_progress(tmp_path):
     assert rec.state == "interrupted" and rec.acked > 50 and "resume from line" in rec.message
     q.resume(j)
     assert q.get(j).state == "queued"
+
+
+def test_pause_a_running_job_and_resume_it(tmp_path):
+    import threading
+
+    db = tmp_path / "q.db"
+    url = "sim://?time_scale=0.02&baud=1000000&status_mask=3"
+    q = JobQueue(db)
+    j = q.add(gcode(40), "p.gcode", url, lines=700)
+    worker = threading.Thread(target=lambda: run_queue(JobQueue(db), url, once=True))
+    worker.start()
+    deadline = time.time() + 20
+    while time.time() < deadline and not (q.get(j).state == "running" and q.get(j).acked > 30):
+        time.sleep(0.05)
+    q.pause(j)
+    worker.join(30)
+    rec = q.get(j)
+    assert rec.state == "paused" and rec.acked > 30 and rec.resume_line > 0
+    q.resume(j)
+    assert q.get(j).state == "queued"
+    assert run_queue(q, url) == 1  # picks up from the contour it stopped in
+    assert q.get(j).state == "done"
