@@ -81,7 +81,7 @@ def column(levels: int = 4, sides: int = 6, radius: float = 1.0, height: float =
     return build_force_diagram(verts, cells, orient=True, loads=loads, supports=supports)
 
 
-def bridge(nx: int = 6, ny: int = 2, nz: int = 2, span: float = 6.0, width: float = 2.0,
+def bridge(nx: int = 4, ny: int = 1, nz: int = 1, span: float = 6.0, width: float = 2.0,
            depth: float = 2.0, sag: float = 0.5) -> ForceDiagram:
     """A bridge-like slab: columns of sheared boxes whose layers follow a parabola.
 
@@ -243,8 +243,9 @@ EXAMPLES: dict[str, tuple[str, Callable[..., ForceDiagram]]] = {
                 lambda a, seed: lattice(*_ints(a, 3, (3, 3, 3), "lattice"))),
     "column": ("LEVELSxSIDES stacked frustums (default 4x6)",
                lambda a, seed: column(*_ints(a, 2, (4, 6), "column"))),
-    "bridge": ("NXxNYxNZ arched slab, loads on top, supports at the ends (default 6x2x2)",
-               lambda a, seed: bridge(*_ints(a, 3, (6, 2, 2), "bridge"))),
+    "bridge": ("NXxNYxNZ arched slab, loads on top, supports at the ends (default 4x1x1: at --size 620 "
+               "the paper's piece, 4 patterns x 7 parts)",
+               lambda a, seed: bridge(*_ints(a, 3, (4, 1, 1), "bridge"))),
     "voronoi": ("N random convex cells in a box (default 20; --seed sets the points)",
                 lambda a, seed: voronoi(*_ints(a, 1, (20,), "voronoi"), seed=seed)),
 }

@@ -1,0 +1,119 @@
+"""``sfs-cam run``: force diagram → design → unfold → nest → G-code → stream, in one go.
+
+Each stage writes into its own folder of OUTDIR (design/, unfold/, nest/, stream/), the
+same files the stage's own command writes, so any later stage can be re-run alone on them.
+Without ``--port`` the job goes to the built-in simulated laser, fast-forwarded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from sfs.design import DesignOptions, design, write_design
+from sfs.examples import example
+from sfs.io import read_force_diagram, write_json
+
+from .argtypes import positive, size
+from .output import progress_printer, staged_folder
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="the whole pipeline: design, unfold, nest, G-code and stream",
+                       description="Run every stage on a force diagram (or the built-in bridge) and stream the "
+                                   "sheets to a laser, or to the built-in simulated one when --port is not given.")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("force_file", nargs="?", metavar="FORCE_FILE", help="force diagram (.json or .obj)")
+    src.add_argument("--example", default=None, metavar="NAME", help="built-in force diagram (default: bridge)")
+    p.add_argument("--size", type=positive, default=620.0, metavar="MM",
+                   help="bounding-box diagonal of the structure in mm (default 620)")
+    p.add_argument("--labyrinth", type=int, choices=(0, 1, 2), default=0, help="labyrinth solution (default 0)")
+    p.add_argument("--tets", choices=("fan", "five", "barycentric"), default="fan")
+    p.add_argument("--patterns", type=int, default=4, help="patterns (default 4)")
+    p.add_argument("--parts", type=int, default=7, help="parts per pattern (default 7)")
+    p.add_argument("--max-size", type=size, default=(760.0, 700.0), metavar="WxH", help="pattern size limit in mm")
+    p.add_argument("--profile", default="stainless-0.5", help="material profile (default stainless-0.5)")
+    p.add_argument("--machine", help="machine profile (default: the material's)")
+    p.add_argument("--sheet", type=size, metavar="WxH", help="stock sheet in mm (default: the material's)")
+    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget (default 20 s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--port", metavar="URL", help="laser port or URL (default: the built-in simulated laser)")
+    p.add_argument("--time-scale", type=positive, default=0.001,
+                   help="speed of the built-in simulated laser: 0.001 runs an hour of cutting in 3.6 s")
+    p.add_argument("--yes", action="store_true", help="stream to a real --port without asking")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from cam.job import make_job
+    from cam.parts import parts_from_data
+    from cam.profiles import load_machine, load_material
+    from cam.sheet_files import write_job
+    from drivers.worker import run_gcode
+    from sfs.errors import InputError
+    from sfs.fabrication import UnfoldOptions, unfold
+    from sfs.part_files import (part_record, write_assembly, write_overview, write_part_dxf, write_part_svg,
+                                write_parts_json)
+
+    out = Path(args.output)
+    step, close = progress_printer("run")
+    t0 = time.monotonic()
+    force = read_force_diagram(args.force_file) if args.force_file else example(args.example or "bridge", args.seed)
+    d = design(force, DesignOptions(method=args.tets, splits=(args.labyrinth,), size=args.size, smooth=1), step)
+    step("writing design/")
+    with staged_folder(out / "design") as tmp:
+        write_design(d, tmp)
+    sol = d.solutions[0]
+    opts = UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size)
+    u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
+    step("writing unfold/")
+    with staged_folder(out / "unfold") as tmp:
+        write_parts_json(tmp / "parts.json", u, opts.hole)
+        for part in u.parts:
+            write_part_dxf(tmp / "dxf" / f"{part.id}.dxf", part, opts.hole)
+            write_part_svg(tmp / "svg" / f"{part.id}.svg", part, opts.hole)
+        write_overview(tmp / "overview.png", u)
+        write_assembly(tmp / "assembly.json", u)
+        write_json(tmp / "report.json", u.report)
+    material = load_material(args.profile)
+    parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
+    machine_name = args.machine or material.machine
+    machine = load_machine(machine_name)
+    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, progress=step)
+    step("writing nest/")
+    with staged_folder(out / "nest") as tmp:
+        write_job(job, tmp)
+    if args.port and not args.yes:
+        close()
+        raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
+    url = args.port or (f"sim://?time_scale={args.time_scale}&baud=1000000&status_mask=3&rx_size={machine.rx_buffer}"
+                        f"&accel={machine.acceleration}&max_feed={machine.max_feed}&rapid={machine.rapid}")
+    results = []
+    for sj in job.sheets:
+        step(f"streaming sheet {sj.sheet.index + 1} to {'the simulated laser' if not args.port else args.port}")
+        res = run_gcode(url, sj.gcode, source=f"nest/sheet-{sj.sheet.index + 1:02d}.gcode")
+        results.append({"sheet": sj.sheet.index + 1, "lines": res.progress.acked, "wall_s": res.seconds,
+                        "estimated_machine_s": sj.seconds, "ok": res.progress.acked == res.progress.total})
+    (out / "stream").mkdir(parents=True, exist_ok=True)
+    write_json(out / "stream" / "result.json", {"port": args.port or "built-in simulated laser",
+                                               "time_scale": None if args.port else args.time_scale,
+                                               "sheets": results})
+    close()
+    srep = sol.report["surface"]
+    rec = sol.report["reciprocal"]
+    s = job.summary
+    print(f"design: {d.report['tets']['count']} tets, surface {srep['F']} faces, chi {srep['chi']}, "
+          f"{'2-manifold' if srep['manifold'] else 'NOT manifold'}, max angle {rec['max_angle_deg']:.1e} deg")
+    print(f"unfold: {len(u.patterns)} patterns, {len(u.parts)} parts, overhead {u.report['material_overhead']:.0%}, "
+          f"fold-back deviation {u.report['fold_back_max_deviation_mm']:.1e} mm")
+    print(f"nest: {s['sheets']} sheet(s) of {s['sheet_mm'][0]:g} x {s['sheet_mm'][1]:g} mm, "
+          f"{s['utilisation_overall']:.0%} used, estimated cut time {s['estimated_seconds'] / 60:.0f} min")
+    sent = sum(r["lines"] for r in results)
+    wall = sum(r["wall_s"] for r in results)
+    where = args.port or f"the built-in simulated laser at {1 / args.time_scale:g}x speed"
+    print(f"stream: {sent} lines to {where}, all acknowledged: {all(r['ok'] for r in results)}, "
+          f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s")
+    print(f"wrote {out}/ (design/, unfold/, nest/, stream/)")
+    return 0

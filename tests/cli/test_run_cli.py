@@ -1,0 +1,25 @@
+"""``sfs-cam run``: the whole pipeline on the built-in example, every stage checked on its files."""
+
+import json
+import subprocess
+import sys
+
+
+def test_run_pipeline(tmp_path):
+    out = tmp_path / "bridge"
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "2",
+                        "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    design = json.loads((out / "design" / "report.json").read_text())["solutions"][0]
+    assert design["surface"]["manifold"] and design["reciprocal"]["max_angle_deg"] < 1e-6
+    unfold = json.loads((out / "unfold" / "report.json").read_text())
+    assert len(unfold["patterns"]) == 4 and len(unfold["parts"]) == 28
+    assert all(p["fits"] for p in unfold["patterns"]) and unfold["fold_back_max_deviation_mm"] < 1e-6
+    parts = json.loads((out / "unfold" / "parts.json").read_text())["parts"]
+    nest = json.loads((out / "nest" / "summary.json").read_text())
+    assert nest["parts"] == len(parts) == 28
+    placed = sorted(p for s in nest["per_sheet"] for p in s["parts"])
+    assert placed == sorted(p["id"] for p in parts)
+    stream = json.loads((out / "stream" / "result.json").read_text())
+    assert all(s["ok"] for s in stream["sheets"]) and len(stream["sheets"]) == nest["sheets"]
+    assert "stream:" in r.stdout
