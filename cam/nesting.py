@@ -62,9 +62,11 @@ def _solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float
     items = [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
              for i in ids]
     inst = spyrrow.StripPackingInstance("sheet", float(height), items)
+    # sparrow's separation is measured on slightly simplified shapes: ask for a hair more so
+    # that the real distance is never below the gap
+    sep = gap * 1.01 + 0.02 if gap > 0 else None
     cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(round(seconds))),
-                                     min_items_separation=float(gap) if gap > 0 else None, seed=seed,
-                                     num_workers=1)
+                                     min_items_separation=sep, seed=seed, num_workers=1)
     sol = inst.solve(cfg)
     return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
                               for p in sol.placed_items]
