@@ -263,8 +263,8 @@ class GrblStreamer:
 
         def fail(kind: str, message: str) -> None:
             update_estimate()
-            self.stop_laser()
-            raise StreamError(message, prog, kind)
+            note = self.stop_laser()
+            raise StreamError(f"{message}; {note}" if note else message, prog, kind)
 
         try:
             while True:
@@ -330,8 +330,12 @@ class GrblStreamer:
                 update_estimate()
             raise StreamError("interrupted (Ctrl-C): aborted safely", prog, "aborted") from None
 
-    def stop_laser(self) -> None:
-        """Feed hold (the laser goes off with the motion), then M5/M9 when commands are taken."""
+    def stop_laser(self) -> str:
+        """Feed hold (the laser goes off with the motion), then M5/M9 when commands are taken.
+
+        returns : "" when the controller confirmed it, else why it could not (the caller
+        puts that in its message: on a dead link nothing more can be done from here)
+        """
         try:
             self._write(b"!")
             end = time.monotonic() + 3
@@ -340,8 +344,9 @@ class GrblStreamer:
                 if st in ("Hold:0", "Hold:1", "Idle", "Alarm") or st.startswith("Door"):
                     break
             self.abort(hold_first=False)
-        except (ConnectionError, SfsCamError):
-            pass
+            return ""
+        except (ConnectionError, SfsCamError) as exc:
+            return f"could not confirm the laser is off ({exc}): check the machine"
 
     def abort(self, hold_first: bool = True) -> None:
         """``!``, wait for the hold, soft reset, unlock the reset alarm, then ``M5``/``M9``."""
