@@ -135,6 +135,12 @@ def run_sim(args: argparse.Namespace) -> int:
 
     query = "&".join([f"time_scale={args.time_scale}"] + args.set)
     cfg = config_from_url(f"sim://?{query}")
+    import signal
+
+    def stop(*_: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)  # a service manager's stop ends it as cleanly as Ctrl-C
     sim = PtySim(cfg)
     print(f"simulated GRBL laser on {sim.device} (time scale {cfg.time_scale:g}); Ctrl-C to stop", flush=True)
     try:

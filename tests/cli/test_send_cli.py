@@ -48,3 +48,22 @@ def test_queue_cli(tmp_path):
     assert "done" in r.stdout
     r = run("queue", "cancel", "1", "--db", db)
     assert r.returncode == 1 and "cannot" in r.stderr
+
+
+def test_sim_on_a_pseudo_terminal(tmp_path):
+    import re
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "sfs_cam", "sim", "--time-scale", "0.0002"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        first = proc.stdout.readline()
+        device = re.search(r"(/dev/\S+)", first).group(1)
+        g = tmp_path / "job.gcode"
+        g.write_text("\n".join(job(5)) + "\n")
+        r = run("send", str(g), "--port", device, "--yes")
+        assert r.returncode == 0, r.stderr
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=10)
+    assert proc.returncode == 0 and "0 bytes dropped" in out
