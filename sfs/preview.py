@@ -18,7 +18,10 @@ from .labyrinth import labyrinth_edges
 if TYPE_CHECKING:  # pragma: no cover
     from .design import Design, Solution
 
-__all__ = ["write_preview"]
+__all__ = ["write_preview", "write_views", "VIEWS"]
+
+#: (elevation, azimuth) of the report's views
+VIEWS = ((24, -58), (12, 30), (75, -90))
 
 MAX_FACES = 8000  # beyond this the preview draws a subsample: matplotlib is not a renderer
 
@@ -35,7 +38,7 @@ def _labyrinth_points(sol: "Solution") -> np.ndarray:
     return acc / np.maximum(cnt, 1)[:, None]
 
 
-def _draw(ax: "object", sol: "Solution", title: str) -> None:
+def _draw(ax: "object", sol: "Solution", title: str, elev: float = 24, azim: float = -58) -> None:
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     s = sol.smooth if sol.smooth is not None and sol.smooth.n_faces <= MAX_FACES else sol.surface
@@ -57,7 +60,7 @@ def _draw(ax: "object", sol: "Solution", title: str) -> None:
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(tuple(ext / ext.max()), zoom=1.25)  # equal scale on every axis
     ax.set_axis_off()
-    ax.view_init(elev=24, azim=-58)
+    ax.view_init(elev=elev, azim=azim)
     ax.set_title(title, fontsize=9)
 
 
@@ -82,3 +85,27 @@ def write_preview(path: str | Path, d: "Design") -> None:
     with atomic_write(path, "wb") as fh:
         fig.savefig(fh, format="png")
     plt.close(fig)
+
+
+def write_views(folder: str | Path, d: "Design", size: float = 4.5) -> list[Path]:
+    """The first solution from each of :data:`VIEWS`, as ``view-K.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import atomic_write
+
+    out = []
+    sol = d.solutions[0]
+    for k, (elev, azim) in enumerate(VIEWS):
+        fig = plt.figure(figsize=(size, size), dpi=100)
+        ax = fig.add_subplot(1, 1, 1, projection="3d")
+        _draw(ax, sol, f"view {k + 1}", elev, azim)
+        fig.subplots_adjust(left=0, right=1, bottom=0, top=0.93)
+        path = Path(folder) / f"view-{k}.png"
+        with atomic_write(path, "wb") as fh:
+            fig.savefig(fh, format="png")
+        plt.close(fig)
+        out.append(path)
+    return out

@@ -14,6 +14,7 @@ from pathlib import Path
 from sfs.design import DesignOptions, design, write_design
 from sfs.examples import example
 from sfs.io import read_force_diagram, write_json
+from sfs.preview import write_preview, write_views
 
 from .argtypes import positive, size
 from .output import progress_printer, staged_folder
@@ -63,8 +64,11 @@ def run(args: argparse.Namespace) -> int:
     force = read_force_diagram(args.force_file) if args.force_file else example(args.example or "bridge", args.seed)
     d = design(force, DesignOptions(method=args.tets, splits=(args.labyrinth,), size=args.size, smooth=1), step)
     step("writing design/")
+    all_three = design(force, DesignOptions(method=args.tets, splits=(0, 1, 2), size=args.size, smooth=1))
     with staged_folder(out / "design") as tmp:
         write_design(d, tmp)
+        write_views(tmp, d)
+        write_preview(tmp / "labyrinths.png", all_three)
     sol = d.solutions[0]
     opts = UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size)
     u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
@@ -100,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "stream" / "result.json", {"port": args.port or "built-in simulated laser",
                                                "time_scale": None if args.port else args.time_scale,
                                                "sheets": results})
+    from cam.html_report import write_run_report
+
+    write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example or 'bridge'}")
     close()
     srep = sol.report["surface"]
     rec = sol.report["reciprocal"]
@@ -115,5 +122,5 @@ def run(args: argparse.Namespace) -> int:
     where = args.port or f"the built-in simulated laser at {1 / args.time_scale:g}x speed"
     print(f"stream: {sent} lines to {where}, all acknowledged: {all(r['ok'] for r in results)}, "
           f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s")
-    print(f"wrote {out}/ (design/, unfold/, nest/, stream/)")
+    print(f"wrote {out}/ (design/, unfold/, nest/, stream/, report.html)")
     return 0

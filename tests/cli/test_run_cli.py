@@ -23,3 +23,35 @@ def test_run_pipeline(tmp_path):
     stream = json.loads((out / "stream" / "result.json").read_text())
     assert all(s["ok"] for s in stream["sheets"]) and len(stream["sheets"]) == nest["sheets"]
     assert "stream:" in r.stdout
+
+
+def test_run_report_is_self_contained(tmp_path):
+    from html.parser import HTMLParser
+
+    out = tmp_path / "b"
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "1",
+                        "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    html = (out / "report.html").read_text()
+
+    class Collect(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.srcs, self.links, self.scripts = [], [], 0
+
+        def handle_starttag(self, tag, attrs):
+            a = dict(attrs)
+            if tag == "img":
+                self.srcs.append(a.get("src", ""))
+            if tag in ("link", "a") and a.get("href"):
+                self.links.append(a["href"])
+            if tag == "script":
+                self.scripts += 1
+
+    c = Collect()
+    c.feed(html)
+    assert len(c.srcs) >= 6 and all(s.startswith("data:image/png;base64,") for s in c.srcs)
+    assert not c.links and c.scripts == 0  # nothing to fetch, nothing to run
+    for heading in ("1. Design", "2. Patterns and parts", "3. Nested sheets", "4. Streaming"):
+        assert heading in html
+    assert "every line acknowledged" in html
