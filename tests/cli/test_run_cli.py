@@ -55,3 +55,33 @@ def test_run_report_is_self_contained(tmp_path):
     for heading in ("1. Design", "2. Patterns and parts", "3. Nested sheets", "4. Streaming"):
         assert heading in html
     assert "every line acknowledged" in html
+
+
+def test_report_renders_in_headless_chromium(tmp_path):
+    import os
+    import shutil
+
+    import pytest
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        if os.environ.get("CI"):
+            raise AssertionError("CI must install Debian's chromium (see .ci/run)")
+        pytest.skip("chromium is not installed here (apt-get install chromium)")
+    out = tmp_path / "b"
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "1",
+                        "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    url = (out / "report.html").as_uri()
+    dom = subprocess.run([browser, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=120)
+    assert "4. Streaming" in dom.stdout and dom.stdout.count("<img") >= 6
+    shot = tmp_path / "shot.png"
+    subprocess.run([browser, *flags, "--window-size=1200,1800", f"--screenshot={shot}", url],
+                   capture_output=True, timeout=120)
+    import matplotlib.image as mpimg
+
+    pixels = mpimg.imread(shot)
+    assert pixels.shape[0] >= 1000 and pixels[..., :3].std() > 0.05  # a page with pictures, not a blank
