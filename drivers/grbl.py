@@ -26,7 +26,7 @@ from sfs.errors import InputError, SfsCamError
 
 from .codes import alarm_text, error_text
 
-__all__ = ["StreamError", "Progress", "Status", "GrblStreamer", "prepare_lines", "contour_markers"]
+__all__ = ["StreamError", "Progress", "Status", "GrblStreamer", "prepare_lines", "contour_markers", "describe_stop"]
 
 MARKER = re.compile(r";\s*contour\s+(\d+)\b")
 STATUS = re.compile(r"<([^|>]+)\|(?:MPos|WPos):(-?[\d.]+),(-?[\d.]+)(?:,(-?[\d.]+))?(.*)>")
@@ -60,6 +60,15 @@ class Progress:
     state: str = ""
     pos: tuple[float, float] = (0.0, 0.0)
     started: float = field(default_factory=time.monotonic)
+
+
+def describe_stop(exc: "StreamError", job: str = "") -> str:
+    """One line for the operator: what stopped, how far it got, where to resume."""
+    p = exc.progress
+    where = f" of {job}" if job else ""
+    text = (f"{exc} — laser off; {p.acked} of {p.total} lines{where} acknowledged, last position "
+            f"X{p.pos[0]:.1f} Y{p.pos[1]:.1f}; resume with --resume-line {p.resume_line}")
+    return text + (f" (contour {p.resume_contour})" if p.resume_contour is not None else "")
 
 
 def prepare_lines(text_lines: list[str], line_length: int = 79, source: str = "job") -> tuple[list[str], list[int | None]]:

@@ -52,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from cam.parts import parts_from_data
     from cam.profiles import load_machine, load_material
     from cam.sheet_files import write_job
+    from drivers.grbl import StreamError, describe_stop
     from drivers.worker import run_gcode
     from sfs.errors import InputError
     from sfs.fabrication import UnfoldOptions, unfold
@@ -97,7 +98,13 @@ def run(args: argparse.Namespace) -> int:
     results = []
     for sj in job.sheets:
         step(f"streaming sheet {sj.sheet.index + 1} to {'the simulated laser' if not args.port else args.port}")
-        res = run_gcode(url, sj.gcode, source=f"nest/sheet-{sj.sheet.index + 1:02d}.gcode")
+        name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
+        try:
+            res = run_gcode(url, sj.gcode, source=name)
+        except StreamError as exc:
+            close()
+            raise StreamError(describe_stop(exc, str(out / name)) + "; then stream the later sheets with "
+                              "'sfs-cam send'", exc.progress, exc.kind) from None
         results.append({"sheet": sj.sheet.index + 1, "lines": res.progress.acked, "wall_s": res.seconds,
                         "estimated_machine_s": sj.seconds, "ok": res.progress.acked == res.progress.total})
     (out / "stream").mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--frame", action="store_true", help="trace the job's bounding box with the laser off first")
     p.add_argument("--yes", action="store_true", help="do not ask for confirmation")
     p.add_argument("--resume-line", type=int, default=0, metavar="N",
-                   help="start from line N of the job (a contour marker from an earlier run), re-sending the modal state")
+                   help="start from command N of the job (comments not counted), as printed by a run that stopped; the modal state is re-sent first")
     p.set_defaults(run=run_send)
 
     s = sub.add_parser("sim", help="run a simulated GRBL laser on a pseudo-terminal",
@@ -109,17 +109,13 @@ def run_send(args: argparse.Namespace) -> int:
         if tty:
             print("\r" + msg, end="", file=sys.stderr, flush=True)
 
-    from drivers.grbl import StreamError
+    from drivers.grbl import StreamError, describe_stop
 
     try:
         res = run_gcode(args.port, text, check=args.check, start_line=args.resume_line, on_progress=progress,
                         baud=args.baud, source=str(path))
     except StreamError as exc:
-        p = exc.progress
-        raise StreamError(f"{exc} — laser off; {p.acked} of {p.total} lines acknowledged, last position "
-                          f"X{p.pos[0]:.1f} Y{p.pos[1]:.1f}; resume with --resume-line {p.resume_line}"
-                          + (f" (contour {p.resume_contour})" if p.resume_contour is not None else ""),
-                          p, exc.kind) from None
+        raise StreamError(describe_stop(exc), exc.progress, exc.kind) from None
     finally:
         if tty:
             print(file=sys.stderr)

@@ -85,3 +85,20 @@ def test_report_renders_in_headless_chromium(tmp_path):
 
     pixels = mpimg.imread(shot)
     assert pixels.shape[0] >= 1000 and pixels[..., :3].std() > 0.05  # a page with pictures, not a blank
+
+
+def test_run_interrupted_mid_stream_then_resumed(tmp_path):
+    import re
+
+    out = tmp_path / "b"
+    url = "sim://?time_scale=0.0002&baud=2000000&status_mask=3&rx_size=1024&alarm_after=3000"
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "1",
+                        "--port", url, "--yes", "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 1 and "ALARM:1" in r.stderr
+    line = int(re.search(r"--resume-line (\d+)", r.stderr).group(1))
+    assert line > 0
+    r2 = subprocess.run([sys.executable, "-m", "sfs_cam", "send", str(out / "nest" / "sheet-01.gcode"),
+                         "--port", "sim://?time_scale=0.0002&baud=2000000&rx_size=1024", "--yes",
+                         "--resume-line", str(line)], capture_output=True, text=True)
+    assert r2.returncode == 0, r2.stderr
+    assert "done:" in r2.stdout
