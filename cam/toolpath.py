@@ -13,7 +13,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
-from shapely import affinity
 from shapely.geometry import MultiPoint
 
 from .nesting import NestedSheet, Placement

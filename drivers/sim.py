@@ -19,9 +19,7 @@ import re
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
-
-from .codes import ALARMS  # noqa: F401  (documented alarm codes)
+from dataclasses import dataclass
 
 __all__ = ["SimConfig", "LaserSegment", "GrblSim", "WELCOME"]
 

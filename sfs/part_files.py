@@ -17,7 +17,7 @@ from .fabrication import Part, Unfolding
 from .io import atomic_write, write_json
 
 __all__ = ["LAYERS", "part_record", "write_parts_json", "write_part_dxf", "write_part_svg", "write_overview",
-           "write_assembly"]
+           "write_assembly", "write_unfolding"]
 
 #: layer → (DXF colour index, SVG colour)
 LAYERS = {
@@ -155,3 +155,16 @@ def write_assembly(path: str | Path, u: Unfolding) -> None:
     """Which part joins which, with the number of bolted seam edges."""
     write_json(path, {"parts": {p.id: {"pattern": p.pattern, "faces": len(p.faces), "joins": p.neighbours}
                                 for p in u.parts}})
+
+
+def write_unfolding(u: Unfolding, folder: str | Path, hole: float) -> None:
+    """Everything ``sfs-cam unfold`` writes: parts.json, DXF and SVG per part, overview,
+    assembly map and report."""
+    out = Path(folder)
+    write_parts_json(out / "parts.json", u, hole)
+    for part in u.parts:
+        write_part_dxf(out / "dxf" / f"{part.id}.dxf", part, hole)
+        write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)
+    write_overview(out / "overview.png", u)
+    write_assembly(out / "assembly.json", u)
+    write_json(out / "report.json", u.report)

@@ -88,7 +88,7 @@ def poly_topology(s: Surface) -> PolyTopology:
 def check_fabricable(s: Surface, topo: PolyTopology, planar_tol: float = 1e-6,
                      source: str | None = None) -> None:
     """Reject what cannot be made from flat sheet: zero-area or non-planar faces."""
-    fv, fo = s.face_vertices, s.face_offsets
+    fv = s.face_vertices
     face = topo.corner_face
     zero = np.flatnonzero(topo.areas <= 1e-12 * max(float(topo.areas.max(initial=0)), 1e-300))
     if len(zero):

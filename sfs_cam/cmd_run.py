@@ -56,8 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from drivers.worker import run_gcode
     from sfs.errors import InputError
     from sfs.fabrication import UnfoldOptions, unfold
-    from sfs.part_files import (part_record, write_assembly, write_overview, write_part_dxf, write_part_svg,
-                                write_parts_json)
+    from sfs.part_files import part_record, write_unfolding
 
     out = Path(args.output)
     step, close = progress_printer("run")
@@ -75,13 +74,7 @@ def run(args: argparse.Namespace) -> int:
     u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
     step("writing unfold/")
     with staged_folder(out / "unfold") as tmp:
-        write_parts_json(tmp / "parts.json", u, opts.hole)
-        for part in u.parts:
-            write_part_dxf(tmp / "dxf" / f"{part.id}.dxf", part, opts.hole)
-            write_part_svg(tmp / "svg" / f"{part.id}.svg", part, opts.hole)
-        write_overview(tmp / "overview.png", u)
-        write_assembly(tmp / "assembly.json", u)
-        write_json(tmp / "report.json", u.report)
+        write_unfolding(u, tmp, opts.hole)
     material = load_material(args.profile)
     parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
     machine_name = args.machine or material.machine

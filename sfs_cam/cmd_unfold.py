@@ -7,8 +7,8 @@ from pathlib import Path
 
 from sfs.errors import InputError
 from sfs.fabrication import UnfoldOptions, default_tuck_width, unfold
-from sfs.io import read_obj_surface, write_json
-from sfs.part_files import write_assembly, write_overview, write_part_dxf, write_part_svg, write_parts_json
+from sfs.io import read_obj_surface
+from sfs.part_files import write_unfolding
 
 from .argtypes import positive, size
 from .output import progress_printer, staged_folder
@@ -52,13 +52,7 @@ def run(args: argparse.Namespace) -> int:
     u = unfold(surface, opts, source=str(src), progress=step)
     step("writing")
     with staged_folder(args.output) as tmp:
-        write_parts_json(tmp / "parts.json", u, opts.hole)
-        for part in u.parts:
-            write_part_dxf(tmp / "dxf" / f"{part.id}.dxf", part, opts.hole)
-            write_part_svg(tmp / "svg" / f"{part.id}.svg", part, opts.hole)
-        write_overview(tmp / "overview.png", u)
-        write_assembly(tmp / "assembly.json", u)
-        write_json(tmp / "report.json", u.report)
+        write_unfolding(u, tmp, opts.hole)
     close()
     r = u.report
     extra = len(r["patterns"]) - r["patterns_requested"]

@@ -1,6 +1,5 @@
 """Nesting validity, cut order precedence and travel, G-code that re-parses to the toolpath."""
 
-from dataclasses import replace
 from pathlib import Path
 
 import ezdxf

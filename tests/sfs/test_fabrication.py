@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from sfs import examples as ex

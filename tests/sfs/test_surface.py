@@ -1,6 +1,5 @@
 """The shellular surface: 2-manifold, even faces, planar, χ and genus, curvature."""
 
-import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
