@@ -168,6 +168,8 @@ def _layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: U
             layout = flatten_pattern(s, topo, faces, tucked, opts.min_width)
             bad = _overlapping_vertices(s, topo, layout)
             if not bad:
+                if len(faces) > 1 and not _layout_fits(s, layout, opts):
+                    return _halves(s, topo, faces, tucked, opts)
                 return [(layout, tucked, slits, rounds)]
             raise NeedsCut("the flattened pattern overlaps itself", bad)
         except NeedsCut as exc:
@@ -178,13 +180,7 @@ def _layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: U
             if len(faces) > 1 and not any(dist.get(int(w), 0) > 0 for w in exc.vertices):
                 # only boundary vertices fail: the region is too curved to lie flat in one
                 # piece, so halve it (balanced, compact) rather than peel faces off
-                allowed = np.zeros(len(topo.edges), dtype=bool)
-                allowed[tucked] = True
-                halves = partition_faces(topo, 2, faces=faces, allowed_edges=allowed)
-                out = []
-                for h in range(2):
-                    out += _layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts)
-                return out
+                return _halves(s, topo, faces, tucked, opts)
             cut = _cuts_for(topo, s, faces, tucked, exc.vertices)
             if not cut:
                 raise GeometryError(f"{exc}; no tucked edge left to cut (faces {faces[:12].tolist()})") from None
@@ -199,6 +195,25 @@ def _layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: U
                     out += _layout_with_cuts(s, topo, piece, opts, tucked[inside],
                                              slits[np.isin(topo.edge_faces[slits], piece).any(axis=1)])
                 return out
+
+
+def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, opts: UnfoldOptions
+            ) -> list[tuple[PatternLayout, np.ndarray, np.ndarray, int]]:
+    """Split a region into two balanced, compact halves along its tucked edges and lay out each."""
+    allowed = np.zeros(len(topo.edges), dtype=bool)
+    allowed[tucked] = True
+    halves = partition_faces(topo, 2, faces=faces, allowed_edges=allowed)
+    out = []
+    for h in range(2):
+        out += _layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts)
+    return out
+
+
+def _layout_fits(s: Surface, layout: PatternLayout, opts: UnfoldOptions) -> bool:
+    """Whether the laid-out faces and tucks, with room for seam flanges, fit ``max_size``."""
+    polys = [Polygon(layout.face_polygon(s, f)) for f in layout.faces.tolist()]
+    polys += [Polygon(q) for q in layout.etm]
+    return _fit(unary_union(polys).buffer(opts.min_width / 2), opts.max_size)[2]
 
 
 def _cuts_for(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked: np.ndarray, vertices: list[int]) -> set[int]:
@@ -345,6 +360,8 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         "fold_back_max_deviation_mm": dev,
         "closure_residual_max": max((r["closure_residual"] for r in report_patterns), default=0.0),
         "patterns_requested": opts.patterns,
+        "parts_requested": opts.parts,
+        "max_size_mm": list(opts.max_size),
         "hole_problems": hole_problems[:100],
     }
     return Unfolding(s, tuple(layouts), tuple(parts), report)

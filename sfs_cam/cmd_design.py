@@ -52,6 +52,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--labyrinth", type=_labyrinth, default=(0,), metavar="0|1|2|all",
                    help="which of the seed tet's three 2+2 splits to march from; all writes the three "
                         "solutions side by side (default 0)")
+    add_design_options(p)
+    p.add_argument("--no-preview", action="store_true", help="skip the PNG preview")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs")
+    p.set_defaults(run=run)
+
+
+def add_design_options(p: argparse.ArgumentParser | argparse._ArgumentGroup, size: float | None = None) -> None:
+    """The design options shared by ``design`` and ``run`` (read back by ``design_options``)."""
     p.add_argument("--seed-tet", type=int, default=0, help="tet the labyrinth march starts from (default 0)")
     p.add_argument("--tets", choices=METHODS, default="fan",
                    help="tetrahedralisation: fan from an apex per cell (the paper's), five tets per hexahedron, "
@@ -72,11 +80,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the smallest member); both are exact (default even)")
     p.add_argument("--boundary-length", type=positive, metavar="L",
                    help="drawn length of the external force edges closing boundary faces (default: mean member)")
-    p.add_argument("--size", type=positive, metavar="D",
-                   help="bounding-box diagonal of the form diagram (default: the force diagram's)")
-    p.add_argument("--no-preview", action="store_true", help="skip the PNG preview")
-    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs")
-    p.set_defaults(run=run)
+    p.add_argument("--size", type=positive, metavar="D", default=size,
+                   help="bounding-box diagonal of the form diagram" +
+                        (f" in mm (default {size:g})" if size else " (default: the force diagram's)"))
+
+
+def design_options(args: argparse.Namespace, splits: tuple[int, ...]) -> DesignOptions:
+    if args.smooth < 0:
+        raise InputError("--smooth must be 0 or more")
+    return DesignOptions(method=args.tets, apex=_apex(args.apex), splits=splits, seed_tet=args.seed_tet,
+                         patch=args.patch, weights=args.weights, subdivide=args.subdivide, smooth=args.smooth,
+                         boundary_length=args.boundary_length, size=args.size)
 
 
 def _apex(text: str) -> str | dict[int, int]:
@@ -94,11 +108,7 @@ def _apex(text: str) -> str | dict[int, int]:
 
 def run(args: argparse.Namespace) -> int:
     force = example(args.example, seed=args.seed) if args.example else read_force_diagram(args.force_file)
-    opts = DesignOptions(method=args.tets, apex=_apex(args.apex), splits=args.labyrinth, seed_tet=args.seed_tet,
-                         patch=args.patch, weights=args.weights, subdivide=args.subdivide, smooth=args.smooth,
-                         boundary_length=args.boundary_length, size=args.size)
-    if args.smooth < 0:
-        raise InputError("--smooth must be 0 or more")
+    opts = design_options(args, args.labyrinth)
     step, close = progress_printer("design")
     d = design(force, opts, progress=step)
     step("writing")

@@ -20,12 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "engraving), nest every part onto stock sheets, order the cuts and write "
                                    "G-code per sheet with DXF, SVG and PNG previews.")
     p.add_argument("parts", metavar="PARTS.json", help="parts from 'sfs-cam unfold' (or written by hand)")
-    p.add_argument("--profile", default="stainless-0.5", help="material profile name or .toml (default stainless-0.5)")
-    p.add_argument("--machine", help="machine profile name or .toml (default: the material's)")
-    p.add_argument("--sheet", type=size, metavar="WxH", help="stock sheet in mm (default: the material's)")
-    p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
-    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
+    add_nest_options(p)
     p.add_argument("-o", "--output", required=True, metavar="JOBDIR", help="folder for the job")
     p.set_defaults(run=run)
 
@@ -35,6 +30,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("action", choices=("list", "show", "check"))
     q.add_argument("name", nargs="?", help="profile name (show) or file (check)")
     q.set_defaults(run=run_profiles)
+
+
+def add_nest_options(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """The material, machine and nesting options shared by ``nest`` and ``run``."""
+    p.add_argument("--profile", default="stainless-0.5", help="material profile name or .toml (default stainless-0.5)")
+    p.add_argument("--machine", help="machine profile name or .toml (default: the material's)")
+    p.add_argument("--sheet", type=size, metavar="WxH", help="stock sheet in mm (default: the material's)")
+    p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
+    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:

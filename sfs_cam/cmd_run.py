@@ -9,14 +9,18 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from sfs.design import DesignOptions, design, write_design
+from sfs.design import design, write_design
 from sfs.examples import example
 from sfs.io import read_force_diagram, write_json
 from sfs.preview import write_preview, write_views
 
-from .argtypes import positive, size
+from .argtypes import positive
+from .cmd_design import add_design_options, design_options
+from .cmd_nest import add_nest_options
+from .cmd_unfold import add_unfold_options, unfold_options
 from .output import progress_printer, staged_folder
 
 
@@ -26,24 +30,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "sheets to a laser, or to the built-in simulated one when --port is not given.")
     src = p.add_mutually_exclusive_group()
     src.add_argument("force_file", nargs="?", metavar="FORCE_FILE", help="force diagram (.json or .obj)")
-    src.add_argument("--example", default=None, metavar="NAME", help="built-in force diagram (default: bridge)")
-    p.add_argument("--size", type=positive, default=620.0, metavar="MM",
-                   help="bounding-box diagonal of the structure in mm (default 620)")
-    p.add_argument("--labyrinth", type=int, choices=(0, 1, 2), default=0, help="labyrinth solution (default 0)")
-    p.add_argument("--tets", choices=("fan", "five", "barycentric"), default="fan")
-    p.add_argument("--patterns", type=int, default=4, help="patterns (default 4)")
-    p.add_argument("--parts", type=int, default=7, help="parts per pattern (default 7)")
-    p.add_argument("--max-size", type=size, default=(760.0, 700.0), metavar="WxH", help="pattern size limit in mm")
-    p.add_argument("--profile", default="stainless-0.5", help="material profile (default stainless-0.5)")
-    p.add_argument("--machine", help="machine profile (default: the material's)")
-    p.add_argument("--sheet", type=size, metavar="WxH", help="stock sheet in mm (default: the material's)")
-    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget (default 20 s)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--port", metavar="URL", help="laser port or URL (default: the built-in simulated laser)")
-    p.add_argument("--time-scale", type=positive, default=0.001,
-                   help="speed of the built-in simulated laser: 0.001 runs an hour of cutting in 3.6 s")
-    p.add_argument("--yes", action="store_true", help="stream to a real --port without asking")
+    src.add_argument("--example", default=None, metavar="NAME[:AxBxC]",
+                     help="built-in force diagram (default: bridge; see 'sfs-cam design --help')")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    g = p.add_argument_group("design (as 'sfs-cam design')")
+    g.add_argument("--labyrinth", type=int, choices=(0, 1, 2), default=0,
+                   help="labyrinth solution carried on to fabrication (default 0); the report shows all three")
+    add_design_options(g, size=620.0)
+    add_unfold_options(p.add_argument_group("unfold (as 'sfs-cam unfold')"), material=True)
+    g = p.add_argument_group("nest (as 'sfs-cam nest'); --seed also seeds the voronoi example")
+    add_nest_options(g)
+    g = p.add_argument_group("stream (as 'sfs-cam send')")
+    g.add_argument("--port", metavar="URL", help="laser port or URL (default: the built-in simulated laser)")
+    g.add_argument("--time-scale", type=positive, default=0.001,
+                   help="speed of the built-in simulated laser: 0.001 runs an hour of cutting in 3.6 s")
+    g.add_argument("--yes", action="store_true", help="stream to a real --port without asking")
     p.set_defaults(run=run)
 
 
@@ -55,37 +56,36 @@ def run(args: argparse.Namespace) -> int:
     from drivers.grbl import StreamError, describe_stop
     from drivers.worker import run_gcode
     from sfs.errors import InputError
-    from sfs.fabrication import UnfoldOptions, unfold
+    from sfs.fabrication import unfold
     from sfs.part_files import part_record, write_unfolding
 
+    if args.port and not args.yes:
+        raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
     out = Path(args.output)
     step, close = progress_printer("run")
     t0 = time.monotonic()
     force = read_force_diagram(args.force_file) if args.force_file else example(args.example or "bridge", args.seed)
-    d = design(force, DesignOptions(method=args.tets, splits=(args.labyrinth,), size=args.size, smooth=1), step)
+    material = load_material(args.profile)
+    machine = load_machine(args.machine or material.machine)
+    dopts = design_options(args, (args.labyrinth,))
+    opts = unfold_options(args, thickness=material.thickness, hole=material.hole_diameter)
+    d = design(force, dopts, step)
     step("writing design/")
-    all_three = design(force, DesignOptions(method=args.tets, splits=(0, 1, 2), size=args.size, smooth=1))
+    all_three = design(force, replace(dopts, splits=(0, 1, 2)))
     with staged_folder(out / "design") as tmp:
         write_design(d, tmp)
         write_views(tmp, d)
         write_preview(tmp / "labyrinths.png", all_three)
     sol = d.solutions[0]
-    opts = UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size)
     u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
     step("writing unfold/")
     with staged_folder(out / "unfold") as tmp:
         write_unfolding(u, tmp, opts.hole)
-    material = load_material(args.profile)
     parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
-    machine_name = args.machine or material.machine
-    machine = load_machine(machine_name)
-    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, progress=step)
+    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step)
     step("writing nest/")
     with staged_folder(out / "nest") as tmp:
         write_job(job, tmp)
-    if args.port and not args.yes:
-        close()
-        raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
     url = args.port or (f"sim://?time_scale={args.time_scale}&baud=1000000&status_mask=3&rx_size={machine.rx_buffer}"
                         f"&accel={machine.acceleration}&max_feed={machine.max_feed}&rapid={machine.rapid}")
     results = []

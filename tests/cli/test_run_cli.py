@@ -4,25 +4,38 @@ import json
 import subprocess
 import sys
 
+from .pipeline_checks import check_pipeline
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sfs_cam", "run", *args], capture_output=True, text=True)
+
 
 def test_run_pipeline(tmp_path):
     out = tmp_path / "bridge"
-    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "2",
-                        "-o", str(out)], capture_output=True, text=True)
+    r = _run("--example", "bridge", "--time", "2", "-o", str(out))
     assert r.returncode == 0, r.stderr
-    design = json.loads((out / "design" / "report.json").read_text())["solutions"][0]
-    assert design["surface"]["manifold"] and design["reciprocal"]["max_angle_deg"] < 1e-6
-    unfold = json.loads((out / "unfold" / "report.json").read_text())
-    assert len(unfold["patterns"]) == 4 and len(unfold["parts"]) == 28
-    assert all(p["fits"] for p in unfold["patterns"]) and unfold["fold_back_max_deviation_mm"] < 1e-6
-    parts = json.loads((out / "unfold" / "parts.json").read_text())["parts"]
-    nest = json.loads((out / "nest" / "summary.json").read_text())
-    assert nest["parts"] == len(parts) == 28
-    placed = sorted(p for s in nest["per_sheet"] for p in s["parts"])
-    assert placed == sorted(p["id"] for p in parts)
-    stream = json.loads((out / "stream" / "result.json").read_text())
-    assert all(s["ok"] for s in stream["sheets"]) and len(stream["sheets"]) == nest["sheets"]
+    sol, unfold, nest = check_pipeline(out)
+    assert len(unfold["patterns"]) == 4 and len(unfold["parts"]) == 28  # the paper's 4 x 7
+    assert nest["sheets"] <= 2
     assert "stream:" in r.stdout
+
+
+def test_run_pipeline_on_a_random_force_diagram(tmp_path):
+    """Random Voronoi cells, given as a file: unfold may split off extra patterns where a
+    random surface is too curved or too large for one, but every stage must hold."""
+    from sfs.examples import voronoi
+    from sfs.io import write_force_json
+
+    force = voronoi(3, seed=3)
+    src = tmp_path / "random.json"
+    write_force_json(src, force.vertices, force.cells)
+    out = tmp_path / "random"
+    r = _run(str(src), "--time", "1", "--size", "560", "--time-scale", "0.0002", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    sol, unfold, nest = check_pipeline(out)
+    assert unfold["patterns_requested"] == 4 and len(unfold["patterns"]) >= 4
+    assert json.loads((out / "design" / "report.json").read_text())["force_diagram"]["C"] == 3
 
 
 def test_run_report_is_self_contained(tmp_path):

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Regenerate the README's pictures from one run of the built-in example (they are the
+# report's own pictures): bash docs/pictures.sh [SFS_CAM]
+set -euo pipefail
+cd "$(dirname "$0")"
+sfs=${1:-sfs-cam}
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+"$sfs" run --example bridge --time 5 -o "$out/bridge" >/dev/null
+cp "$out/bridge/design/view-0.png" bridge-surface.png
+cp "$out/bridge/design/labyrinths.png" bridge-labyrinths.png
+cp "$out/bridge/unfold/overview.png" bridge-parts.png
+cp "$out/bridge/nest/sheet-01.png" bridge-sheet.png

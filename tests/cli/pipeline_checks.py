@@ -1,0 +1,114 @@
+"""Every stage's own checks, asserted on the files a ``sfs-cam run`` left in OUTDIR.
+
+Each check reads what the next stage (or the user) reads — the OBJ, parts.json, the sheet
+DXF and G-code — rather than trusting the reports alone.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def _json(path: Path) -> dict:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def check_design(out: Path) -> dict:
+    from sfs.io import read_obj_surface
+    from sfs.surface import surface_report
+
+    sol = _json(out / "design" / "report.json")["solutions"][0]
+    assert sol["reciprocal"]["max_angle_deg"] < 1e-6  # exact reciprocal: members ⟂ force faces
+    assert sol["reciprocal"]["negative_members"] == 0
+    srf = sol["surface"]
+    assert srf["manifold"] and srf["orientable"] and srf["odd_interior_faces"] == 0
+    assert srf["anticlastic_vertices"] == srf["interior_vertices"]  # every interior vertex a saddle
+    # the surface file itself, re-read and re-checked
+    again = surface_report(read_obj_surface(out / "design" / "surface.obj"))
+    for key in ("V", "E", "F", "chi", "boundary_loops"):
+        assert again[key] == srf[key], key
+    assert again["manifold"] and again["max_planarity"] < 1e-6
+    for name in ("surface_smooth.obj", "labyrinths.png", "view-0.png"):
+        assert (out / "design" / name).stat().st_size > 0
+    return sol
+
+
+def check_unfold(out: Path) -> dict:
+    from cam.parts import read_parts
+
+    rep = _json(out / "unfold" / "report.json")
+    assert rep["fold_back_max_deviation_mm"] < 1e-6  # folding the flat parts rebuilds the surface
+    assert all(p["fits"] for p in rep["patterns"])
+    w, h = rep["max_size_mm"]
+    assert all(min(p["size_mm"]) <= min(w, h) + 1e-6 and max(p["size_mm"]) <= max(w, h) + 1e-6
+               for p in rep["patterns"])
+    parts = read_parts(out / "unfold" / "parts.json")  # what 'sfs-cam nest' reads
+    assert len(parts) == len(rep["parts"]) and len({p.id for p in parts}) == len(parts)
+    for p in parts:
+        assert (out / "unfold" / "dxf" / f"{p.id}.dxf").is_file() and (out / "unfold" / "svg" / f"{p.id}.svg").is_file()
+    return rep
+
+
+def _outlines_from_dxf(path: Path) -> list:
+    import ezdxf
+    from shapely.geometry import Polygon
+
+    doc = ezdxf.readfile(path)
+    polys = [Polygon([(x, y) for x, y, *_ in e.get_points()]) for e in doc.modelspace().query("LWPOLYLINE[layer=='CUT']")
+             if e.closed]
+    polys.sort(key=lambda p: -p.area)
+    outer: list = []
+    for p in polys:  # a part's outline is a cut contour inside no other (cut-outs are inside theirs)
+        if not any(o.contains(p) for o in outer):
+            outer.append(p)
+    return outer
+
+
+def check_nest(out: Path, part_ids: list[str]) -> dict:
+    from cam.gcode import parse_gcode
+
+    summary = _json(out / "nest" / "summary.json")
+    placed = sorted(pid for s in summary["per_sheet"] for pid in s["parts"])
+    assert placed == sorted(part_ids)  # every part exactly once
+    sw, sh = summary["sheet_mm"]
+    for s in summary["per_sheet"]:
+        stem = out / "nest" / f"sheet-{s['sheet']:02d}"
+        outlines = _outlines_from_dxf(stem.with_suffix(".dxf"))
+        assert len(outlines) == len(s["parts"])
+        for i, a in enumerate(outlines):
+            x0, y0, x1, y1 = a.bounds
+            assert x0 >= 0 and y0 >= 0 and x1 <= sw and y1 <= sh
+            for b in outlines[i + 1:]:
+                assert a.distance(b) > 1.0  # parts never touch (the gap less two half kerfs)
+        lines = stem.with_suffix(".gcode").read_text(encoding="ascii").splitlines()
+        assert all(len(line) <= 79 for line in lines)
+        moves = parse_gcode(lines)
+        assert all(m.power == 0 for m in moves if m.rapid)  # laser off on every travel
+        cut = sum(float(np.hypot(*np.subtract(m.end, m.start))) for m in moves if m.power > 0)
+        side = _json(stem.with_suffix(".json"))
+        assert abs(cut - side["cut_length_mm"]) < 1e-3 * side["cut_length_mm"]
+        ends = np.array([m.end for m in moves])
+        assert ends.min() >= -1e-6 and ends[:, 0].max() <= sw + 1e-6 and ends[:, 1].max() <= sh + 1e-6
+    return summary
+
+
+def check_stream(out: Path, sheets: int) -> None:
+    res = _json(out / "stream" / "result.json")
+    assert len(res["sheets"]) == sheets and all(s["ok"] for s in res["sheets"])
+    for s in res["sheets"]:
+        lines = (out / "nest" / f"sheet-{s['sheet']:02d}.gcode").read_text(encoding="ascii").splitlines()
+        sent = [ln for ln in lines if ln.split(";", 1)[0].strip()]
+        assert s["lines"] == len(sent)  # every line that carries a command was acknowledged
+
+
+def check_pipeline(out: Path) -> tuple[dict, dict, dict]:
+    sol = check_design(out)
+    rep = check_unfold(out)
+    ids = [p["id"] for p in _json(out / "unfold" / "parts.json")["parts"]]
+    summary = check_nest(out, ids)
+    check_stream(out, summary["sheets"])
+    assert (out / "report.html").stat().st_size > 10_000
+    return sol, rep, summary
