@@ -86,6 +86,7 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
         ("sheets", f"{nest['sheets']} of {nest['sheet_mm'][0]:g} × {nest['sheet_mm'][1]:g} mm "
                    f"(lower bound {nest['sheets_lower_bound']})"),
         ("utilisation", f"{nest['utilisation_overall']:.1%}"),
+        ("part-in-part", ", ".join(f"{r['part']} in {r['inside']}" for r in nest.get("part_in_part", [])) or "none"),
         ("cut length", f"{nest['cut_length_mm'] / 1000:.1f} m"), ("travel", f"{nest['travel_mm'] / 1000:.1f} m"),
         ("estimated cutting time", f"{nest['estimated_seconds'] / 60:.0f} min"),
     ]))

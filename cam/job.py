@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 from sfs.errors import InputError
 
 from .gcode import estimate_gcode_time, gcode_lines
-from .nesting import NestedSheet, nest_sheets
+from .nesting import ROTATIONS, NestedSheet, nest_sheets
+from .part_in_part import Inlay, compose, fill_cutouts
 from .parts import CamPart
 from .prepare import PreparedPart, prepare_part
 from .profiles import MachineProfile, MaterialProfile
@@ -39,7 +40,10 @@ class Job:
 
 def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,
              sheet: tuple[float, float] | None = None, seconds: float = 20.0, seed: int = 0,
-             rotations: str | None = None, progress: Callable[[str], None] | None = None) -> Job:
+             rotations: str | None = None, progress: Callable[[str], None] | None = None,
+             part_in_part: bool | None = None) -> Job:
+    """Prepare, nest (part-in-part first, unless turned off here or in the profile), order and
+    write G-code for every sheet; ``summary`` holds the job's numbers."""
     size = sheet or (material.sheet.width, material.sheet.height)
     if size[0] > machine.bed_width + 1e-9 or size[1] > machine.bed_height + 1e-9:
         raise InputError(f"a {size[0]:g} x {size[1]:g} mm sheet does not fit the {machine.bed_width:g} x "
@@ -52,15 +56,29 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
             prepared[p.id] = prepare_part(p, material)
         except InputError as exc:
             raise InputError(exc.reason, obj=exc.obj or f"part {p.id}") from None
-    shapes = {k: v.nest_shape for k, v in prepared.items()}
-    sheets = nest_sheets(shapes, size, material.sheet.gap, material.sheet.margin,
-                         rotations or material.sheet.rotations, seconds, seed, progress)
+    rot = rotations or material.sheet.rotations
+    if rot not in ROTATIONS:
+        raise InputError(f"rotations must be one of {', '.join(ROTATIONS)}")
+    inlays: list[Inlay] = []
+    if material.sheet.part_in_part if part_in_part is None else part_in_part:
+        if progress:
+            progress("part-in-part")
+        inlays = fill_cutouts(prepared, material.sheet.gap, ROTATIONS[rot])
+    guests_of: dict[str, list[Inlay]] = {}
+    for inl in inlays:
+        guests_of.setdefault(inl.host, []).append(inl)
+    hosted = {inl.guest for inl in inlays}
+    shapes = {k: v.nest_shape for k, v in prepared.items() if k not in hosted}
+    sheets = [_with_guests(sh, guests_of) for sh in
+              nest_sheets(shapes, size, material.sheet.gap, material.sheet.margin, rot, seconds, seed, progress)]
+    host_of = {inl.guest: inl.host for inl in inlays}
     jobs = []
     for sh in sheets:
         if progress:
             progress(f"cut order, sheet {sh.index + 1}")
         contours = sheet_contours(sh, prepared)
-        tp = order_cuts(contours)
+        index = {pl.part: k for k, pl in enumerate(sh.placements)}
+        tp = order_cuts(contours, inside={index[g]: index[h] for g, h in host_of.items() if g in index})
         lines = gcode_lines(tp, material, machine, size, title=f"sheet {sh.index + 1} of {len(sheets)}")
         area = sum(prepared[p.part].area for p in sh.placements)
         jobs.append(SheetJob(sh, tp, lines, estimate_gcode_time(lines, machine), area / (size[0] * size[1]),
@@ -82,6 +100,17 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
                        "cut_length_mm": j.toolpath.cut_length, "travel_mm": j.toolpath.travel,
                        "file_order_travel_mm": j.file_order_travel, "contours": len(j.toolpath.contours),
                        "gcode_lines": len(j.gcode), "estimated_seconds": j.seconds} for j in jobs],
+        "part_in_part": [{"part": inl.guest, "inside": inl.host} for inl in inlays],
         "seed": seed, "time_budget_s": seconds,
     }
     return Job(material, machine, prepared, tuple(jobs), summary)
+
+
+def _with_guests(sheet: NestedSheet, guests_of: dict[str, list[Inlay]]) -> NestedSheet:
+    """The sheet with every host's guests placed on it, each just before its host (so the
+    file order already cuts guests first)."""
+    out = []
+    for pl in sheet.placements:
+        out += [compose(pl, inl.placement) for inl in guests_of.get(pl.part, [])]
+        out.append(pl)
+    return replace(sheet, placements=tuple(out))

@@ -61,6 +61,16 @@ class PreparedPart:
     contours: tuple[Contour, ...]
     area: float
 
+    @property
+    def cutouts(self) -> list[Polygon]:
+        """The cut-outs as cut (kerf taken off): scrap once cut, room for part-in-part."""
+        return [Polygon(c.points) for c in self.contours if c.kind == "cutout"]
+
+    @property
+    def material(self) -> Polygon:
+        """The part as it leaves the sheet: the kerfed outline less its cut-outs."""
+        return Polygon(self.nest_shape.exterior, [c.points for c in self.contours if c.kind == "cutout"])
+
 
 def _ring(geom) -> np.ndarray:
     return np.asarray(geom.coords)[:-1]

@@ -64,6 +64,7 @@ class SheetStock:
     gap: float
     margin: float
     rotations: str  # "free" | "90" | "fixed"
+    part_in_part: bool = True  # small parts into large cut-outs
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,9 @@ _OPERATION = {"power": (float, 0.0, 100.0), "speed": (float, 1.0, 200000.0), "pa
 _PERFORATION = {"period": (float, 0.1, 50.0), "density": (float, 0.05, 0.95), "dash_width": (float, 0.0, 5.0),
                 "clearance": (float, 0.0, 20.0)}
 _SHEET = {"width": (float, 10.0, 10000.0), "height": (float, 10.0, 10000.0), "gap": (float, 0.0, 100.0),
-          "margin": (float, 0.0, 200.0), "rotations": (str, ("free", "90", "fixed"))}
+          "margin": (float, 0.0, 200.0), "rotations": (str, ("free", "90", "fixed")), "part_in_part": (bool,)}
+#: keys that may be left out, with the value they then take
+_DEFAULTS = {"sheet.part_in_part": True}
 _MATERIAL = {"kind": (str, ("material",)), "name": (str, None), "description": (str, None), "machine": (str, None),
              "thickness": (float, 0.01, 20.0), "kerf": (float, 0.0, 2.0), "min_feature": (float, 0.0, 20.0),
              "hole_diameter": (float, 0.5, 30.0), "cut": _OPERATION, "perforate": _OPERATION, "engrave": _OPERATION,
@@ -130,6 +133,9 @@ def _check(data: dict[str, Any], schema: dict[str, Any], src: str, prefix: str =
     for key, rule in schema.items():
         name = prefix + key
         if key not in data:
+            if name in _DEFAULTS:
+                out[key] = _DEFAULTS[name]
+                continue
             raise ProfileError(f"{src}: missing key {name!r}")
         value = data[key]
         if isinstance(rule, dict):

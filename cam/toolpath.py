@@ -2,14 +2,16 @@
 
 Within a part the order is fixed by kind — engraving, holes, perforations, cut-outs, then
 the outline — so every inner contour is cut before the outline that holds it and one part
-is finished before the next. Within each kind and across parts, travel is cut by nearest
-neighbour (closed contours may start at any vertex, open ones at either end) and then a
-2-opt pass over the order of the parts. The result is never worse than the given order.
+is finished before the next; a part nested inside another's cut-out is finished before
+its host. Within each kind and across parts, travel is cut by nearest neighbour (closed
+contours may start at any vertex, open ones at either end) and then a 2-opt pass over the
+order of the parts. The result is never worse than the given order.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Mapping
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -136,37 +138,55 @@ def _two_opt(pts: np.ndarray, max_rounds: int = 50) -> list[int]:
     return idx.tolist()
 
 
-def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2)) -> Toolpath:
-    """Order the contours of a sheet (see module docstring)."""
+def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2),
+               inside: Mapping[int, int] | None = None) -> Toolpath:
+    """Order the contours of a sheet (see module docstring).
+
+    inside : guest part index → host part index for part-in-part; every guest is then
+    finished before its host is started, since the host's cut-out frees the guest's slug.
+    """
     start = np.asarray(start, float)
+    inside = dict(inside or {})
     n = len(parts)
     centres = np.array([MultiPoint(np.vstack([c.points for c in p])).centroid.coords[0] for p in parts]) \
         if n else np.zeros((0, 2))
+    units = [i for i in range(n) if i not in inside]
+    guests: dict[int, list[int]] = {u: [] for u in units}
+    for g, h in inside.items():
+        guests[h].append(g)
 
     def run(order: list[int]) -> tuple[list[Contour], float]:
         at, total, seq = start, 0.0, []
-        for i in order:
-            cs, at, t = _order_part(parts[i], at)
+        for u in order:
+            todo = list(guests[u])
+            while todo:  # the guests nearest first, then their host
+                g = min(todo, key=lambda i: float(np.linalg.norm(centres[i] - at)))
+                todo.remove(g)
+                cs, at, t = _order_part(parts[g], at)
+                seq += cs
+                total += t
+            cs, at, t = _order_part(parts[u], at)
             seq += cs
             total += t
         return seq, total
 
-    # nearest neighbour over parts by centre, then 2-opt on centre distances
+    # nearest neighbour over units by centre, then 2-opt on centre distances
     order: list[int] = []
-    left = set(range(n))
+    left = set(units)
     at = start
     while left:
         j = min(left, key=lambda i: float(np.linalg.norm(centres[i] - at)))
         order.append(j)
         left.discard(j)
         at = centres[j]
-    pts = np.vstack([start[None], centres[order]]) if n else start[None]
+    pts = np.vstack([start[None], centres[order]]) if order else start[None]
     idx = _two_opt(pts)
     order = [order[i - 1] for i in idx]
     seq, total = run(order)
-    given = file_order(parts)
-    given_travel = travel_length(given, start)
-    if given_travel < total:
-        seq, total = given, given_travel
+    if all(g < h for g, h in inside.items()):  # the given order is a fallback only if it keeps precedence
+        given = file_order(parts)
+        given_travel = travel_length(given, start)
+        if given_travel < total:
+            seq, total = given, given_travel
     cut = sum(c.length() for c in seq)
     return Toolpath(tuple(seq), total, cut)

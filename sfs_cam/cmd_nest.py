@@ -40,6 +40,8 @@ def add_nest_options(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
     p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
     p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
+    p.add_argument("--part-in-part", action=argparse.BooleanOptionalAction, default=None,
+                   help="nest small parts inside the large cut-outs of others (default: the material's, on)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     material = load_material(args.profile)
     machine = load_machine(args.machine or material.machine)
     step, close = progress_printer("nest")
-    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step)
+    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
+                   part_in_part=args.part_in_part)
     step("writing")
     with staged_folder(args.output) as tmp:
         write_job(job, Path(tmp))
@@ -57,6 +60,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"{s['parts']} parts on {s['sheets']} sheet(s) of {s['sheet_mm'][0]:g} x {s['sheet_mm'][1]:g} mm "
           f"(lower bound {s['sheets_lower_bound']}), {s['utilisation_overall']:.0%} used; "
           f"{s['sheet_length_in_use_mm']:.0f} mm of sheet length in use")
+    if s["part_in_part"]:
+        hosts = sorted({r["inside"] for r in s["part_in_part"]})
+        print(f"  part-in-part: {len(s['part_in_part'])} parts inside the cut-outs of {', '.join(hosts)}")
     for ps in s["per_sheet"]:
         print(f"  sheet {ps['sheet']}: {len(ps['parts'])} parts, {ps['utilisation']:.0%}, cut {ps['cut_length_mm'] / 1000:.1f} m, "
               f"travel {ps['travel_mm'] / 1000:.1f} m (file order {ps['file_order_travel_mm'] / 1000:.1f} m), "

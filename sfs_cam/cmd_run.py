@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     with staged_folder(out / "unfold") as tmp:
         write_unfolding(u, tmp, opts.hole)
     parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
-    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step)
+    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
+                   part_in_part=args.part_in_part)
     step("writing nest/")
     with staged_folder(out / "nest") as tmp:
         write_job(job, tmp)

@@ -33,7 +33,7 @@ def test_nest_valid(job):
     for sj in job.sheets:
         polys = []
         for pl in sj.sheet.placements:
-            shape = job.parts[pl.part].nest_shape
+            shape = job.parts[pl.part].material  # less its cut-outs: a part may sit inside another's
             placed = place(shape, pl)
             assert placed.area == pytest.approx(shape.area)  # rigid
             assert box(margin, margin, sheet_w - margin, sheet_h - margin).buffer(1e-6).contains(placed)

@@ -59,12 +59,10 @@ def _outlines_from_dxf(path: Path) -> list:
     doc = ezdxf.readfile(path)
     polys = [Polygon([(x, y) for x, y, *_ in e.get_points()]) for e in doc.modelspace().query("LWPOLYLINE[layer=='CUT']")
              if e.closed]
-    polys.sort(key=lambda p: -p.area)
-    outer: list = []
-    for p in polys:  # a part's outline is a cut contour inside no other (cut-outs are inside theirs)
-        if not any(o.contains(p) for o in outer):
-            outer.append(p)
-    return outer
+    # nesting depth: an outline lies inside an even number of cut contours (none, or a host's
+    # outline and cut-out when nested part-in-part), a cut-out inside an odd number
+    depth = [sum(q.contains(p) for q in polys if q is not p) for p in polys]
+    return [p for p, d in zip(polys, depth) if d % 2 == 0]
 
 
 def check_nest(out: Path, part_ids: list[str]) -> dict:
@@ -82,7 +80,7 @@ def check_nest(out: Path, part_ids: list[str]) -> dict:
             x0, y0, x1, y1 = a.bounds
             assert x0 >= 0 and y0 >= 0 and x1 <= sw and y1 <= sh
             for b in outlines[i + 1:]:
-                assert a.distance(b) > 1.0  # parts never touch (the gap less two half kerfs)
+                assert a.boundary.distance(b.boundary) > 1.0  # parts never touch (the gap less two half kerfs)
         lines = stem.with_suffix(".gcode").read_text(encoding="ascii").splitlines()
         assert all(len(line) <= 79 for line in lines)
         moves = parse_gcode(lines)
