@@ -9,12 +9,12 @@ from typing import Callable
 from sfs.errors import InputError
 
 from .gcode import estimate_gcode_time, gcode_lines
-from .nesting import ROTATIONS, NestedSheet, nest_sheets
+from .nesting import ROTATIONS, NestedSheet, nest_sheets, place
 from .part_in_part import Inlay, compose, fill_cutouts
 from .parts import CamPart
 from .prepare import PreparedPart, prepare_part
 from .profiles import MachineProfile, MaterialProfile
-from .toolpath import Toolpath, file_order, order_cuts, sheet_contours, travel_length
+from .toolpath import Toolpath, file_order, order_cuts, sheet_contours, travel_length, with_lead_ins
 
 __all__ = ["SheetJob", "Job", "make_job"]
 
@@ -79,6 +79,9 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
         contours = sheet_contours(sh, prepared)
         index = {pl.part: k for k, pl in enumerate(sh.placements)}
         tp = order_cuts(contours, inside={index[g]: index[h] for g, h in host_of.items() if g in index})
+        if material.lead_in > 0:
+            solid = [place(prepared[pl.part].material, pl) for pl in sh.placements]
+            tp = with_lead_ins(tp, material.lead_in, solid, outside=0.4 * material.sheet.gap)
         lines = gcode_lines(tp, material, machine, size, title=f"sheet {sh.index + 1} of {len(sheets)}")
         area = sum(prepared[p.part].area for p in sh.placements)
         jobs.append(SheetJob(sh, tp, lines, estimate_gcode_time(lines, machine), area / (size[0] * size[1]),

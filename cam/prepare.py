@@ -25,7 +25,7 @@ from sfs.errors import InputError
 from .parts import CamPart
 from .profiles import MaterialProfile, Perforation
 
-__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "OPS", "KIND_ORDER"]
+__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "with_tabs", "OPS", "KIND_ORDER"]
 
 #: operations, in cutting order within a part
 OPS = ("engrave", "hole", "perforate", "cutout", "outline")
@@ -40,18 +40,26 @@ class Contour:
     points: np.ndarray  # (k, 2)
     closed: bool
     part: str
-    segments_off: np.ndarray | None = None  # (k-1,) bool: move with the laser off (bridges)
+    # (k,) closed or (k-1,) open, bool: segment k is moved with the laser off (bridges, tabs)
+    segments_off: np.ndarray | None = None
+    lead_in: np.ndarray | None = None  # (2,): pierce here and cut to points[0] first
 
     @property
     def op(self) -> str:
         return {"engrave": "engrave", "perforate": "perforate"}.get(self.kind, "cut")
+
+    @property
+    def start(self) -> np.ndarray:
+        """Where the beam goes on."""
+        return self.points[0] if self.lead_in is None else self.lead_in
 
     def length(self, lit_only: bool = True) -> float:
         p = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
         if lit_only and self.segments_off is not None:
             seg = seg[~self.segments_off]
-        return float(seg.sum())
+        lead = 0.0 if self.lead_in is None else float(np.linalg.norm(self.points[0] - self.lead_in))
+        return float(seg.sum()) + lead
 
 
 @dataclass(frozen=True)
@@ -68,8 +76,8 @@ class PreparedPart:
 
     @property
     def material(self) -> Polygon:
-        """The part as it leaves the sheet: the kerfed outline less its cut-outs."""
-        return Polygon(self.nest_shape.exterior, [c.points for c in self.contours if c.kind == "cutout"])
+        """The part as it leaves the sheet: the kerfed outline less its cut-outs and holes."""
+        return Polygon(self.nest_shape.exterior, [c.points for c in self.contours if c.kind in ("cutout", "hole")])
 
 
 def _ring(geom) -> np.ndarray:
@@ -82,6 +90,30 @@ def _circle(c: np.ndarray, r: float, tol: float = 0.005) -> np.ndarray:
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
     k = np.sqrt((2 * np.pi / n) / np.sin(2 * np.pi / n))
     return c + r * k * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def with_tabs(ring: np.ndarray, n: int, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed ring (k, 2) with ``n`` uncut tabs of ``width`` spread evenly along it, kept
+    off the corners where possible: (points (k', 2), segments_off (k',))."""
+    closed = np.vstack([ring, ring[:1]])
+    seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = cum[-1]
+    if n * width * 2 > total:
+        raise InputError(f"{n} tabs of {width} mm do not fit a {total:.1f} mm outline")
+    spacing = total / n
+    # the phase that keeps the tabs farthest from any corner
+    phases = np.linspace(0.0, spacing, 64, endpoint=False)
+    centres = phases[:, None] + spacing * np.arange(n)[None, :]
+    d = np.abs(centres[:, :, None] - cum[None, None, :]).min(axis=2).min(axis=1)
+    mids = phases[int(np.argmax(d))] + spacing * np.arange(n)
+    cuts = np.sort(np.concatenate([mids - width / 2, mids + width / 2]) % total)
+    at = np.unique(np.concatenate([cum[:-1], cuts]))
+    pts = np.stack([np.interp(at, cum, closed[:, 0]), np.interp(at, cum, closed[:, 1])], axis=1)
+    nxt = np.append(at[1:], total)
+    mid = (at + nxt) / 2
+    off = (np.abs((mid[:, None] - mids[None, :] + total / 2) % total - total / 2) < width / 2).any(axis=1)
+    return pts, off
 
 
 def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: str) -> list[Contour]:
@@ -137,7 +169,12 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
     poly = part.polygon
     contours: list[Contour] = []
     outer = Polygon(poly.exterior).buffer(half, join_style="mitre")
-    contours.append(Contour("outline", _ring(shapely.geometry.polygon.orient(outer, 1.0).exterior), True, part.id))
+    ring = _ring(shapely.geometry.polygon.orient(outer, 1.0).exterior)
+    if profile.tabs:
+        ring, off = with_tabs(ring, profile.tabs, profile.tab_width)
+        contours.append(Contour("outline", ring, True, part.id, segments_off=off))
+    else:
+        contours.append(Contour("outline", ring, True, part.id))
     cut_lines = [poly.exterior]
     for i, ring in enumerate(poly.interiors):
         inner = Polygon(ring).buffer(-half, join_style="mitre")

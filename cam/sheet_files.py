@@ -3,6 +3,7 @@ cut order and travel drawn, the ``.gcode`` with its JSON sidecar, and ``summary.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,10 @@ def layer_of(kind: str) -> str:
 def _lit_runs(c) -> list[np.ndarray]:
     """The polylines a contour actually cuts (perforations split at their bridges)."""
     pts = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
+    if c.lead_in is not None:  # the lead-in is cut as the first segment
+        pts = np.vstack([c.lead_in, pts])
+        off = None if c.segments_off is None else np.r_[False, c.segments_off]
+        c = replace(c, points=pts, closed=False, segments_off=off, lead_in=None)
     if c.segments_off is None:
         return [pts]
     runs, cur = [], [pts[0]]
@@ -53,6 +58,8 @@ def write_sheet_dxf(path: Path, sj: SheetJob) -> None:
         layer = layer_of(c.kind)
         if c.closed and c.segments_off is None:
             msp.add_lwpolyline(c.points.tolist(), close=True, dxfattribs={"layer": layer})
+            if c.lead_in is not None:
+                msp.add_line(tuple(c.lead_in), tuple(c.points[0]), dxfattribs={"layer": layer})
         else:
             for run in _lit_runs(c):
                 msp.add_lwpolyline(run.tolist(), dxfattribs={"layer": layer})

@@ -20,7 +20,7 @@ from shapely.geometry import MultiPoint
 from .nesting import NestedSheet, Placement
 from .prepare import KIND_ORDER, Contour, PreparedPart
 
-__all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "file_order"]
+__all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "file_order", "with_lead_ins"]
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,8 @@ def _enter(c: Contour, at: np.ndarray) -> tuple[Contour, np.ndarray, float]:
     if c.closed:
         k = int(np.argmin(np.einsum("ij,ij->i", p - at, p - at)))
         q = np.roll(p, -k, axis=0)
-        return replace(c, points=q), q[0], float(np.linalg.norm(q[0] - at))
+        off = None if c.segments_off is None else np.roll(c.segments_off, -k)
+        return replace(c, points=q, segments_off=off), q[0], float(np.linalg.norm(q[0] - at))
     d0, d1 = np.linalg.norm(p[0] - at), np.linalg.norm(p[-1] - at)
     if d1 < d0:
         off = None if c.segments_off is None else c.segments_off[::-1].copy()
@@ -98,7 +99,7 @@ def travel_length(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> f
     at = np.asarray(start, float)
     total = 0.0
     for c in contours:
-        total += float(np.linalg.norm(c.points[0] - at))
+        total += float(np.linalg.norm(c.start - at))
         at = _exit_point(c)
     return total
 
@@ -190,3 +191,50 @@ def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2),
             seq, total = given, given_travel
     cut = sum(c.length() for c in seq)
     return Toolpath(tuple(seq), total, cut)
+
+
+def with_lead_ins(tp: Toolpath, length: float, material: list, outside: float,
+                  start: np.ndarray = np.zeros(2)) -> Toolpath:
+    """Pierce every closed cut ``length`` mm off its entry point, on its scrap side: outside an
+    outline (at most ``outside`` mm, so the gap to a neighbour stays clear), inside a cut-out
+    or hole (at most 40 % of the way to its far side). A lead-in that would touch any part's
+    ``material`` (shapely polygons on the sheet) is shortened, and dropped if it still does.
+    """
+    if length <= 0:
+        return tp
+    import shapely
+    from shapely.geometry import LineString, Polygon
+
+    tree = shapely.STRtree(material)
+    out = []
+    for c in tp.contours:
+        if not c.closed or c.op != "cut" or len(c.points) < 3:
+            out.append(c)
+            continue
+        p = c.points
+        e1, e2 = p[0] - p[-1], p[1] - p[0]
+        n = np.array([e1[1], -e1[0]]) / (np.linalg.norm(e1) or 1.0) + np.array([e2[1], -e2[0]]) / (np.linalg.norm(e2) or 1.0)
+        n /= np.linalg.norm(n) or 1.0
+        ring = Polygon(p)
+        probe = p[0] + 1e-3 * n
+        if ring.contains(shapely.Point(probe)) == (c.kind == "outline"):
+            n = -n  # point into the scrap: outward for outlines, inward for cut-outs and holes
+        if c.kind == "outline":
+            room = outside
+        else:
+            far = LineString([p[0] + 1e-6 * n, p[0] + n * 4 * ring.length]).intersection(ring.exterior)
+            room = 0.4 * (shapely.distance(shapely.Point(p[0]), far) if not far.is_empty else 0.0)
+        lead = min(length, room)
+        chosen = None
+        for _ in range(3):
+            if lead < 0.05:
+                break
+            pierce = p[0] + lead * n
+            seg = LineString([pierce, p[0] + 0.02 * lead * n])
+            if not len(tree.query(seg, predicate="intersects")):
+                chosen = pierce
+                break
+            lead /= 2
+        out.append(c if chosen is None else replace(c, lead_in=chosen))
+    seq = tuple(out)
+    return Toolpath(seq, travel_length(list(seq), start), sum(c.length() for c in seq))

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 from cam.job import make_job
 from cam.parts import read_parts
 from cam.profiles import MaterialProfile, list_profiles, load_machine, load_material, load_profile, user_profile_dir
 from cam.sheet_files import write_job
+
+from sfs.errors import InputError
 
 from .argtypes import size
 from .output import progress_printer, staged_folder
@@ -42,11 +45,31 @@ def add_nest_options(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
     p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
     p.add_argument("--part-in-part", action=argparse.BooleanOptionalAction, default=None,
                    help="nest small parts inside the large cut-outs of others (default: the material's, on)")
+    p.add_argument("--lead-in", type=float, metavar="MM",
+                   help="pierce this far off every closed cut, in its scrap (default: the material's, 0 = none)")
+    p.add_argument("--tabs", type=int, metavar="N", help="uncut tabs per outline holding parts in the sheet "
+                   "(default: the material's, 0 = none)")
+    p.add_argument("--tab-width", type=float, metavar="MM", help="tab width (default: the material's)")
+
+
+def material_from(args: argparse.Namespace) -> MaterialProfile:
+    """The material profile with the command line's overrides."""
+    m = load_material(args.profile)
+    lead = m.lead_in if args.lead_in is None else args.lead_in
+    tabs = m.tabs if args.tabs is None else args.tabs
+    width = m.tab_width if args.tab_width is None else args.tab_width
+    if not 0 <= lead <= 20:
+        raise InputError(f"--lead-in {lead:g} is out of range [0, 20] mm")
+    if tabs < 0:
+        raise InputError("--tabs must be 0 or more")
+    if tabs and width <= m.kerf:
+        raise InputError(f"--tab-width {width:g} must be wider than the {m.kerf:g} mm kerf of {m.name}")
+    return replace(m, lead_in=lead, tabs=tabs, tab_width=width)
 
 
 def run(args: argparse.Namespace) -> int:
     parts = read_parts(args.parts)
-    material = load_material(args.profile)
+    material = material_from(args)
     machine = load_machine(args.machine or material.machine)
     step, close = progress_printer("nest")
     job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,

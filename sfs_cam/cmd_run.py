@@ -19,7 +19,7 @@ from sfs.preview import write_preview, write_views
 
 from .argtypes import positive
 from .cmd_design import add_design_options, design_options
-from .cmd_nest import add_nest_options
+from .cmd_nest import add_nest_options, material_from
 from .cmd_unfold import add_unfold_options, unfold_options
 from .output import progress_printer, staged_folder
 
@@ -51,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from cam.job import make_job
     from cam.parts import parts_from_data
-    from cam.profiles import load_machine, load_material
+    from cam.profiles import load_machine
     from cam.sheet_files import write_job
     from drivers.grbl import StreamError, describe_stop
     from drivers.worker import run_gcode
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     step, close = progress_printer("run")
     t0 = time.monotonic()
     force = read_force_diagram(args.force_file) if args.force_file else example(args.example or "bridge", args.seed)
-    material = load_material(args.profile)
+    material = material_from(args)
     machine = load_machine(args.machine or material.machine)
     dopts = design_options(args, (args.labyrinth,))
     opts = unfold_options(args, thickness=material.thickness, hole=material.hole_diameter)

@@ -128,3 +128,41 @@ def test_oversize_part_and_bed_errors(job):
         make_job(big, m, load_machine("grbl-1.1-laser"), seconds=1)
     with pytest.raises(InputError, match="bed"):
         make_job(big, m, load_machine("grbl-1.1-laser"), sheet=(2500, 1250), seconds=1)
+
+
+def test_lead_ins_and_tabs(tmp_path):
+    """Pierce points in the scrap (never on any part), tabs left uncut, and the G-code still
+    re-parses to the toolpath's cut length."""
+    from dataclasses import replace as dc_replace
+
+    from shapely.geometry import LineString, Point
+
+    from cam.parts import parts_from_data
+    from tests.cam.conftest import part_record
+
+    parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(4)]})
+    m = dc_replace(load_material("cardstock-0.3"), lead_in=2.0, tabs=3, tab_width=0.8)
+    job = make_job(parts, m, load_machine(m.machine), seconds=1, seed=1)
+    sj = job.sheets[0]
+    solid = [place(job.parts[pl.part].material, pl) for pl in sj.sheet.placements]
+    leads = [c for c in sj.toolpath.contours if c.lead_in is not None]
+    kinds = {c.kind for c in leads}
+    assert {"outline", "cutout", "hole"} <= kinds
+    for c in leads:
+        seg = LineString([c.lead_in, c.points[0]])
+        assert seg.length <= 2.0 + 1e-9
+        if c.kind == "outline":
+            assert seg.length <= 0.4 * m.sheet.gap + 1e-9
+        assert all(s.distance(Point(c.lead_in)) > 0 for s in solid)  # pierced in scrap
+    for c in sj.toolpath.contours:
+        if c.kind == "outline":
+            pts = np.vstack([c.points, c.points[:1]])
+            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+            assert seg[c.segments_off].sum() == pytest.approx(3 * 0.8, rel=1e-6)
+    moves = parse_gcode(sj.gcode)
+    assert all(mv.power == 0 for mv in moves if mv.rapid)
+    cut = sum(np.hypot(mv.end[0] - mv.start[0], mv.end[1] - mv.start[1]) for mv in moves if mv.power > 0)
+    assert cut == pytest.approx(sj.toolpath.cut_length, rel=1e-4)
+    write_job(job, tmp_path)
+    doc = ezdxf.readfile(tmp_path / "sheet-01.dxf")
+    assert len(doc.modelspace().query("LWPOLYLINE[layer=='CUT']")) > 0

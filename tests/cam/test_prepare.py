@@ -68,3 +68,24 @@ def test_features_too_small_are_named(parts):
     short = replace(m, valley=replace(m.valley, density=0.02))
     with pytest.raises(InputError, match="bridges"):
         prepare_part(parts[0], short)
+
+
+@given(st.integers(3, 12), st.integers(1, 6), st.floats(0.2, 3.0), st.integers(0, 10_000))
+def test_tabs_leave_exactly_n_uncut_bridges(k, n, width, seed):
+    from cam.prepare import with_tabs
+
+    rng = np.random.default_rng(seed)
+    a = np.sort(rng.uniform(0, 2 * np.pi, k))
+    ring = np.stack([np.cos(a), np.sin(a)], 1) * rng.uniform(60, 200)
+    perimeter = np.linalg.norm(np.diff(np.vstack([ring, ring[:1]]), axis=0), axis=1).sum()
+    if n * width * 2 > perimeter:
+        return
+    pts, off = with_tabs(ring, n, width)
+    closed = np.vstack([pts, pts[:1]])
+    seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
+    assert seg.sum() == pytest.approx(perimeter)  # the same ring, only split
+    assert seg[off].sum() == pytest.approx(n * width, rel=1e-6)
+    runs = int(np.sum(off & ~np.roll(off, 1)))  # uncut runs, cyclically
+    assert runs == n
+    ring_line = LineString(np.vstack([ring, ring[:1]]))
+    assert max(ring_line.distance(Point(p)) for p in pts) < 1e-6

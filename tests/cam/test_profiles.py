@@ -30,13 +30,28 @@ BASE = (open(__import__("profiles").SHIPPED / "stainless-0.5.toml").read())
     (('rotations = "90"', 'rotations = "45"', 1), "allowed: free, 90, fixed"),
     (("passes = 1", "passes = 1.5", 1), "must be an integer"),
     (("air = true", "air = 1", 1), "true or false"),
+    (("tabs = 0", "tabs = 2", 1), None),  # fine on its own ...
+    (("tab_width = 0.5 ", "tab_width = 0.04 ", 1), "'tab_width' = 0.04 is out of range"),
 ])
 def test_bad_profiles(tmp_path, change, match):
     old, new, count = change
+    assert old in BASE
     p = _write(tmp_path, BASE.replace(old, new, count))
+    if match is None:
+        assert load_material(str(p)).tabs == 2
+        return
     with pytest.raises(ProfileError, match=match) as exc:
         load_profile(str(p))
     assert str(p) in str(exc.value)
+
+
+def test_optional_keys_default_and_tabs_wider_than_kerf(tmp_path):
+    text = "\n".join(ln for ln in BASE.splitlines() if not ln.startswith(("lead_in", "tabs", "tab_width", "part_in")))
+    m = load_material(str(_write(tmp_path, text)))
+    assert (m.lead_in, m.tabs, m.sheet.part_in_part) == (0.0, 0, True)
+    bad = BASE.replace("tabs = 0 ", "tabs = 3 ").replace("tab_width = 0.5 ", "tab_width = 0.05 ")
+    with pytest.raises(ProfileError, match="wider than the kerf"):
+        load_material(str(_write(tmp_path, bad, "q.toml")))
 
 
 def test_missing_key_and_bad_toml(tmp_path):
