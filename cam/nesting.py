@@ -10,6 +10,8 @@ and the rest goes round again. Every part is placed exactly once by a rigid moti
 
 from __future__ import annotations
 
+import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -24,6 +26,9 @@ from sfs.errors import InputError
 __all__ = ["Placement", "NestedSheet", "nest_sheets", "ROTATIONS", "place"]
 
 ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
+#: sparrow's collision-detection threads: the machine's cores, up to four
+WORKERS = max(1, min(4, os.cpu_count() or 1))
+FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
 
 
 @dataclass(frozen=True)
@@ -66,11 +71,71 @@ def _solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float
     # that the real distance is never below the gap
     sep = gap * 1.01 + 0.02 if gap > 0 else None
     cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(round(seconds))),
-                                     min_items_separation=sep, seed=seed, num_workers=1)
+                                     min_items_separation=sep, seed=seed, num_workers=WORKERS)
     sol = inst.solve(cfg)
     return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
                               for p in sol.placed_items]
 
+
+def _fill(placement: list[Placement], candidates: list[str], shapes: dict[str, Polygon], usable: tuple[float, float],
+          gap: float, rot: list[float] | None, deadline: float) -> list[Placement]:
+    """Placements for as many ``candidates`` (largest first) as fit bottom-left into the room
+    ``placement`` leaves on a sheet of ``usable`` size (sheet frame without the margin)."""
+    from shapely.geometry import box
+    from shapely.ops import unary_union
+
+    from .bottom_left import FREE_ANGLES, bottom_left_fit
+
+    taken = unary_union([place(shapes[p.part], p).buffer(gap, join_style="mitre") for p in placement])
+    free = box(0.0, 0.0, *usable).difference(taken)
+    added: list[Placement] = []
+    smallest = min((shapes[c].area for c in candidates), default=0.0)
+    for cid in sorted(candidates, key=lambda i: -shapes[i].area):
+        if time.monotonic() > deadline or free.area < smallest:
+            break
+        shp = shapes[cid]
+        found = bottom_left_fit(free, shp, rot if rot is not None else FREE_ANGLES,
+                                step=max(2.0, np.sqrt(shp.area) / 12))
+        if found is None:
+            continue
+        pl = Placement(cid, found[0], (found[1], found[2]))
+        added.append(pl)
+        free = free.difference(place(shp, pl).buffer(gap, join_style="mitre"))
+    return added
+
+
+def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w_use: float, h_use: float,
+               gap: float, rot: list[float] | None, seed: int, deadline: float, seconds: float,
+               progress: Callable[[str], None] | None, n: int) -> tuple[list[str], list[Placement]] | None:
+    """A full sheet from a strip that came out ``width`` long: the largest parts, largest
+    first, up to the area the strip's density puts on one sheet, packed again; the smallest
+    parts are left for the last sheet, which then stays short. A second try aims 4 % lower.
+    None if neither fits in time."""
+    area = sum(shapes[i].area for i in remaining)
+    target = area * w_use / width  # the strip's density times one sheet
+    by_size = sorted(remaining, key=lambda i: -shapes[i].area)
+    tried: set[tuple[str, ...]] = set()
+    later = max(0, math.ceil(width / w_use) - 2)  # full sheets still to come after this one
+    share = (deadline - time.monotonic()) / (later + 1.5)  # each gets as much, half a share spare
+    for attempt, factor in enumerate((1.0, 0.96)):
+        budget = max(1.0, share if attempt == 0 else 0.5 * share)
+        if time.monotonic() + budget > deadline - later * share:
+            return None
+        keep, got = [], 0.0
+        for i in by_size:
+            if got + shapes[i].area <= target * factor:
+                keep.append(i)
+                got += shapes[i].area
+        key = tuple(keep)
+        if not keep or len(keep) == len(remaining) or key in tried:
+            continue
+        tried.add(key)
+        if progress:
+            progress(f"sheet {n}: packing {len(keep)} parts, {len(remaining) - len(keep)} left for later sheets")
+        w2, placed = _solve(keep, shapes, h_use, gap, rot, budget, seed + 31 * (attempt + 1))
+        if w2 <= w_use + 1e-6:
+            return keep, placed
+    return None
 
 def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float,
                 rotations: str = "90", seconds: float = 20.0, seed: int = 0,
@@ -100,14 +165,25 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
     while remaining:
         left = max(1.0, deadline - time.monotonic())
         # the first strip sees every part: give it the lion's share; later strips half of what is left
-        per = max(1.0, left * (0.45 if not sheets else 0.5))
-        if sum(shapes[i].area for i in remaining) <= 0.8 * w_use * h_use:
-            per = left  # very likely the last sheet
+        per = max(1.0, left * (FIRST_SHARE if not sheets else 0.5))
+        share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
+        if share <= 0.5:
+            per = left  # surely the last sheet
+        elif share <= 0.8:
+            per = max(1.0, 0.55 * left)  # likely the last; keep time to leave the smallest out if not
         if progress:
             progress(f"sheet {len(sheets) + 1}: packing {len(remaining)} parts")
         width, placed = _solve(remaining, shapes, h_use, gap, rot, per, seed + len(sheets))
-        if width <= w_use + 1e-6:
+        fits = width <= w_use + 1e-6
+        probe = None if fits else _one_sheet(remaining, shapes, width, w_use, h_use, gap, rot, seed,
+                                                    deadline, seconds, progress, len(sheets) + 1)
+        if fits:
             chosen, placement = remaining, placed
+        elif probe is not None:
+            chosen, placement = probe
+            extra = _fill(placement, [i for i in remaining if i not in set(chosen)], shapes, (w_use, h_use),
+                          gap, rot, time.monotonic() + 0.05 * seconds)
+            placement = placement + extra
         else:
             by_id = {p.part: p for p in placed}
             inside = [i for i in remaining if place(shapes[i], by_id[i]).bounds[2] <= w_use + 1e-6]
@@ -117,6 +193,11 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
             else:
                 placement = [by_id[i] for i in inside]
             chosen = inside
+            # the room the straddling parts left, filled bottom-left from the rest
+            extra = _fill(placement, [i for i in remaining if i not in set(inside)], shapes, (w_use, h_use),
+                          gap, rot, time.monotonic() + 0.1 * seconds)
+            placement = placement + extra
+            chosen = inside + [p.part for p in extra]
             # refill: the largest leftovers that still fit, one at a time
             leftovers = [i for i in remaining if i not in set(chosen)]
             free_area = w_use * h_use - sum(shapes[i].area for i in chosen)
@@ -151,6 +232,30 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
     """Move the last sheet's parts, smallest first, onto earlier sheets where sparrow still
     fits them; a sheet emptied this way is dropped."""
     w_use, h_use = usable
+    # first the cheap way: the last sheet's parts into the room left on earlier sheets
+    for k in range(len(sheets) - 1):
+        if len(sheets) < 2:
+            break
+        last = sheets[-1]
+        sh = sheets[k]
+        local = [Placement(p.part, p.rotation, (p.translation[0] - margin, p.translation[1] - margin))
+                 for p in sh.placements]
+        extra = _fill(local, [p.part for p in last.placements], shapes, usable, gap, rot, t_end - 1.0)
+        if not extra:
+            continue
+        if progress:
+            progress(f"moving {len(extra)} parts from sheet {len(sheets)} to sheet {k + 1}")
+        moved = {p.part for p in extra}
+        final = tuple(sh.placements) + tuple(Placement(p.part, p.rotation, (p.translation[0] + margin,
+                                                                          p.translation[1] + margin)) for p in extra)
+        sheets[k] = NestedSheet(k, sh.width, sh.height, final,
+                                float(max(place(shapes[p.part], p).bounds[2] for p in final) + margin))
+        rest = tuple(p for p in last.placements if p.part not in moved)
+        if rest:
+            sheets[-1] = NestedSheet(last.index, last.width, last.height, rest,
+                                     max(place(shapes[p.part], p).bounds[2] for p in rest) + margin)
+        else:
+            sheets.pop()
     while len(sheets) > 1 and time.monotonic() < t_end - 1.0:
         last = sheets[-1]
         moved_any = False

@@ -6,9 +6,7 @@ guests fixed in its own frame. One level only: a guest hosts nothing. The cut or
 finish every guest before its host is cut (the slug of the cut-out then drops with the
 guest already free), which ``order_cuts`` does when it is told who sits inside whom.
 
-Placement inside a cut-out is bottom-left on a grid of translations: every guest vertex is
-tested against the free region at once (``shapely.contains_xy``), and the first grid point
-that passes is confirmed with an exact polygon containment test.
+Placement inside a cut-out is bottom-left on a grid of translations (``bottom_left``).
 """
 
 from __future__ import annotations
@@ -16,10 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 from shapely import affinity
-from shapely.geometry import Polygon
 
+from .bottom_left import FREE_ANGLES, bottom_left_fit
 from .nesting import Placement
 from .prepare import PreparedPart
 
@@ -27,8 +24,6 @@ __all__ = ["Inlay", "fill_cutouts", "compose"]
 
 #: grid points per side of a cut-out when searching for a place
 GRID = 48
-#: angles tried for "free" rotation
-FREE_ANGLES = tuple(float(a) for a in range(0, 360, 15))
 
 
 @dataclass(frozen=True)
@@ -48,32 +43,6 @@ def compose(host: Placement, inner: Placement) -> Placement:
     x = c * tx - s * ty + host.translation[0]
     y = s * tx + c * ty + host.translation[1]
     return Placement(inner.part, (host.rotation + inner.rotation) % 360.0, (float(x), float(y)))
-
-
-def _place_in(free, shape: Polygon, angles: tuple[float, ...]) -> tuple[float, float, float] | None:
-    """(angle, x, y): the bottom-left placement of ``shape`` wholly inside ``free`` (a
-    (multi)polygon), over every angle; None if there is none."""
-    fx0, fy0, fx1, fy1 = free.bounds
-    best: tuple[float, float, float] | None = None
-    for ang in angles:
-        g = affinity.rotate(shape, ang, origin=(0, 0))
-        gx0, gy0, gx1, gy1 = g.bounds
-        if gx1 - gx0 > fx1 - fx0 or gy1 - gy0 > fy1 - fy0:
-            continue
-        xs = np.linspace(fx0 - gx0, fx1 - gx1, GRID)
-        ys = np.linspace(fy0 - gy0, fy1 - gy1, GRID)
-        tx, ty = (a.ravel() for a in np.meshgrid(xs, ys))  # row by row: bottom first
-        verts = np.asarray(g.exterior.coords)[:-1]
-        px = verts[None, :, 0] + tx[:, None]
-        py = verts[None, :, 1] + ty[:, None]
-        ok = shapely.contains_xy(free, px.ravel(), py.ravel()).reshape(px.shape).all(axis=1)
-        for k in np.flatnonzero(ok)[:64]:  # exact check: a notch of the cut-out may poke in between vertices
-            cand = affinity.translate(g, tx[k], ty[k])
-            if free.contains(cand):
-                if best is None or (ty[k], tx[k]) < (best[2], best[1]):
-                    best = (ang, float(tx[k]), float(ty[k]))
-                break
-    return best
 
 
 def fill_cutouts(parts: dict[str, PreparedPart], gap: float, rotations: list[float] | None) -> list[Inlay]:
@@ -100,7 +69,8 @@ def fill_cutouts(parts: dict[str, PreparedPart], gap: float, rotations: list[flo
             shape = parts[gid].nest_shape
             if free.is_empty or shape.area > free.area:
                 continue
-            found = _place_in(free, shape, angles)
+            x0, y0, x1, y1 = free.bounds
+            found = bottom_left_fit(free, shape, angles, step=max(x1 - x0, y1 - y0) / GRID)
             if found is None:
                 continue
             pl = Placement(gid, found[0], (found[1], found[2]))
