@@ -137,6 +137,58 @@ def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w
             return keep, placed
     return None
 
+def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, usable: tuple[float, float],
+                    gap: float, rot: list[float] | None, seed: int, deadline: float,
+                    progress: Callable[[str], None] | None, add_sheet: Callable[[list[Placement]], None]) -> list[str]:
+    """Full sheets planned from the strip of every part, which came out ``width`` long.
+
+    Each full sheet is given the area the strip's density puts on one sheet (a hair less),
+    shared out largest part first to the emptiest sheet so every sheet mixes large and small
+    parts; the smallest parts are kept back for the last sheet, which then stays short. A
+    sheet that does not pack keeps what lies within it and passes the rest on. Returns the
+    parts still to place (the last sheet's and any passed on).
+    """
+    w_use, h_use = usable
+    area = sum(shapes[i].area for i in parts)
+    target = 0.95 * area * w_use / width  # a sheet packs a little less densely than the long strip
+    full = int(area // target)
+    if full < 1:
+        return parts
+    last_area = area - full * target
+    last: list[str] = []
+    got = 0.0
+    for i in sorted(parts, key=lambda i: shapes[i].area):
+        if got + shapes[i].area > last_area:
+            break
+        last.append(i)
+        got += shapes[i].area
+    bins: list[list[str]] = [[] for _ in range(full)]
+    fill = np.zeros(full)
+    for i in sorted((i for i in parts if i not in set(last)), key=lambda i: -shapes[i].area):
+        k = int(np.argmin(fill))
+        bins[k].append(i)
+        fill[k] += shapes[i].area
+    carry: list[str] = []
+    for k, group in enumerate(bins):
+        ids = carry + group
+        budget = max(1.0, (deadline - time.monotonic()) / (full - k + 0.6))
+        if progress:
+            progress(f"sheet {k + 1} of about {full + 1}: packing {len(ids)} parts")
+        w2, placed = _solve(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
+        if w2 > w_use + 1e-6:
+            placed = [p for p in placed if place(shapes[p.part], p).bounds[2] <= w_use + 1e-6]
+            if not placed:
+                return carry + [i for b in bins[k:] for i in b] + last
+        extra = _fill(placed, [i for i in ids if i not in {p.part for p in placed}] + last, shapes, usable, gap,
+                      rot, time.monotonic() + 1.0)
+        placed = placed + extra
+        done = {p.part for p in placed}
+        add_sheet(placed)
+        carry = [i for i in ids if i not in done]
+        last = [i for i in last if i not in done]
+    return carry + last
+
+
 def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float,
                 rotations: str = "90", seconds: float = 20.0, seed: int = 0,
                 progress: Callable[[str], None] | None = None) -> list[NestedSheet]:
@@ -162,10 +214,25 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
     t_end = time.monotonic() + seconds
     deadline = t_end - 0.15 * seconds  # the rest refills earlier sheets from the last one
     sheets: list[NestedSheet] = []
+
+    def add_sheet(placement: list[Placement]) -> None:
+        final = tuple(Placement(p.part, p.rotation, (p.translation[0] + margin, p.translation[1] + margin))
+                      for p in placement)
+        used = max(place(shapes[p.part], p).bounds[2] for p in final) + margin
+        sheets.append(NestedSheet(len(sheets), sheet[0], sheet[1], final, float(used)))
+
+    if progress:
+        progress(f"packing all {len(remaining)} parts in one strip")
+    width, placed = _solve(remaining, shapes, h_use, gap, rot, max(1.0, FIRST_SHARE * seconds), seed)
+    if width <= w_use + 1e-6:
+        add_sheet(placed)
+        return sheets
+    remaining = _planned_sheets(remaining, shapes, width, (w_use, h_use), gap, rot, seed, deadline, progress,
+                                add_sheet)
     while remaining:
         left = max(1.0, deadline - time.monotonic())
         # the first strip sees every part: give it the lion's share; later strips half of what is left
-        per = max(1.0, left * (FIRST_SHARE if not sheets else 0.5))
+        per = max(1.0, left * 0.5)
         share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
         if share <= 0.5:
             per = left  # surely the last sheet
@@ -216,12 +283,8 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
                     chosen = chosen + [cand]
                     placement = p2
                     free_area -= shapes[cand].area
-        # to sheet coordinates
-        final = tuple(Placement(p.part, p.rotation, (p.translation[0] + margin, p.translation[1] + margin))
-                      for p in placement)
-        used = max(place(shapes[p.part], p).bounds[2] for p in final) + margin
-        sheets.append(NestedSheet(len(sheets), sheet[0], sheet[1], final, float(used)))
-        done = {p.part for p in final}
+        add_sheet(placement)
+        done = {p.part for p in placement}
         remaining = [i for i in remaining if i not in done]
     return _empty_last_sheet(sheets, shapes, (w_use, h_use), gap, margin, rot, seed, t_end, progress)
 
