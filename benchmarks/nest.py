@@ -10,7 +10,10 @@
     with one very long sheet, density next to plain spyrrow at the same budget (target:
     ≥ 98 % of spyrrow's density).
 
-Run: python benchmarks/nest.py [--time 20] [--skip-esicup] [--skip-opennest]
+Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 sheets) and
+"blunt" (shallow notches; ~4,200 mm, 2 sheets), both 3.89 m² in all.
+
+Run: python benchmarks/nest.py [--time 20] [--stars spiky|blunt|both] [--skip-esicup]
 OpenNest runs in another interpreter that has it (``pip install compas-nest`` in a separate
 venv, then ``--opennest-python that/venv/bin/python``).
 """
@@ -32,13 +35,18 @@ sys.path.insert(0, str(ROOT))
 from cam.nesting import nest_sheets, place  # noqa: E402
 
 
-def stars(n: int = 28, total_area: float = 3.89e6, max_size: float = 760.0, seed: int = 7) -> dict[str, Polygon]:
+#: inner radius of the stars' notches, relative to the tips
+DEPTHS = {"spiky": (0.45, 0.8), "blunt": (0.8, 0.95)}
+
+
+def stars(n: int = 28, total_area: float = 3.89e6, max_size: float = 760.0, seed: int = 7,
+          depth: tuple[float, float] = DEPTHS["spiky"]) -> dict[str, Polygon]:
     rng = np.random.default_rng(seed)
     shapes = []
     for _ in range(n):
         k = int(rng.integers(5, 9))
         a = np.sort(rng.uniform(0, 2 * np.pi, 2 * k))
-        r = np.where(np.arange(2 * k) % 2 == 0, 1.0, rng.uniform(0.45, 0.8)) * rng.uniform(0.8, 1.0, 2 * k)
+        r = np.where(np.arange(2 * k) % 2 == 0, 1.0, rng.uniform(*depth)) * rng.uniform(0.8, 1.0, 2 * k)
         pts = np.stack([r * np.cos(a), r * np.sin(a)], 1) * rng.uniform(0.5, 1.0)
         shapes.append(Polygon(pts).buffer(0))
     scale = np.sqrt(total_area / sum(s.area for s in shapes))
@@ -109,16 +117,11 @@ def esicup(seconds: float) -> None:
         print(f"  {path.stem:<10} {ours_d:8.1%} {sol.density:8.1%} {ours_d / sol.density:7.3f}")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--time", type=float, default=20.0)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--skip-esicup", action="store_true")
-    ap.add_argument("--opennest-python", metavar="PYTHON", help="an interpreter with compas_nest installed")
-    args = ap.parse_args()
-    shapes = stars()
+def paper_job(kind: str, args: argparse.Namespace) -> None:
+    shapes = stars(depth=DEPTHS[kind])
     area = sum(s.area for s in shapes.values())
-    print(f"(a) 28 stars, {area / 1e6:.2f} m2, largest {max(np.ptp(np.asarray(s.exterior.coords), 0).max() for s in shapes.values()):.0f} mm, "
+    print(f"(a) 28 {kind} stars, {area / 1e6:.2f} m2, largest "
+          f"{max(np.ptp(np.asarray(s.exterior.coords), 0).max() for s in shapes.values()):.0f} mm, "
           f"2500 x 1250 sheets, 5 mm gap, 4 rotations, {args.time:g} s")
     r = ours(shapes, args.time, args.seed)
     lb = int(np.ceil(area / (2500 * 1250)))
@@ -133,6 +136,19 @@ def main() -> None:
         ref = 4350.0
     print(f"  length in use: {1 - r['length_in_use_mm'] / ref:+.1%} vs OpenNest (target: at least 8 % shorter, "
           "never more sheets)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--time", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--skip-esicup", action="store_true")
+    ap.add_argument("--stars", choices=("spiky", "blunt", "both"), default="both",
+                    help="the paper-sized job's parts: deep-notched stars, shallow ones, or both (default)")
+    ap.add_argument("--opennest-python", metavar="PYTHON", help="an interpreter with compas_nest installed")
+    args = ap.parse_args()
+    for kind in (["spiky", "blunt"] if args.stars == "both" else [args.stars]):
+        paper_job(kind, args)
     if not args.skip_esicup:
         esicup(args.time)
 
