@@ -1,0 +1,55 @@
+"""``sfs-cam nest`` and ``sfs-cam profiles``: the job on disk, overrides, and clean failures."""
+
+import json
+
+from sfs_cam.cli import main
+from tests.cam.test_part_in_part import frame, small
+
+
+def _parts_file(tmp_path, records):
+    path = tmp_path / "parts.json"
+    path.write_text(json.dumps({"parts": records}))
+    return path
+
+
+def test_nest_with_part_in_part_tabs_and_lead_ins(tmp_path, capsys):
+    src = _parts_file(tmp_path, [frame(0), frame(1)] + [small(i) for i in range(6)])
+    out = tmp_path / "job"
+    rc = main(["nest", str(src), "--sheet", "1200x600", "--time", "1", "--lead-in", "1", "--tabs", "2",
+               "-o", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "part-in-part:" in text and "8 parts on 1 sheet(s)" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["part_in_part"]) >= 4 and {r["inside"] for r in summary["part_in_part"]} <= {"F0", "F1"}
+    for ext in ("gcode", "json", "dxf", "svg", "png"):
+        assert (out / f"sheet-01.{ext}").stat().st_size > 0
+    gcode = (out / "sheet-01.gcode").read_text()
+    off = main(["nest", str(src), "--sheet", "1200x600", "--time", "1", "--no-part-in-part", "-o", str(tmp_path / "b")])
+    assert off == 0 and not json.loads((tmp_path / "b" / "summary.json").read_text())["part_in_part"]
+    assert gcode.count("G0") > 0
+
+
+def test_bad_override_and_oversized_part_write_nothing(tmp_path, capsys):
+    src = _parts_file(tmp_path, [small(0)])
+    out = tmp_path / "job"
+    assert main(["nest", str(src), "--tabs", "2", "--tab-width", "0.01", "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "--tab-width 0.01 must be wider than the 0.05 mm kerf of stainless-0.5" in err
+    assert not out.exists()
+    big = _parts_file(tmp_path, [frame(0, w=3000.0)])
+    assert main(["nest", str(big), "--time", "1", "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "part F0" in err and "does not fit" in err and not out.exists()
+
+
+def test_profiles_commands(tmp_path, capsys):
+    assert main(["profiles", "list"]) == 0
+    assert "stainless-0.5" in capsys.readouterr().out
+    assert main(["profiles", "show", "stainless-0.5"]) == 0
+    shown = capsys.readouterr().out
+    assert "part_in_part" in shown or "sheet" in shown
+    bad = tmp_path / "bad.toml"
+    bad.write_text('kind = "material"\nname = "x"\n')
+    assert main(["profiles", "check", str(bad)]) == 1
+    assert str(bad) in capsys.readouterr().err
