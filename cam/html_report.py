@@ -87,7 +87,8 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
                    f"(lower bound {nest['sheets_lower_bound']})"),
         ("utilisation", f"{nest['utilisation_overall']:.1%}"),
         ("part-in-part", ", ".join(f"{r['part']} in {r['inside']}" for r in nest.get("part_in_part", [])) or "none"),
-        ("cut length", f"{nest['cut_length_mm'] / 1000:.1f} m"), ("travel", f"{nest['travel_mm'] / 1000:.1f} m"),
+        ("cut length", f"{nest['cut_length_mm'] / 1000:.1f} m"), ("travel", f"{nest['travel_mm'] / 1000:.1f} m (at least "
+                   f"{nest.get('travel_lower_bound_mm', 0.0) / 1000:.1f} m)"),
         ("estimated cutting time", f"{nest['estimated_seconds'] / 60:.0f} min"),
     ]))
     parts.append("<h2>4. Streaming</h2>")

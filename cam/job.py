@@ -14,7 +14,8 @@ from .part_in_part import Inlay, compose, fill_cutouts
 from .parts import CamPart
 from .prepare import PreparedPart, prepare_part
 from .profiles import MachineProfile, MaterialProfile
-from .toolpath import Toolpath, file_order, order_cuts, sheet_contours, travel_length, with_lead_ins
+from .toolpath import (Toolpath, file_order, order_cuts, sheet_contours, travel_length, travel_lower_bound,
+                       with_lead_ins)
 
 __all__ = ["SheetJob", "Job", "make_job"]
 
@@ -27,6 +28,7 @@ class SheetJob:
     seconds: float
     utilisation: float
     file_order_travel: float
+    travel_lower_bound: float
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
         lines = gcode_lines(tp, material, machine, size, title=f"sheet {sh.index + 1} of {len(sheets)}")
         area = sum(prepared[p.part].area for p in sh.placements)
         jobs.append(SheetJob(sh, tp, lines, estimate_gcode_time(lines, machine), area / (size[0] * size[1]),
-                             travel_length(file_order(contours))))
+                             travel_length(file_order(contours)), travel_lower_bound(list(tp.contours))))
     total_area = sum(p.area for p in prepared.values())
     sheet_area = size[0] * size[1]
     used = (len(sheets) - 1) * size[0] + sheets[-1].used_length if sheets else 0.0
@@ -97,11 +99,13 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
         "sheet_length_in_use_mm": used,
         "cut_length_mm": sum(j.toolpath.cut_length for j in jobs),
         "travel_mm": sum(j.toolpath.travel for j in jobs),
+        "travel_lower_bound_mm": sum(j.travel_lower_bound for j in jobs),
         "estimated_seconds": sum(j.seconds for j in jobs),
         "per_sheet": [{"sheet": j.sheet.index + 1, "parts": [p.part for p in j.sheet.placements],
                        "utilisation": j.utilisation, "used_length_mm": j.sheet.used_length,
                        "cut_length_mm": j.toolpath.cut_length, "travel_mm": j.toolpath.travel,
-                       "file_order_travel_mm": j.file_order_travel, "contours": len(j.toolpath.contours),
+                       "file_order_travel_mm": j.file_order_travel, "travel_lower_bound_mm": j.travel_lower_bound,
+                       "contours": len(j.toolpath.contours),
                        "gcode_lines": len(j.gcode), "estimated_seconds": j.seconds} for j in jobs],
         "part_in_part": [{"part": inl.guest, "inside": inl.host} for inl in inlays],
         "seed": seed, "time_budget_s": seconds,

@@ -64,6 +64,15 @@ def _fits_somewhere(shape: Polygon, w: float, h: float, rotations: list[float] |
 
 def _solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
            seconds: float, seed: int) -> tuple[float, list[Placement]]:
+    width, placed, _ = _solve_from(ids, shapes, height, gap, rotations, seconds, seed)
+    return width, placed
+
+
+def _solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
+                seconds: float, seed: int, start: "spyrrow.StripPackingSolution | None" = None
+                ) -> tuple[float, list[Placement], "spyrrow.StripPackingSolution"]:
+    """sparrow on ``ids`` in a strip of ``height``; ``start``, a solution of the same items,
+    warm-starts it (the strip then only shrinks from there)."""
     items = [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
              for i in ids]
     inst = spyrrow.StripPackingInstance("sheet", float(height), items)
@@ -72,9 +81,9 @@ def _solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float
     sep = gap * 1.01 + 0.02 if gap > 0 else None
     cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(round(seconds))),
                                      min_items_separation=sep, seed=seed, num_workers=WORKERS)
-    sol = inst.solve(cfg)
+    sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
     return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
-                              for p in sol.placed_items]
+                              for p in sol.placed_items], sol
 
 
 def _fill(placement: list[Placement], candidates: list[str], shapes: dict[str, Polygon], usable: tuple[float, float],
@@ -174,7 +183,13 @@ def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, 
         budget = max(1.0, (deadline - time.monotonic()) / (full - k + 0.6))
         if progress:
             progress(f"sheet {k + 1} of about {full + 1}: packing {len(ids)} parts")
-        w2, placed = _solve(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
+        w2, placed, raw = _solve_from(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
+        more = 0.5 * budget
+        if w_use + 1e-6 < w2 <= 1.05 * w_use and time.monotonic() + more < deadline - (full - k - 1) * budget:
+            # nearly there: carry on from this layout rather than start again
+            if progress:
+                progress(f"sheet {k + 1} of about {full + 1}: {w2:.0f} mm long, shrinking to {w_use:.0f}")
+            w2, placed, raw = _solve_from(ids, shapes, h_use, gap, rot, more, seed + 17 * (k + 1), start=raw)
         if w2 > w_use + 1e-6:
             placed = [p for p in placed if place(shapes[p.part], p).bounds[2] <= w_use + 1e-6]
             if not placed:

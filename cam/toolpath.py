@@ -20,7 +20,8 @@ from shapely.geometry import MultiPoint
 from .nesting import NestedSheet, Placement
 from .prepare import KIND_ORDER, Contour, PreparedPart
 
-__all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "file_order", "with_lead_ins"]
+__all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "travel_lower_bound", "file_order",
+           "with_lead_ins"]
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,31 @@ def travel_length(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> f
         total += float(np.linalg.norm(c.start - at))
         at = _exit_point(c)
     return total
+
+
+def travel_lower_bound(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> float:
+    """A lower bound on the travel of any order of ``contours`` from ``start``: every contour
+    is entered once, from a point on another contour or from the start, so the travel is at
+    least the sum over contours of the distance to the nearest other one (or the start)."""
+    import shapely
+    from shapely.geometry import LineString, MultiLineString, Point
+
+    if not contours:
+        return 0.0
+    geoms = []
+    for c in contours:
+        pts = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
+        line = LineString(pts) if len(pts) > 1 else Point(pts[0])
+        if c.lead_in is not None:  # entered at the pierce point
+            line = MultiLineString([pts, [c.lead_in, c.points[0]]]) if len(pts) > 1 else LineString([c.lead_in, pts[0]])
+        geoms.append(line)
+    origin = Point(np.asarray(start, float))
+    tree = shapely.STRtree(geoms + [origin])
+    idx, dist = tree.query_nearest(geoms, exclusive=True, return_distance=True, all_matches=False)
+    nearest = np.full(len(geoms), np.inf)
+    np.minimum.at(nearest, idx[0], dist)
+    to_start = shapely.distance(np.array(geoms, dtype=object), origin)
+    return float(np.minimum(nearest, to_start).sum())
 
 
 def file_order(parts: list[list[Contour]]) -> list[Contour]:

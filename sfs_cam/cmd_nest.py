@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  part-in-part: {len(s['part_in_part'])} parts inside the cut-outs of {', '.join(hosts)}")
     for ps in s["per_sheet"]:
         print(f"  sheet {ps['sheet']}: {len(ps['parts'])} parts, {ps['utilisation']:.0%}, cut {ps['cut_length_mm'] / 1000:.1f} m, "
-              f"travel {ps['travel_mm'] / 1000:.1f} m (file order {ps['file_order_travel_mm'] / 1000:.1f} m), "
+              f"travel {ps['travel_mm'] / 1000:.1f} m (file order {ps['file_order_travel_mm'] / 1000:.1f} m, "
+              f"at least {ps['travel_lower_bound_mm'] / 1000:.1f} m), "
               f"~{ps['estimated_seconds'] / 60:.0f} min")
     print(f"{material.name} on {machine.name}: estimated {mins:.0f} min in all")
     print(f"wrote {args.output}/")
