@@ -43,7 +43,7 @@ class Job:
 def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,
              sheet: tuple[float, float] | None = None, seconds: float = 20.0, seed: int = 0,
              rotations: str | None = None, progress: Callable[[str], None] | None = None,
-             part_in_part: bool | None = None) -> Job:
+             part_in_part: bool | None = None, reproducible: bool = False) -> Job:
     """Prepare, nest (part-in-part first, unless turned off here or in the profile), order and
     write G-code for every sheet; ``summary`` holds the job's numbers."""
     size = sheet or (material.sheet.width, material.sheet.height)
@@ -72,7 +72,8 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
     hosted = {inl.guest for inl in inlays}
     shapes = {k: v.nest_shape for k, v in prepared.items() if k not in hosted}
     sheets = [_with_guests(sh, guests_of) for sh in
-              nest_sheets(shapes, size, material.sheet.gap, material.sheet.margin, rot, seconds, seed, progress)]
+              nest_sheets(shapes, size, material.sheet.gap, material.sheet.margin, rot, seconds, seed, progress,
+                          reproducible)]
     host_of = {inl.guest: inl.host for inl in inlays}
     jobs = []
     for sh in sheets:
@@ -108,7 +109,7 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
                        "contours": len(j.toolpath.contours),
                        "gcode_lines": len(j.gcode), "estimated_seconds": j.seconds} for j in jobs],
         "part_in_part": [{"part": inl.guest, "inside": inl.host} for inl in inlays],
-        "seed": seed, "time_budget_s": seconds,
+        "seed": seed, "time_budget_s": seconds, "reproducible": reproducible,
     }
     return Job(material, machine, prepared, tuple(jobs), summary)
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable
 
@@ -28,6 +29,28 @@ __all__ = ["Placement", "NestedSheet", "nest_sheets", "ROTATIONS", "place"]
 ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
 #: sparrow's collision-detection threads: the machine's cores, up to four
 WORKERS = max(1, min(4, os.cpu_count() or 1))
+#: a second of budget in a reproducible run: sparrow evaluations (one thread does about
+#: this many a second on the reference machine)
+EVALUATIONS_PER_SECOND = 200_000
+
+
+@dataclass
+class _Clock:
+    """Wall-clock time, or for reproducible runs a virtual clock that advances by exactly the
+    budget each sparrow call is given (the call then stops at an evaluation count, not a time)."""
+
+    reproducible: bool = False
+    virtual: float = 0.0
+
+    def now(self) -> float:
+        return self.virtual if self.reproducible else time.monotonic()
+
+
+_CLOCK: ContextVar[_Clock] = ContextVar("nesting_clock", default=_Clock())
+
+
+def _now() -> float:
+    return _CLOCK.get().now()
 FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
 
 
@@ -79,8 +102,15 @@ def _solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: 
     # sparrow's separation is measured on slightly simplified shapes: ask for a hair more so
     # that the real distance is never below the gap
     sep = gap * 1.01 + 0.02 if gap > 0 else None
-    cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(round(seconds))),
-                                     min_items_separation=sep, seed=seed, num_workers=WORKERS)
+    clock = _CLOCK.get()
+    if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
+        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
+                                         max_evaluations=max(1000, int(EVALUATIONS_PER_SECOND * seconds)),
+                                         min_items_separation=sep, seed=seed, num_workers=1)
+        clock.virtual += seconds
+    else:
+        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(round(seconds))),
+                                         min_items_separation=sep, seed=seed, num_workers=WORKERS)
     sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
     return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
                               for p in sol.placed_items], sol
@@ -100,7 +130,7 @@ def _fill(placement: list[Placement], candidates: list[str], shapes: dict[str, P
     added: list[Placement] = []
     smallest = min((shapes[c].area for c in candidates), default=0.0)
     for cid in sorted(candidates, key=lambda i: -shapes[i].area):
-        if time.monotonic() > deadline or free.area < smallest:
+        if _now() > deadline or free.area < smallest:
             break
         shp = shapes[cid]
         found = bottom_left_fit(free, shp, rot if rot is not None else FREE_ANGLES,
@@ -125,10 +155,10 @@ def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w
     by_size = sorted(remaining, key=lambda i: -shapes[i].area)
     tried: set[tuple[str, ...]] = set()
     later = max(0, math.ceil(width / w_use) - 2)  # full sheets still to come after this one
-    share = (deadline - time.monotonic()) / (later + 1.5)  # each gets as much, half a share spare
+    share = (deadline - _now()) / (later + 1.5)  # each gets as much, half a share spare
     for attempt, factor in enumerate((1.0, 0.96)):
         budget = max(1.0, share if attempt == 0 else 0.5 * share)
-        if time.monotonic() + budget > deadline - later * share:
+        if _now() + budget > deadline - later * share:
             return None
         keep, got = [], 0.0
         for i in by_size:
@@ -180,12 +210,12 @@ def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, 
     carry: list[str] = []
     for k, group in enumerate(bins):
         ids = carry + group
-        budget = max(1.0, (deadline - time.monotonic()) / (full - k + 0.6))
+        budget = max(1.0, (deadline - _now()) / (full - k + 0.6))
         if progress:
             progress(f"sheet {k + 1} of about {full + 1}: packing {len(ids)} parts")
         w2, placed, raw = _solve_from(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
         more = 0.5 * budget
-        if w_use + 1e-6 < w2 <= 1.05 * w_use and time.monotonic() + more < deadline - (full - k - 1) * budget:
+        if w_use + 1e-6 < w2 <= 1.05 * w_use and _now() + more < deadline - (full - k - 1) * budget:
             # nearly there: carry on from this layout rather than start again
             if progress:
                 progress(f"sheet {k + 1} of about {full + 1}: {w2:.0f} mm long, shrinking to {w_use:.0f}")
@@ -195,7 +225,7 @@ def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, 
             if not placed:
                 return carry + [i for b in bins[k:] for i in b] + last
         extra = _fill(placed, [i for i in ids if i not in {p.part for p in placed}] + last, shapes, usable, gap,
-                      rot, time.monotonic() + 1.0)
+                      rot, _now() + 1.0)
         placed = placed + extra
         done = {p.part for p in placed}
         add_sheet(placed)
@@ -206,13 +236,25 @@ def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, 
 
 def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float,
                 rotations: str = "90", seconds: float = 20.0, seed: int = 0,
-                progress: Callable[[str], None] | None = None) -> list[NestedSheet]:
+                progress: Callable[[str], None] | None = None, reproducible: bool = False) -> list[NestedSheet]:
     """Place every shape on as few ``sheet`` = (width, height) sheets as possible.
 
     gap : least distance between parts; margin : to the sheet edges; rotations : "fixed",
-    "90" or "free"; seconds : the whole time budget; seed : for reproducible runs.
+    "90" or "free"; seconds : the whole time budget; seed : sparrow's seed. With
+    ``reproducible`` every second of budget is a fixed count of sparrow evaluations on one
+    thread, so the same seed gives the same layout on any machine (taking about as long
+    here as the budget says, longer on a slower machine).
     Raises :class:`InputError` naming a part that fits no sheet.
     """
+    token = _CLOCK.set(_Clock(reproducible=reproducible))
+    try:
+        return _nest(shapes, sheet, gap, margin, rotations, seconds, seed, progress)
+    finally:
+        _CLOCK.reset(token)
+
+
+def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float, rotations: str,
+          seconds: float, seed: int, progress: Callable[[str], None] | None) -> list[NestedSheet]:
     if rotations not in ROTATIONS:
         raise InputError(f"rotations must be one of {', '.join(ROTATIONS)}")
     rot = ROTATIONS[rotations]
@@ -226,7 +268,7 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
             raise InputError(f"{maxx - minx:.0f} x {maxy - miny:.0f} mm does not fit a {sheet[0]:g} x {sheet[1]:g} mm "
                              f"sheet inside its {margin:g} mm margin", obj=f"part {pid}")
     remaining = sorted(shapes, key=lambda i: -shapes[i].area)
-    t_end = time.monotonic() + seconds
+    t_end = _now() + seconds
     deadline = t_end - 0.15 * seconds  # the rest refills earlier sheets from the last one
     sheets: list[NestedSheet] = []
 
@@ -245,7 +287,7 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
     remaining = _planned_sheets(remaining, shapes, width, (w_use, h_use), gap, rot, seed, deadline, progress,
                                 add_sheet)
     while remaining:
-        left = max(1.0, deadline - time.monotonic())
+        left = max(1.0, deadline - _now())
         # the first strip sees every part: give it the lion's share; later strips half of what is left
         per = max(1.0, left * 0.5)
         share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
@@ -264,7 +306,7 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
         elif probe is not None:
             chosen, placement = probe
             extra = _fill(placement, [i for i in remaining if i not in set(chosen)], shapes, (w_use, h_use),
-                          gap, rot, time.monotonic() + 0.05 * seconds)
+                          gap, rot, _now() + 0.05 * seconds)
             placement = placement + extra
         else:
             by_id = {p.part: p for p in placed}
@@ -277,16 +319,16 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
             chosen = inside
             # the room the straddling parts left, filled bottom-left from the rest
             extra = _fill(placement, [i for i in remaining if i not in set(inside)], shapes, (w_use, h_use),
-                          gap, rot, time.monotonic() + 0.1 * seconds)
+                          gap, rot, _now() + 0.1 * seconds)
             placement = placement + extra
             chosen = inside + [p.part for p in extra]
             # refill: the largest leftovers that still fit, one at a time
             leftovers = [i for i in remaining if i not in set(chosen)]
             free_area = w_use * h_use - sum(shapes[i].area for i in chosen)
             tries = 0
-            refill_s = max(1.0, min(3.0, (deadline - time.monotonic()) / 6))
+            refill_s = max(1.0, min(3.0, (deadline - _now()) / 6))
             for cand in leftovers:
-                if time.monotonic() + refill_s > deadline - 0.25 * seconds or tries >= 3:
+                if _now() + refill_s > deadline - 0.25 * seconds or tries >= 3:
                     break
                 if shapes[cand].area > free_area * 0.8:
                     continue
@@ -334,7 +376,7 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
                                      max(place(shapes[p.part], p).bounds[2] for p in rest) + margin)
         else:
             sheets.pop()
-    while len(sheets) > 1 and time.monotonic() < t_end - 1.0:
+    while len(sheets) > 1 and _now() < t_end - 1.0:
         last = sheets[-1]
         moved_any = False
         for pl in sorted(last.placements, key=lambda p: shapes[p.part].area):
@@ -343,7 +385,7 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
                 ids = [p.part for p in sh.placements] + [pl.part]
                 if sum(shapes[i].area for i in ids) > 0.92 * w_use * h_use:
                     continue
-                budget = min(3.0, t_end - time.monotonic() - 0.5)
+                budget = min(3.0, t_end - _now() - 0.5)
                 if budget < 1.0:
                     return sheets
                 if progress:

@@ -43,6 +43,9 @@ def add_nest_options(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
     p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
     p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
+    p.add_argument("--reproducible", action="store_true",
+                   help="count the budget in sparrow evaluations, not seconds: the same seed then gives the same "
+                        "sheets on any machine (a slower machine just takes longer)")
     p.add_argument("--part-in-part", action=argparse.BooleanOptionalAction, default=None,
                    help="nest small parts inside the large cut-outs of others (default: the material's, on)")
     p.add_argument("--lead-in", type=float, metavar="MM",
@@ -73,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     machine = load_machine(args.machine or material.machine)
     step, close = progress_printer("nest")
     job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
-                   part_in_part=args.part_in_part)
+                   part_in_part=args.part_in_part, reproducible=args.reproducible)
     step("writing")
     with staged_folder(args.output) as tmp:
         write_job(job, Path(tmp))

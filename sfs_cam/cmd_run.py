@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         write_unfolding(u, tmp, opts.hole)
     parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
     job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
-                   part_in_part=args.part_in_part)
+                   part_in_part=args.part_in_part, reproducible=args.reproducible)
     step("writing nest/")
     with staged_folder(out / "nest") as tmp:
         write_job(job, tmp)

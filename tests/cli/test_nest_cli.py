@@ -53,3 +53,14 @@ def test_profiles_commands(tmp_path, capsys):
     bad.write_text('kind = "material"\nname = "x"\n')
     assert main(["profiles", "check", str(bad)]) == 1
     assert str(bad) in capsys.readouterr().err
+
+
+def test_reproducible_runs_repeat_exactly(tmp_path):
+    src = _parts_file(tmp_path, [small(i) for i in range(5)])
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"job{k}"
+        assert main(["nest", str(src), "--time", "1", "--seed", "4", "--reproducible", "--sheet", "500x300",
+                     "--profile", "cardstock-0.3", "-o", str(out)]) == 0
+        outs.append(sorted(p.read_bytes() for p in out.glob("sheet-*.gcode")))
+    assert outs[0] == outs[1] and outs[0]
