@@ -280,7 +280,9 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
 
     if progress:
         progress(f"packing all {len(remaining)} parts in one strip")
-    width, placed = _solve(remaining, shapes, h_use, gap, rot, max(1.0, FIRST_SHARE * seconds), seed)
+    share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
+    first = deadline - _now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: all the time
+    width, placed = _solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
     if width <= w_use + 1e-6:
         add_sheet(placed)
         return sheets
