@@ -19,6 +19,15 @@ def test_run_pipeline(tmp_path):
     assert len(unfold["patterns"]) == 4 and len(unfold["parts"]) == 28  # the paper's 4 x 7
     assert nest["sheets"] <= 2
     assert "stream:" in r.stdout
+    # any later stage re-runs alone on the files of the one before
+    from sfs_cam.cli import main
+
+    assert main(["unfold", str(out / "design" / "surface.obj"), "-o", str(tmp_path / "unfold2")]) == 0
+    again = json.loads((tmp_path / "unfold2" / "report.json").read_text())
+    assert len(again["parts"]) == len(unfold["parts"])
+    assert main(["nest", str(out / "unfold" / "parts.json"), "--sheet", "2000x1000", "--time", "1",
+                 "-o", str(tmp_path / "nest2")]) == 0
+    assert json.loads((tmp_path / "nest2" / "summary.json").read_text())["parts"] == 28
 
 
 def test_run_pipeline_on_a_random_force_diagram(tmp_path):
