@@ -52,7 +52,7 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
         raise InputError(f"a {sheet_size[0]:g} x {sheet_size[1]:g} mm sheet does not fit the "
                          f"{bw:g} x {bh:g} mm bed of {machine.name}")
     for c in tp.contours:
-        xy = c.points if c.lead_in is None else np.vstack([c.points, c.lead_in])
+        xy = c.path()[0]
         if xy.min() < -1e-9 or xy[:, 0].max() > bw + 1e-9 or xy[:, 1].max() > bh + 1e-9:
             raise InputError(f"a contour of part {c.part} leaves the {bw:g} x {bh:g} mm bed")
     ops = {"cut": material.cut, "perforate": material.perforate, "engrave": material.engrave}
@@ -69,18 +69,9 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
             out.append("M8" if want_air else "M9")
             air = want_air
         out.append(f"; contour {n} {c.kind} {c.part}"[:MAX_LINE])
-        pts = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
-        off = c.segments_off if c.segments_off is not None else np.zeros(len(pts) - 1, dtype=bool)
+        pts, off = c.path()
         for _ in range(op.passes):
-            if c.lead_in is not None:  # pierce in the scrap, then cut onto the contour
-                out.append(f"G0 X{_fmt(c.lead_in[0])} Y{_fmt(c.lead_in[1])}")
-                line = f"G1 X{_fmt(pts[0, 0])} Y{_fmt(pts[0, 1])} S{s_val}"
-                if feed_now != feed:
-                    line += f" F{_fmt(feed)}"
-                    feed_now = feed
-                out.append(line)
-            else:
-                out.append(f"G0 X{_fmt(pts[0, 0])} Y{_fmt(pts[0, 1])}")
+            out.append(f"G0 X{_fmt(pts[0, 0])} Y{_fmt(pts[0, 1])}")
             for k in range(1, len(pts)):
                 s_k = 0 if off[k - 1] else s_val
                 line = f"G1 X{_fmt(pts[k, 0])} Y{_fmt(pts[k, 1])} S{s_k}"

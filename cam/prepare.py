@@ -43,6 +43,7 @@ class Contour:
     # (k,) closed or (k-1,) open, bool: segment k is moved with the laser off (bridges, tabs)
     segments_off: np.ndarray | None = None
     lead_in: np.ndarray | None = None  # (2,): pierce here and cut to points[0] first
+    overcut: float = 0.0  # mm cut again past the start of a closed ring, so it surely closes
 
     @property
     def op(self) -> str:
@@ -53,13 +54,31 @@ class Contour:
         """Where the beam goes on."""
         return self.points[0] if self.lead_in is None else self.lead_in
 
+    def path(self) -> tuple[np.ndarray, np.ndarray]:
+        """The polyline the head follows, (m, 2), and per segment whether the laser is off,
+        (m − 1,): the lead-in, the contour (a ring back to its start), then the overcut."""
+        pts = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
+        off = (self.segments_off if self.segments_off is not None
+               else np.zeros(len(pts) - 1, dtype=bool)).astype(bool)
+        if self.closed and self.overcut > 0 and len(pts) > 2:
+            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+            cum = np.concatenate([[0.0], np.cumsum(seg)])
+            reach = min(self.overcut, 0.5 * cum[-1])
+            k = int(np.searchsorted(cum, reach, side="left"))  # the ring's points before the end
+            extra = list(pts[1:k])
+            end = np.array([np.interp(reach, cum, pts[:, 0]), np.interp(reach, cum, pts[:, 1])])
+            extra.append(end)
+            pts = np.vstack([pts, np.array(extra)])
+            off = np.concatenate([off, off[:len(extra)]])  # retrace with the ring's own tabs
+        if self.lead_in is not None:
+            pts = np.vstack([self.lead_in, pts])
+            off = np.concatenate([[False], off])
+        return pts, off
+
     def length(self, lit_only: bool = True) -> float:
-        p = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
-        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        if lit_only and self.segments_off is not None:
-            seg = seg[~self.segments_off]
-        lead = 0.0 if self.lead_in is None else float(np.linalg.norm(self.points[0] - self.lead_in))
-        return float(seg.sum()) + lead
+        pts, off = self.path()
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        return float(seg[~off].sum() if lit_only else seg.sum())
 
 
 @dataclass(frozen=True)
@@ -172,9 +191,9 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
     ring = _ring(shapely.geometry.polygon.orient(outer, 1.0).exterior)
     if profile.tabs:
         ring, off = with_tabs(ring, profile.tabs, profile.tab_width)
-        contours.append(Contour("outline", ring, True, part.id, segments_off=off))
+        contours.append(Contour("outline", ring, True, part.id, segments_off=off, overcut=profile.overcut))
     else:
-        contours.append(Contour("outline", ring, True, part.id))
+        contours.append(Contour("outline", ring, True, part.id, overcut=profile.overcut))
     cut_lines = [poly.exterior]
     for i, ring in enumerate(poly.interiors):
         inner = Polygon(ring).buffer(-half, join_style="mitre")
@@ -182,7 +201,8 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
                 inner.bounds[2] - inner.bounds[0], inner.bounds[3] - inner.bounds[1]) < profile.min_feature:
             raise InputError(f"cut-out {i} is smaller than the {profile.min_feature} mm minimum feature "
                              f"once the kerf is taken off", obj=name)
-        contours.append(Contour("cutout", _ring(shapely.geometry.polygon.orient(inner, -1.0).exterior), True, part.id))
+        contours.append(Contour("cutout", _ring(shapely.geometry.polygon.orient(inner, -1.0).exterior), True, part.id,
+                                overcut=profile.overcut))
         cut_lines.append(ring)
     r = profile.hole_diameter / 2
     if profile.hole_diameter - kerf < profile.min_feature:
@@ -191,7 +211,7 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
     for c in part.screws:
         if not poly.contains(Point(c)):
             raise InputError(f"screw hole at ({c[0]:.1f}, {c[1]:.1f}) is outside the part", obj=name)
-        contours.append(Contour("hole", _circle(c, r - half)[::-1], True, part.id))
+        contours.append(Contour("hole", _circle(c, r - half)[::-1], True, part.id, overcut=profile.overcut))
         cut_lines.append(Point(c).buffer(r, 32).exterior)
     for perf in (profile.valley, profile.mountain):
         if perf.bridge < kerf:

@@ -86,6 +86,7 @@ class MaterialProfile:
     lead_in: float = 0.0  # mm: pierce this far off every closed cut, in its scrap (0: none)
     tabs: int = 0  # uncut bridges per outline that hold a part in the sheet (0: none)
     tab_width: float = 0.5  # mm, kerf included
+    overcut: float = 0.0  # mm cut again past the start of every closed cut (0: none)
 
 
 @dataclass(frozen=True)
@@ -115,12 +116,13 @@ _PERFORATION = {"period": (float, 0.1, 50.0), "density": (float, 0.05, 0.95), "d
 _SHEET = {"width": (float, 10.0, 10000.0), "height": (float, 10.0, 10000.0), "gap": (float, 0.0, 100.0),
           "margin": (float, 0.0, 200.0), "rotations": (str, ("free", "90", "fixed")), "part_in_part": (bool,)}
 #: keys that may be left out, with the value they then take
-_DEFAULTS = {"sheet.part_in_part": True, "lead_in": 0.0, "tabs": 0, "tab_width": 0.5}
+_DEFAULTS = {"sheet.part_in_part": True, "lead_in": 0.0, "tabs": 0, "tab_width": 0.5, "overcut": 0.0}
 _MATERIAL = {"kind": (str, ("material",)), "name": (str, None), "description": (str, None), "machine": (str, None),
              "thickness": (float, 0.01, 20.0), "kerf": (float, 0.0, 2.0), "min_feature": (float, 0.0, 20.0),
              "hole_diameter": (float, 0.5, 30.0), "cut": _OPERATION, "perforate": _OPERATION, "engrave": _OPERATION,
              "perforation": {"valley": _PERFORATION, "mountain": _PERFORATION}, "sheet": _SHEET,
-             "lead_in": (float, 0.0, 20.0), "tabs": (int, 0, 50), "tab_width": (float, 0.05, 20.0)}
+             "lead_in": (float, 0.0, 20.0), "tabs": (int, 0, 50), "tab_width": (float, 0.05, 20.0),
+             "overcut": (float, 0.0, 5.0)}
 _MACHINE = {"kind": (str, ("machine",)), "name": (str, None), "description": (str, None),
             "dialect": (str, ("grbl-1.1", "grblhal")), "bed_width": (float, 10.0, 20000.0),
             "bed_height": (float, 10.0, 20000.0), "max_s": (int, 1, 100000), "max_feed": (float, 1.0, 500000.0),
@@ -242,7 +244,7 @@ def load_profile(name_or_path: str) -> MaterialProfile | MachineProfile:
             cut=Operation(**d["cut"]), perforate=Operation(**d["perforate"]), engrave=Operation(**d["engrave"]),
             valley=Perforation(**d["perforation"]["valley"]), mountain=Perforation(**d["perforation"]["mountain"]),
             sheet=SheetStock(**d["sheet"]), source=src, lead_in=d["lead_in"], tabs=d["tabs"],
-            tab_width=d["tab_width"])
+            tab_width=d["tab_width"], overcut=d["overcut"])
     if kind == "machine":
         d = _check(data, _MACHINE, src)
         return MachineProfile(**{f.name: d[f.name] for f in fields(MachineProfile) if f.name != "source"}, source=src)

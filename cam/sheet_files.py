@@ -3,7 +3,6 @@ cut order and travel drawn, the ``.gcode`` with its JSON sidecar, and ``summary.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,15 +24,11 @@ def layer_of(kind: str) -> str:
 
 def _lit_runs(c) -> list[np.ndarray]:
     """The polylines a contour actually cuts (perforations split at their bridges)."""
-    pts = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
-    if c.lead_in is not None:  # the lead-in is cut as the first segment
-        pts = np.vstack([c.lead_in, pts])
-        off = None if c.segments_off is None else np.r_[False, c.segments_off]
-        c = replace(c, points=pts, closed=False, segments_off=off, lead_in=None)
-    if c.segments_off is None:
+    pts, offs = c.path()  # lead-in and overcut included
+    if not offs.any():
         return [pts]
     runs, cur = [], [pts[0]]
-    for k, off in enumerate(c.segments_off):
+    for k, off in enumerate(offs):
         if off:
             if len(cur) > 1:
                 runs.append(np.array(cur))

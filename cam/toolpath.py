@@ -59,7 +59,7 @@ def _enter(c: Contour, at: np.ndarray) -> tuple[Contour, np.ndarray, float]:
 
 
 def _exit_point(c: Contour) -> np.ndarray:
-    return c.points[0] if c.closed else c.points[-1]
+    return c.path()[0][-1]
 
 
 def _order_part(contours: list[Contour], at: np.ndarray) -> tuple[list[Contour], np.ndarray, float]:

@@ -53,6 +53,8 @@ def add_nest_options(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
     p.add_argument("--tabs", type=int, metavar="N", help="uncut tabs per outline holding parts in the sheet "
                    "(default: the material's, 0 = none)")
     p.add_argument("--tab-width", type=float, metavar="MM", help="tab width (default: the material's)")
+    p.add_argument("--overcut", type=float, metavar="MM", help="cut this far again past the start of every closed "
+                   "cut (default: the material's, 0 = none)")
 
 
 def material_from(args: argparse.Namespace) -> MaterialProfile:
@@ -61,13 +63,16 @@ def material_from(args: argparse.Namespace) -> MaterialProfile:
     lead = m.lead_in if args.lead_in is None else args.lead_in
     tabs = m.tabs if args.tabs is None else args.tabs
     width = m.tab_width if args.tab_width is None else args.tab_width
+    overcut = m.overcut if args.overcut is None else args.overcut
+    if not 0 <= overcut <= 5:
+        raise InputError(f"--overcut {overcut:g} is out of range [0, 5] mm")
     if not 0 <= lead <= 20:
         raise InputError(f"--lead-in {lead:g} is out of range [0, 20] mm")
     if tabs < 0:
         raise InputError("--tabs must be 0 or more")
     if tabs and width <= m.kerf:
         raise InputError(f"--tab-width {width:g} must be wider than the {m.kerf:g} mm kerf of {m.name}")
-    return replace(m, lead_in=lead, tabs=tabs, tab_width=width)
+    return replace(m, lead_in=lead, tabs=tabs, tab_width=width, overcut=overcut)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -165,7 +165,7 @@ def test_lead_ins_and_tabs(tmp_path):
     from tests.cam.conftest import part_record
 
     parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(4)]})
-    m = dc_replace(load_material("cardstock-0.3"), lead_in=2.0, tabs=3, tab_width=0.8)
+    m = dc_replace(load_material("cardstock-0.3"), lead_in=2.0, tabs=3, tab_width=0.8, overcut=1.0)
     job = make_job(parts, m, load_machine(m.machine), seconds=1, seed=1)
     sj = job.sheets[0]
     solid = [place(job.parts[pl.part].material, pl) for pl in sj.sheet.placements]
@@ -183,6 +183,12 @@ def test_lead_ins_and_tabs(tmp_path):
             pts = np.vstack([c.points, c.points[:1]])
             seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
             assert seg[c.segments_off].sum() == pytest.approx(3 * 0.8, rel=1e-6)
+        if c.closed and c.op == "cut":  # the overcut retraces 1 mm of the ring past its start
+            path, _ = c.path()
+            ring = LineString(np.vstack([c.points, c.points[:1]]))
+            tail = path[-(len(path) - len(c.points) - 1 - (c.lead_in is not None)) - 1:]
+            assert LineString(tail).length == pytest.approx(1.0, rel=1e-6)
+            assert max(ring.distance(Point(q)) for q in tail) < 1e-6
     moves = parse_gcode(sj.gcode)
     assert all(mv.power == 0 for mv in moves if mv.rapid)
     cut = sum(np.hypot(mv.end[0] - mv.start[0], mv.end[1] - mv.start[1]) for mv in moves if mv.power > 0)
