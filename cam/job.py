@@ -70,6 +70,9 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
     for inl in inlays:
         guests_of.setdefault(inl.host, []).append(inl)
     hosted = {inl.guest for inl in inlays}
+    if material.tabs:
+        for host, ins in guests_of.items():
+            prepared[host] = _tab_hosting_cutouts(prepared[host], [prepared[i.guest] for i in ins], ins, material)
     shapes = {k: v.nest_shape for k, v in prepared.items() if k not in hosted}
     sheets = [_with_guests(sh, guests_of) for sh in
               nest_sheets(shapes, size, material.sheet.gap, material.sheet.margin, rot, seconds, seed, progress,
@@ -122,3 +125,22 @@ def _with_guests(sheet: NestedSheet, guests_of: dict[str, list[Inlay]]) -> Neste
         out += [compose(pl, inl.placement) for inl in guests_of.get(pl.part, [])]
         out.append(pl)
     return replace(sheet, placements=tuple(out))
+
+
+def _tab_hosting_cutouts(host: PreparedPart, guests: list[PreparedPart], inlays: list[Inlay],
+                         material: MaterialProfile) -> PreparedPart:
+    """With tabs on, a cut-out that holds guests gets tabs too: its slug, and the guests in
+    it, then stay in the sheet like every other part."""
+    from shapely.geometry import Polygon
+
+    from .nesting import place
+    from .prepare import with_tabs
+
+    inside = [place(g.nest_shape, inl.placement).representative_point() for g, inl in zip(guests, inlays)]
+    contours = []
+    for c in host.contours:
+        if c.kind == "cutout" and c.segments_off is None and any(Polygon(c.points).contains(q) for q in inside):
+            pts, off = with_tabs(c.points, material.tabs, material.tab_width)
+            c = replace(c, points=pts, segments_off=off)
+        contours.append(c)
+    return replace(host, contours=tuple(contours))

@@ -93,3 +93,15 @@ def test_job_with_part_in_part(parts, material):
     off = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2, part_in_part=False)
     assert not off.summary["part_in_part"]
     assert job.summary["sheet_length_in_use_mm"] < off.summary["sheet_length_in_use_mm"]
+
+
+def test_with_tabs_a_hosting_cut_out_keeps_its_slug(parts, material):
+    from dataclasses import replace
+
+    m = replace(material, tabs=2, tab_width=0.8)
+    job = make_job(parts, m, load_machine(m.machine), sheet=(1200.0, 600.0), seconds=1, seed=2)
+    hosts = {r["inside"] for r in job.summary["part_in_part"]}
+    assert hosts
+    for h in hosts:
+        [cut] = [c for c in job.parts[h].contours if c.kind == "cutout"]
+        assert cut.segments_off is not None and int(np.sum(cut.segments_off & ~np.roll(cut.segments_off, 1))) == 2
