@@ -117,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"unfold: {len(u.patterns)} patterns, {len(u.parts)} parts, overhead {u.report['material_overhead']:.0%}, "
           f"fold-back deviation {u.report['fold_back_max_deviation_mm']:.1e} mm")
     print(f"nest: {s['sheets']} sheet(s) of {s['sheet_mm'][0]:g} x {s['sheet_mm'][1]:g} mm, "
-          f"{s['utilisation_overall']:.0%} used, estimated cut time {s['estimated_seconds'] / 60:.0f} min")
+          f"{s['utilisation_overall']:.0%} used, estimated cut time {s['estimated_seconds'] / 60:.0f} min"
+          + (f", {len(s['part_in_part'])} parts nested in cut-outs" if s["part_in_part"] else ""))
     sent = sum(r["lines"] for r in results)
     wall = sum(r["wall_s"] for r in results)
     where = args.port or f"the built-in simulated laser at {1 / args.time_scale:g}x speed"
