@@ -109,7 +109,8 @@ def _solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: 
                                          min_items_separation=sep, seed=seed, num_workers=1)
         clock.virtual += seconds
     else:
-        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(round(seconds))),
+        # whole seconds, rounded down: sparrow overshoots its limit a little
+        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds)),
                                          min_items_separation=sep, seed=seed, num_workers=WORKERS)
     sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
     return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
