@@ -63,8 +63,8 @@ def lattice_pipeline(n: int) -> None:
         print(f"  {name:<18} {dt:8.3f} s   peak {mb:8.1f} MiB")
     print(f"  {'total':<18} {total:8.3f} s   process peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB"
           "   (target 20^3 < 15 s, < 2048 MiB)")
-    print(f"  reciprocal: margin {form.margin:.4f}, max angle {chk['max_angle_deg']:.2e} deg, "
-          f"equilibrium {chk['equilibrium']:.1e}, weights by {info['weights_used']}")
+    print(f"  reciprocal: margin {form.margin:.4f}, max angle {chk.max_angle_deg:.2e} deg, "
+          f"equilibrium {chk.equilibrium:.1e}, weights by {info.weights_used}")
 
 
 def reciprocal_scaling(sizes: list[int]) -> None:
@@ -76,7 +76,7 @@ def reciprocal_scaling(sizes: list[int]) -> None:
         t0 = time.perf_counter()
         form, _ = reciprocal(lab.complex)
         dt = time.perf_counter() - t0
-        ang = form_checks(form, lab.complex)["max_angle_deg"]
+        ang = form_checks(form, lab.complex).max_angle_deg
         ref = "35.6 s to 0.1 deg, 50.7 s to 0.01 deg" if n == 6 else ""
         speed = f"  ({35.6 / dt:,.0f}x faster than its 0.1 deg run)" if n == 6 else ""
         print(f"  {n}^3 {tc.n_tets:6d}   {dt:8.4f}  {ang:14.2e}    {ref}{speed}")
@@ -112,7 +112,7 @@ def catmull_clark_sphere() -> None:
     dt = time.perf_counter() - t0
     r = surface_report(c)
     print(f"\nCatmull-Clark x3 on the {s.n_faces}-face icosphere dual: {dt:.3f} s -> {c.n_faces} quads, "
-          f"chi {r['chi']} (compas 10.5 s, pymeshlab 0.79 s; target < 1 s)")
+          f"chi {r.chi} (compas 10.5 s, pymeshlab 0.79 s; target < 1 s)")
 
 
 def main() -> None:

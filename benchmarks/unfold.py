@@ -18,7 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sfs import examples  # noqa: E402
-from sfs.fabrication import UnfoldOptions, unfold  # noqa: E402
+from sfs.unfold import UnfoldOptions, unfold  # noqa: E402
 from sfs.labyrinth import labyrinths  # noqa: E402
 from sfs.reciprocal import reciprocal  # noqa: E402
 from sfs.surface import shellular_surface  # noqa: E402
@@ -59,10 +59,10 @@ def main() -> None:
     for name, dt in stages.items():
         print(f"  {name:<10} {dt:7.2f} s")
     r = u.report
-    print(f"unfold total {total:.2f} s (target < 60 s): {len(r['patterns'])} patterns "
-          f"(4 asked), {len(r['parts'])} parts")
-    print(f"material overhead {r['material_overhead']:.1%}, fold-back deviation "
-          f"{r['fold_back_max_deviation_mm']:.1e} mm, closure residual {r['closure_residual_max']:.1e} rad")
+    print(f"unfold total {total:.2f} s (target < 60 s): {len(r.patterns)} patterns "
+          f"(4 asked), {len(r.parts)} parts")
+    print(f"material overhead {r.material_overhead:.1%}, fold-back deviation "
+          f"{r.fold_back_max_deviation_mm:.1e} mm, closure residual {r.closure_residual_max:.1e} rad")
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
-"""GRBL laser G-code from a toolpath, its run-time estimate, and a re-parser for checks.
+"""GRBL laser G-code from a toolpath, and its run-time estimate.
 
 Laser mode: ``G21 G90``, ``M4`` (dynamic power: off whenever the head is not moving)
-with ``S`` scaled to the machine's ``$30``; ``G0`` for travel (never fires); ``S0`` through
-perforation bridges so the head keeps moving; ``M8``/``M9`` for air assist; ``M5`` at the
-end. ASCII only, every line at most 79 characters; a comment line ``; contour N kind part``
-before every contour lets a streamer resume there (comments are stripped before sending).
+with ``S`` scaled to the machine's ``$30``; ``G0`` for travel, always with ``S0`` so the
+beam is off in travel even on a controller left in spindle mode (``$32=0``); ``S0``
+through perforation bridges so the head keeps moving; ``M8``/``M9`` for air assist;
+``M5`` at the end. ASCII only, every line within the machine's ``line_length``; a comment
+line ``; contour N kind part`` before every contour lets a streamer resume there (comments
+are stripped before sending). Lines are read back with :mod:`drivers.gcode_lines`.
 
 The estimate follows GRBL's planner: trapezoidal blocks with the machine's acceleration,
 junction speeds from the junction deviation, forward and backward passes.
@@ -12,36 +14,17 @@ junction speeds from the junction deviation, forward and backward passes.
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
-
 import numpy as np
 
+from drivers.gcode_lines import Move, bad_character, fmt, moves
 from sfs.errors import InputError
 
 from .profiles import MachineProfile, MaterialProfile
 from .toolpath import Toolpath
 
-__all__ = ["Move", "gcode_lines", "parse_gcode", "motion_time", "estimate_gcode_time", "MAX_LINE"]
+__all__ = ["gcode_lines", "motion_time", "estimate_gcode_time"]
 
-MAX_LINE = 79
 JUNCTION_DEVIATION = 0.01  # mm, GRBL's $11 default
-
-
-@dataclass(frozen=True)
-class Move:
-    """One linear move: rapid (G0) or feed (G1) with the laser power it fires at."""
-
-    start: tuple[float, float]
-    end: tuple[float, float]
-    rapid: bool
-    feed: float  # mm/min
-    power: float  # S value (0 for off)
-
-
-def _fmt(v: float) -> str:
-    s = f"{v:.3f}".rstrip("0").rstrip(".")
-    return "0" if s in ("-0", "") else s
 
 
 def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile, sheet_size: tuple[float, float],
@@ -56,8 +39,9 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
         if xy.min() < -1e-9 or xy[:, 0].max() > bw + 1e-9 or xy[:, 1].max() > bh + 1e-9:
             raise InputError(f"a contour of part {c.part} leaves the {bw:g} x {bh:g} mm bed")
     ops = {"cut": material.cut, "perforate": material.perforate, "engrave": material.engrave}
-    out = [f"; sfs-cam job {title}".rstrip()[:MAX_LINE], f"; material {material.name}, machine {machine.name}"[:MAX_LINE],
-           "G21 G90 G17", "G0 X0 Y0", "M4 S0"]
+    width = machine.line_length
+    out = [f"; sfs-cam job {title}".rstrip()[:width], f"; material {material.name}, machine {machine.name}"[:width],
+           "G21 G90 G17", "M5 S0", "G0 X0 Y0", "M4 S0"]
     air = False
     feed_now = None
     for n, c in enumerate(tp.contours):
@@ -68,62 +52,25 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
         if want_air != air:
             out.append("M8" if want_air else "M9")
             air = want_air
-        out.append(f"; contour {n} {c.kind} {c.part}"[:MAX_LINE])
+        out.append(f"; contour {n} {c.kind} {c.part}"[:width])
         pts, off = c.path()
         for _ in range(op.passes):
-            out.append(f"G0 X{_fmt(pts[0, 0])} Y{_fmt(pts[0, 1])}")
+            out.append(f"G0 X{fmt(pts[0, 0])} Y{fmt(pts[0, 1])} S0")
             for k in range(1, len(pts)):
                 s_k = 0 if off[k - 1] else s_val
-                line = f"G1 X{_fmt(pts[k, 0])} Y{_fmt(pts[k, 1])} S{s_k}"
+                line = f"G1 X{fmt(pts[k, 0])} Y{fmt(pts[k, 1])} S{s_k}"
                 if feed_now != feed:
-                    line += f" F{_fmt(feed)}"
+                    line += f" F{fmt(feed)}"
                     feed_now = feed
                 out.append(line)
     if air:
         out.append("M9")
-    out += ["M5", "G0 X0 Y0", "M2"]
+    out += ["M5 S0", "G0 X0 Y0", "M2"]
     for ln in out:
-        if len(ln) > MAX_LINE or not ln.isascii():
-            raise InputError(f"G-code line is not plain ASCII of at most {MAX_LINE} characters: {ln[:40]!r}")
+        why = bad_character(ln) or (f"{len(ln)} characters, more than {width}" if len(ln) > width else None)
+        if why:
+            raise InputError(f"G-code line {ln[:40]!r}: {why}")
     return out
-
-
-_WORD = re.compile(r"([A-Z])\s*(-?\d+(?:\.\d*)?|-?\.\d+)")
-
-
-def parse_gcode(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Move]:
-    """Moves of a G-code program (absolute mm, G0/G1, laser mode M3/M4/M5 and S)."""
-    x, y = start
-    feed, s_val, laser_on, mode = 0.0, 0.0, False, "G0"
-    moves: list[Move] = []
-    for raw in lines:
-        line = raw.split(";", 1)[0]
-        line = re.sub(r"\(.*?\)", "", line).strip().upper()
-        if not line:
-            continue
-        words = _WORD.findall(line)
-        nx, ny = x, y
-        for letter, val in words:
-            v = float(val)
-            if letter == "G" and v in (0, 1):
-                mode = f"G{int(v)}"
-            elif letter == "M" and v in (3, 4):
-                laser_on = True
-            elif letter == "M" and v == 5:
-                laser_on = False
-            elif letter == "S":
-                s_val = v
-            elif letter == "F":
-                feed = v
-            elif letter == "X":
-                nx = v
-            elif letter == "Y":
-                ny = v
-        if (nx, ny) != (x, y):
-            rapid = mode == "G0"
-            moves.append(Move((x, y), (nx, ny), rapid, feed, 0.0 if rapid or not laser_on else s_val))
-            x, y = nx, ny
-    return moves
 
 
 def motion_time(moves: list[Move], accel: float, rapid_feed: float,
@@ -169,4 +116,5 @@ def motion_time(moves: list[Move], accel: float, rapid_feed: float,
 
 
 def estimate_gcode_time(lines: list[str], machine: MachineProfile) -> float:
-    return motion_time(parse_gcode(lines), machine.acceleration, machine.rapid)
+    """Seconds the machine needs for ``lines`` (see :func:`motion_time`)."""
+    return motion_time(moves(lines), machine.acceleration, machine.rapid)

@@ -6,22 +6,72 @@ import math
 from dataclasses import dataclass, replace
 from typing import Callable
 
+from shapely.geometry import Polygon
+
 from sfs.errors import InputError
+from sfs.record import Record
 
 from .gcode import estimate_gcode_time, gcode_lines
-from .nesting import ROTATIONS, NestedSheet, nest_sheets, place
-from .part_in_part import Inlay, compose, fill_cutouts
+from .nesting import ROTATIONS, NestedSheet, nest_sheets
+from .part_in_part import Inlay, fill_cutouts
+from .placement import compose, place
 from .parts import CamPart
-from .prepare import PreparedPart, prepare_part
+from .prepare import PreparedPart, prepare_part, with_tabs
 from .profiles import MachineProfile, MaterialProfile
 from .toolpath import (Toolpath, file_order, order_cuts, sheet_contours, travel_length, travel_lower_bound,
                        with_lead_ins)
 
-__all__ = ["SheetJob", "Job", "make_job"]
+__all__ = ["SheetJob", "Job", "JobSummary", "SheetSummary", "Inlaid", "make_job"]
+
+
+@dataclass(frozen=True)
+class SheetSummary(Record):
+    sheet: int
+    parts: list[str]
+    utilisation: float
+    used_length_mm: float
+    cut_length_mm: float
+    travel_mm: float
+    file_order_travel_mm: float
+    travel_lower_bound_mm: float
+    contours: int
+    gcode_lines: int
+    estimated_seconds: float
+
+
+@dataclass(frozen=True)
+class Inlaid(Record):
+    part: str
+    inside: str
+
+
+@dataclass(frozen=True)
+class JobSummary(Record):
+    """A job's numbers, as ``summary.json`` holds them (lengths in mm)."""
+
+    material: str
+    machine: str
+    sheet_mm: list[float]
+    parts: int
+    sheets: int
+    sheets_lower_bound: int
+    utilisation_overall: float
+    sheet_length_in_use_mm: float
+    cut_length_mm: float
+    travel_mm: float
+    travel_lower_bound_mm: float
+    estimated_seconds: float
+    per_sheet: list[SheetSummary]
+    part_in_part: list[Inlaid]
+    seed: int
+    time_budget_s: float
+    reproducible: bool
 
 
 @dataclass(frozen=True)
 class SheetJob:
+    """One nested sheet with its cut order, G-code lines and numbers."""
+
     sheet: NestedSheet
     toolpath: Toolpath
     gcode: list[str]
@@ -37,7 +87,7 @@ class Job:
     machine: MachineProfile
     parts: dict[str, PreparedPart]
     sheets: tuple[SheetJob, ...]
-    summary: dict
+    summary: JobSummary
 
 
 def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,
@@ -95,25 +145,24 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
     total_area = sum(p.area for p in prepared.values())
     sheet_area = size[0] * size[1]
     used = (len(sheets) - 1) * size[0] + sheets[-1].used_length if sheets else 0.0
-    summary = {
-        "material": material.name, "machine": machine.name, "sheet_mm": list(size),
-        "parts": len(prepared), "sheets": len(sheets),
-        "sheets_lower_bound": math.ceil(total_area / sheet_area),
-        "utilisation_overall": total_area / (len(sheets) * sheet_area) if sheets else 0.0,
-        "sheet_length_in_use_mm": used,
-        "cut_length_mm": sum(j.toolpath.cut_length for j in jobs),
-        "travel_mm": sum(j.toolpath.travel for j in jobs),
-        "travel_lower_bound_mm": sum(j.travel_lower_bound for j in jobs),
-        "estimated_seconds": sum(j.seconds for j in jobs),
-        "per_sheet": [{"sheet": j.sheet.index + 1, "parts": [p.part for p in j.sheet.placements],
-                       "utilisation": j.utilisation, "used_length_mm": j.sheet.used_length,
-                       "cut_length_mm": j.toolpath.cut_length, "travel_mm": j.toolpath.travel,
-                       "file_order_travel_mm": j.file_order_travel, "travel_lower_bound_mm": j.travel_lower_bound,
-                       "contours": len(j.toolpath.contours),
-                       "gcode_lines": len(j.gcode), "estimated_seconds": j.seconds} for j in jobs],
-        "part_in_part": [{"part": inl.guest, "inside": inl.host} for inl in inlays],
-        "seed": seed, "time_budget_s": seconds, "reproducible": reproducible,
-    }
+    summary = JobSummary(
+        material=material.name, machine=machine.name, sheet_mm=list(size),
+        parts=len(prepared), sheets=len(sheets),
+        sheets_lower_bound=math.ceil(total_area / sheet_area),
+        utilisation_overall=total_area / (len(sheets) * sheet_area) if sheets else 0.0,
+        sheet_length_in_use_mm=used,
+        cut_length_mm=sum(j.toolpath.cut_length for j in jobs),
+        travel_mm=sum(j.toolpath.travel for j in jobs),
+        travel_lower_bound_mm=sum(j.travel_lower_bound for j in jobs),
+        estimated_seconds=sum(j.seconds for j in jobs),
+        per_sheet=[SheetSummary(
+            sheet=j.sheet.index + 1, parts=[p.part for p in j.sheet.placements], utilisation=j.utilisation,
+            used_length_mm=j.sheet.used_length, cut_length_mm=j.toolpath.cut_length, travel_mm=j.toolpath.travel,
+            file_order_travel_mm=j.file_order_travel, travel_lower_bound_mm=j.travel_lower_bound,
+            contours=len(j.toolpath.contours), gcode_lines=len(j.gcode), estimated_seconds=j.seconds)
+            for j in jobs],
+        part_in_part=[Inlaid(inl.guest, inl.host) for inl in inlays],
+        seed=seed, time_budget_s=seconds, reproducible=reproducible)
     return Job(material, machine, prepared, tuple(jobs), summary)
 
 
@@ -131,11 +180,6 @@ def _tab_hosting_cutouts(host: PreparedPart, guests: list[PreparedPart], inlays:
                          material: MaterialProfile) -> PreparedPart:
     """With tabs on, a cut-out that holds guests gets tabs too: its slug, and the guests in
     it, then stay in the sheet like every other part."""
-    from shapely.geometry import Polygon
-
-    from .nesting import place
-    from .prepare import with_tabs
-
     inside = [place(g.nest_shape, inl.placement).representative_point() for g, inl in zip(guests, inlays)]
     contours = []
     for c in host.contours:

@@ -24,7 +24,9 @@ from shapely.geometry import Polygon
 
 from sfs.errors import InputError
 
-__all__ = ["Placement", "NestedSheet", "nest_sheets", "ROTATIONS", "place"]
+from .placement import Placement, place
+
+__all__ = ["NestedSheet", "nest_sheets", "ROTATIONS"]
 
 ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
 #: sparrow's collision-detection threads: the machine's cores, up to four
@@ -55,25 +57,12 @@ FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
 
 
 @dataclass(frozen=True)
-class Placement:
-    """Rotate by ``rotation`` degrees about the part origin, then translate."""
-
-    part: str
-    rotation: float
-    translation: tuple[float, float]
-
-
-@dataclass(frozen=True)
 class NestedSheet:
     index: int
     width: float
     height: float
     placements: tuple[Placement, ...]
     used_length: float  # x extent in use, margin included
-
-
-def place(shape: Polygon, pl: Placement) -> Polygon:
-    return affinity.translate(affinity.rotate(shape, pl.rotation, origin=(0, 0)), *pl.translation)
 
 
 def _fits_somewhere(shape: Polygon, w: float, h: float, rotations: list[float] | None) -> bool:

@@ -13,14 +13,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-from shapely import affinity
-
 from .bottom_left import FREE_ANGLES, bottom_left_fit
-from .nesting import Placement
+from .placement import Placement, place
 from .prepare import PreparedPart
 
-__all__ = ["Inlay", "fill_cutouts", "compose"]
+__all__ = ["Inlay", "fill_cutouts"]
 
 #: grid points per side of a cut-out when searching for a place
 GRID = 48
@@ -33,16 +30,6 @@ class Inlay:
     guest: str
     host: str
     placement: Placement
-
-
-def compose(host: Placement, inner: Placement) -> Placement:
-    """The placement of a guest on the sheet: ``host`` ∘ ``inner`` (both rotate, then translate)."""
-    a = np.radians(host.rotation)
-    c, s = np.cos(a), np.sin(a)
-    tx, ty = inner.translation
-    x = c * tx - s * ty + host.translation[0]
-    y = s * tx + c * ty + host.translation[1]
-    return Placement(inner.part, (host.rotation + inner.rotation) % 360.0, (float(x), float(y)))
 
 
 def fill_cutouts(parts: dict[str, PreparedPart], gap: float, rotations: list[float] | None) -> list[Inlay]:
@@ -77,6 +64,5 @@ def fill_cutouts(parts: dict[str, PreparedPart], gap: float, rotations: list[flo
             inlays.append(Inlay(gid, host, pl))
             guests.add(gid)
             hosts.add(host)
-            free = free.difference(affinity.translate(affinity.rotate(shape, pl.rotation, origin=(0, 0)),
-                                                      *pl.translation).buffer(gap, join_style="mitre"))
+            free = free.difference(place(shape, pl).buffer(gap, join_style="mitre"))
     return inlays

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, get_type_hints
 
-from sfs.errors import SfsCamError
+from sfs.errors import ProfileError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -25,28 +25,35 @@ __all__ = ["ProfileError", "Operation", "Perforation", "SheetStock", "MaterialPr
            "load_profile", "load_material", "load_machine", "profile_dirs", "list_profiles", "user_profile_dir"]
 
 
-class ProfileError(SfsCamError, ValueError):
-    """A profile file is missing, malformed, or has a key out of range."""
+T = TypeVar("T")
+
+
+def spec(lo: float | None = None, hi: float | None = None, *, choices: tuple[str, ...] | None = None,
+         default: Any = MISSING, toml: str | None = None) -> Any:
+    """A profile field with its allowed range or choices, its default (optional keys only)
+    and, when it differs from the field name, its dotted key in the TOML file."""
+    meta = {"range": (lo, hi), "choices": choices, "toml": toml}
+    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
 class Operation:
     """Laser settings of one operation."""
 
-    power: float  # % of the machine's max S
-    speed: float  # mm/min
-    passes: int
-    air: bool
+    power: float = spec(0.0, 100.0)  # % of the machine's max S
+    speed: float = spec(1.0, 200000.0)  # mm/min
+    passes: int = spec(1, 20)
+    air: bool = spec()
 
 
 @dataclass(frozen=True)
 class Perforation:
     """Dash-line fold cuts: slots of (1 - density) · period, bridges of density · period."""
 
-    period: float  # mm
-    density: float  # fraction of the line left uncut
-    dash_width: float  # mm; equal to the kerf: one pass per slot
-    clearance: float  # mm kept free of slots next to cut contours
+    period: float = spec(0.1, 50.0)  # mm
+    density: float = spec(0.05, 0.95)  # fraction of the line left uncut
+    dash_width: float = spec(0.0, 5.0)  # mm; equal to the kerf: one pass per slot
+    clearance: float = spec(0.0, 20.0)  # mm kept free of slots next to cut contours
 
     @property
     def bridge(self) -> float:
@@ -59,114 +66,121 @@ class Perforation:
 
 @dataclass(frozen=True)
 class SheetStock:
-    width: float
-    height: float
-    gap: float
-    margin: float
-    rotations: str  # "free" | "90" | "fixed"
-    part_in_part: bool = True  # small parts into large cut-outs
+    """Stock sheets (mm) and how parts go on them."""
+
+    width: float = spec(10.0, 10000.0)
+    height: float = spec(10.0, 10000.0)
+    gap: float = spec(0.0, 100.0)
+    margin: float = spec(0.0, 200.0)
+    rotations: str = spec(choices=("free", "90", "fixed"))
+    part_in_part: bool = spec(default=True)  # small parts into large cut-outs
 
 
 @dataclass(frozen=True)
 class MaterialProfile:
-    name: str
-    description: str
-    machine: str
-    thickness: float
-    kerf: float
-    min_feature: float
-    hole_diameter: float
-    cut: Operation
-    perforate: Operation
-    engrave: Operation
-    valley: Perforation
-    mountain: Perforation
-    sheet: SheetStock
-    source: str
-    lead_in: float = 0.0  # mm: pierce this far off every closed cut, in its scrap (0: none)
-    tabs: int = 0  # uncut bridges per outline that hold a part in the sheet (0: none)
-    tab_width: float = 0.5  # mm, kerf included
-    overcut: float = 0.0  # mm cut again past the start of every closed cut (0: none)
+    """A sheet material and how the laser treats it (``kind = "material"``)."""
+
+    name: str = spec()
+    description: str = spec()
+    machine: str = spec()  # the machine profile this material was set up on
+    thickness: float = spec(0.01, 20.0)
+    kerf: float = spec(0.0, 2.0)
+    min_feature: float = spec(0.0, 20.0)
+    hole_diameter: float = spec(0.5, 30.0)
+    cut: Operation = spec()
+    perforate: Operation = spec()
+    engrave: Operation = spec()
+    valley: Perforation = spec(toml="perforation.valley")
+    mountain: Perforation = spec(toml="perforation.mountain")
+    sheet: SheetStock = spec()
+    lead_in: float = spec(0.0, 20.0, default=0.0)  # mm: pierce this far off every closed cut, in its scrap
+    tabs: int = spec(0, 50, default=0)  # uncut bridges per outline that hold a part in the sheet
+    tab_width: float = spec(0.05, 20.0, default=0.5)  # mm, kerf included
+    overcut: float = spec(0.0, 5.0, default=0.0)  # mm cut again past the start of every closed cut
+    source: str = ""  # the file it was read from
 
 
 @dataclass(frozen=True)
 class MachineProfile:
-    name: str
-    description: str
-    dialect: str  # "grbl-1.1" | "grblhal"
-    bed_width: float
-    bed_height: float
-    max_s: int
-    max_feed: float
-    rapid: float
-    acceleration: float  # mm/s²
-    laser_mode: bool
-    air_assist: bool
-    baud: int
-    rx_buffer: int
-    line_length: int
-    source: str
+    """A laser and its controller (``kind = "machine"``)."""
+
+    name: str = spec()
+    description: str = spec()
+    dialect: str = spec(choices=("grbl-1.1", "grblhal"))
+    bed_width: float = spec(10.0, 20000.0)  # mm
+    bed_height: float = spec(10.0, 20000.0)
+    max_s: int = spec(1, 100000)  # $30
+    max_feed: float = spec(1.0, 500000.0)  # mm/min
+    rapid: float = spec(1.0, 500000.0)  # mm/min, G0
+    acceleration: float = spec(1.0, 100000.0)  # mm/s²
+    laser_mode: bool = spec()  # $32 the job needs
+    air_assist: bool = spec()
+    baud: int = spec(300, 4000000)
+    rx_buffer: int = spec(16, 65536)  # bytes
+    line_length: int = spec(20, 256)  # characters a line may have after stripping
+    source: str = ""
 
 
-# key -> (type, low, high) or (str, choices)
-_OPERATION = {"power": (float, 0.0, 100.0), "speed": (float, 1.0, 200000.0), "passes": (int, 1, 20),
-              "air": (bool,)}
-_PERFORATION = {"period": (float, 0.1, 50.0), "density": (float, 0.05, 0.95), "dash_width": (float, 0.0, 5.0),
-                "clearance": (float, 0.0, 20.0)}
-_SHEET = {"width": (float, 10.0, 10000.0), "height": (float, 10.0, 10000.0), "gap": (float, 0.0, 100.0),
-          "margin": (float, 0.0, 200.0), "rotations": (str, ("free", "90", "fixed")), "part_in_part": (bool,)}
-#: keys that may be left out, with the value they then take
-_DEFAULTS = {"sheet.part_in_part": True, "lead_in": 0.0, "tabs": 0, "tab_width": 0.5, "overcut": 0.0}
-_MATERIAL = {"kind": (str, ("material",)), "name": (str, None), "description": (str, None), "machine": (str, None),
-             "thickness": (float, 0.01, 20.0), "kerf": (float, 0.0, 2.0), "min_feature": (float, 0.0, 20.0),
-             "hole_diameter": (float, 0.5, 30.0), "cut": _OPERATION, "perforate": _OPERATION, "engrave": _OPERATION,
-             "perforation": {"valley": _PERFORATION, "mountain": _PERFORATION}, "sheet": _SHEET,
-             "lead_in": (float, 0.0, 20.0), "tabs": (int, 0, 50), "tab_width": (float, 0.05, 20.0),
-             "overcut": (float, 0.0, 5.0)}
-_MACHINE = {"kind": (str, ("machine",)), "name": (str, None), "description": (str, None),
-            "dialect": (str, ("grbl-1.1", "grblhal")), "bed_width": (float, 10.0, 20000.0),
-            "bed_height": (float, 10.0, 20000.0), "max_s": (int, 1, 100000), "max_feed": (float, 1.0, 500000.0),
-            "rapid": (float, 1.0, 500000.0), "acceleration": (float, 1.0, 100000.0), "laser_mode": (bool,),
-            "air_assist": (bool,), "baud": (int, 300, 4000000), "rx_buffer": (int, 16, 65536),
-            "line_length": (int, 20, 256)}
+def _value(rule: dict[str, Any], typ: type, value: Any, src: str, name: str) -> Any:
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ProfileError(f"{src}: {name!r} must be true or false, got {value!r}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ProfileError(f"{src}: {name!r} must be a string, got {value!r}")
+        if rule["choices"] is not None and value not in rule["choices"]:
+            raise ProfileError(f"{src}: {name!r} = {value!r}; allowed: {', '.join(rule['choices'])}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (typ is int and not isinstance(value, int)):
+        raise ProfileError(f"{src}: {name!r} must be {'an integer' if typ is int else 'a number'}, got {value!r}")
+    lo, hi = rule["range"]
+    if not lo <= value <= hi:
+        raise ProfileError(f"{src}: {name!r} = {value} is out of range [{typ(lo)}, {typ(hi)}]")
+    return typ(value)
 
 
-def _check(data: dict[str, Any], schema: dict[str, Any], src: str, prefix: str = "") -> dict[str, Any]:
+def _table(cls: type[T], data: dict[str, Any], src: str, prefix: str = "") -> T:
+    """``cls`` from a TOML table, every key checked against the field's spec."""
+    hints = get_type_hints(cls)
+    specs = [f for f in fields(cls) if f.name != "source"]  # type: ignore[arg-type]
+    keys = {f.name: (f.metadata.get("toml") or f.name).split(".") for f in specs}
+    tables: dict[str, set[str]] = {"": set()}
+    for path in keys.values():
+        for k in range(len(path)):
+            tables.setdefault(".".join(path[:k]), set()).add(path[k])
+    for table, allowed in tables.items():
+        sub = data
+        for part in table.split(".") if table else ():
+            sub = sub.get(part, {}) if isinstance(sub, dict) else {}
+        for key in sub if isinstance(sub, dict) else ():
+            if key not in allowed:
+                full = prefix + (table + "." if table else "")
+                raise ProfileError(f"{src}: unknown key {full + key!r} "
+                                   f"(allowed: {', '.join(full + k for k in sorted(allowed))})")
     out: dict[str, Any] = {}
-    for key in data:
-        if key not in schema:
-            raise ProfileError(f"{src}: unknown key {prefix + key!r} (allowed: {', '.join(prefix + k for k in schema)})")
-    for key, rule in schema.items():
-        name = prefix + key
-        if key not in data:
-            if name in _DEFAULTS:
-                out[key] = _DEFAULTS[name]
-                continue
-            raise ProfileError(f"{src}: missing key {name!r}")
-        value = data[key]
-        if isinstance(rule, dict):
+    for f in specs:
+        name = prefix + ".".join(keys[f.name])
+        value: Any = data
+        for part in keys[f.name]:
+            if not isinstance(value, dict):
+                raise ProfileError(f"{src}: {name.rsplit('.', 1)[0]!r} must be a table")
+            if part not in value:
+                value = MISSING
+                break
+            value = value[part]
+        typ = hints[f.name]
+        if value is MISSING:
+            if f.default is MISSING:
+                raise ProfileError(f"{src}: missing key {name!r}")
+            out[f.name] = f.default
+        elif is_dataclass(typ):
             if not isinstance(value, dict):
                 raise ProfileError(f"{src}: {name!r} must be a table")
-            out[key] = _check(value, rule, src, name + ".")
-            continue
-        typ = rule[0]
-        if typ is bool:
-            if not isinstance(value, bool):
-                raise ProfileError(f"{src}: {name!r} must be true or false, got {value!r}")
-        elif typ is str:
-            if not isinstance(value, str):
-                raise ProfileError(f"{src}: {name!r} must be a string, got {value!r}")
-            if rule[1] is not None and value not in rule[1]:
-                raise ProfileError(f"{src}: {name!r} = {value!r}; allowed: {', '.join(rule[1])}")
+            out[f.name] = _table(typ, value, src, name + ".")
         else:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or (typ is int and not isinstance(value, int)):
-                raise ProfileError(f"{src}: {name!r} must be {'an integer' if typ is int else 'a number'}, got {value!r}")
-            lo, hi = rule[1], rule[2]
-            if not lo <= value <= hi:
-                raise ProfileError(f"{src}: {name!r} = {value} is out of range [{lo}, {hi}]")
-            value = typ(value)
-        out[key] = value
-    return out
+            out[f.name] = _value(dict(f.metadata), typ, value, src, name)
+    return cls(**out)
 
 
 def user_profile_dir() -> Path:
@@ -231,23 +245,16 @@ def load_profile(name_or_path: str) -> MaterialProfile | MachineProfile:
         raise ProfileError(f"{src}: not valid TOML ({exc})") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ProfileError(f"{src}: cannot read ({exc})") from None
-    kind = data.get("kind")
+    kind = data.pop("kind", None)
     if kind == "material":
-        d = _check(data, _MATERIAL, src)
-        if d["kerf"] >= d["hole_diameter"]:
-            raise ProfileError(f"{src}: 'kerf' = {d['kerf']} must be smaller than 'hole_diameter'")
-        if d["tabs"] and d["tab_width"] <= d["kerf"]:
-            raise ProfileError(f"{src}: 'tab_width' = {d['tab_width']} must be wider than the kerf ({d['kerf']})")
-        return MaterialProfile(
-            name=d["name"], description=d["description"], machine=d["machine"], thickness=d["thickness"],
-            kerf=d["kerf"], min_feature=d["min_feature"], hole_diameter=d["hole_diameter"],
-            cut=Operation(**d["cut"]), perforate=Operation(**d["perforate"]), engrave=Operation(**d["engrave"]),
-            valley=Perforation(**d["perforation"]["valley"]), mountain=Perforation(**d["perforation"]["mountain"]),
-            sheet=SheetStock(**d["sheet"]), source=src, lead_in=d["lead_in"], tabs=d["tabs"],
-            tab_width=d["tab_width"], overcut=d["overcut"])
+        m = _table(MaterialProfile, data, src)
+        if m.kerf >= m.hole_diameter:
+            raise ProfileError(f"{src}: 'kerf' = {m.kerf} must be smaller than 'hole_diameter'")
+        if m.tabs and m.tab_width <= m.kerf:
+            raise ProfileError(f"{src}: 'tab_width' = {m.tab_width} must be wider than the kerf ({m.kerf})")
+        return replace(m, source=src)
     if kind == "machine":
-        d = _check(data, _MACHINE, src)
-        return MachineProfile(**{f.name: d[f.name] for f in fields(MachineProfile) if f.name != "source"}, source=src)
+        return replace(_table(MachineProfile, data, src), source=src)
     raise ProfileError(f"{src}: 'kind' must be \"material\" or \"machine\", got {kind!r}")
 
 

@@ -143,6 +143,6 @@ def write_job(job: Job, outdir: Path) -> list[Path]:
             "cut_length_mm": sj.toolpath.cut_length, "travel_mm": sj.toolpath.travel,
             "lines": len(sj.gcode)})
         out += [stem.with_suffix(s) for s in (".dxf", ".svg", ".png", ".gcode", ".json")]
-    write_json(outdir / "summary.json", job.summary)
+    write_json(outdir / "summary.json", job.summary.to_json())
     out.append(outdir / "summary.json")
     return out

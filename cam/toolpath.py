@@ -17,7 +17,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from shapely.geometry import MultiPoint
 
-from .nesting import NestedSheet, Placement
+from .nesting import NestedSheet
+from .placement import place_points
 from .prepare import KIND_ORDER, Contour, PreparedPart
 
 __all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "travel_lower_bound", "file_order",
@@ -31,15 +32,10 @@ class Toolpath:
     cut_length: float
 
 
-def _transform(c: Contour, pl: Placement) -> Contour:
-    a = np.radians(pl.rotation)
-    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    return replace(c, points=c.points @ R.T + np.asarray(pl.translation))
-
-
 def sheet_contours(sheet: NestedSheet, parts: dict[str, PreparedPart]) -> list[list[Contour]]:
     """Every placed part's contours in sheet coordinates, part by part."""
-    return [[_transform(c, pl) for c in parts[pl.part].contours] for pl in sheet.placements]
+    return [[replace(c, points=place_points(c.points, pl)) for c in parts[pl.part].contours]
+            for pl in sheet.placements]
 
 
 def _enter(c: Contour, at: np.ndarray) -> tuple[Contour, np.ndarray, float]:

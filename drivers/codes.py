@@ -41,6 +41,10 @@ ALARMS = {
 }
 
 
+#: alarms after which the machine position cannot be trusted: re-home
+ALARMS_LOSING_POSITION = frozenset({1, 3, 6, 7, 8, 9})
+
+
 def error_text(code: int) -> str:
     return f"error:{code} {ERRORS.get(code, 'unknown error')}"
 

@@ -5,9 +5,11 @@ queued job), its machine, profile, port, state, progress and an event log. State
 ``queued → running → done | failed | cancelled``; ``paused`` and ``interrupted`` wait for
 ``resume``/``retry``. Every state change is committed before the next line is sent, so a
 crash — even ``kill -9`` — leaves a truthful record: a job found ``running`` whose worker
-is gone is marked ``interrupted`` with its progress, ready to resume from its contour
-marker. One worker per port, guarded by an exclusive lock file (released by the OS when
-the worker dies).
+is gone is marked ``interrupted`` with its progress, ready to resume from where the
+controller says it stopped. One worker per device, guarded by an exclusive lock keyed by
+the device itself (so ``/dev/ttyUSB0`` and its ``/dev/serial/by-id`` link are one device,
+for every user of the PC), released by the OS when the worker dies. The database is
+readable by its owner only.
 """
 
 from __future__ import annotations
@@ -17,21 +19,18 @@ import json
 import os
 import sqlite3
 import sys
+import tempfile
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from sfs.errors import SfsCamError
+from sfs.errors import QueueError
 
-__all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "STATES"]
+__all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "device_key", "lock_dir", "STATES"]
 
 STATES = ("queued", "running", "paused", "interrupted", "done", "failed", "cancelled")
-
-
-class QueueError(SfsCamError, RuntimeError):
-    """A queue operation is not allowed (unknown job, wrong state, port busy)."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +50,7 @@ class JobRecord:
     worker_pid: int | None
     created: float
     updated: float
+    after_crash: int = 0  # 1: the worker died or lost the link; the controller may have run on
 
 
 def default_db() -> Path:
@@ -71,9 +71,9 @@ CREATE TABLE IF NOT EXISTS blobs (hash TEXT PRIMARY KEY, gcode TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS jobs (
     id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL, hash TEXT NOT NULL REFERENCES blobs(hash),
     port TEXT NOT NULL, machine TEXT NOT NULL, profile TEXT NOT NULL, state TEXT NOT NULL,
-    lines INTEGER NOT NULL DEFAULT 0, acked INTEGER NOT NULL DEFAULT 0, resume_line INTEGER NOT NULL DEFAULT 0,
+    lines INTEGER NOT NULL DEFAULT 0, acked INTEGER NOT NULL DEFAULT 0, resume_line INTEGER NOT NULL DEFAULT 1,
     resume_contour INTEGER, message TEXT NOT NULL DEFAULT '', worker_pid INTEGER,
-    created REAL NOT NULL, updated REAL NOT NULL);
+    created REAL NOT NULL, updated REAL NOT NULL, after_crash INTEGER NOT NULL DEFAULT 0);
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT, job INTEGER NOT NULL REFERENCES jobs(id), time REAL NOT NULL,
     kind TEXT NOT NULL, detail TEXT NOT NULL DEFAULT '');
@@ -92,14 +92,44 @@ def _alive(pid: int | None) -> bool:
     return True
 
 
+def lock_dir() -> Path:
+    """Where device locks live: one folder for every user of the machine."""
+    d = Path(tempfile.gettempdir()) / "sfs-cam-locks"
+    if not d.is_dir():
+        d.mkdir(exist_ok=True)
+        try:
+            os.chmod(d, 0o1777)  # shared, like /tmp: each user may only remove their own files
+        except OSError:
+            pass
+    return d
+
+
+def device_key(port: str) -> str:
+    """What identifies a port's device: the device node itself (device and inode, through
+    every symlink) for a path, the URL text for a URL."""
+    if "://" not in port:
+        try:
+            st = os.stat(port)
+            return f"dev-{st.st_dev:x}-{st.st_ino:x}"
+        except OSError:
+            pass
+    return "url-" + hashlib.sha1(port.encode()).hexdigest()[:16]
+
+
 class JobQueue:
     def __init__(self, path: str | Path | None = None):
         self.path = Path(path) if path else default_db()
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if not self.path.parent.is_dir():
+            self.path.parent.mkdir(parents=True, mode=0o700)
+        if not self.path.exists():
+            os.close(os.open(self.path, os.O_CREAT | os.O_WRONLY, 0o600))  # jobs are the owner's only
         self.db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
         self.db.executescript(_SCHEMA)
+        cols = {r[1] for r in self.db.execute("PRAGMA table_info(jobs)")}
+        if "after_crash" not in cols:  # a database from before this column
+            self.db.execute("ALTER TABLE jobs ADD COLUMN after_crash INTEGER NOT NULL DEFAULT 0")
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:
@@ -181,7 +211,12 @@ class JobQueue:
 
     def retry(self, job: int) -> None:
         self.set_state(job, "queued", "retry from the start", allowed_from=("failed", "interrupted", "cancelled"),
-                       acked=0, resume_line=0, resume_contour=None)
+                       acked=0, resume_line=1, resume_contour=None, after_crash=0)
+
+    def note(self, job: int, text: str) -> None:
+        """An event for the job's log that changes nothing else."""
+        with self._tx():
+            self._event(job, "note", text)
 
     def recover(self) -> list[int]:
         """Jobs left ``running`` by a worker that is gone become ``interrupted``."""
@@ -189,8 +224,8 @@ class JobQueue:
         for rec in self.list():
             if rec.state == "running" and not _alive(rec.worker_pid):
                 self.set_state(rec.id, "interrupted",
-                               f"worker {rec.worker_pid} stopped; {rec.acked} of {rec.lines} lines acknowledged, "
-                               f"resume from line {rec.resume_line + 1}")
+                               f"worker {rec.worker_pid} stopped; {rec.acked} of {rec.lines} commands acknowledged, "
+                               f"resume from line {rec.resume_line}", after_crash=1)
                 found.append(rec.id)
         return found
 
@@ -202,7 +237,7 @@ class JobQueue:
     def claim(self, job: int) -> JobRecord:
         """queued → running for this process, atomically (nothing runs twice)."""
         with self._tx() as db:
-            cur = db.execute("UPDATE jobs SET state = 'running', worker_pid = ?, updated = ? "
+            cur = db.execute("UPDATE jobs SET state = 'running', worker_pid = ?, updated = ?, after_crash = 0 "
                              "WHERE id = ? AND state = 'queued'", (os.getpid(), time.time(), job))
             if cur.rowcount != 1:
                 raise QueueError(f"job {job} is no longer queued")
@@ -211,10 +246,12 @@ class JobQueue:
 
     @contextmanager
     def port_lock(self, port: str) -> Iterator[None]:
-        """Exclusive worker lock for a port; a second worker gets :class:`QueueError`."""
-        safe = hashlib.sha1(port.encode()).hexdigest()[:16]
-        lock_path = self.path.parent / f"worker-{safe}.lock"
-        fh = open(lock_path, "a+")
+        """Exclusive worker lock for a port's device; a second worker gets :class:`QueueError`."""
+        lock_path = lock_dir() / f"worker-{device_key(port)}.lock"
+        try:
+            fh = open(lock_path, "a+")
+        except PermissionError:
+            fh = open(lock_path, "r")  # another user's lock file: a shared flock still works on it
         try:
             if sys.platform == "win32":  # pragma: no cover
                 import msvcrt
@@ -230,10 +267,11 @@ class JobQueue:
                     fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except BlockingIOError:
                     raise QueueError(f"another worker is already running for {port}") from None
-            fh.seek(0)
-            fh.truncate()
-            fh.write(json.dumps({"pid": os.getpid(), "port": port}))
-            fh.flush()
+            if fh.writable():
+                fh.seek(0)
+                fh.truncate()
+                fh.write(json.dumps({"pid": os.getpid(), "port": port}))
+                fh.flush()
             yield
         finally:
             fh.close()

@@ -8,8 +8,8 @@ parsing when full; ``ok`` means "queued". Blocks run with trapezoidal timing fro
 acceleration (junction speeds from the junction deviation; a block with nothing queued
 after it must stop), scaled by ``time_scale``. States, alarms, ``$C $X $H $$ $I $10``, the
 welcome on open and reset, and a record of every laser-on segment are kept; faults can be
-injected. The engine runs on its own thread; :mod:`drivers.protocol_sim` and
-:func:`run_pty` are its two faces.
+injected. The engine runs on its own thread; the ``sim://`` URL handler
+(:mod:`drivers.urlhandler.protocol_sim`) and :class:`drivers.pty_sim.PtySim` are its two faces.
 """
 
 from __future__ import annotations
@@ -114,9 +114,6 @@ class GrblSim:
         self.settings = {0: 10, 1: 25, 10: self.cfg.status_mask, 11: self.cfg.junction_deviation, 30: self.cfg.max_s,
                          31: 0, 32: int(self.cfg.laser_mode), 110: self.cfg.max_feed, 111: self.cfg.max_feed,
                          120: self.cfg.accel, 121: self.cfg.accel}
-        self._pending_line = bytearray()
-        self._overflow = False
-        self._last_dir: tuple[float, float] | None = None
         self._prev_exit_speed = 0.0
         self._stop = threading.Event()
         self._last = time.monotonic()
@@ -163,6 +160,11 @@ class GrblSim:
                 raise ConnectionError("simulated controller disconnected")
             self._release()
             return len(self._out)
+
+    def discard_output(self) -> None:
+        """Drop what the controller sent and the host has not read (pyserial's reset_input_buffer)."""
+        with self._lock:
+            self._out.clear()
 
     def close(self) -> None:
         self._stop.set()
@@ -235,12 +237,9 @@ class GrblSim:
         self._laser_off_now(partial=True)
         self.planner.clear()
         self.rx.clear()
-        self._pending_line.clear()
-        self._overflow = False
         self.modal = _Modal()
         self.hold = False
         self.check = False
-        self._last_dir = None
         if moving or self.alarm:
             self.state = "Alarm"
             if moving:
@@ -426,11 +425,10 @@ class GrblSim:
                     self.state = "Run"
         return "ok"
 
-    def _block_time(self, b: _Block, nxt: _Block | None) -> float:
+    def _block_time(self, b: _Block) -> float:
         a = self.cfg.accel
         L = math.dist(b.start, b.end)
         v = b.feed / 60.0
-        d = ((b.end[0] - b.start[0]) / L, (b.end[1] - b.start[1]) / L) if L > 0 else (1.0, 0.0)
 
         def junction(u: tuple[float, float] | None, w: tuple[float, float], vmax: float) -> float:
             if u is None:
@@ -473,7 +471,6 @@ class GrblSim:
             vp = math.sqrt(max((2 * a * L + v_in ** 2 + v_out ** 2) / 2, 0.0))
             t = (vp - v_in) / a + (vp - v_out) / a
         self._prev_exit_speed = v_out
-        self._last_dir = d
         return t
 
     def _execute(self, dt: float) -> None:
@@ -489,7 +486,7 @@ class GrblSim:
         while budget > 0 and self.planner:
             b = self.planner[0]
             if b.duration == 0.0:
-                b.duration = max(self._block_time(b, self.planner[1] if len(self.planner) > 1 else None), 1e-9)
+                b.duration = max(self._block_time(b), 1e-9)
             take = min(budget, b.duration - b.elapsed)
             b.elapsed += take
             budget -= take

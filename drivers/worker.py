@@ -2,67 +2,151 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
 
-from .connection import open_port
-from .grbl import GrblStreamer, Progress, StreamError, prepare_lines
-from .jobqueue import JobQueue, QueueError
+from sfs.errors import ControllerError, QueueError, StreamError
 
-__all__ = ["JobResult", "run_gcode", "run_queue"]
+from .connection import open_port
+from .gcode_lines import GRBL_LINE, Program, modal_at, moves, read_program, split_program, words
+from .grbl import ControllerInfo, GrblStreamer, Progress
+from .jobqueue import JobQueue
+
+__all__ = ["JobNeeds", "JobResult", "job_needs", "check_controller", "executed_through", "run_gcode",
+           "run_queue"]
+
+
+@dataclass(frozen=True)
+class JobNeeds:
+    """What a job asks of the controller, from its machine profile and its moves.
+
+    machine : profile name; max_s : the ``$30`` the job's powers are scaled to;
+    feed : the fastest feed it asks for (mm/min); bounds : ((x0, y0), (x1, y1)) mm;
+    acceleration : the profile's (mm/s²), for the estimate
+    """
+
+    machine: str
+    max_s: int
+    feed: float
+    bounds: tuple[tuple[float, float], tuple[float, float]]
+    acceleration: float
+
+
+def job_needs(program: Program, machine: str, max_s: int, acceleration: float) -> JobNeeds:
+    ms = moves(list(program.commands))
+    pts = [m.end for m in ms] or [(0.0, 0.0)]
+    feed = max((m.feed for m in ms if not m.rapid), default=0.0)
+    return JobNeeds(machine, max_s, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),
+                                           (max(p[0] for p in pts), max(p[1] for p in pts))), acceleration)
+
+
+def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
+    """Refuse (:class:`ControllerError`) what the controller's settings cannot run as the
+    job expects; return warnings for what only changes the time estimate."""
+    s = info.settings
+    refuse, warn = [], []
+    if 30 in s and int(s[30]) != needs.max_s:
+        refuse.append(f"$30={s[30]:g} but the job's power is scaled to S{needs.max_s} ({needs.machine}): every "
+                      "cut would run at the wrong power")
+    for k, axis in ((110, "X"), (111, "Y")):
+        if k in s and needs.feed > s[k] + 1e-9:
+            refuse.append(f"${k}={s[k]:g} mm/min caps the {axis} feed below the job's {needs.feed:g} mm/min: "
+                          "cuts would run slower than set and burn")
+    (x0, y0), (x1, y1) = needs.bounds
+    if s.get(20) == 1:  # soft limits on: the travel settings are enforced
+        for k, hi, axis in ((130, x1, "X"), (131, y1, "Y")):
+            if k in s and hi > s[k] + 1e-9:
+                refuse.append(f"the job reaches {axis}{hi:g} but ${k} allows {s[k]:g} mm of travel")
+    for k in (120, 121):
+        if k in s and abs(s[k] - needs.acceleration) > 0.2 * needs.acceleration:
+            warn.append(f"${k}={s[k]:g} mm/s² differs from the {needs.acceleration:g} of {needs.machine}: the time "
+                        "estimate is off")
+    if refuse:
+        raise ControllerError("; ".join(refuse))
+    return warn
+
+
+def executed_through(program: Program, pos: tuple[float, float], lower: int, tol: float = 0.01) -> int | None:
+    """The last command a controller now resting at ``pos`` ran: the first command at or
+    after ``lower`` whose move ends there (the first, so that nothing uncut is skipped).
+    None when no command ends there: then what ran cannot be known from the controller."""
+    cmds = list(program.commands)
+    lower = max(0, lower)
+    st = modal_at(cmds, lower)
+    for k in range(lower, len(cmds)):
+        ws = words(cmds[k]) or []
+        st = st.apply(ws)
+        if any(letter in "XY" for letter, _ in ws) and math.dist((st.x, st.y), pos) <= tol:
+            return k
+    return None
 
 
 @dataclass(frozen=True)
 class JobResult:
     progress: Progress
     seconds: float
-    connect: dict
+    info: ControllerInfo
+    warnings: tuple[str, ...] = ()
+    note: str = ""  # how the start point was chosen, when the worker decided it
 
 
-def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, start_line: int = 0,
+def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, start_line: int = 1,
               on_progress: Callable[[Progress], None] | None = None, baud: int = 115200, source: str = "job",
-              should_stop: Callable[[], bool] | None = None) -> JobResult:
-    """Stream a whole job (from ``start_line`` of the prepared lines, re-sending the modal
-    state first when resuming). Bad lines are refused before the port is even opened."""
-    lines, contour = prepare_lines(text_lines, source=source)
+              should_stop: Callable[[], bool] | None = None, needs: JobNeeds | None = None,
+              line_length: int = GRBL_LINE, rx_buffer: int = 128, wait_busy: float = 0.0,
+              after_restart: int | None = None, stall: float = 30.0) -> JobResult:
+    """Stream a job from file line ``start_line`` (1-based; the modal state and a travel to
+    the entry, beam off, are sent first when resuming). Bad lines are refused before the
+    port is opened; the controller's settings are checked against ``needs`` before any
+    motion. ``after_restart``: the acknowledged count a dead worker recorded — the start is
+    then taken from where the controller says it is (see :func:`executed_through`)."""
+    program = read_program(text_lines, line_length, rx_buffer, source)
     port = open_port(port_url, baud=baud)
-    pre: list[str] = []
-
-    def absolute(p: Progress) -> Progress:
-        """Indices of the streamed list (preamble + rest) back into the whole job."""
-        def conv(i: int) -> int:
-            return start_line + max(0, i - len(pre))
-        return Progress(total=len(lines), sent=conv(p.sent), acked=conv(p.acked), executing=conv(p.executing),
-                        resume_line=conv(p.resume_line), resume_contour=p.resume_contour, state=p.state, pos=p.pos,
-                        started=p.started)
-
     try:
-        st = GrblStreamer(port)
-        info = st.connect()
+        st = GrblStreamer(port, stall=stall)
+        info = st.connect(wait_busy=wait_busy)
+        longest = max((len(c) for c in program.commands), default=0)
+        if longest + 1 > info.rx_size:
+            raise ControllerError(f"the controller's receive buffer is {info.rx_size} bytes; the job has a "
+                                  f"{longest + 1}-byte line")
+        warnings = check_controller(info, needs) if needs is not None else []
+        start = program.index_at_line(start_line) if start_line > 1 else 0
+        note = ""
+        if after_restart is not None:
+            done = executed_through(program, st.status.pos, after_restart - 1)
+            if done is None:
+                note = (f"could not tell from the controller's position X{st.status.pos[0]:.2f} "
+                        f"Y{st.status.pos[1]:.2f} what it finished: resuming at line {start_line}, as recorded")
+            else:
+                nxt = done + 1
+                c = program.contour[nxt] if nxt < len(program) else None
+                if nxt < len(program) and c is not None and c == program.contour[done]:
+                    nxt = program.index_at_line(program.marker_line[c])  # redo the unfinished contour
+                start = nxt
+                note = (f"the controller finished line {program.file_line[done]} (it rests at "
+                        f"X{st.status.pos[0]:.2f} Y{st.status.pos[1]:.2f}): resuming at line "
+                        f"{program.resume_line(start) if start < len(program) else 'end'}")
         if check:
             st.check_mode(True)
         t0 = time.monotonic()
-        send, marks = lines, contour
-        if start_line > 0:
-            pre = st.modal_preamble(lines, start_line)
-            send = pre + lines[start_line:]
-            marks = [contour[start_line]] * len(pre) + contour[start_line:]
-        try:
-            prog = st.stream(send, marks, on_progress=(lambda p: on_progress(absolute(p))) if on_progress else None,
-                             should_stop=should_stop)
-        except StreamError as exc:
-            raise StreamError(str(exc), absolute(exc.progress), exc.kind) from None
+        pre = modal_at(list(program.commands), start).preamble() if start > 0 else []
+        prog = st.stream(program, start, pre, on_progress=on_progress, should_stop=should_stop)
         if check:
             st.check_mode(False)
-        return JobResult(absolute(prog), time.monotonic() - t0, info)
+        return JobResult(prog, time.monotonic() - t0, info, tuple(warnings), note)
     finally:
         port.close()
 
 
 def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable[[str], None] | None = None,
-              baud: int = 115200) -> int:
-    """Stream the port's queued jobs in order; returns how many ran. Holds the port lock."""
+              baud: int = 115200, needs_for: Callable[[str, list[str]], JobNeeds | None] | None = None) -> int:
+    """Stream the port's queued jobs in order; returns how many ran. Holds the device lock.
+
+    needs_for : (machine name, job lines) → what the job asks of the controller (checked
+    before it moves), or None
+    """
     ran = 0
     with q.port_lock(port_url):
         for jid in q.recover():
@@ -72,14 +156,16 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
             rec = q.next_for(port_url)
             if rec is None:
                 return ran
+            after_crash = rec.after_crash  # the controller may have run on after the last record
             try:
                 rec = q.claim(rec.id)
             except QueueError:
                 continue
             if on_event:
                 on_event(f"job {rec.id} {rec.name}: running")
-            text = q.gcode(rec.id).splitlines()
+            text = split_program(q.gcode(rec.id))
             last = [0.0]
+            seen = [0.0]
             asked: list[str] = []
 
             def progress(p: Progress, jid: int = rec.id) -> None:
@@ -88,7 +174,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     q.progress(jid, p.acked, p.resume_line, p.resume_contour)
                     last[0] = now
 
-            def should_stop(jid: int = rec.id, seen: list[float] = [0.0]) -> bool:
+            def should_stop(jid: int = rec.id) -> bool:
                 now = time.monotonic()
                 if now - seen[0] >= 0.2:  # the operator may pause or cancel from another shell
                     seen[0] = now
@@ -98,24 +184,31 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 return bool(asked)
 
             try:
+                needs = needs_for(rec.machine, text) if needs_for else None
                 res = run_gcode(port_url, text, start_line=rec.resume_line, on_progress=progress, baud=baud,
-                                source=rec.name, should_stop=should_stop)
+                                source=rec.name, should_stop=should_stop, wait_busy=600.0, needs=needs,
+                                after_restart=rec.acked if after_crash else None)
+                if res.note:
+                    q.note(rec.id, res.note)
+                    if on_event:
+                        on_event(f"job {rec.id} {rec.name}: {res.note}")
             except StreamError as exc:
                 p = exc.progress
                 q.progress(rec.id, p.acked, p.resume_line, p.resume_contour)
                 if asked:
-                    q.set_state(rec.id, asked[0], f"{asked[0]} while running: laser off, resume from line "
-                                                  f"{p.resume_line + 1}")
+                    q.set_state(rec.id, asked[0], f"{asked[0]} while running ({exc}); resume from line "
+                                                  f"{p.resume_line}")
                 else:
-                    q.set_state(rec.id, "interrupted" if exc.kind in ("disconnect", "aborted", "timeout")
-                                else "failed", str(exc))
+                    lost = exc.kind in ("disconnect", "timeout")  # no stop could run: it may have gone on
+                    q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",
+                                str(exc), after_crash=int(lost))
                 if on_event:
                     on_event(f"job {rec.id} {rec.name}: {exc}")
             except Exception as exc:  # noqa: BLE001 - recorded, then re-raised
                 q.set_state(rec.id, "failed", f"{type(exc).__name__}: {exc}")
                 raise
             else:
-                q.progress(rec.id, rec.lines, rec.lines, None)
+                q.progress(rec.id, rec.lines, len(text) + 1, None)
                 q.set_state(rec.id, "done", f"done in {res.seconds:.1f} s")
                 if on_event:
                     on_event(f"job {rec.id} {rec.name}: done in {res.seconds:.1f} s")

@@ -16,7 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LOCAL_EDGES", "TetAdjacency", "tet_adjacency", "edge_rings", "tet_volumes"]
+from .errors import TopologyError
+
+__all__ = ["LOCAL_EDGES", "TetAdjacency", "tet_adjacency", "edge_rings", "tet_volumes", "unique_rows",
+           "unique_edges"]
 
 #: local edges (i, j) of a tet with the other two local vertices (k, l) such that the
 #: permutation (i, j, k, l) is even
@@ -71,8 +74,13 @@ class TetAdjacency:
         return np.flatnonzero(self.face_tets[:, 1] < 0)
 
 
-def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique sorted int rows: (first occurrence index, inverse)."""
+def unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows of a non-negative int array ``keys`` (m, k): (first occurrence (u,) int,
+    inverse (m,) int), the unique rows in lexicographic order.
+
+    This is ``trimesh.grouping.unique_rows`` (the same packing of a row into one int64),
+    kept here because importing trimesh costs 0.7 s on every command for ten lines.
+    """
     n = int(keys.max()) + 1 if keys.size else 1
     if n ** keys.shape[1] < 2 ** 62:
         scalar = np.zeros(len(keys), dtype=np.int64)
@@ -82,6 +90,13 @@ def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     else:  # pragma: no cover - only for astronomically large vertex counts
         _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     return first, inv.ravel()
+
+
+def unique_edges(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Undirected edges u–v (m,) int each: (sorted vertex pairs (e, 2) int, edge of each (m,) int)."""
+    key = np.stack([np.minimum(u, v), np.maximum(u, v)], axis=1)
+    first, inv = unique_rows(key)
+    return key[first], inv
 
 
 def tet_adjacency(tets: np.ndarray) -> TetAdjacency:
@@ -94,13 +109,13 @@ def tet_adjacency(tets: np.ndarray) -> TetAdjacency:
     t = len(tets)
     opp = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
     tri = np.sort(tets[:, opp].reshape(-1, 3), axis=1)  # (4t, 3): face opposite local k
-    first, inv = _unique_rows(tri)
+    first, inv = unique_rows(tri)
     faces = tri[first]
     nf = len(faces)
     counts = np.bincount(inv, minlength=nf)
     if counts.max(initial=0) > 2:
         bad = faces[int(np.argmax(counts))]
-        raise ValueError(f"triangle {bad.tolist()} is on {counts.max()} tets")
+        raise TopologyError(f"triangle {bad.tolist()} is on {counts.max()} tets")
     owner = np.repeat(np.arange(t), 4)
     order = np.argsort(inv, kind="stable")
     face_tets = np.full((nf, 2), -1, dtype=np.int64)
@@ -114,7 +129,7 @@ def tet_adjacency(tets: np.ndarray) -> TetAdjacency:
 
     loc = tets[:, LOCAL_EDGES[:, :2]].reshape(-1, 2)
     ekeys = np.sort(loc, axis=1)
-    efirst, einv = _unique_rows(ekeys)
+    efirst, einv = unique_rows(ekeys)
     edges = ekeys[efirst]
     valence = np.bincount(einv, minlength=len(edges))
     bfaces = faces[face_tets[:, 1] < 0]

@@ -2,15 +2,15 @@
 
 ``design`` runs tetrahedralisation, the labyrinth solutions asked for, the exact
 reciprocal, the surface, optional anticlastic subdivision and Catmull–Clark smoothing,
-and collects every count and check with timings. ``write_design`` puts it on disk.
+and collects every count and check with timings (:class:`DesignReport`). Writing it to
+disk is :mod:`sfs.design_files`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any, Callable, Mapping, TypeVar
 
 import numpy as np
 
@@ -18,13 +18,16 @@ from .complex import tet_adjacency
 from .force import ForceDiagram
 from .labyrinth import Labyrinths, labyrinth_edges, labyrinths
 from .reciprocal import FormDiagram, form_checks, reciprocal
+from .record import Record
 from .subdivision import anticlastic_subdivision, catmull_clark
-from .surface import Surface, shellular_surface, surface_report
+from .surface import Surface, SurfaceReport, shellular_surface, surface_report
 from .tets import TetComplex, check_tet_complex, tetrahedralise
 
-__all__ = ["DesignOptions", "Solution", "Design", "design", "write_design"]
+__all__ = ["DesignOptions", "Solution", "Design", "design", "DesignReport", "SolutionReport", "ForceReport",
+           "TetReport", "LabyrinthReport", "ReciprocalReport", "SingularTet"]
 
 Progress = Callable[[str], None]
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -44,17 +47,101 @@ class DesignOptions:
 
 
 @dataclass(frozen=True)
+class ForceReport(Record):
+    V: int
+    E: int
+    F: int
+    C: int
+    diagonal: float
+    repairs: list[str]
+    loads: int
+    supports: int
+
+
+@dataclass(frozen=True)
+class TetReport(Record):
+    method: str
+    count: int
+    min_tet_quality: float
+    volume: float
+    volume_error: float | None
+
+
+@dataclass(frozen=True)
+class SingularTet(Record):
+    tet: int
+    cell: int
+    monochrome_triangles: list[list[int]]
+    odd_edges: list[dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class LabyrinthReport(Record):
+    A_edges: int
+    B_edges: int
+    singular_tets: int
+    singular_cells: list[int]
+    singular: list[SingularTet]  # the first 200
+    resolution_added_vertices: int
+    tets_after_resolution: int
+    all_tets_2_2: bool
+
+
+@dataclass(frozen=True)
+class ReciprocalReport(Record):
+    """The form diagram's margin and checks (:class:`~sfs.reciprocal.FormChecks`) and how
+    its weights were found (:class:`~sfs.reciprocal.WeightsInfo`), in one flat record."""
+
+    margin: float
+    patch: float
+    max_angle_deg: float
+    equilibrium: float
+    zero_length_members: int
+    negative_members: int
+    members: int
+    external: int
+    min_length: float
+    max_length: float
+    setup_s: float
+    weights_s: float
+    weights_used: str
+    evenness: float
+    negative_member_faces: list[list[int]]  # the first 200
+
+
+@dataclass(frozen=True)
+class SolutionReport(Record):
+    split: int
+    seed_tet: int
+    labyrinths: LabyrinthReport
+    complex: dict[str, Any]
+    reciprocal: ReciprocalReport
+    surface: SurfaceReport
+    smooth: SurfaceReport | None
+    timings_s: dict[str, float]
+
+
+@dataclass(frozen=True)
+class DesignReport(Record):
+    force_diagram: ForceReport
+    tets: TetReport
+    options: dict[str, Any]
+    timings_s: dict[str, float]
+    solutions: list[SolutionReport]
+
+
+@dataclass(frozen=True)
 class Solution:
     """One labyrinth solution carried through to its surfaces."""
 
     split: int
     labyrinths: Labyrinths
     complex: TetComplex  # the complex the form diagram is dual to (subdivided if asked)
-    colours: np.ndarray
+    colours: np.ndarray  # (n,) int8 vertex colours on ``complex``
     form: FormDiagram
     surface: Surface
     smooth: Surface | None
-    report: dict[str, Any]
+    report: SolutionReport
 
 
 @dataclass(frozen=True)
@@ -62,10 +149,10 @@ class Design:
     force: ForceDiagram
     tets: TetComplex
     solutions: tuple[Solution, ...]
-    report: dict[str, Any] = field(default_factory=dict)
+    report: DesignReport
 
 
-def _timed(progress: Progress | None, timings: dict[str, float], name: str, fn: Callable[[], Any]) -> Any:
+def _timed(progress: Progress | None, timings: dict[str, float], name: str, fn: Callable[[], T]) -> T:
     if progress:
         progress(name)
     t0 = time.perf_counter()
@@ -74,27 +161,40 @@ def _timed(progress: Progress | None, timings: dict[str, float], name: str, fn: 
     return out
 
 
+def _flat(record: Record) -> dict[str, Any]:
+    return {f.name: getattr(record, f.name) for f in fields(record)}  # type: ignore[arg-type]
+
+
 def design(force: ForceDiagram, options: DesignOptions = DesignOptions(),
            progress: Progress | None = None) -> Design:
     """Run the design step on a validated force diagram."""
     timings: dict[str, float] = {}
     tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, options.method, options.apex))
-    tet_report = check_tet_complex(tc, force)
-    solutions = []
-    for split in options.splits:
-        solutions.append(_solution(force, tc, split, options, progress))
-    report = {
-        "force_diagram": {**force.topology_counts(), "diagonal": force.diagonal,
-                          "repairs": list(force.repairs), "loads": len(force.loads), "supports": len(force.supports)},
-        "tets": {"method": tc.method, "count": tc.n_tets, **tet_report},
-        "options": {"method": options.method, "apex": options.apex if isinstance(options.apex, str) else "per cell",
-                    "splits": list(options.splits), "patch": options.patch, "weights": options.weights,
-                    "subdivide": list(options.subdivide) if options.subdivide else None,
-                    "smooth": options.smooth, "boundary_length": options.boundary_length, "size": options.size},
-        "timings_s": timings,
-        "solutions": [s.report for s in solutions],
-    }
+    checks = check_tet_complex(tc, force)
+    solutions = [_solution(force, tc, split, options, progress) for split in options.splits]
+    o = options
+    report = DesignReport(
+        force_diagram=ForceReport(**force.topology_counts(), diagonal=force.diagonal, repairs=list(force.repairs),
+                                  loads=len(force.loads), supports=len(force.supports)),
+        tets=TetReport(method=tc.method, count=tc.n_tets, **_flat(checks)),
+        options={"method": o.method, "apex": o.apex if isinstance(o.apex, str) else "per cell",
+                 "splits": list(o.splits), "patch": o.patch, "weights": o.weights,
+                 "subdivide": list(o.subdivide) if o.subdivide else None,
+                 "smooth": o.smooth, "boundary_length": o.boundary_length, "size": o.size},
+        timings_s=timings,
+        solutions=[s.report for s in solutions])
     return Design(force, tc, tuple(solutions), report)
+
+
+def _labyrinth_report(lab: Labyrinths, cx: TetComplex, cols: np.ndarray) -> LabyrinthReport:
+    la, lb = labyrinth_edges(lab.complex.tets, lab.colours)
+    return LabyrinthReport(
+        A_edges=int(len(la)), B_edges=int(len(lb)), singular_tets=len(lab.singular),
+        singular_cells=lab.singular_cells,
+        singular=[SingularTet(s.tet, s.cell, [list(f) for f in s.monochrome],
+                              [{"edge": [a, b], "tets": k} for a, b, k in s.odd_edges]) for s in lab.singular[:200]],
+        resolution_added_vertices=lab.added_vertices, tets_after_resolution=lab.complex.n_tets,
+        all_tets_2_2=bool(np.all(cols[cx.tets].sum(axis=1) == 2)))
 
 
 def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
@@ -108,109 +208,17 @@ def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
         n, m = o.subdivide
         cx, cols = _timed(progress, t, "anticlastic subdivision", lambda: anticlastic_subdivision(cx, cols, n, m))
     adj = tet_adjacency(cx.tets)
-    form, rinfo = _timed(progress, t, "reciprocal", lambda: reciprocal(cx, o.patch, o.size, o.weights, adj))
-    fchk = form_checks(form, cx)
+    form, weights = _timed(progress, t, "reciprocal", lambda: reciprocal(cx, o.patch, o.size, o.weights, adj))
+    checks = form_checks(form, cx)
     surf = _timed(progress, t, "surface", lambda: shellular_surface(cx, cols, form, o.boundary_length, adj))
-    srep = surface_report(surf)
     smooth = None
-    srep_smooth = None
     if o.smooth > 0:
         smooth, _ = _timed(progress, t, "catmull-clark", lambda: catmull_clark(surf, o.smooth))
-        srep_smooth = surface_report(smooth)
-    la, lb = labyrinth_edges(lab.complex.tets, lab.colours)
-    neg = form.negative_members
-    report = {
-        "split": split,
-        "seed_tet": o.seed_tet,
-        "labyrinths": {
-            "A_edges": int(len(la)), "B_edges": int(len(lb)),
-            "singular_tets": len(lab.singular),
-            "singular_cells": lab.singular_cells,
-            "singular": [{"tet": s.tet, "cell": s.cell, "monochrome_triangles": [list(f) for f in s.monochrome],
-                          "odd_edges": [{"edge": [a, b], "tets": k} for a, b, k in s.odd_edges]}
-                         for s in lab.singular[:200]],
-            "resolution_added_vertices": lab.added_vertices,
-            "tets_after_resolution": lab.complex.n_tets,
-            "all_tets_2_2": bool(np.all(cols[cx.tets].sum(axis=1) == 2)),
-        },
-        "complex": {"tets": cx.n_tets, "vertices": int(len(cx.vertices)), "method": cx.method},
-        "reciprocal": {"margin": form.margin, "patch": form.patch, **fchk, **rinfo,
-                       "negative_member_faces": form.edge_faces[neg[:200]].tolist()},
-        "surface": srep,
-        "smooth": srep_smooth,
-        "timings_s": t,
-    }
+    report = SolutionReport(
+        split=split, seed_tet=o.seed_tet, labyrinths=_labyrinth_report(lab, cx, cols),
+        complex={"tets": cx.n_tets, "vertices": int(len(cx.vertices)), "method": cx.method},
+        reciprocal=ReciprocalReport(margin=form.margin, patch=form.patch, **_flat(checks), **_flat(weights),
+                                    negative_member_faces=form.edge_faces[form.negative_members[:200]].tolist()),
+        surface=surface_report(surf), smooth=surface_report(smooth) if smooth is not None else None,
+        timings_s=t)
     return Solution(split, lab, cx, cols, form, surf, smooth, report)
-
-
-def _form_json(sol: Solution) -> dict[str, Any]:
-    """The form diagram with, per edge, the force triangle it is dual to."""
-    f = sol.form
-    # external edges end where the surface closes its boundary faces
-    ends = sol.surface.vertices[sol.surface.n_nodes:sol.surface.n_nodes + len(f.ext_nodes)]
-    return {
-        "nodes": f.nodes,
-        "edges": [{"nodes": [int(a), int(b)], "force_face": [int(x) for x in tri], "force": float(fo),
-                   "length": float(s)} for (a, b), tri, fo, s in zip(f.edges, f.edge_faces, f.force, f.signed_length)],
-        "external": [{"node": int(n), "force_face": [int(x) for x in tri], "force": float(fo),
-                      "direction": d.tolist(), "end": e.tolist()}
-                     for n, tri, fo, d, e in zip(f.ext_nodes, f.ext_faces, f.ext_force, f.ext_dir, ends)],
-        "margin": f.margin,
-        "patch": f.patch,
-        "weights": f.weights,
-    }
-
-
-def _force_json(sol: Solution) -> dict[str, Any]:
-    cx = sol.labyrinths.complex
-    la, lb = labyrinth_edges(cx.tets, sol.labyrinths.colours)
-    return {
-        "vertices": cx.vertices,
-        "vertex_kind": cx.vertex_kind,
-        "tets": cx.tets,
-        "tet_cell": cx.tet_cell,
-        "colours": sol.labyrinths.colours,
-        "labyrinth_edges": {"A": la, "B": lb},
-        "seed_tet": sol.labyrinths.seed_tet,
-        "split": sol.split,
-        "subdivided": {"vertices": sol.complex.vertices, "tets": sol.complex.tets, "colours": sol.colours}
-        if sol.complex is not cx else None,
-    }
-
-
-def write_design(d: Design, outdir: str | Path, preview: bool = True) -> list[Path]:
-    """Write every output of a design into ``outdir``; return the paths written.
-
-    One solution goes straight into ``outdir``; several go into ``labyrinth-K`` folders
-    with a combined ``preview.png`` and ``report.json`` at the top.
-    """
-    from .io import write_json, write_obj, write_ply
-
-    out = Path(outdir)
-    written: list[Path] = []
-    many = len(d.solutions) > 1
-    for sol in d.solutions:
-        folder = out / f"labyrinth-{sol.split}" if many else out
-        files = {
-            "force.json": lambda p, s=sol: write_json(p, _force_json(s)),
-            "form.json": lambda p, s=sol: write_json(p, _form_json(s)),
-            "surface.obj": lambda p, s=sol: write_obj(p, s.surface, "sfs-cam shellular surface"),
-            "surface.ply": lambda p, s=sol: write_ply(p, s.surface),
-        }
-        if sol.smooth is not None:
-            files["surface_smooth.obj"] = lambda p, s=sol: write_obj(p, s.smooth, "Catmull-Clark smoothed")
-            files["surface_smooth.ply"] = lambda p, s=sol: write_ply(p, s.smooth)
-        for name, fn in files.items():
-            fn(folder / name)
-            written.append(folder / name)
-        if many:
-            write_json(folder / "report.json", {**d.report, "solutions": [sol.report]})
-            written.append(folder / "report.json")
-    if preview:
-        from .preview import write_preview
-
-        write_preview(out / "preview.png", d)
-        written.append(out / "preview.png")
-    write_json(out / "report.json", d.report)
-    written.append(out / "report.json")
-    return written

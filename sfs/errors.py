@@ -7,12 +7,20 @@ one line on stderr and a non-zero exit status.
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "SfsCamError",
     "InputError",
     "GeometryError",
+    "NeedsCut",
     "TopologyError",
     "ReciprocalError",
+    "ProfileError",
+    "ConnectionFailed",
+    "ControllerError",
+    "StreamError",
+    "QueueError",
 ]
 
 
@@ -43,5 +51,40 @@ class TopologyError(SfsCamError, ValueError):
     """A complex or surface does not have the connectivity an operation needs."""
 
 
+class NeedsCut(GeometryError):
+    """A pattern's layout failed around ``vertices``; cutting toward them may fix it."""
+
+    def __init__(self, message: str, vertices: list[int]):
+        super().__init__(message)
+        self.vertices = vertices
+
+
 class ReciprocalError(SfsCamError, ArithmeticError):
-    """The reciprocal form diagram could not be computed."""
+    """The reciprocal form diagram could not be computed (the weight LP failed)."""
+
+
+class ProfileError(SfsCamError, ValueError):
+    """A profile file is missing, malformed, or has a key out of range."""
+
+
+class ConnectionFailed(SfsCamError, OSError):
+    """A port could not be opened, or the link was lost."""
+
+
+class ControllerError(SfsCamError, RuntimeError):
+    """The controller refused a command, is in a state that forbids the job, or does not
+    match the machine profile."""
+
+
+class StreamError(SfsCamError, RuntimeError):
+    """Streaming stopped: the message says why; ``progress`` says how far it got;
+    ``kind`` is one of error, alarm, door, disconnect, timeout, stalled, aborted."""
+
+    def __init__(self, message: str, progress: Any, kind: str):
+        super().__init__(message)
+        self.progress = progress
+        self.kind = kind
+
+
+class QueueError(SfsCamError, RuntimeError):
+    """A queue operation is not allowed (unknown job, wrong state, port busy)."""

@@ -67,12 +67,8 @@ def face_normal_area(points: np.ndarray) -> tuple[np.ndarray, float]:
 
     points : (k, 3) float, in order
     """
-    nxt = np.roll(points, -1, axis=0)
-    vec = 0.5 * np.cross(points, nxt).sum(axis=0)
-    area = float(np.linalg.norm(vec))
-    if area == 0.0:
-        return np.zeros(3), 0.0
-    return vec / area, area
+    normal, area = _newell(points[None])
+    return normal[0], float(area[0])
 
 
 def cell_volume(vertices: np.ndarray, cell: Cell) -> float:

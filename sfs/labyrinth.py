@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .complex import LOCAL_EDGES, TetAdjacency, tet_adjacency
-from .errors import TopologyError
+from .errors import InputError, TopologyError
 from .tets import KIND_REFINE, TetComplex, orient_tets
 
 __all__ = ["Labyrinths", "Singularity", "SEED_SPLITS", "labyrinth_colouring", "resolve_singular",
@@ -84,9 +84,9 @@ def labyrinth_colouring(tets: np.ndarray, n_vertices: int, seed_tet: int = 0, sp
         not 2+2 are the singular ones.
     """
     if not 0 <= split < 3:
-        raise ValueError("split must be 0, 1 or 2")
+        raise InputError("split must be 0, 1 or 2")
     if not 0 <= seed_tet < len(tets):
-        raise ValueError(f"seed tet {seed_tet} out of range 0..{len(tets) - 1}")
+        raise InputError(f"seed tet {seed_tet} out of range 0..{len(tets) - 1}")
     if adj is None:
         adj = tet_adjacency(tets)
     colour = np.full(n_vertices, -1, dtype=np.int8)

@@ -9,14 +9,12 @@ figure 9.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .design import Design, Solution
+from .io import atomic_write
 from .labyrinth import labyrinth_edges
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .design import Design, Solution
 
 __all__ = ["write_preview", "write_views", "VIEWS"]
 
@@ -26,7 +24,7 @@ VIEWS = ((24, -58), (12, 30), (75, -90))
 MAX_FACES = 8000  # beyond this the preview draws a subsample: matplotlib is not a renderer
 
 
-def _labyrinth_points(sol: "Solution") -> np.ndarray:
+def _labyrinth_points(sol: Solution) -> np.ndarray:
     cx = sol.complex
     nodes = sol.form.nodes
     n = len(cx.vertices)
@@ -38,7 +36,7 @@ def _labyrinth_points(sol: "Solution") -> np.ndarray:
     return acc / np.maximum(cnt, 1)[:, None]
 
 
-def _draw(ax: "object", sol: "Solution", title: str, elev: float = 24, azim: float = -58) -> None:
+def _draw(ax: "object", sol: Solution, title: str, elev: float = 24, azim: float = -58) -> None:
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     s = sol.smooth if sol.smooth is not None and sol.smooth.n_faces <= MAX_FACES else sol.surface
@@ -64,22 +62,21 @@ def _draw(ax: "object", sol: "Solution", title: str, elev: float = 24, azim: flo
     ax.set_title(title, fontsize=9)
 
 
-def write_preview(path: str | Path, d: "Design") -> None:
+def write_preview(path: str | Path, d: Design) -> None:
     """Render ``d``'s solutions into one PNG (written atomically)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io import atomic_write
 
     k = len(d.solutions)
     fig = plt.figure(figsize=(5 * k, 5), dpi=110)
     for i, sol in enumerate(d.solutions):
         ax = fig.add_subplot(1, k, i + 1, projection="3d")
         r = sol.report
-        title = (f"labyrinth solution {sol.split}: {r['surface']['F']} faces, χ = {r['surface']['chi']}\n"
-                 f"A {r['labyrinths']['A_edges']} (red) / B {r['labyrinths']['B_edges']} (blue) labyrinth edges")
+        title = (f"labyrinth solution {sol.split}: {r.surface.F} faces, χ = {r.surface.chi}\n"
+                 f"A {r.labyrinths.A_edges} (red) / B {r.labyrinths.B_edges} (blue) labyrinth edges")
         _draw(ax, sol, title)
     fig.subplots_adjust(left=0, right=1, bottom=0, top=0.9, wspace=0)
     with atomic_write(path, "wb") as fh:
@@ -87,14 +84,13 @@ def write_preview(path: str | Path, d: "Design") -> None:
     plt.close(fig)
 
 
-def write_views(folder: str | Path, d: "Design", size: float = 4.5) -> list[Path]:
+def write_views(folder: str | Path, d: Design, size: float = 4.5) -> list[Path]:
     """The first solution from each of :data:`VIEWS`, as ``view-K.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io import atomic_write
 
     out = []
     sol = d.solutions[0]

@@ -26,10 +26,11 @@ import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
 from .complex import TetAdjacency, tet_adjacency
-from .errors import ReciprocalError
+from .errors import InputError, ReciprocalError, TopologyError
+from .record import Record
 from .tets import TetComplex
 
-__all__ = ["FormDiagram", "power_centres", "reciprocal", "signed_lengths", "form_checks"]
+__all__ = ["FormDiagram", "WeightsInfo", "FormChecks", "power_centres", "reciprocal", "signed_lengths", "form_checks"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,31 @@ class FormDiagram:
     def negative_members(self) -> np.ndarray:
         """Ids of edges whose sign differs from the majority (or that have zero length)."""
         return np.flatnonzero(self.signed_length <= 0)
+
+
+@dataclass(frozen=True)
+class WeightsInfo(Record):
+    """How the power weights were found: seconds, ``"even"`` or ``"lp"``, and the least over
+    the largest member length relative to its target."""
+
+    setup_s: float
+    weights_s: float
+    weights_used: str
+    evenness: float
+
+
+@dataclass(frozen=True)
+class FormChecks(Record):
+    """Measures of a form diagram that can fail (see :func:`form_checks`)."""
+
+    max_angle_deg: float
+    equilibrium: float
+    zero_length_members: int
+    negative_members: int
+    members: int
+    external: int
+    min_length: float
+    max_length: float
 
 
 def _tet_frames(vertices: np.ndarray, tets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,7 +195,7 @@ WEIGHTS = ("even", "lp")
 
 
 def reciprocal(tc: TetComplex, patch: float = 1.0, size: float | None = None,
-               weights: str = "even", adj: TetAdjacency | None = None) -> tuple[FormDiagram, dict[str, float | str]]:
+               weights: str = "even", adj: TetAdjacency | None = None) -> tuple[FormDiagram, WeightsInfo]:
     """The exact reciprocal form diagram of a geometric tet complex.
 
     patch : in (0, 1], target length of members inside a force cell (the anticlastic
@@ -183,11 +209,11 @@ def reciprocal(tc: TetComplex, patch: float = 1.0, size: float | None = None,
     returns : the form diagram and timings / measures (``weights_used`` says which)
     """
     if tc.periodic:
-        raise ReciprocalError("a periodic complex has no geometric reciprocal here")
+        raise TopologyError("a periodic complex has no geometric reciprocal here")
     if not 0.0 < patch <= 1.0:
-        raise ReciprocalError(f"patch size must be within (0, 1], got {patch}")
+        raise InputError(f"patch size must be within (0, 1], got {patch}")
     if weights not in WEIGHTS:
-        raise ReciprocalError(f"unknown weights {weights!r}; choose one of {', '.join(WEIGHTS)}")
+        raise InputError(f"unknown weights {weights!r}; choose one of {', '.join(WEIGHTS)}")
     t0 = time.perf_counter()
     verts = tc.vertices
     # work in a normalised frame: centred, unit diagonal
@@ -250,11 +276,11 @@ def reciprocal(tc: TetComplex, patch: float = 1.0, size: float | None = None,
         patch=patch,
     )
     ratio = s / target
-    return form, {"setup_s": t1 - t0, "weights_s": t2 - t1, "weights_used": used,
-                  "evenness": float(ratio.min() / ratio.max()) if ratio.max() > 0 else 0.0}
+    return form, WeightsInfo(setup_s=t1 - t0, weights_s=t2 - t1, weights_used=used,
+                             evenness=float(ratio.min() / ratio.max()) if ratio.max() > 0 else 0.0)
 
 
-def form_checks(form: FormDiagram, tc: TetComplex) -> dict[str, float | int]:
+def form_checks(form: FormDiagram, tc: TetComplex) -> FormChecks:
     """Measures that can fail: angle to the face normal, equilibrium, signs.
 
     max_angle_deg : largest angle between a form edge and its triangle normal, as
@@ -288,13 +314,13 @@ def form_checks(form: FormDiagram, tc: TetComplex) -> dict[str, float | int]:
     np.add.at(asum, form.edges[:, 1], np.abs(form.force))
     np.add.at(asum, form.ext_nodes, form.ext_force)
     eq = np.linalg.norm(total, axis=1) / np.maximum(asum, 1e-300)
-    return {
-        "max_angle_deg": float(ang.max(initial=0.0)),
-        "equilibrium": float(eq.max(initial=0.0)),
-        "zero_length_members": int((~ok).sum()),
-        "negative_members": int((form.signed_length <= 0).sum()),
-        "members": int(len(form.edges)),
-        "external": int(len(form.ext_nodes)),
-        "min_length": float(length.min(initial=np.inf)) if len(length) else 0.0,
-        "max_length": float(length.max(initial=0.0)),
-    }
+    return FormChecks(
+        max_angle_deg=float(ang.max(initial=0.0)),
+        equilibrium=float(eq.max(initial=0.0)),
+        zero_length_members=int((~ok).sum()),
+        negative_members=int((form.signed_length <= 0).sum()),
+        members=int(len(form.edges)),
+        external=int(len(form.ext_nodes)),
+        min_length=float(length.min(initial=np.inf)) if len(length) else 0.0,
+        max_length=float(length.max(initial=0.0)),
+    )

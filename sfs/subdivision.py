@@ -17,8 +17,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import TopologyError
-from .surface import Surface, _unique_edges, face_corners
+from .errors import InputError, TopologyError
+from .complex import unique_edges
+from .surface import Surface, face_corners
 from .tets import KIND_REFINE, TetComplex
 
 __all__ = ["catmull_clark_operator", "catmull_clark", "anticlastic_subdivision"]
@@ -38,7 +39,7 @@ def catmull_clark_operator(face_vertices: np.ndarray, face_offsets: np.ndarray, 
     face, nxt, prv = face_corners(fo)
     nf = len(fo) - 1
     sizes = np.diff(fo)
-    edges, ce = _unique_edges(fv, nxt)
+    edges, ce = unique_edges(fv, fv[nxt])
     ne = len(edges)
     efaces = np.bincount(ce, minlength=ne)
     sharp = efaces != 2
@@ -126,7 +127,7 @@ def catmull_clark(surface: Surface, levels: int = 1, creases: np.ndarray | None 
         composed sparse operator mapping the original vertices to the new ones
     """
     if levels < 0:
-        raise ValueError("levels must be >= 0")
+        raise InputError("levels must be >= 0")
     fv, fo = surface.face_vertices, surface.face_offsets
     verts = surface.vertices
     total = sp.identity(len(verts), format="csr")
@@ -152,7 +153,7 @@ def anticlastic_subdivision(tc: TetComplex, colours: np.ndarray, n: int, m: int)
     returns : the subdivided complex (equal volumes per parent tet) and its colours
     """
     if n < 1 or m < 1:
-        raise ValueError("division counts must be >= 1")
+        raise InputError("division counts must be >= 1")
     tets = tc.tets
     col = colours[tets]
     if np.any(col.sum(axis=1) != 2):

@@ -15,11 +15,13 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .complex import TetAdjacency, edge_rings, tet_adjacency
+from .complex import TetAdjacency, edge_rings, tet_adjacency, unique_edges
+from .errors import TopologyError
 from .reciprocal import FormDiagram
+from .record import Record
 from .tets import TetComplex
 
-__all__ = ["Surface", "shellular_surface", "surface_report", "face_corners"]
+__all__ = ["Surface", "SurfaceReport", "shellular_surface", "surface_report", "face_corners"]
 
 
 @dataclass(frozen=True)
@@ -119,24 +121,40 @@ def shellular_surface(tc: TetComplex, colours: np.ndarray, form: FormDiagram | N
     return Surface(verts, fv, new_off, adj.edges[mixed].copy(), t)
 
 
-def _unique_edges(fv: np.ndarray, nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Undirected edges of corners: (edges (e, 2) sorted, corner → edge id)."""
-    u, v = fv, fv[nxt]
-    lo, hi = np.minimum(u, v), np.maximum(u, v)
-    n = int(fv.max()) + 1 if len(fv) else 1
-    key = lo * n + hi
-    uniq, inv = np.unique(key, return_inverse=True)
-    return np.stack([uniq // n, uniq % n], axis=1), inv
+@dataclass(frozen=True)
+class SurfaceReport(Record):
+    """Counts and checks of a surface (see :func:`surface_report`)."""
+
+    V: int
+    E: int
+    F: int
+    chi: int
+    genus: float | None
+    components: int
+    boundary_loops: int
+    boundary_edges: int
+    nonmanifold_edges: int
+    nonmanifold_vertices: int
+    orientable: bool
+    manifold: bool
+    odd_interior_faces: int
+    face_sizes: dict[int, int]
+    interior_vertex_degrees: dict[int, int]
+    max_planarity: float
+    interior_vertices: int
+    anticlastic_vertices: int
+    max_angle_defect: float | None
+    gauss_bonnet_error: float
 
 
-def surface_report(s: Surface) -> dict[str, object]:
+def surface_report(s: Surface) -> SurfaceReport:
     """Counts and checks: manifoldness, orientation, parity, planarity, χ, genus, curvature."""
     fv, fo = s.face_vertices, s.face_offsets
     nf = s.n_faces
     if nf == 0:
-        return {"V": 0, "E": 0, "F": 0, "chi": 0, "manifold": False}
+        raise TopologyError("the surface has no faces")
     face, nxt, prv = face_corners(fo)
-    edges, ce = _unique_edges(fv, nxt)
+    edges, ce = unique_edges(fv, fv[nxt])
     efaces = np.bincount(ce, minlength=len(edges))
     used = np.unique(fv)
     V, E, F = len(used), len(edges), nf
@@ -199,21 +217,21 @@ def surface_report(s: Surface) -> dict[str, object]:
     defect = 2 * np.pi - asum[interior_v]
     turning = np.pi - asum[used[bvert[used]]]
     hist = np.bincount(sizes)
-    return {
-        "V": int(V), "E": int(E), "F": int(F), "chi": int(chi),
-        "genus": genus, "components": components, "boundary_loops": int(loops),
-        "boundary_edges": boundary_edges, "nonmanifold_edges": nonmanifold_edges,
-        "nonmanifold_vertices": nonmanifold_vertices, "orientable": orientable,
-        "manifold": nonmanifold_edges == 0 and nonmanifold_vertices == 0,
-        "odd_interior_faces": odd_interior,
-        "face_sizes": {int(k): int(v) for k, v in enumerate(hist) if v},
-        "interior_vertex_degrees": {int(k): int(v) for k, v in enumerate(np.bincount(deg[interior_v])) if v},
-        "max_planarity": planarity,
-        "interior_vertices": int(len(interior_v)),
-        "anticlastic_vertices": int((defect < 0).sum()),
-        "max_angle_defect": float(defect.max(initial=-np.inf)) if len(defect) else None,
-        "gauss_bonnet_error": float(abs(defect.sum() + turning.sum() - 2 * np.pi * chi)),
-    }
+    return SurfaceReport(
+        V=int(V), E=int(E), F=int(F), chi=int(chi),
+        genus=genus, components=components, boundary_loops=int(loops),
+        boundary_edges=boundary_edges, nonmanifold_edges=nonmanifold_edges,
+        nonmanifold_vertices=nonmanifold_vertices, orientable=orientable,
+        manifold=nonmanifold_edges == 0 and nonmanifold_vertices == 0,
+        odd_interior_faces=odd_interior,
+        face_sizes={int(k): int(v) for k, v in enumerate(hist) if v},
+        interior_vertex_degrees={int(k): int(v) for k, v in enumerate(np.bincount(deg[interior_v])) if v},
+        max_planarity=planarity,
+        interior_vertices=int(len(interior_v)),
+        anticlastic_vertices=int((defect < 0).sum()),
+        max_angle_defect=float(defect.max(initial=-np.inf)) if len(defect) else None,
+        gauss_bonnet_error=float(abs(defect.sum() + turning.sum() - 2 * np.pi * chi)),
+    )
 
 
 def _planarity(s: Surface) -> float:

@@ -29,8 +29,9 @@ import numpy as np
 from .complex import tet_adjacency, tet_volumes
 from .errors import GeometryError, InputError
 from .force import Cell, ForceDiagram, Face, cell_volumes, face_areas, face_normal_area
+from .record import Record
 
-__all__ = ["TetComplex", "tetrahedralise", "check_tet_complex", "orient_tets", "METHODS", "APEX_RULES"]
+__all__ = ["TetComplex", "TetChecks", "tetrahedralise", "check_tet_complex", "orient_tets", "METHODS", "APEX_RULES"]
 
 METHODS = ("fan", "five", "barycentric")
 APEX_RULES = ("lowest", "valence")
@@ -346,7 +347,17 @@ def _barycentric(force: ForceDiagram) -> TetComplex:
     return TetComplex(allv, arr, np.array(owner, dtype=np.int64), kind, False, "barycentric")
 
 
-def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> dict[str, float]:
+@dataclass(frozen=True)
+class TetChecks(Record):
+    """Measures of a checked tet complex: worst volume / longest edge³, total volume, and
+    the largest relative error of a cell's volume (with a force diagram)."""
+
+    min_tet_quality: float
+    volume: float
+    volume_error: float | None = None
+
+
+def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> TetChecks:
     """Check a geometric tet complex; return its measures.
 
     Checks: every tet positive and not degenerate, every triangle on at most two tets,
@@ -367,27 +378,26 @@ def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> dict
         adj = tet_adjacency(tc.tets)
     except ValueError as exc:
         raise GeometryError(f"tet complex is not conforming: {exc}") from None
-    out = {"min_tet_quality": float(quality[worst]), "volume": float(vol.sum())}
-    if force is not None:
-        per_cell = np.bincount(tc.tet_cell, weights=vol, minlength=len(force.cells))
-        expect = cell_volumes(force.vertices, force.cells)
-        err = np.abs(per_cell - expect) / np.maximum(expect, 1e-300)
-        bad = int(np.argmax(err))
-        if err[bad] > 1e-9:
-            raise GeometryError(f"tets of cell {bad} have volume {per_cell[bad]:.12g}, the cell {expect[bad]:.12g}")
-        out["volume_error"] = float(err.max())
-        keys: dict[tuple[int, ...], Face] = {}
-        count: dict[tuple[int, ...], int] = {}
-        for c in force.cells:
-            for f in c:
-                k = tuple(sorted(f))
-                keys[k] = f
-                count[k] = count.get(k, 0) + 1
-        boundary = [keys[k] for k, n in count.items() if n == 1]
-        barea = float(face_areas(force.vertices, boundary).sum()) if boundary else 0.0
-        tri = tc.vertices[adj.faces[adj.boundary_faces]]
-        tarea = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
-        if abs(tarea - barea) > 1e-9 * max(barea, 1e-300):
-            raise GeometryError("tet complex is not conforming: a shared face was triangulated differently "
-                                f"from its two sides (boundary area {tarea:.12g} vs {barea:.12g})")
-    return out
+    if force is None:
+        return TetChecks(float(quality[worst]), float(vol.sum()))
+    per_cell = np.bincount(tc.tet_cell, weights=vol, minlength=len(force.cells))
+    expect = cell_volumes(force.vertices, force.cells)
+    err = np.abs(per_cell - expect) / np.maximum(expect, 1e-300)
+    bad = int(np.argmax(err))
+    if err[bad] > 1e-9:
+        raise GeometryError(f"tets of cell {bad} have volume {per_cell[bad]:.12g}, the cell {expect[bad]:.12g}")
+    keys: dict[tuple[int, ...], Face] = {}
+    count: dict[tuple[int, ...], int] = {}
+    for c in force.cells:
+        for f in c:
+            k = tuple(sorted(f))
+            keys[k] = f
+            count[k] = count.get(k, 0) + 1
+    boundary = [keys[k] for k, n in count.items() if n == 1]
+    barea = float(face_areas(force.vertices, boundary).sum()) if boundary else 0.0
+    tri = tc.vertices[adj.faces[adj.boundary_faces]]
+    tarea = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    if abs(tarea - barea) > 1e-9 * max(barea, 1e-300):
+        raise GeometryError("tet complex is not conforming: a shared face was triangulated differently "
+                            f"from its two sides (boundary area {tarea:.12g} vs {barea:.12g})")
+    return TetChecks(float(quality[worst]), float(vol.sum()), float(err.max()))

@@ -9,9 +9,9 @@ from typing import Sequence
 from sfs import __version__
 from sfs.errors import SfsCamError
 
-from . import cmd_design, cmd_nest, cmd_run, cmd_send, cmd_unfold
+from . import cmd_design, cmd_nest, cmd_queue, cmd_run, cmd_send, cmd_sim, cmd_unfold
 
-COMMANDS = (cmd_run, cmd_design, cmd_unfold, cmd_nest, cmd_send)
+COMMANDS = (cmd_run, cmd_design, cmd_unfold, cmd_nest, cmd_send, cmd_sim, cmd_queue)
 
 
 def build_parser() -> argparse.ArgumentParser:

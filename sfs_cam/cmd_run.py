@@ -12,15 +12,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from sfs.design import design, write_design
-from sfs.examples import example
-from sfs.io import read_force_diagram, write_json
-from sfs.preview import write_preview, write_views
-
 from .argtypes import positive
-from .cmd_design import add_design_options, design_options
-from .cmd_nest import add_nest_options, material_from
-from .cmd_unfold import add_unfold_options, unfold_options
+from .options import (add_design_options, add_nest_options, add_unfold_options, design_options, material_from,
+                      unfold_options)
 from .output import progress_printer, staged_folder
 
 
@@ -53,11 +47,18 @@ def run(args: argparse.Namespace) -> int:
     from cam.parts import parts_from_data
     from cam.profiles import load_machine
     from cam.sheet_files import write_job
-    from drivers.grbl import StreamError, describe_stop
+    from drivers.grbl import describe_stop
     from drivers.worker import run_gcode
-    from sfs.errors import InputError
-    from sfs.fabrication import unfold
-    from sfs.part_files import part_record, write_unfolding
+    from sfs.design import design
+    from sfs.design_files import write_design
+    from sfs.errors import InputError, StreamError
+    from sfs.examples import example
+    from sfs.io import read_force_diagram, write_json
+    from sfs.preview import write_preview, write_views
+    from sfs.unfold import unfold
+    from sfs.unfold.files import part_record, write_unfolding
+
+    from .report import SheetStream, StreamResult, write_run_report
 
     if args.port and not args.yes:
         raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
@@ -99,30 +100,28 @@ def run(args: argparse.Namespace) -> int:
             close()
             raise StreamError(describe_stop(exc, str(out / name)) + "; then stream the later sheets with "
                               "'sfs-cam send'", exc.progress, exc.kind) from None
-        results.append({"sheet": sj.sheet.index + 1, "lines": res.progress.acked, "wall_s": res.seconds,
-                        "estimated_machine_s": sj.seconds, "ok": res.progress.acked == res.progress.total})
+        results.append(SheetStream(sheet=sj.sheet.index + 1, lines=res.progress.acked, wall_s=res.seconds,
+                                   estimated_machine_s=sj.seconds, ok=res.progress.acked == res.progress.total))
     (out / "stream").mkdir(parents=True, exist_ok=True)
-    write_json(out / "stream" / "result.json", {"port": args.port or "built-in simulated laser",
-                                               "time_scale": None if args.port else args.time_scale,
-                                               "sheets": results})
-    from cam.html_report import write_run_report
-
+    write_json(out / "stream" / "result.json",
+               StreamResult(port=args.port or "built-in simulated laser",
+                            time_scale=None if args.port else args.time_scale, sheets=results).to_json())
     write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example or 'bridge'}")
     close()
-    srep = sol.report["surface"]
-    rec = sol.report["reciprocal"]
+    srep = sol.report.surface
+    rec = sol.report.reciprocal
     s = job.summary
-    print(f"design: {d.report['tets']['count']} tets, surface {srep['F']} faces, chi {srep['chi']}, "
-          f"{'2-manifold' if srep['manifold'] else 'NOT manifold'}, max angle {rec['max_angle_deg']:.1e} deg")
-    print(f"unfold: {len(u.patterns)} patterns, {len(u.parts)} parts, overhead {u.report['material_overhead']:.0%}, "
-          f"fold-back deviation {u.report['fold_back_max_deviation_mm']:.1e} mm")
-    print(f"nest: {s['sheets']} sheet(s) of {s['sheet_mm'][0]:g} x {s['sheet_mm'][1]:g} mm, "
-          f"{s['utilisation_overall']:.0%} used, estimated cut time {s['estimated_seconds'] / 60:.0f} min"
-          + (f", {len(s['part_in_part'])} parts nested in cut-outs" if s["part_in_part"] else ""))
-    sent = sum(r["lines"] for r in results)
-    wall = sum(r["wall_s"] for r in results)
+    print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
+          f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
+    print(f"unfold: {len(u.patterns)} patterns, {len(u.parts)} parts, overhead {u.report.material_overhead:.0%}, "
+          f"fold-back deviation {u.report.fold_back_max_deviation_mm:.1e} mm")
+    print(f"nest: {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "
+          f"{s.utilisation_overall:.0%} used, estimated cut time {s.estimated_seconds / 60:.0f} min"
+          + (f", {len(s.part_in_part)} parts nested in cut-outs" if s.part_in_part else ""))
+    sent = sum(r.lines for r in results)
+    wall = sum(r.wall_s for r in results)
     where = args.port or f"the built-in simulated laser at {1 / args.time_scale:g}x speed"
-    print(f"stream: {sent} lines to {where}, all acknowledged: {all(r['ok'] for r in results)}, "
+    print(f"stream: {sent} lines to {where}, all acknowledged: {all(r.ok for r in results)}, "
           f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s")
     print(f"wrote {out}/ (design/, unfold/, nest/, stream/, report.html)")
     return 0

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon, box
 
-from cam.gcode import MAX_LINE, Move, gcode_lines, motion_time, parse_gcode
+from cam.gcode import gcode_lines, motion_time
+from drivers.gcode_lines import Modal, Move, strip, words
+from drivers.gcode_lines import moves as parse_gcode
 from cam.job import make_job
-from cam.nesting import place
+from cam.placement import place
 from cam.prepare import KIND_ORDER
 from cam.profiles import load_machine, load_material
 from cam.sheet_files import SHEET_LAYERS, write_job
@@ -27,7 +29,7 @@ def job():
 
 
 def test_nest_valid(job):
-    sheet_w, sheet_h = job.summary["sheet_mm"]
+    sheet_w, sheet_h = job.summary.sheet_mm
     margin, gap = job.material.sheet.margin, job.material.sheet.gap
     seen = []
     for sj in job.sheets:
@@ -43,7 +45,7 @@ def test_nest_valid(job):
             for j in range(i + 1, len(polys)):
                 assert polys[i].distance(polys[j]) >= gap - 1e-6
     assert sorted(seen) == sorted(job.parts)
-    assert job.summary["sheets"] >= job.summary["sheets_lower_bound"]
+    assert job.summary.sheets >= job.summary.sheets_lower_bound
 
 
 def test_cut_order_precedence_and_travel(job):
@@ -92,10 +94,17 @@ def test_travel_lower_bound_is_a_bound():
 def test_gcode_reparses(job):
     sj = job.sheets[0]
     lines = sj.gcode
-    assert all(len(ln) <= MAX_LINE and ln.isascii() for ln in lines)
-    assert lines[-3:] == ["M5", "G0 X0 Y0", "M2"] and "M4 S0" in lines
+    assert all(len(ln) <= 79 and ln.isascii() for ln in lines)
+    assert lines[-3:] == ["M5 S0", "G0 X0 Y0", "M2"] and "M4 S0" in lines
     moves = parse_gcode(lines)
     assert all(m.power == 0 for m in moves if m.rapid)
+    # the beam is off on every travel even where G0 would fire (a controller with $32=0):
+    # S0 is in force on every G0 line
+    st = Modal()
+    for ln in lines:
+        st = st.apply(words(strip(ln)) or [])
+        if strip(ln).startswith("G0"):
+            assert st.s == 0, ln
     cut = sum(np.hypot(m.end[0] - m.start[0], m.end[1] - m.start[1]) for m in moves if m.power > 0)
     assert cut == pytest.approx(sj.toolpath.cut_length, rel=1e-4)
     bw, bh = job.machine.bed_width, job.machine.bed_height

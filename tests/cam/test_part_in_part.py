@@ -7,13 +7,14 @@ from hypothesis import strategies as st
 from shapely.geometry import Polygon
 
 from cam.job import make_job
-from cam.nesting import Placement, place
-from cam.part_in_part import compose, fill_cutouts
+
+from cam.part_in_part import fill_cutouts
+from cam.placement import Placement, compose, place
 from cam.parts import parts_from_data
 from cam.prepare import prepare_part
 from cam.profiles import load_machine, load_material
 
-from .conftest import star
+from tests.cam.conftest import star
 
 
 def frame(i, w=300.0, h=260.0, t=40.0):
@@ -72,7 +73,7 @@ def test_compose_is_placing_twice(a, x, y, b, u, v):
 def test_job_with_part_in_part(parts, material):
     machine = load_machine(material.machine)
     job = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2)
-    inside = {r["part"]: r["inside"] for r in job.summary["part_in_part"]}
+    inside = {r.part: r.inside for r in job.summary.part_in_part}
     assert len(inside) >= 9
     gap = material.sheet.gap
     [sj] = job.sheets
@@ -91,8 +92,8 @@ def test_job_with_part_in_part(parts, material):
         assert max(k for k, p in enumerate(order) if p == g) < order.index(h)
     assert sj.toolpath.travel <= sj.file_order_travel + 1e-6
     off = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2, part_in_part=False)
-    assert not off.summary["part_in_part"]
-    assert job.summary["sheet_length_in_use_mm"] < off.summary["sheet_length_in_use_mm"]
+    assert not off.summary.part_in_part
+    assert job.summary.sheet_length_in_use_mm < off.summary.sheet_length_in_use_mm
 
 
 def test_with_tabs_a_hosting_cut_out_keeps_its_slug(parts, material):
@@ -100,7 +101,7 @@ def test_with_tabs_a_hosting_cut_out_keeps_its_slug(parts, material):
 
     m = replace(material, tabs=2, tab_width=0.8)
     job = make_job(parts, m, load_machine(m.machine), sheet=(1200.0, 600.0), seconds=1, seed=2)
-    hosts = {r["inside"] for r in job.summary["part_in_part"]}
+    hosts = {r.inside for r in job.summary.part_in_part}
     assert hosts
     for h in hosts:
         [cut] = [c for c in job.parts[h].contours if c.kind == "cutout"]

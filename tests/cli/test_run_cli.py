@@ -4,27 +4,36 @@ import json
 import subprocess
 import sys
 
-from .pipeline_checks import check_pipeline
+import pytest
+
+from tests.cli.pipeline_checks import check_pipeline
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "sfs_cam", "run", *args], capture_output=True, text=True)
 
 
-def test_run_pipeline(tmp_path):
-    out = tmp_path / "bridge"
+@pytest.fixture(scope="module")
+def bridge(tmp_path_factory):
+    """One run of the README's main job, shared by the tests that read its files."""
+    out = tmp_path_factory.mktemp("run") / "bridge"
     r = _run("--example", "bridge", "--time", "2", "-o", str(out))
     assert r.returncode == 0, r.stderr
+    return out, r
+
+
+def test_run_pipeline(bridge, tmp_path):
+    out, r = bridge
     sol, unfold, nest = check_pipeline(out)
-    assert len(unfold["patterns"]) == 4 and len(unfold["parts"]) == 28  # the paper's 4 x 7
-    assert nest["sheets"] <= 2
+    assert len(unfold.patterns) == 4 and len(unfold.parts) == 28  # the paper's 4 x 7
+    assert nest.sheets <= 2
     assert "stream:" in r.stdout
     # any later stage re-runs alone on the files of the one before
     from sfs_cam.cli import main
 
     assert main(["unfold", str(out / "design" / "surface.obj"), "-o", str(tmp_path / "unfold2")]) == 0
     again = json.loads((tmp_path / "unfold2" / "report.json").read_text())
-    assert len(again["parts"]) == len(unfold["parts"])
+    assert len(again["parts"]) == len(unfold.parts)
     assert main(["nest", str(out / "unfold" / "parts.json"), "--sheet", "2000x1000", "--time", "1",
                  "-o", str(tmp_path / "nest2")]) == 0
     assert json.loads((tmp_path / "nest2" / "summary.json").read_text())["parts"] == 28
@@ -43,17 +52,14 @@ def test_run_pipeline_on_a_random_force_diagram(tmp_path):
     r = _run(str(src), "--time", "1", "--size", "560", "--time-scale", "0.0002", "-o", str(out))
     assert r.returncode == 0, r.stderr
     sol, unfold, nest = check_pipeline(out)
-    assert unfold["patterns_requested"] == 4 and len(unfold["patterns"]) >= 4
+    assert unfold.patterns_requested == 4 and len(unfold.patterns) >= 4
     assert json.loads((out / "design" / "report.json").read_text())["force_diagram"]["C"] == 3
 
 
-def test_run_report_is_self_contained(tmp_path):
+def test_run_report_is_self_contained(bridge):
     from html.parser import HTMLParser
 
-    out = tmp_path / "b"
-    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "1",
-                        "-o", str(out)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    out, _ = bridge
     html = (out / "report.html").read_text()
 
     class Collect(HTMLParser):
@@ -79,21 +85,16 @@ def test_run_report_is_self_contained(tmp_path):
     assert "every line acknowledged" in html
 
 
-def test_report_renders_in_headless_chromium(tmp_path):
+def test_report_renders_in_headless_chromium(bridge, tmp_path):
     import os
     import shutil
-
-    import pytest
 
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         if os.environ.get("CI"):
             raise AssertionError("CI must install Debian's chromium (see .ci/run)")
         pytest.skip("chromium is not installed here (apt-get install chromium)")
-    out = tmp_path / "b"
-    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "1",
-                        "-o", str(out)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    out, _ = bridge
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
              "--disable-background-networking", "--disable-component-update", "--disable-sync",
              f"--user-data-dir={tmp_path / 'profile'}"]
@@ -113,12 +114,14 @@ def test_run_interrupted_mid_stream_then_resumed(tmp_path):
     import re
 
     out = tmp_path / "b"
-    url = "sim://?time_scale=0.0002&baud=2000000&status_mask=3&rx_size=1024&alarm_after=3000"
-    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "bridge", "--time", "1",
-                        "--port", url, "--yes", "-o", str(out)], capture_output=True, text=True)
+    url = "sim://?time_scale=0.0002&baud=2000000&status_mask=3&rx_size=1024&alarm_after=300"
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "lattice:1x1x1", "--size", "500",
+                        "--patterns", "1", "--parts", "2", "--time", "1", "--port", url, "--yes", "-o", str(out)],
+                       capture_output=True, text=True)
     assert r.returncode == 1 and "ALARM:1" in r.stderr
     line = int(re.search(r"--resume-line (\d+)", r.stderr).group(1))
-    assert line > 0
+    gcode = (out / "nest" / "sheet-01.gcode").read_text().splitlines()
+    assert gcode[line - 1].startswith("; contour")  # the file's own line: the contour's marker
     r2 = subprocess.run([sys.executable, "-m", "sfs_cam", "send", str(out / "nest" / "sheet-01.gcode"),
                          "--port", "sim://?time_scale=0.0002&baud=2000000&rx_size=1024", "--yes",
                          "--resume-line", str(line)], capture_output=True, text=True)

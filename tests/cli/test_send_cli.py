@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from tests.drivers.test_stream import FAST, job
+from tests.drivers.jobs import FAST, job
 
 
 def run(*args, **kw):

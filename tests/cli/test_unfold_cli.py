@@ -6,7 +6,7 @@ import sys
 
 from sfs.io import write_obj
 
-from tests.sfs.test_fabrication import saddle
+from tests.surfaces import saddle
 
 
 def run(*args):

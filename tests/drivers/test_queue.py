@@ -11,7 +11,7 @@ import pytest
 from drivers.jobqueue import JobQueue, QueueError
 from drivers.worker import run_queue
 
-from .test_stream import FAST, job
+from tests.drivers.jobs import FAST, job
 
 
 def gcode(n=20):

@@ -32,8 +32,8 @@ def test_exact_reciprocal(name, method, weights):
     assert len(form.edges) == len(adj.interior_faces)
     assert len(form.ext_nodes) == len(adj.boundary_faces)
     chk = form_checks(form, cx)
-    assert chk["max_angle_deg"] <= 1e-6
-    assert chk["equilibrium"] <= 1e-9
+    assert chk.max_angle_deg <= 1e-6
+    assert chk.equilibrium <= 1e-9
     assert form.margin > 0
     assert np.all(form.signed_length > 0)
     tri = cx.vertices[form.edge_faces]
@@ -52,7 +52,7 @@ def test_patch_size_shrinks_patches():
         form, _ = reciprocal(cx, patch=patch)
         s = form.signed_length
         ratios.append(s[inside].mean() / s[~inside].mean())
-        assert form_checks(form, cx)["max_angle_deg"] <= 1e-6
+        assert form_checks(form, cx).max_angle_deg <= 1e-6
     assert ratios[1] < 0.6 * ratios[0]
 
 
@@ -61,8 +61,8 @@ def test_lattices_are_exact_and_one_signed(nx, ny, nz):
     cx = labyrinths(tetrahedralise(ex.lattice(nx, ny, nz))).complex
     form, _ = reciprocal(cx)
     chk = form_checks(form, cx)
-    assert chk["max_angle_deg"] <= 1e-6 and chk["equilibrium"] <= 1e-9
-    assert chk["negative_members"] == 0
+    assert chk.max_angle_deg <= 1e-6 and chk.equilibrium <= 1e-9
+    assert chk.negative_members == 0
 
 
 def test_size_sets_the_form_diagonal():

@@ -24,11 +24,11 @@ def test_catmull_clark_counts_and_chi():
     c, op = catmull_clark(s, 1)
     r1 = surface_report(c)
     nsum = int(s.face_sizes.sum())
-    assert r1["F"] == nsum
-    assert r1["E"] == 2 * r0["E"] + nsum
-    assert r1["V"] == r0["V"] + r0["E"] + r0["F"]
-    assert r1["chi"] == r0["chi"] and r1["manifold"]
-    assert op.shape == (r1["V"], len(s.vertices))
+    assert r1.F == nsum
+    assert r1.E == 2 * r0.E + nsum
+    assert r1.V == r0.V + r0.E + r0.F
+    assert r1.chi == r0.chi and r1.manifold
+    assert op.shape == (r1.V, len(s.vertices))
     assert np.allclose(op.sum(axis=1), 1.0)  # affine combinations
 
 
@@ -37,7 +37,7 @@ def test_catmull_clark_keeps_saddles():
     c, _ = catmull_clark(s, 1)
     # old interior vertices (the first V rows) keep a negative angle defect
     rep = surface_report(Surface(c.vertices, c.face_vertices, c.face_offsets, c.face_source, 0))
-    assert rep["chi"] == surface_report(s)["chi"]
+    assert rep.chi == surface_report(s).chi
     fv, fo = c.face_vertices, c.face_offsets
     from sfs.surface import face_corners
     face, nxt, prv = face_corners(fo)
@@ -60,13 +60,13 @@ def test_catmull_clark_textbook_cube():
     Q = np.mean([[0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]], axis=0)
     R = np.mean([[0.5, 0, 0], [0, 0.5, 0], [0, 0, 0.5]], axis=0)
     assert np.allclose(c.vertices[0], (Q + 2 * R) / 3)
-    assert surface_report(c)["chi"] == 2
+    assert surface_report(c).chi == 2
 
 
 def test_three_levels_on_a_sphere():
     _, _, s = _surface("cube")
     c, _ = catmull_clark(s, 3)
-    assert surface_report(c)["chi"] == surface_report(s)["chi"]
+    assert surface_report(c).chi == surface_report(s).chi
 
 
 @pytest.mark.parametrize("n,m", [(1, 2), (2, 2), (3, 2)])
@@ -80,14 +80,14 @@ def test_anticlastic_subdivision(n, m):
     check_tet_complex(sub, f)
     form, _ = reciprocal(sub)
     chk = form_checks(form, sub)
-    assert chk["max_angle_deg"] <= 1e-6 and chk["equilibrium"] <= 1e-9
+    assert chk.max_angle_deg <= 1e-6 and chk.equilibrium <= 1e-9
     r = surface_report(shellular_surface(sub, cols, form))
-    assert r["chi"] == surface_report(s)["chi"] and r["manifold"]
-    assert r["max_planarity"] <= 1e-9
+    assert r.chi == surface_report(s).chi and r.manifold
+    assert r.max_planarity <= 1e-9
 
 
 def test_anticlastic_subdivision_periodic_chi():
     pc = ex.periodic_lattice(4)
     lab = labyrinths(pc, 1)
     sub, cols = anticlastic_subdivision(pc, lab.colours, 2, 3)
-    assert surface_report(shellular_surface(sub, cols))["chi"] == -128
+    assert surface_report(shellular_surface(sub, cols)).chi == -128

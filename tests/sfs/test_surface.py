@@ -26,11 +26,11 @@ def test_periodic_lattice_topology(method, split, expect):
             continue
         seen = True
         r = surface_report(shellular_surface(pc, lab.colours))
-        assert (n_lab, r["chi"], r["genus"], r["face_sizes"]) == expect
-        assert r["chi"] == 64 - n_lab  # χ = V₀ − L
-        assert r["manifold"] and r["orientable"] and r["boundary_edges"] == 0
-        assert r["interior_vertex_degrees"] == {4: len(pc.tets)}
-        assert r["odd_interior_faces"] == 0
+        assert (n_lab, r.chi, r.genus, r.face_sizes) == expect
+        assert r.chi == 64 - n_lab  # χ = V₀ − L
+        assert r.manifold and r.orientable and r.boundary_edges == 0
+        assert r.interior_vertex_degrees == {4: len(pc.tets)}
+        assert r.odd_interior_faces == 0
     assert seen
 
 
@@ -42,13 +42,13 @@ def test_open_surfaces_are_planar_manifolds(name, method):
     form, _ = reciprocal(lab.complex)
     surf = shellular_surface(lab.complex, lab.colours, form)
     r = surface_report(surf)
-    assert r["manifold"] and r["orientable"]
-    assert r["odd_interior_faces"] == 0
-    assert r["max_planarity"] <= 1e-9
-    assert set(r["interior_vertex_degrees"]) == {4}
-    assert r["anticlastic_vertices"] == r["interior_vertices"]  # saddles everywhere
-    assert r["gauss_bonnet_error"] <= 1e-8
-    assert r["genus"] == (2 * r["components"] - r["chi"] - r["boundary_loops"]) / 2
+    assert r.manifold and r.orientable
+    assert r.odd_interior_faces == 0
+    assert r.max_planarity <= 1e-9
+    assert set(r.interior_vertex_degrees) == {4}
+    assert r.anticlastic_vertices == r.interior_vertices  # saddles everywhere
+    assert r.gauss_bonnet_error <= 1e-8
+    assert r.genus == (2 * r.components - r.chi - r.boundary_loops) / 2
 
 
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=10), st.integers(0, 2))
@@ -57,13 +57,13 @@ def test_random_resolved_complexes_give_manifolds(seed, cells, split):
     lab = labyrinths(tetrahedralise(f), split)
     form, _ = reciprocal(lab.complex)  # the boundary faces need the external edges
     r = surface_report(shellular_surface(lab.complex, lab.colours, form))
-    assert r["manifold"] and r["orientable"]
-    assert r["odd_interior_faces"] == 0
-    assert set(r["interior_vertex_degrees"]) == {4}
+    assert r.manifold and r.orientable
+    assert r.odd_interior_faces == 0
+    assert set(r.interior_vertex_degrees) == {4}
 
 
 def test_gauss_bonnet_closed():
     pc = ex.periodic_lattice(4)
     lab = labyrinths(pc, 1)
     r = surface_report(shellular_surface(pc, lab.colours))
-    assert r["chi"] == -128
+    assert r.chi == -128

@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 
-from .errors import TopologyError
+from ..errors import TopologyError
 from .polymesh import PolyTopology
 
 __all__ = ["partition_faces", "disk_cut"]

@@ -28,19 +28,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from .errors import GeometryError
+from ..errors import GeometryError, NeedsCut
+from ..surface import Surface, face_corners
 from .polymesh import PolyTopology
-from .surface import Surface, face_corners
 
-__all__ = ["PatternLayout", "NeedsCut", "flatten_pattern", "rot"]
-
-
-class NeedsCut(GeometryError):
-    """The layout failed around these vertices; cutting toward them may fix it."""
-
-    def __init__(self, message: str, vertices: list[int]):
-        super().__init__(message)
-        self.vertices = vertices
+__all__ = ["PatternLayout", "flatten_pattern", "rot"]
 
 
 def rot(phi: np.ndarray) -> np.ndarray:

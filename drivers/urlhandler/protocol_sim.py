@@ -15,7 +15,9 @@ from dataclasses import fields
 import serial
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
-from .sim import GrblSim, SimConfig
+from ..sim import GrblSim, SimConfig
+
+__all__ = ["Serial", "config_from_url"]
 
 _ALIASES = {"rx": "rx_size"}
 
@@ -102,8 +104,7 @@ class Serial(SerialBase):
 
     def reset_input_buffer(self) -> None:
         if self.sim is not None:
-            with self.sim._lock:
-                self.sim._out.clear()
+            self.sim.discard_output()
 
     def reset_output_buffer(self) -> None:
         pass
@@ -123,11 +124,3 @@ class Serial(SerialBase):
     @property
     def cd(self) -> bool:
         return True
-
-
-def _register() -> None:
-    if "drivers" not in serial.protocol_handler_packages:
-        serial.protocol_handler_packages.append("drivers")
-
-
-_register()

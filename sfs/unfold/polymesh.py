@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .surface import Surface, face_corners
+from ..errors import InputError
+from ..complex import unique_edges
+from ..surface import Surface, face_corners
 
 __all__ = ["PolyTopology", "poly_topology", "check_fabricable"]
 
@@ -51,22 +52,20 @@ def poly_topology(s: Surface) -> PolyTopology:
     fv, fo = s.face_vertices, s.face_offsets
     face, nxt, _ = face_corners(fo)
     u, v = fv, fv[nxt]
-    n = len(s.vertices)
-    key = np.minimum(u, v) * n + np.maximum(u, v)
-    uniq, inv = np.unique(key, return_inverse=True)
-    edges = np.stack([uniq // n, uniq % n], axis=1)
-    count = np.bincount(inv, minlength=len(uniq))
+    edges, inv = unique_edges(u, v)
+    count = np.bincount(inv, minlength=len(edges))
     if count.max(initial=0) > 2:
         bad = int(np.argmax(count))
         raise InputError(f"non-manifold edge {edges[bad].tolist()} is on {count[bad]} faces",
                          obj=f"faces {sorted(set(face[inv == bad].tolist()))}")
     order = np.argsort(inv, kind="stable")
-    starts = np.searchsorted(inv[order], np.arange(len(uniq)))
-    ef = np.full((len(uniq), 2), -1, dtype=np.int64)
+    starts = np.searchsorted(inv[order], np.arange(len(edges)))
+    ef = np.full((len(edges), 2), -1, dtype=np.int64)
     ef[:, 0] = face[order[starts]]
     two = count == 2
     ef[two, 1] = face[order[starts[two] + 1]]
     p = s.vertices
+    # Newell's area vector summed over ragged faces (sfs.force's works on padded cells)
     cross = np.cross(p[u], p[v])
     vec = np.zeros((s.n_faces, 3))
     np.add.at(vec, face, 0.5 * cross)

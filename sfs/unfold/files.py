@@ -13,8 +13,9 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from .fabrication import Part, Unfolding
-from .io import atomic_write, write_json
+from ..io import atomic_write, write_json
+from .parts import Part
+from .unfolding import Unfolding
 
 __all__ = ["LAYERS", "part_record", "write_parts_json", "write_part_dxf", "write_part_svg", "write_overview",
            "write_assembly", "write_unfolding"]
@@ -167,4 +168,4 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float) -> None:
         write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)
     write_overview(out / "overview.png", u)
     write_assembly(out / "assembly.json", u)
-    write_json(out / "report.json", u.report)
+    write_json(out / "report.json", u.report.to_json())

@@ -6,22 +6,15 @@ from shapely.ops import unary_union
 
 from sfs import examples as ex
 from sfs.errors import InputError
-from sfs.fabrication import UnfoldOptions, etm_holes, unfold
+from sfs.unfold import UnfoldOptions, unfold
+from sfs.unfold.parts import etm_holes
 from sfs.labyrinth import labyrinths
 from sfs.reciprocal import reciprocal
 from sfs.surface import Surface, shellular_surface
 from sfs.tets import tetrahedralise
-from sfs.tuck import _convex
+from sfs.unfold.tuck import _convex
 
-
-def saddle(n=12, size=600.0, k=0.0015, holes=()):
-    """z = k (x² − y²) on a grid: a translational surface, so every quad is planar."""
-    xs = np.linspace(-size / 2, size / 2, n + 1)
-    X, Y = np.meshgrid(xs, xs, indexing="ij")
-    V = np.stack([X.ravel(), Y.ravel(), (k * (X ** 2 - Y ** 2)).ravel()], 1)
-    faces = [[i * (n + 1) + j, (i + 1) * (n + 1) + j, (i + 1) * (n + 1) + j + 1, i * (n + 1) + j + 1]
-             for i in range(n) for j in range(n) if (i, j) not in set(holes)]
-    return Surface(V, np.concatenate(faces), np.arange(0, 4 * len(faces) + 1, 4), np.full((len(faces), 2), -1), 0)
+from tests.surfaces import saddle
 
 
 def sfs_surface(scale=400.0):
@@ -40,10 +33,10 @@ def test_counts_and_limits(hp):
     s, u = hp
     assert len(u.patterns) == 4 and len(u.parts) == 28
     assert sorted(np.concatenate([p.faces for p in u.parts]).tolist()) == list(range(s.n_faces))
-    for rp in u.report["patterns"]:
-        assert rp["fits"]
-    assert u.report["hole_problems"] == []
-    assert u.report["material_overhead"] > 0
+    for rp in u.report.patterns:
+        assert rp.fits
+    assert u.report.hole_problems == []
+    assert u.report.material_overhead > 0
 
 
 def test_faces_congruent_and_positive(hp):
@@ -73,7 +66,7 @@ def test_etms_are_isosceles_trapezoids(hp):
         assert np.allclose(np.linalg.norm(Vg - Uf, axis=1), np.linalg.norm(Vf - Ug, axis=1))
         axis = (Vf + Vg) / 2 - (Uf + Ug) / 2
         assert np.abs(np.einsum("ij,ij->i", axis, bu)).max() < 1e-7 * np.abs(axis).max() * np.abs(bu).max()
-        assert lay.widths.min() >= u.report["tuck_width_mm"] - 1e-7
+        assert lay.widths.min() >= u.report.tuck_width_mm - 1e-7
 
 
 def test_angle_closure_and_convex_vtms(hp):
@@ -113,14 +106,14 @@ def test_screws_mirrored_and_seams_matched(hp):
 
 def test_fold_back(hp):
     _, u = hp
-    assert u.report["fold_back_max_deviation_mm"] < 1e-6
+    assert u.report.fold_back_max_deviation_mm < 1e-6
 
 
 def test_saddle_with_holes():
     s = saddle(10, 500.0, holes=[(3, 3), (6, 6), (6, 2)])
     u = unfold(s, UnfoldOptions(patterns=4, parts=5))
     assert sorted(np.concatenate([p.faces for p in u.parts]).tolist()) == list(range(s.n_faces))
-    assert u.report["fold_back_max_deviation_mm"] < 1e-6
+    assert u.report.fold_back_max_deviation_mm < 1e-6
     for lay in u.patterns:
         for w, (a, b) in lay.vertex_defect.items():
             assert a == pytest.approx(b, abs=1e-9)
@@ -129,7 +122,7 @@ def test_saddle_with_holes():
 def test_design_core_surface_unfolds():
     s = sfs_surface()
     u = unfold(s, UnfoldOptions(patterns=4, parts=3, max_size=(3000, 3000)))
-    assert u.report["fold_back_max_deviation_mm"] < 1e-6
+    assert u.report.fold_back_max_deviation_mm < 1e-6
     for p in u.parts:
         assert p.polygon.is_valid
 

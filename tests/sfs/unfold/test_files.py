@@ -7,10 +7,10 @@ import ezdxf
 import numpy as np
 import pytest
 
-from sfs.fabrication import UnfoldOptions, unfold
-from sfs.part_files import LAYERS, write_part_dxf, write_part_svg, write_parts_json
+from sfs.unfold import UnfoldOptions, unfold
+from sfs.unfold.files import LAYERS, write_part_dxf, write_part_svg, write_parts_json
 
-from .test_fabrication import saddle
+from tests.surfaces import saddle
 
 
 @pytest.fixture(scope="module")

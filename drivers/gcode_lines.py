@@ -1,0 +1,269 @@
+"""G-code lines as GRBL reads them: the project's one reader (and number writer) of lines.
+
+GRBL (``protocol.c``) ends a line at ``\\n`` or ``\\r``, drops every byte up to and
+including the space (whitespace and control characters) and ``/``, skips ``( … )`` and
+everything after ``;``, and upper-cases the rest; a line longer than its buffer after that
+is ``error:11``. A job file is read more strictly than GRBL reads the wire, because a
+file that two readers could split differently must not run at all: lines end at ``\\n``
+only (a ``\\r`` before it is dropped) and any other control character is refused.
+
+The modal state (:class:`Modal`) follows a program line by line; :func:`moves` turns a
+program into straight moves with the laser power each one fires at.
+"""
+
+from __future__ import annotations
+
+import bisect
+import re
+from dataclasses import dataclass, replace
+
+from sfs.errors import InputError
+
+__all__ = ["GRBL_LINE", "GRBL_LETTERS", "Modal", "Move", "Program", "split_program", "strip", "words",
+           "contour_marker", "bad_character", "fmt", "moves", "modal_at", "read_program"]
+
+#: characters GRBL 1.1 takes in a line after stripping (LINE_BUFFER_SIZE 80, minus the end)
+GRBL_LINE = 79
+
+_WORD = re.compile(r"([A-Z])([-+]?(?:\d+\.?\d*|\.\d+))")
+_MARKER = re.compile(r";\s*contour\s+(\d+)\b")
+
+
+def split_program(text: str) -> list[str]:
+    """The lines of a job file: split at ``\\n`` only, one trailing ``\\r`` dropped (CRLF)."""
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
+
+
+def bad_character(raw: str) -> str | None:
+    """Why GRBL could read ``raw`` differently from a file reader, or None.
+
+    Non-ASCII bytes are real-time commands to GRBL; control characters other than a tab
+    end a line for one reader and not for another (``\\r``, ``\\x0b``, ``\\x0c``, ``\\x1c``…).
+    """
+    for c in raw:
+        if ord(c) > 0x7E:
+            return f"non-ASCII or DEL character {c!r} (GRBL takes bytes above 0x7F as real-time commands)"
+        if ord(c) < 32 and c != "\t":
+            return f"control character {c!r} (a line must end at its newline and nowhere else)"
+    return None
+
+
+def strip(raw: str) -> str:
+    """What GRBL keeps of a line: no whitespace, control characters, ``/`` or comments,
+    upper case."""
+    out = []
+    paren = False
+    for c in raw:
+        if paren:
+            paren = c != ")"
+        elif c == ";":
+            break
+        elif c == "(":
+            paren = True
+        elif c <= " " or c == "/":
+            continue
+        else:
+            out.append(c.upper())
+    return "".join(out)
+
+
+def words(line: str) -> list[tuple[str, float]] | None:
+    """Letter-value words of a stripped line, or None if it is not only words."""
+    found = _WORD.findall(line)
+    if "".join(a + b for a, b in found) != line:
+        return None
+    return [(a, float(b)) for a, b in found]
+
+
+def contour_marker(raw: str) -> int | None:
+    """The contour number of a ``; contour N kind part`` comment line, else None."""
+    if not raw.lstrip().startswith(";"):
+        return None
+    m = _MARKER.search(raw)
+    return int(m.group(1)) if m else None
+
+
+def fmt(v: float) -> str:
+    """A coordinate or feed for G-code: at most 3 decimals, no trailing zeros, no ``-0``."""
+    s = f"{v:.3f}".rstrip("0").rstrip(".")
+    return "0" if s in ("-0", "") else s
+
+
+@dataclass(frozen=True)
+class Modal:
+    """GRBL's modal state as far as a laser job uses it, and the position (mm or inch, as
+    ``units`` says)."""
+
+    units: int = 21  # G20 | G21
+    absolute: bool = True  # G90 | G91
+    motion: int = 0  # G0 | G1 | G2 | G3
+    laser: int = 5  # M3 | M4 | M5
+    coolant: int = 9  # M7 | M8 | M9
+    feed: float = 0.0
+    s: float = 0.0
+    x: float = 0.0
+    y: float = 0.0
+
+    def apply(self, ws: list[tuple[str, float]]) -> Modal:
+        """The state after one line of words."""
+        st = self
+        x, y = st.x, st.y
+        for letter, v in ws:
+            if letter == "G":
+                if v in (0, 1, 2, 3):
+                    st = replace(st, motion=int(v))
+                elif v in (20, 21):
+                    st = replace(st, units=int(v))
+                elif v in (90, 91):
+                    st = replace(st, absolute=v == 90)
+            elif letter == "M":
+                if v in (3, 4, 5):
+                    st = replace(st, laser=int(v))
+                elif v in (7, 8, 9):
+                    st = replace(st, coolant=int(v))
+            elif letter == "F":
+                st = replace(st, feed=v)
+            elif letter == "S":
+                st = replace(st, s=v)
+            elif letter == "X":
+                x = v if st.absolute else x + v
+            elif letter == "Y":
+                y = v if st.absolute else y + v
+        return replace(st, x=x, y=y)
+
+    def preamble(self) -> list[str]:
+        """Lines that bring a freshly reset controller to this state: units and distance
+        mode, the laser mode with the beam off, air, a travel to the position with the
+        beam off, then the motion mode, feed and power in force (no motion)."""
+        out = [f"G{self.units}G90", f"M{self.laser}S0", f"M{self.coolant}", f"G0X{fmt(self.x)}Y{fmt(self.y)}S0"]
+        out.append(f"G{min(self.motion, 1)}" + (f"F{fmt(self.feed)}" if self.feed > 0 else ""))
+        if not self.absolute:
+            out.append("G91")
+        out.append(f"S{fmt(self.s)}")
+        return out
+
+
+@dataclass(frozen=True)
+class Move:
+    """One straight move: rapid (G0) or feed (G1) with the power it fires at (0: off).
+
+    start, end : (x, y) mm; feed : mm/min; power : S value
+    """
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    rapid: bool
+    feed: float
+    power: float
+
+
+def moves(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Move]:
+    """The straight moves of a program (raw or stripped lines)."""
+    st = Modal(x=start[0], y=start[1])
+    out: list[Move] = []
+    for raw in lines:
+        ws = words(strip(raw))
+        if not ws:
+            continue
+        nxt = st.apply(ws)
+        if (nxt.x, nxt.y) != (st.x, st.y):
+            rapid = nxt.motion == 0
+            fires = not rapid and nxt.laser in (3, 4)
+            out.append(Move((st.x, st.y), (nxt.x, nxt.y), rapid, nxt.feed, nxt.s if fires else 0.0))
+        st = nxt
+    return out
+
+
+def modal_at(lines: list[str], upto: int) -> Modal:
+    """The modal state in force before ``lines[upto]``."""
+    st = Modal()
+    for raw in lines[:upto]:
+        ws = words(strip(raw))
+        if ws:
+            st = st.apply(ws)
+    return st
+
+
+#: the letters GRBL 1.1 accepts in a block (any other is error:20)
+GRBL_LETTERS = frozenset("FGIJKLMNPRSTXYZ")
+
+
+@dataclass(frozen=True)
+class Program:
+    """A job file read for streaming: what goes on the wire and where it came from.
+
+    commands : stripped lines, as GRBL keeps them (they are sent as they are)
+    file_line : 1-based line in the file of each command
+    contour : the contour marker in force at each command (None before the first)
+    marker_line : contour → 1-based file line of its ``; contour N`` comment
+    """
+
+    commands: tuple[str, ...]
+    file_line: tuple[int, ...]
+    contour: tuple[int | None, ...]
+    marker_line: dict[int, int]
+
+    def __len__(self) -> int:
+        return len(self.commands)
+
+    def index_at_line(self, line: int) -> int:
+        """The first command at or after file line ``line`` (1-based)."""
+        return bisect.bisect_left(self.file_line, line)
+
+    def resume_line(self, index: int) -> int:
+        """The file line to resume from so that command ``index`` is redone: the marker line
+        of its contour (the whole contour is cut again), else its own line."""
+        if index >= len(self.commands):
+            return (self.file_line[-1] + 1) if self.file_line else 1
+        c = self.contour[index]
+        return self.marker_line[c] if c is not None else self.file_line[index]
+
+
+def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int = 128,
+                 source: str = "job") -> Program:
+    """Read and check a job's lines (from :func:`split_program`) before anything is sent.
+
+    Refused, naming the file line: characters GRBL would read differently (see
+    :func:`bad_character`), real-time characters in a command, ``$`` system and setting
+    commands (the operator's, never a job's: ``$RST=*`` in a job resets the machine),
+    commands longer than ``line_length`` after stripping or than the receive buffer, and
+    anything that is not G-code words GRBL accepts.
+    """
+    commands: list[str] = []
+    where: list[int] = []
+    contour: list[int | None] = []
+    marker_line: dict[int, int] = {}
+    current: int | None = None
+    for n, raw in enumerate(lines, 1):
+        obj = f"line {n}"
+        why = bad_character(raw)
+        if why:
+            raise InputError(why, source=source, obj=obj)
+        c = contour_marker(raw)
+        if c is not None:
+            current = c
+            marker_line.setdefault(c, n)
+        s = strip(raw)
+        if not s:
+            continue
+        if s.startswith("$"):
+            raise InputError(f"{s[:20]!r} is a system or setting command: those are the operator's "
+                             "(send them at the console), never part of a job", source=source, obj=obj)
+        if any(ch in s for ch in "?!~"):
+            raise InputError(f"real-time character inside {s[:40]!r}", source=source, obj=obj)
+        if len(s) > line_length:
+            raise InputError(f"{len(s)} characters after stripping spaces and comments; the controller takes at "
+                             f"most {line_length}", source=source, obj=obj)
+        if len(s) + 1 > rx_buffer:
+            raise InputError(f"{len(s) + 1} bytes never fit the controller's {rx_buffer}-byte receive buffer",
+                             source=source, obj=obj)
+        ws = words(s)
+        if ws is None or any(letter not in GRBL_LETTERS for letter, _ in ws):
+            raise InputError(f"not a command GRBL knows: {raw.strip()[:40]!r}", source=source, obj=obj)
+        commands.append(s)
+        where.append(n)
+        contour.append(current)
+    return Program(tuple(commands), tuple(where), tuple(contour), marker_line)

@@ -1,0 +1,202 @@
+"""Laying a region of faces flat, cutting where it cannot lie flat in one piece.
+
+A vertex whose fan of faces cannot close is slit to the boundary; a region that fails
+only at boundary vertices is halved (balanced, compact); a region too large for the size
+limit is halved too. Every piece must lie flat without overlap (checked exactly).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from ..errors import GeometryError, NeedsCut
+from ..surface import Surface, face_corners
+from .parts import UnfoldOptions
+from .patterns import disk_cut, partition_faces
+from .polymesh import PolyTopology
+from .tuck import PatternLayout, flatten_pattern
+
+__all__ = ["LaidOut", "layout_with_cuts", "fit"]
+
+#: a flattened piece: its layout, tucked edge ids, slit edge ids, cutting rounds it took
+LaidOut = tuple[PatternLayout, np.ndarray, np.ndarray, int]
+
+
+def _pattern_boundary_distance(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked: np.ndarray
+                               ) -> tuple[dict[int, int], dict[int, list[tuple[int, int]]]]:
+    """BFS distance of every vertex of a pattern to its boundary over tucked edges."""
+    nv = len(s.vertices)
+    face, _, _ = face_corners(s.face_offsets)
+    fv = s.face_vertices
+    in_pat = np.zeros(len(topo.areas), dtype=bool)
+    in_pat[faces] = True
+    tk = np.zeros(len(topo.edges), dtype=bool)
+    tk[tucked] = True
+    corners_at = np.bincount(fv, minlength=nv)
+    pat = np.bincount(fv, weights=in_pat[face], minlength=nv)
+    side = np.bincount(fv, weights=tk[topo.corner_edge] & in_pat[face], minlength=nv)
+    bnd = np.zeros(nv, dtype=bool)
+    bnd[topo.edges[topo.edge_faces[:, 1] < 0].ravel()] = True
+    interior = (pat == corners_at) & (side == corners_at) & ~bnd
+    adj: dict[int, list[tuple[int, int]]] = {}
+    for e in tucked.tolist():
+        a, b = topo.edges[e].tolist()
+        adj.setdefault(a, []).append((b, e))
+        adj.setdefault(b, []).append((a, e))
+    dist = {int(v): 0 for v in np.unique(fv[in_pat[face]]) if not interior[v]}
+    q = deque(dist)
+    while q:
+        a = q.popleft()
+        for b, _ in adj.get(a, []):
+            if b not in dist:
+                dist[b] = dist[a] + 1
+                q.append(b)
+    return dist, adj
+
+
+def _components(topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray) -> list[np.ndarray]:
+    """Faces of a region grouped by connection through tucked edges."""
+    where = {int(f): i for i, f in enumerate(faces.tolist())}
+    parent = list(range(len(faces)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for e in tucked.tolist():
+        a, b = (where[int(x)] for x in topo.edge_faces[e])
+        parent[find(a)] = find(b)
+    roots = np.array([find(i) for i in range(len(faces))])
+    return [faces[roots == r] for r in np.unique(roots)]
+
+
+def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions,
+                      tucked: np.ndarray | None = None, slits: np.ndarray | None = None
+                      ) -> list[LaidOut]:
+    """Flatten one region, cutting where it cannot lie flat, until every piece lies flat
+    without overlap. A vertex whose fan of faces cannot close is slit to the boundary; a
+    boundary vertex whose fan spans too much gets one of its tucks cut. Cuts that split
+    the region give separate patterns."""
+    if tucked is None or slits is None:
+        tucked, slits = disk_cut(topo, faces)
+    rounds = 0
+    while True:
+        try:
+            layout = flatten_pattern(s, topo, faces, tucked, opts.min_width)
+            bad = _overlapping_vertices(s, topo, layout)
+            if not bad:
+                if len(faces) > 1 and not _layout_fits(s, layout, opts):
+                    return _halves(s, topo, faces, tucked, opts)
+                return [(layout, tucked, slits, rounds)]
+            raise NeedsCut("the flattened pattern overlaps itself", bad)
+        except NeedsCut as exc:
+            rounds += 1
+            if rounds > opts.max_cut_rounds or not exc.vertices:
+                raise GeometryError(f"{exc} (faces {faces[:12].tolist()}{' ...' if len(faces) > 12 else ''})") from None
+            dist, _ = _pattern_boundary_distance(topo, s, faces, tucked)
+            if len(faces) > 1 and not any(dist.get(int(w), 0) > 0 for w in exc.vertices):
+                # only boundary vertices fail: the region is too curved to lie flat in one
+                # piece, so halve it (balanced, compact) rather than peel faces off
+                return _halves(s, topo, faces, tucked, opts)
+            cut = _cuts_for(topo, s, faces, tucked, exc.vertices)
+            if not cut:
+                raise GeometryError(f"{exc}; no tucked edge left to cut (faces {faces[:12].tolist()})") from None
+            keep = ~np.isin(tucked, list(cut))
+            slits = np.union1d(slits, tucked[~keep])
+            tucked = tucked[keep]
+            pieces = _components(topo, faces, tucked)
+            if len(pieces) > 1:
+                out = []
+                for piece in pieces:
+                    inside = np.isin(topo.edge_faces[tucked], piece).all(axis=1)
+                    out += layout_with_cuts(s, topo, piece, opts, tucked[inside],
+                                             slits[np.isin(topo.edge_faces[slits], piece).any(axis=1)])
+                return out
+
+
+def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, opts: UnfoldOptions
+            ) -> list[LaidOut]:
+    """Split a region into two balanced, compact halves along its tucked edges and lay out each."""
+    allowed = np.zeros(len(topo.edges), dtype=bool)
+    allowed[tucked] = True
+    halves = partition_faces(topo, 2, faces=faces, allowed_edges=allowed)
+    out = []
+    for h in range(2):
+        out += layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts)
+    return out
+
+
+def _layout_fits(s: Surface, layout: PatternLayout, opts: UnfoldOptions) -> bool:
+    """Whether the laid-out faces and tucks, with room for seam flanges, fit ``max_size``."""
+    polys = [Polygon(layout.face_polygon(s, f)) for f in layout.faces.tolist()]
+    polys += [Polygon(q) for q in layout.etm]
+    return fit(unary_union(polys).buffer(opts.min_width / 2), opts.max_size)[2]
+
+
+def _cuts_for(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked: np.ndarray, vertices: list[int]) -> set[int]:
+    """Edges to cut so the given vertices stop failing: a path to the boundary from each
+    interior one; one tuck (preferably toward an interior vertex) at each boundary one."""
+    dist, adj = _pattern_boundary_distance(topo, s, faces, tucked)
+    cut: set[int] = set()
+    inner = [w for w in vertices if dist.get(int(w), 0) > 0]
+    for w in inner or vertices:  # slits from interior vertices first: they keep the pattern whole
+        cur = int(w)
+        if cur not in adj:
+            continue
+        if dist.get(cur, 0) > 0:
+            while dist.get(cur, 0) > 0:  # walk down to the boundary, cutting as we go
+                nxt_v, e = min(adj[cur], key=lambda be: dist.get(be[0], 1 << 30))
+                cut.add(e)
+                cur = nxt_v
+        else:
+            options = [be for be in adj[cur] if be[1] not in cut]
+            if options:
+                # a tuck toward an interior vertex only slits; toward the boundary it splits
+                _, e = max(options, key=lambda be: (dist.get(be[0], 0), -be[1]))
+                cut.add(e)
+    return cut
+
+
+def _overlapping_vertices(s: Surface, topo: PolyTopology, layout: PatternLayout) -> list[int]:
+    """Vertices of faces/ETMs that overlap (a little slack for shared boundaries)."""
+    polys, owners = [], []
+    for f in layout.faces.tolist():
+        polys.append(Polygon(layout.face_polygon(s, f)))
+        owners.append(("f", f))
+    for k, q in enumerate(layout.etm):
+        polys.append(Polygon(q))
+        owners.append(("e", k))
+    total = sum(p.area for p in polys)
+    union = unary_union(polys).area
+    if total - union <= 1e-7 * total:
+        return []
+    tree = shapely.STRtree(polys)
+    left, right = tree.query(polys, predicate="overlaps")
+    verts: set[int] = set()
+    fo, fv = s.face_offsets, s.face_vertices
+    for i, j in zip(left.tolist(), right.tolist()):
+        if i >= j or polys[i].intersection(polys[j]).area <= 1e-9 * max(polys[i].area, polys[j].area):
+            continue
+        for kind, ref in (owners[i], owners[j]):
+            if kind == "f":
+                verts.update(fv[fo[ref]:fo[ref + 1]].tolist())
+            else:
+                verts.update(layout.tuck_uv[ref].tolist())
+    return sorted(verts)
+
+
+def fit(poly: Polygon, limit: tuple[float, float]) -> tuple[float, float, bool]:
+    """(long side, short side, fits) of ``poly``'s minimum rotated rectangle against ``limit``."""
+    rect = poly.minimum_rotated_rectangle
+    xy = np.asarray(rect.exterior.coords)[:4]
+    a, b = np.linalg.norm(xy[1] - xy[0]), np.linalg.norm(xy[2] - xy[1])
+    w, h = max(a, b), min(a, b)  # the smallest-area box: a good proxy for the best fit
+    lw, lh = max(limit), min(limit)
+    return float(w), float(h), bool(w <= lw + 1e-9 and h <= lh + 1e-9)

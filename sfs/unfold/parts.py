@@ -1,0 +1,266 @@
+"""Parts: flattened patterns split along face edges into flat, bolted pieces.
+
+Every part gets its outline, VTM cut-outs, valley/mountain fold lines, screw holes and
+labels. A tuck split by a seam leaves a flange on each side; edges between patterns and
+along slits get a flange on both sides. Holes of the two flanges of a seam, and the two
+holes of an ETM, are mirror images, so they meet when the seam is folded and bolted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Point, Polygon
+from shapely.ops import unary_union
+
+from ..errors import GeometryError
+from ..record import Record
+from ..surface import Surface, face_corners
+from .polymesh import PolyTopology
+from .tuck import PatternLayout
+
+__all__ = ["M3_CLEARANCE", "UnfoldOptions", "Fold", "Label", "Part", "PartReport", "default_tuck_width",
+           "build_parts", "etm_holes"]
+
+M3_CLEARANCE = 3.4  # mm, ISO 273 medium
+
+
+def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE) -> float:
+    """Smallest tuck that holds an M3 pair: each half holds a hole with a margin of
+    max(2 thicknesses, 1 mm) to the crease and to the leg."""
+    margin = max(2.0 * thickness, 1.0)
+    return 4.0 * (hole / 2 + margin)
+
+
+@dataclass(frozen=True)
+class UnfoldOptions:
+    """Options of the unfold step (see ``sfs-cam unfold --help``); lengths in mm."""
+
+    patterns: int = 4
+    parts: int = 7
+    max_size: tuple[float, float] = (760.0, 700.0)
+    thickness: float = 0.5
+    tuck_width: float | None = None  # default: default_tuck_width(thickness)
+    hole: float = M3_CLEARANCE
+    max_cut_rounds: int = 200
+
+    @property
+    def min_width(self) -> float:
+        return self.tuck_width if self.tuck_width is not None else default_tuck_width(self.thickness, self.hole)
+
+    @property
+    def margin(self) -> float:
+        return max(2.0 * self.thickness, 1.0)
+
+
+@dataclass(frozen=True)
+class Fold:
+    """A crease: kind "valley" | "mountain"; points (k, 2) float."""
+
+    kind: str
+    points: np.ndarray
+
+
+@dataclass(frozen=True)
+class Label:
+    """Engraved text centred at ``at`` (2,) float, ``height`` mm."""
+
+    text: str
+    at: np.ndarray
+    height: float
+
+
+@dataclass(frozen=True)
+class Part:
+    """One flat part, in millimetres, in its pattern's frame.
+
+    outline : (k, 2) float — counter-clockwise ring; cutouts : clockwise rings (VTM holes)
+    folds, screws (s, 2) float, labels, faces : (f,) int — surface face ids it holds
+    neighbours : part id → number of seam edges shared with it
+    """
+
+    id: str
+    pattern: int
+    outline: np.ndarray
+    cutouts: tuple[np.ndarray, ...]
+    folds: tuple[Fold, ...]
+    screws: np.ndarray
+    labels: tuple[Label, ...]
+    faces: np.ndarray
+    neighbours: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def polygon(self) -> Polygon:
+        return Polygon(self.outline, [c for c in self.cutouts])
+
+
+@dataclass(frozen=True)
+class PartReport(Record):
+    id: str
+    pattern: int
+    faces: int
+    size_mm: list[float]
+    screws: int
+    cutouts: int
+    neighbours: dict[str, int]
+
+
+def etm_holes(quad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The screw-hole pair of an ETM (U_f, V_f, V_g, U_g): at the middle of the edge,
+    halfway between the valley crease and each leg — mirror images across the valley."""
+    U_f, V_f, V_g, U_g = quad
+    Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+    mid = (Um + Vm) / 2
+    leg_f, leg_g = (U_f + V_f) / 2, (U_g + V_g) / 2
+    return (mid + leg_f) / 2, (mid + leg_g) / 2
+
+
+def _flange(a: np.ndarray, b: np.ndarray, width: float) -> np.ndarray:
+    """A chamfered strip of ``width`` on the right of a → b (outside a CCW face)."""
+    d = b - a
+    L = float(np.linalg.norm(d))
+    dh = d / L
+    r = np.array([dh[1], -dh[0]])
+    c = min(width, 0.45 * L)
+    return np.array([a, b, b + width * r - c * dh, a + width * r + c * dh])
+
+
+def _inward(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = (b - a) / np.linalg.norm(b - a)
+    return np.array([-d[1], d[0]])  # left of a → b: inside a counter-clockwise face
+
+
+@dataclass
+class _Pieces:
+    """What one part collects before it is merged: polygons, creases, holes, seam labels."""
+
+    polygons: list[Polygon] = field(default_factory=list)
+    folds: list[Fold] = field(default_factory=list)
+    screws: list[np.ndarray] = field(default_factory=list)
+    labels: list[Label] = field(default_factory=list)
+    neighbours: dict[str, int] = field(default_factory=dict)
+
+    def meet(self, other: str) -> None:
+        self.neighbours[other] = self.neighbours.get(other, 0) + 1
+
+
+def _flat_corners(s: Surface, layouts: list[PatternLayout]) -> tuple[np.ndarray, np.ndarray]:
+    """(Σ k, 2) every corner where its pattern put it; (f,) the pattern of every face."""
+    face, _, _ = face_corners(s.face_offsets)
+    flat = np.zeros((len(s.face_vertices), 2))
+    pattern_of_face = np.full(s.n_faces, -1)
+    for k, lay in enumerate(layouts):
+        pattern_of_face[lay.faces] = k
+        rows = np.flatnonzero(np.isin(face, lay.faces))
+        flat[rows] = lay.flat[rows]
+    return flat, pattern_of_face
+
+
+def _add_tucks(pieces: list[_Pieces], layouts: list[PatternLayout], part_of: np.ndarray, names: list[str],
+               text_h: float) -> None:
+    """ETMs inside a part whole (valley between two mountains, a hole pair); an ETM cut by
+    a seam as two flanges along its valley, one hole each."""
+    for lay in layouts:
+        for k in range(len(lay.tucks)):
+            f, g = lay.tuck_faces[k]
+            pf, pg = part_of[f], part_of[g]
+            U_f, V_f, V_g, U_g = lay.etm[k]
+            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+            hole_f, hole_g = etm_holes(lay.etm[k])
+            if pf == pg:
+                pp = pieces[pf]
+                pp.polygons.append(Polygon([U_f, V_f, V_g, U_g]))
+                pp.folds += [Fold("valley", np.array([Um, Vm])), Fold("mountain", np.array([U_f, V_f])),
+                             Fold("mountain", np.array([U_g, V_g]))]
+                pp.screws += [hole_f, hole_g]
+                continue
+            a, b = pieces[pf], pieces[pg]
+            a.polygons.append(Polygon([U_f, V_f, Vm, Um]))
+            b.polygons.append(Polygon([Um, Vm, V_g, U_g]))
+            a.folds.append(Fold("mountain", np.array([U_f, V_f])))
+            b.folds.append(Fold("mountain", np.array([U_g, V_g])))
+            a.screws.append(hole_f)
+            b.screws.append(hole_g)
+            a.meet(names[pg])
+            b.meet(names[pf])
+            a.labels.append(Label(names[pg], (U_f + V_f) / 2 + _inward(U_f, V_f) * text_h, text_h))
+            b.labels.append(Label(names[pf], (U_g + V_g) / 2 + _inward(V_g, U_g) * text_h, text_h))
+
+
+def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, flat: np.ndarray,
+                      tucked_edge: np.ndarray, part_of: np.ndarray, names: list[str], width: float,
+                      text_h: float) -> None:
+    """Edges between faces that are not tucked (slits and pattern seams): a flange on both
+    sides, its hole a quarter tuck out from the fold at the edge's midpoint, so the two
+    flanges' holes meet when folded back to back."""
+    _, nxt, _ = face_corners(s.face_offsets)
+    fo = s.face_offsets
+    ef = topo.edge_faces
+    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
+        for side in (0, 1):
+            f, other = int(ef[e, side]), int(ef[e, 1 - side])
+            c = next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
+            a, b = flat[c], flat[nxt[c]]
+            pp = pieces[part_of[f]]
+            pp.polygons.append(Polygon(_flange(a, b, width)))
+            pp.folds.append(Fold("mountain", np.array([a, b])))
+            d = (b - a) / np.linalg.norm(b - a)
+            r = np.array([d[1], -d[0]])
+            pp.screws.append((a + b) / 2 + r * (width / 2))
+            pp.meet(names[part_of[other]])
+            pp.labels.append(Label(names[part_of[other]], (a + b) / 2 - r * text_h, text_h))
+
+
+def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
+                names: list[str], opts: UnfoldOptions) -> tuple[list[Part], list[str]]:
+    """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part.
+
+    returns : (parts, one line per screw hole too close to an edge or a crease)
+    """
+    fo = s.face_offsets
+    pieces = [_Pieces() for _ in names]
+    flat, pattern_of_face = _flat_corners(s, layouts)
+    for f in range(s.n_faces):
+        pieces[part_of[f]].polygons.append(Polygon(flat[fo[f]:fo[f + 1]]))
+    tucked_edge = np.zeros(len(topo.edges), dtype=bool)
+    for lay in layouts:
+        tucked_edge[lay.tucks] = True
+    text_h = max(3.0, min(6.0, opts.min_width / 2))
+    _add_tucks(pieces, layouts, part_of, names, text_h)
+    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, opts.min_width / 2, text_h)
+    parts: list[Part] = []
+    problems: list[str] = []
+    for p, pp in enumerate(pieces):
+        geom = unary_union(pp.polygons)
+        if geom.geom_type != "Polygon":
+            raise GeometryError(f"part {names[p]} came out in {len(getattr(geom, 'geoms', []))} pieces")
+        geom = shapely.geometry.polygon.orient(geom, 1.0)
+        faces_p = np.flatnonzero(part_of == p)
+        big = faces_p[np.argmax(topo.areas[faces_p])]
+        centre = np.asarray(Polygon(flat[fo[big]:fo[big + 1]]).representative_point().coords[0])
+        holes = np.array(pp.screws) if pp.screws else np.zeros((0, 2))
+        problems += [f"{names[p]}: {msg}" for msg in _hole_problems(geom, holes, pp.folds, opts)]
+        parts.append(Part(
+            id=names[p], pattern=int(pattern_of_face[faces_p[0]]) + 1,
+            outline=np.asarray(geom.exterior.coords)[:-1],
+            cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
+            folds=tuple(pp.folds), screws=holes, labels=(Label(names[p], centre, text_h), *pp.labels),
+            faces=faces_p, neighbours=pp.neighbours))
+    return parts, problems
+
+
+def _hole_problems(geom: Polygon, holes: np.ndarray, folds: list[Fold], opts: UnfoldOptions) -> list[str]:
+    """Holes that are not inside the material with their margin, or too close to a crease."""
+    clear = opts.hole / 2 + opts.margin * 0.999
+    lines = shapely.linestrings([f.points for f in folds]) if folds else None
+    out = []
+    for h in holes:
+        pt = Point(h)
+        if not geom.contains(pt) or geom.exterior.distance(pt) < clear or any(
+                ring.distance(pt) < clear for ring in geom.interiors):
+            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to an edge")
+        elif lines is not None and float(shapely.distance(lines, pt).min()) < clear:
+            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to a crease")
+    return out

@@ -1,0 +1,190 @@
+"""From a planar-faced surface to flat, bolted parts (the paper's tuck-folding route).
+
+``unfold`` cuts the surface into disk patterns of balanced area, flattens each with
+tucking molecules (:mod:`sfs.unfold.tuck`, cutting where it must: :mod:`.layout`), checks
+the size limit, and splits every pattern into parts along face edges (:mod:`.parts`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from ..errors import GeometryError, InputError
+from ..record import Record
+from ..surface import Surface
+from .layout import LaidOut, fit, layout_with_cuts
+from .parts import Part, PartReport, UnfoldOptions, build_parts
+from .patterns import partition_faces
+from .polymesh import PolyTopology, check_fabricable, poly_topology
+from .tuck import PatternLayout
+
+__all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold", "fold_back_deviation"]
+
+
+@dataclass(frozen=True)
+class PatternReport(Record):
+    pattern: int
+    faces: int
+    tucks: int
+    slits: int
+    cut_rounds: int
+    interior_vertices: int
+    size_mm: list[float]
+    fits: bool
+    face_area_mm2: float
+    max_turn_deg: float
+    closure_residual: float
+    width_range_mm: list[float] | None
+
+
+@dataclass(frozen=True)
+class UnfoldReport(Record):
+    faces: int
+    patterns: list[PatternReport]
+    parts: list[PartReport]
+    tuck_width_mm: float
+    hole_mm: float
+    material_overhead: float
+    sheet_area_mm2: float
+    face_area_mm2: float
+    fold_back_max_deviation_mm: float
+    closure_residual_max: float
+    patterns_requested: int
+    parts_requested: int
+    max_size_mm: list[float]
+    hole_problems: list[str]
+
+
+@dataclass(frozen=True)
+class Unfolding:
+    surface: Surface
+    patterns: tuple[PatternLayout, ...]
+    parts: tuple[Part, ...]
+    report: UnfoldReport
+
+
+def _check_surface(s: Surface, opts: UnfoldOptions, source: str | None) -> PolyTopology:
+    """The surface's topology, or one clear error for what cannot be unfolded."""
+    if opts.patterns < 1 or opts.parts < 1:
+        raise InputError("patterns and parts must be at least 1")
+    try:
+        topo = poly_topology(s)
+    except InputError as exc:
+        raise InputError(exc.reason, source=source, obj=exc.obj) from None
+    check_fabricable(s, topo, source=source)
+    for f in range(s.n_faces):
+        loc = topo.local[s.face_offsets[f]:s.face_offsets[f + 1]]
+        w, h, ok = fit(Polygon(loc).buffer(opts.min_width / 2), opts.max_size)
+        if not ok:
+            raise InputError(f"face needs {w:.0f} x {h:.0f} mm with its tucks, more than the "
+                             f"{opts.max_size[0]:g} x {opts.max_size[1]:g} mm limit", source=source, obj=f"face {f}")
+    edge_len = np.linalg.norm(s.vertices[topo.edges[:, 1]] - s.vertices[topo.edges[:, 0]], axis=1)
+    if np.median(edge_len) < opts.min_width:
+        raise InputError(f"the median edge is {np.median(edge_len):.3g} long but tucks are {opts.min_width:.3g} mm "
+                         "wide: is the surface in millimetres? (scale it)", source=source)
+    return topo
+
+
+def _split_into_parts(topo: PolyTopology, s: Surface, pieces: list[LaidOut], parts: int
+                      ) -> tuple[np.ndarray, list[str]]:
+    """(f,) part index of every face and the part names ``P<pattern>-<part>``."""
+    part_of = np.full(s.n_faces, -1)
+    names: list[str] = []
+    for k, (layout, tucked, _, _) in enumerate(pieces):
+        allowed = np.zeros(len(topo.edges), dtype=bool)
+        allowed[tucked] = True
+        sub = partition_faces(topo, min(parts, len(layout.faces)), faces=layout.faces, allowed_edges=allowed)
+        for j in range(sub.max() + 1):
+            part_of[sub == j] = len(names)
+            names.append(f"P{k + 1}-{j + 1}")
+    return part_of, names
+
+
+def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopology,
+                    opts: UnfoldOptions) -> PatternReport:
+    layout, _, slits, rounds = piece
+    w, h, ok = fit(unary_union([p.polygon for p in parts if p.pattern == k + 1]), opts.max_size)
+    if not ok:
+        raise GeometryError(
+            f"pattern {k + 1} needs {w:.0f} x {h:.0f} mm, more than the {opts.max_size[0]:g} x "
+            f"{opts.max_size[1]:g} mm limit (faces {layout.faces[:12].tolist()} ...); use more --patterns")
+    return PatternReport(
+        pattern=k + 1, faces=int(len(layout.faces)), tucks=int(len(layout.tucks)), slits=int(len(slits)),
+        cut_rounds=rounds, interior_vertices=len(layout.vtms), size_mm=[round(w, 1), round(h, 1)], fits=ok,
+        face_area_mm2=float(topo.areas[layout.faces].sum()),
+        max_turn_deg=float(np.degrees(np.abs(layout.theta)).max(initial=0.0)),
+        closure_residual=float(max((abs(a - b) for a, b in layout.vertex_defect.values()), default=0.0)),
+        width_range_mm=[float(layout.widths.min()), float(layout.widths.max())] if len(layout.tucks) else None)
+
+
+def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None = None,
+           progress: Callable[[str], None] | None = None) -> Unfolding:
+    """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
+    topo = _check_surface(s, opts, source)
+    if progress:
+        progress("patterns")
+    labels = partition_faces(topo, opts.patterns)
+    pieces: list[LaidOut] = []
+    for k in range(opts.patterns):
+        if progress:
+            progress(f"flatten pattern {k + 1}")
+        pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts)
+    if progress:
+        progress("parts")
+    part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
+    layouts = [piece[0] for piece in pieces]
+    parts, hole_problems = build_parts(s, topo, layouts, part_of, names, opts)
+    patterns = [_pattern_report(k, piece, parts, topo, opts) for k, piece in enumerate(pieces)]
+    face_area = float(topo.areas.sum())
+    part_area = float(sum(p.polygon.area for p in parts))
+    report = UnfoldReport(
+        faces=int(s.n_faces), patterns=patterns,
+        parts=[PartReport(p.id, p.pattern, int(len(p.faces)), [round(v, 1) for v in fit(p.polygon, opts.max_size)[:2]],
+                          int(len(p.screws)), len(p.cutouts), p.neighbours) for p in parts],
+        tuck_width_mm=opts.min_width, hole_mm=opts.hole,
+        material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
+        fold_back_max_deviation_mm=fold_back_deviation(s, topo, layouts),
+        closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
+        patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
+        hole_problems=hole_problems[:100])
+    return Unfolding(s, tuple(layouts), tuple(parts), report)
+
+
+def fold_back_deviation(s: Surface, topo: PolyTopology, layouts: list[PatternLayout]) -> float:
+    """Fold the flat layout back: largest distance of a face vertex from its 3D position
+    after the best rigid motion (det +1) per face, and of an ETM's folded halves from each
+    other (both halves must land in the plane through their edge)."""
+    fo, fv = s.face_offsets, s.face_vertices
+    worst = 0.0
+    for lay in layouts:
+        for f in lay.faces.tolist():
+            P = np.column_stack([lay.flat[fo[f]:fo[f + 1]], np.zeros(fo[f + 1] - fo[f])])
+            Q = s.vertices[fv[fo[f]:fo[f + 1]]]
+            Pc, Qc = P - P.mean(axis=0), Q - Q.mean(axis=0)
+            U, _, Vt = np.linalg.svd(Pc.T @ Qc)
+            dfix = np.sign(np.linalg.det(Vt.T @ U.T))
+            Rm = Vt.T @ np.diag([1.0, 1.0, dfix]) @ U.T
+            # planar point sets leave the third axis free: Rm is the proper rotation (det +1);
+            # a mirrored layout shows as the flat normal landing on the back of the face
+            normal_flat = Rm @ np.array([0.0, 0.0, 1.0])
+            if np.dot(normal_flat, topo.normals[f]) < 0:
+                worst = max(worst, float(np.linalg.norm(Qc, axis=1).max()))
+            worst = max(worst, float(np.linalg.norm(Pc @ Rm.T - Qc, axis=1).max()))
+        # ETM halves: folded about the axis, the two legs coincide (mirror images)
+        q = lay.etm
+        Um, Vm = (q[:, 0] + q[:, 3]) / 2, (q[:, 1] + q[:, 2]) / 2
+        ax = (Vm - Um) / np.linalg.norm(Vm - Um, axis=1)[:, None]
+
+        def mirror(p: np.ndarray) -> np.ndarray:
+            rel = p - Um
+            along = np.einsum("ij,ij->i", rel, ax)[:, None] * ax
+            return Um + 2 * along - rel
+
+        worst = max(worst, float(np.linalg.norm(mirror(q[:, 0]) - q[:, 3], axis=1).max(initial=0.0)),
+                    float(np.linalg.norm(mirror(q[:, 1]) - q[:, 2], axis=1).max(initial=0.0)))
+    return worst

@@ -1,0 +1,90 @@
+"""``sfs-cam queue``: the job queue on the shop PC."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from sfs.errors import InputError
+
+from .jobfile import job_machine, needs_of, read_job
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    q = sub.add_parser("queue", help="the job queue on the shop PC",
+                       description="Jobs are kept (with a copy of their G-code) in a SQLite database in the user data "
+                                   "folder ($SFS_CAM_DATA overrides). One worker per port.")
+    q.add_argument("action", choices=("add", "list", "show", "run", "pause", "resume", "cancel", "retry"))
+    q.add_argument("target", nargs="?", help="a .gcode file (add) or a job id")
+    q.add_argument("--port", metavar="URL", help="port of the job (add) or of the worker (run)")
+    q.add_argument("--machine", default="", help="machine profile name (add)")
+    q.add_argument("--profile", default="", help="material profile name (add)")
+    q.add_argument("--once", action="store_true", help="run: stop after one job")
+    q.add_argument("--db", metavar="FILE", help="queue database (default: the user data folder)")
+    q.set_defaults(run=run_queue_cmd)
+
+
+def run_queue_cmd(args: argparse.Namespace) -> int:
+    from drivers.jobqueue import JobQueue
+    from drivers.worker import run_queue
+
+    q = JobQueue(args.db)
+    try:
+        if args.action == "add":
+            if not args.target or not args.port:
+                raise InputError("queue add needs a .gcode file and --port")
+            path = Path(args.target)
+            machine = job_machine(path, args.machine or None)
+            lines, program = read_job(path, machine)
+            jid = q.add("\n".join(lines) + "\n", path.name, args.port, machine.name if machine else "",
+                        args.profile, lines=len(program))
+            print(f"job {jid} queued: {path.name} ({len(program)} commands) for {args.port}"
+                  + (f" on {machine.name}" if machine else " (no machine profile: controller settings unchecked)"))
+        elif args.action == "list":
+            _recover(q)
+            for r in q.list():
+                print(f"{r.id:>4} {r.state:<12} {r.acked:>6}/{r.lines:<6} {r.port:<24} {r.name}")
+        elif args.action == "show":
+            _recover(q)
+            r = q.get(_job(args))
+            for k, v in vars(r).items():
+                print(f"{k:<15} {v}")
+            for t, kind, detail in q.events(r.id):
+                print(f"  {time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(t))} {kind:<12} {detail}")
+        elif args.action == "run":
+            if not args.port:
+                raise InputError("queue run needs --port")
+            n = run_queue(q, args.port, once=args.once, on_event=print, needs_for=_needs_for)
+            print(f"{n} job(s) run on {args.port}")
+        else:
+            _recover(q)
+            getattr(q, args.action)(_job(args))
+            print(f"job {_job(args)}: {q.get(_job(args)).state}")
+    finally:
+        q.close()
+    return 0
+
+
+def _recover(q: object) -> None:
+    """A job left ``running`` by a worker that is gone is shown, and resumed, as interrupted."""
+    for jid in q.recover():  # type: ignore[attr-defined]
+        print(f"job {jid} was left running by a worker that stopped: marked interrupted")
+
+
+def _needs_for(machine: str, gcode_lines: list[str]) -> object:
+    """What a queued job asks of the controller, from the machine profile it was queued for."""
+    from cam.profiles import load_machine
+    from drivers.gcode_lines import read_program
+
+    if not machine:
+        return None
+    m = load_machine(machine)
+    return needs_of(read_program(gcode_lines, m.line_length, m.rx_buffer), m)
+
+
+def _job(args: argparse.Namespace) -> int:
+    try:
+        return int(args.target)
+    except (TypeError, ValueError):
+        raise InputError(f"queue {args.action} needs a job id") from None

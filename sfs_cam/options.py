@@ -1,0 +1,164 @@
+"""Option groups shared by the stage commands and ``sfs-cam run``, and their conversion
+into the library's option values. Defined once here; every command imports them from here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from typing import TYPE_CHECKING
+
+from cam.profiles import MaterialProfile, load_material
+from sfs.errors import InputError
+from sfs.tets import APEX_RULES, METHODS
+from sfs.unfold.parts import UnfoldOptions, default_tuck_width
+
+if TYPE_CHECKING:
+    from sfs.design import DesignOptions
+
+from . import argtypes
+
+__all__ = ["labyrinth_choice", "add_design_options", "design_options", "add_unfold_options", "unfold_options",
+           "add_nest_options", "material_from"]
+
+Group = argparse.ArgumentParser | argparse._ArgumentGroup
+
+
+def _split(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    try:
+        vals = [int(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected N or NxM, got {text!r}") from None
+    if len(vals) == 1:
+        vals = vals * 2
+    if len(vals) != 2 or min(vals) < 1:
+        raise argparse.ArgumentTypeError(f"expected N or NxM with N, M >= 1, got {text!r}")
+    return vals[0], vals[1]
+
+
+def labyrinth_choice(text: str) -> tuple[int, ...]:
+    if text == "all":
+        return (0, 1, 2)
+    if text in ("0", "1", "2"):
+        return (int(text),)
+    raise argparse.ArgumentTypeError("choose 0, 1, 2 or all")
+
+
+def add_design_options(p: Group, size: float | None = None) -> None:
+    """The design options shared by ``design`` and ``run`` (read back by ``design_options``)."""
+    p.add_argument("--seed-tet", type=int, default=0, help="tet the labyrinth march starts from (default 0)")
+    p.add_argument("--tets", choices=METHODS, default="fan",
+                   help="tetrahedralisation: fan from an apex per cell (the paper's), five tets per hexahedron, "
+                        "or barycentric (never singular); default fan")
+    p.add_argument("--apex", default="lowest", metavar="RULE|FILE",
+                   help=f"apex of the fan per cell: a rule ({' or '.join(APEX_RULES)}: lowest vertex index, always "
+                        "conforming, or highest valence) or a JSON file mapping cell index to apex vertex")
+    p.add_argument("--subdivide", type=_split, metavar="N[xM]",
+                   help="anticlastic subdivision: split every A labyrinth edge in N and B edge in M parts, then "
+                        "recompute the exact reciprocal")
+    p.add_argument("--smooth", type=int, default=1, metavar="K", help="Catmull-Clark levels of the smoothed surface "
+                   "(0 for none; default 1)")
+    p.add_argument("--patch", type=argtypes.unit, default=1.0, metavar="P",
+                   help="patch size in (0, 1]: target length of members inside a force cell relative to members "
+                        "between cells; smaller pulls each anticlastic patch toward its CFS node (default 1)")
+    p.add_argument("--weights", choices=("even", "lp"), default="even",
+                   help="reciprocal weights: even (least squares toward even members, LP fallback) or lp (maximise "
+                        "the smallest member); both are exact (default even)")
+    p.add_argument("--boundary-length", type=argtypes.positive, metavar="L",
+                   help="drawn length of the external force edges closing boundary faces (default: mean member)")
+    p.add_argument("--size", type=argtypes.positive, metavar="D", default=size,
+                   help="bounding-box diagonal of the form diagram" +
+                        (f" in mm (default {size:g})" if size else " (default: the force diagram's)"))
+
+
+def design_options(args: argparse.Namespace, splits: tuple[int, ...]) -> DesignOptions:
+    from sfs.design import DesignOptions  # imports scipy: not needed for --help
+
+    if args.smooth < 0:
+        raise InputError("--smooth must be 0 or more")
+    return DesignOptions(method=args.tets, apex=_apex(args.apex), splits=splits, seed_tet=args.seed_tet,
+                         patch=args.patch, weights=args.weights, subdivide=args.subdivide, smooth=args.smooth,
+                         boundary_length=args.boundary_length, size=args.size)
+
+
+def _apex(text: str) -> str | dict[int, int]:
+    if text in APEX_RULES:
+        return text
+    path = Path(text)
+    if not path.is_file():
+        raise InputError(f"--apex must be {' or '.join(APEX_RULES)} or a JSON file of cell -> vertex", source=text)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return {int(k): int(v) for k, v in data.items()}
+    except (ValueError, AttributeError, TypeError):
+        raise InputError('expected a JSON object {"cell": vertex, ...}', source=text) from None
+
+
+def add_unfold_options(p: Group, material: bool = False) -> None:
+    """The unfold options shared by ``unfold`` and ``run``; with ``material`` the thickness and the
+    hole default to the material profile's."""
+    p.add_argument("--patterns", type=int, default=4, help="number of patterns (default 4, as in the paper)")
+    p.add_argument("--parts", type=int, default=7, help="parts per pattern (default 7, as in the paper)")
+    p.add_argument("--max-size", type=argtypes.size, default=(760.0, 700.0), metavar="WxH",
+                   help="every pattern must fit this rectangle, in mm (default 760x700)")
+    p.add_argument("--thickness", type=argtypes.positive, default=None if material else 0.5,
+                   help="sheet thickness in mm (default " + ("the material's)" if material else "0.5)"))
+    p.add_argument("--tuck-width", type=argtypes.positive, metavar="MM",
+                   help="smallest tuck width in mm (default: room for an M3 pair with margins of two "
+                        f"thicknesses, {default_tuck_width(0.5):.1f} mm at 0.5 mm)")
+    p.add_argument("--hole", type=argtypes.positive, default=None if material else 3.4, metavar="MM",
+                   help="screw clearance hole diameter for previews and the margin checks (default " +
+                        ("the material's)" if material else "3.4, M3)"))
+
+
+def unfold_options(args: argparse.Namespace, thickness: float | None = None,
+                   hole: float | None = None) -> UnfoldOptions:
+    if args.patterns < 1 or args.parts < 1:
+        raise InputError("--patterns and --parts must be at least 1")
+    return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
+                         thickness=args.thickness or thickness or 0.5, tuck_width=args.tuck_width,
+                         hole=args.hole or hole or 3.4)
+
+
+def add_nest_options(p: Group) -> None:
+    """The material, machine and nesting options shared by ``nest`` and ``run``."""
+    p.add_argument("--profile", default="stainless-0.5", help="material profile name or .toml (default stainless-0.5)")
+    p.add_argument("--machine", help="machine profile name or .toml (default: the material's)")
+    p.add_argument("--sheet", type=argtypes.size, metavar="WxH", help="stock sheet in mm (default: the material's)")
+    p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
+    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
+    p.add_argument("--reproducible", action="store_true",
+                   help="count the budget in sparrow evaluations, not seconds: the same seed then gives the same "
+                        "sheets on any machine (a slower machine just takes longer)")
+    p.add_argument("--part-in-part", action=argparse.BooleanOptionalAction, default=None,
+                   help="nest small parts inside the large cut-outs of others (default: the material's, on)")
+    p.add_argument("--lead-in", type=float, metavar="MM",
+                   help="pierce this far off every closed cut, in its scrap (default: the material's, 0 = none)")
+    p.add_argument("--tabs", type=int, metavar="N", help="uncut tabs per outline holding parts in the sheet "
+                   "(default: the material's, 0 = none)")
+    p.add_argument("--tab-width", type=float, metavar="MM", help="tab width (default: the material's)")
+    p.add_argument("--overcut", type=float, metavar="MM", help="cut this far again past the start of every closed "
+                   "cut (default: the material's, 0 = none)")
+
+
+def material_from(args: argparse.Namespace) -> MaterialProfile:
+    """The material profile with the command line's overrides."""
+    m = load_material(args.profile)
+    lead = m.lead_in if args.lead_in is None else args.lead_in
+    tabs = m.tabs if args.tabs is None else args.tabs
+    width = m.tab_width if args.tab_width is None else args.tab_width
+    overcut = m.overcut if args.overcut is None else args.overcut
+    if not 0 <= overcut <= 5:
+        raise InputError(f"--overcut {overcut:g} is out of range [0, 5] mm")
+    if not 0 <= lead <= 20:
+        raise InputError(f"--lead-in {lead:g} is out of range [0, 20] mm")
+    if tabs < 0:
+        raise InputError("--tabs must be 0 or more")
+    if tabs and width <= m.kerf:
+        raise InputError(f"--tab-width {width:g} must be wider than the {m.kerf:g} mm kerf of {m.name}")
+    return replace(m, lead_in=lead, tabs=tabs, tab_width=width, overcut=overcut)

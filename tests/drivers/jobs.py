@@ -1,0 +1,42 @@
+"""Jobs the driver tests stream (a helper module, not tests)."""
+
+import math
+
+from drivers.gcode_lines import moves, read_program
+
+#: a fast simulated laser: motion 5000x faster, a quick wire, Bf: in status reports
+FAST = "time_scale=0.0002&baud=2000000&status_mask=3"
+
+
+def job(n_contours=60, seg=8):
+    """A sheet-like job: squares cut in short segments, perforation with S0 bridges, markers."""
+    out = ["G21 G90", "M4 S0", "M8"]
+    for c in range(n_contours):
+        x0, y0 = (c % 10) * 30.0, (c // 10) * 30.0
+        out.append(f"; contour {c} outline T{c}")
+        out.append(f"G0 X{x0:.3f} Y{y0:.3f} S0")
+        pts = [(x0 + 20 * i / seg, y0) for i in range(1, seg + 1)] + [(x0 + 20, y0 + 20 * i / seg) for i in range(1, seg + 1)]
+        for k, (x, y) in enumerate(pts):
+            out.append(f"G1 X{x:.3f} Y{y:.3f} S{0 if k % 4 == 3 else 800}" + (" F3000" if k == 0 else ""))
+    return out + ["M9", "M5", "G0 X0 Y0"]
+
+
+def cut_length(lines):
+    return sum(math.dist(m.start, m.end) for m in moves(lines) if m.power > 0)
+
+
+def lit_segments(lines):
+    """(rounded start, rounded end) of every segment the job fires → its contour."""
+    prog = read_program(lines)
+    out = {}
+    x = y = 0.0
+    for cmd, c in zip(prog.commands, prog.contour):
+        for m in moves([cmd], (x, y)):
+            if m.power > 0:
+                out[(tuple(round(v, 3) for v in m.start), tuple(round(v, 3) for v in m.end))] = c
+            x, y = m.end
+    return out
+
+
+def seg_key(s):
+    return tuple(round(v, 3) for v in s.start), tuple(round(v, 3) for v in s.end)
