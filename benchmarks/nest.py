@@ -32,8 +32,8 @@ from shapely.geometry import Polygon
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cam.nesting import nest_sheets, place  # noqa: E402
-
+from cam.nesting import nest_sheets  # noqa: E402
+from cam.placement import place  # noqa: E402
 
 #: inner radius of the stars' notches, relative to the tips
 DEPTHS = {"spiky": (0.45, 0.8), "blunt": (0.8, 0.95)}

@@ -18,11 +18,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sfs import examples  # noqa: E402
-from sfs.unfold import UnfoldOptions, unfold  # noqa: E402
 from sfs.labyrinth import labyrinths  # noqa: E402
 from sfs.reciprocal import reciprocal  # noqa: E402
 from sfs.surface import shellular_surface  # noqa: E402
 from sfs.tets import tetrahedralise  # noqa: E402
+from sfs.unfold.options import UnfoldOptions  # noqa: E402
+from sfs.unfold.unfolding import unfold  # noqa: E402
 
 
 def sfs_with_faces(target: int, size_mm: float):

@@ -14,12 +14,11 @@ from sfs.record import Record
 from .gcode import estimate_gcode_time, gcode_lines
 from .nesting import ROTATIONS, NestedSheet, nest_sheets
 from .part_in_part import Inlay, fill_cutouts
-from .placement import compose, place
 from .parts import CamPart
+from .placement import compose, place
 from .prepare import PreparedPart, prepare_part, with_tabs
 from .profiles import MachineProfile, MaterialProfile
-from .toolpath import (Toolpath, file_order, order_cuts, sheet_contours, travel_length, travel_lower_bound,
-                       with_lead_ins)
+from .toolpath import Toolpath, file_order, order_cuts, sheet_contours, travel_length, travel_lower_bound, with_lead_ins
 
 __all__ = ["SheetJob", "Job", "JobSummary", "SheetSummary", "Inlaid", "make_job"]
 

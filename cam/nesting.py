@@ -11,48 +11,21 @@ and the rest goes round again. Every part is placed exactly once by a rigid moti
 from __future__ import annotations
 
 import math
-import os
-import time
-from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import spyrrow
 from shapely import affinity
 from shapely.geometry import Polygon
 
 from sfs.errors import InputError
 
 from .placement import Placement, place
+from .strip import Clock, now, solve, solve_from, use_clock
 
 __all__ = ["NestedSheet", "nest_sheets", "ROTATIONS"]
 
 ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
-#: sparrow's collision-detection threads: the machine's cores, up to four
-WORKERS = max(1, min(4, os.cpu_count() or 1))
-#: a second of budget in a reproducible run: sparrow evaluations (one thread does about
-#: this many a second on the reference machine)
-EVALUATIONS_PER_SECOND = 200_000
-
-
-@dataclass
-class _Clock:
-    """Wall-clock time, or for reproducible runs a virtual clock that advances by exactly the
-    budget each sparrow call is given (the call then stops at an evaluation count, not a time)."""
-
-    reproducible: bool = False
-    virtual: float = 0.0
-
-    def now(self) -> float:
-        return self.virtual if self.reproducible else time.monotonic()
-
-
-_CLOCK: ContextVar[_Clock] = ContextVar("nesting_clock", default=_Clock())
-
-
-def _now() -> float:
-    return _CLOCK.get().now()
 FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
 
 
@@ -74,38 +47,6 @@ def _fits_somewhere(shape: Polygon, w: float, h: float, rotations: list[float] |
     return False
 
 
-def _solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
-           seconds: float, seed: int) -> tuple[float, list[Placement]]:
-    width, placed, _ = _solve_from(ids, shapes, height, gap, rotations, seconds, seed)
-    return width, placed
-
-
-def _solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
-                seconds: float, seed: int, start: "spyrrow.StripPackingSolution | None" = None
-                ) -> tuple[float, list[Placement], "spyrrow.StripPackingSolution"]:
-    """sparrow on ``ids`` in a strip of ``height``; ``start``, a solution of the same items,
-    warm-starts it (the strip then only shrinks from there)."""
-    items = [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
-             for i in ids]
-    inst = spyrrow.StripPackingInstance("sheet", float(height), items)
-    # sparrow's separation is measured on slightly simplified shapes: ask for a hair more so
-    # that the real distance is never below the gap
-    sep = gap * 1.01 + 0.02 if gap > 0 else None
-    clock = _CLOCK.get()
-    if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
-        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
-                                         max_evaluations=max(1000, int(EVALUATIONS_PER_SECOND * seconds)),
-                                         min_items_separation=sep, seed=seed, num_workers=1)
-        clock.virtual += seconds
-    else:
-        # whole seconds, rounded down: sparrow overshoots its limit a little
-        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds)),
-                                         min_items_separation=sep, seed=seed, num_workers=WORKERS)
-    sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
-    return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
-                              for p in sol.placed_items], sol
-
-
 def _fill(placement: list[Placement], candidates: list[str], shapes: dict[str, Polygon], usable: tuple[float, float],
           gap: float, rot: list[float] | None, deadline: float) -> list[Placement]:
     """Placements for as many ``candidates`` (largest first) as fit bottom-left into the room
@@ -120,7 +61,7 @@ def _fill(placement: list[Placement], candidates: list[str], shapes: dict[str, P
     added: list[Placement] = []
     smallest = min((shapes[c].area for c in candidates), default=0.0)
     for cid in sorted(candidates, key=lambda i: -shapes[i].area):
-        if _now() > deadline or free.area < smallest:
+        if now() > deadline or free.area < smallest:
             break
         shp = shapes[cid]
         found = bottom_left_fit(free, shp, rot if rot is not None else FREE_ANGLES,
@@ -134,7 +75,7 @@ def _fill(placement: list[Placement], candidates: list[str], shapes: dict[str, P
 
 
 def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w_use: float, h_use: float,
-               gap: float, rot: list[float] | None, seed: int, deadline: float, seconds: float,
+               gap: float, rot: list[float] | None, seed: int, deadline: float,
                progress: Callable[[str], None] | None, n: int) -> tuple[list[str], list[Placement]] | None:
     """A full sheet from a strip that came out ``width`` long: the largest parts, largest
     first, up to the area the strip's density puts on one sheet, packed again; the smallest
@@ -145,10 +86,10 @@ def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w
     by_size = sorted(remaining, key=lambda i: -shapes[i].area)
     tried: set[tuple[str, ...]] = set()
     later = max(0, math.ceil(width / w_use) - 2)  # full sheets still to come after this one
-    share = (deadline - _now()) / (later + 1.5)  # each gets as much, half a share spare
+    share = (deadline - now()) / (later + 1.5)  # each gets as much, half a share spare
     for attempt, factor in enumerate((1.0, 0.96)):
         budget = max(1.0, share if attempt == 0 else 0.5 * share)
-        if _now() + budget > deadline - later * share:
+        if now() + budget > deadline - later * share:
             return None
         keep, got = [], 0.0
         for i in by_size:
@@ -161,10 +102,11 @@ def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w
         tried.add(key)
         if progress:
             progress(f"sheet {n}: packing {len(keep)} parts, {len(remaining) - len(keep)} left for later sheets")
-        w2, placed = _solve(keep, shapes, h_use, gap, rot, budget, seed + 31 * (attempt + 1))
+        w2, placed = solve(keep, shapes, h_use, gap, rot, budget, seed + 31 * (attempt + 1))
         if w2 <= w_use + 1e-6:
             return keep, placed
     return None
+
 
 def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, usable: tuple[float, float],
                     gap: float, rot: list[float] | None, seed: int, deadline: float,
@@ -200,22 +142,22 @@ def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, 
     carry: list[str] = []
     for k, group in enumerate(bins):
         ids = carry + group
-        budget = max(1.0, (deadline - _now()) / (full - k + 0.6))
+        budget = max(1.0, (deadline - now()) / (full - k + 0.6))
         if progress:
             progress(f"sheet {k + 1} of about {full + 1}: packing {len(ids)} parts")
-        w2, placed, raw = _solve_from(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
+        w2, placed, raw = solve_from(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
         more = 0.5 * budget
-        if w_use + 1e-6 < w2 <= 1.05 * w_use and _now() + more < deadline - (full - k - 1) * budget:
+        if w_use + 1e-6 < w2 <= 1.05 * w_use and now() + more < deadline - (full - k - 1) * budget:
             # nearly there: carry on from this layout rather than start again
             if progress:
                 progress(f"sheet {k + 1} of about {full + 1}: {w2:.0f} mm long, shrinking to {w_use:.0f}")
-            w2, placed, raw = _solve_from(ids, shapes, h_use, gap, rot, more, seed + 17 * (k + 1), start=raw)
+            w2, placed, raw = solve_from(ids, shapes, h_use, gap, rot, more, seed + 17 * (k + 1), start=raw)
         if w2 > w_use + 1e-6:
             placed = [p for p in placed if place(shapes[p.part], p).bounds[2] <= w_use + 1e-6]
             if not placed:
                 return carry + [i for b in bins[k:] for i in b] + last
         extra = _fill(placed, [i for i in ids if i not in {p.part for p in placed}] + last, shapes, usable, gap,
-                      rot, _now() + 1.0)
+                      rot, now() + 1.0)
         placed = placed + extra
         done = {p.part for p in placed}
         add_sheet(placed)
@@ -236,11 +178,11 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
     here as the budget says, longer on a slower machine).
     Raises :class:`InputError` naming a part that fits no sheet.
     """
-    token = _CLOCK.set(_Clock(reproducible=reproducible))
+    token = use_clock(Clock(reproducible=reproducible))
     try:
         return _nest(shapes, sheet, gap, margin, rotations, seconds, seed, progress)
     finally:
-        _CLOCK.reset(token)
+        token.var.reset(token)
 
 
 def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float, rotations: str,
@@ -258,7 +200,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
             raise InputError(f"{maxx - minx:.0f} x {maxy - miny:.0f} mm does not fit a {sheet[0]:g} x {sheet[1]:g} mm "
                              f"sheet inside its {margin:g} mm margin", obj=f"part {pid}")
     remaining = sorted(shapes, key=lambda i: -shapes[i].area)
-    t_end = _now() + seconds
+    t_end = now() + seconds
     deadline = t_end - 0.15 * seconds  # the rest refills earlier sheets from the last one
     sheets: list[NestedSheet] = []
 
@@ -271,15 +213,15 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     if progress:
         progress(f"packing all {len(remaining)} parts in one strip")
     share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
-    first = deadline - _now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: all the time
-    width, placed = _solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
+    first = deadline - now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: all the time
+    width, placed = solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
     if width <= w_use + 1e-6:
         add_sheet(placed)
         return sheets
     remaining = _planned_sheets(remaining, shapes, width, (w_use, h_use), gap, rot, seed, deadline, progress,
                                 add_sheet)
     while remaining:
-        left = max(1.0, deadline - _now())
+        left = max(1.0, deadline - now())
         # the first strip sees every part: give it the lion's share; later strips half of what is left
         per = max(1.0, left * 0.5)
         share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
@@ -289,45 +231,45 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
             per = max(1.0, 0.55 * left)  # likely the last; keep time to leave the smallest out if not
         if progress:
             progress(f"sheet {len(sheets) + 1}: packing {len(remaining)} parts")
-        width, placed = _solve(remaining, shapes, h_use, gap, rot, per, seed + len(sheets))
+        width, placed = solve(remaining, shapes, h_use, gap, rot, per, seed + len(sheets))
         fits = width <= w_use + 1e-6
         probe = None if fits else _one_sheet(remaining, shapes, width, w_use, h_use, gap, rot, seed,
-                                                    deadline, seconds, progress, len(sheets) + 1)
+                                                    deadline, progress, len(sheets) + 1)
         if fits:
             chosen, placement = remaining, placed
         elif probe is not None:
             chosen, placement = probe
             extra = _fill(placement, [i for i in remaining if i not in set(chosen)], shapes, (w_use, h_use),
-                          gap, rot, _now() + 0.05 * seconds)
+                          gap, rot, now() + 0.05 * seconds)
             placement = placement + extra
         else:
             by_id = {p.part: p for p in placed}
             inside = [i for i in remaining if place(shapes[i], by_id[i]).bounds[2] <= w_use + 1e-6]
             if not inside:  # the largest part alone then
                 inside = [remaining[0]]
-                _, placement = _solve(inside, shapes, h_use, gap, rot, 1.0, seed)
+                _, placement = solve(inside, shapes, h_use, gap, rot, 1.0, seed)
             else:
                 placement = [by_id[i] for i in inside]
             chosen = inside
             # the room the straddling parts left, filled bottom-left from the rest
             extra = _fill(placement, [i for i in remaining if i not in set(inside)], shapes, (w_use, h_use),
-                          gap, rot, _now() + 0.1 * seconds)
+                          gap, rot, now() + 0.1 * seconds)
             placement = placement + extra
             chosen = inside + [p.part for p in extra]
             # refill: the largest leftovers that still fit, one at a time
             leftovers = [i for i in remaining if i not in set(chosen)]
             free_area = w_use * h_use - sum(shapes[i].area for i in chosen)
             tries = 0
-            refill_s = max(1.0, min(3.0, (deadline - _now()) / 6))
+            refill_s = max(1.0, min(3.0, (deadline - now()) / 6))
             for cand in leftovers:
-                if _now() + refill_s > deadline - 0.25 * seconds or tries >= 3:
+                if now() + refill_s > deadline - 0.25 * seconds or tries >= 3:
                     break
                 if shapes[cand].area > free_area * 0.8:
                     continue
                 tries += 1
                 if progress:
                     progress(f"sheet {len(sheets) + 1}: refilling with {cand}")
-                w2, p2 = _solve(chosen + [cand], shapes, h_use, gap, rot, refill_s, seed + tries)
+                w2, p2 = solve(chosen + [cand], shapes, h_use, gap, rot, refill_s, seed + tries)
                 if w2 <= w_use + 1e-6:
                     chosen = chosen + [cand]
                     placement = p2
@@ -368,7 +310,7 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
                                      max(place(shapes[p.part], p).bounds[2] for p in rest) + margin)
         else:
             sheets.pop()
-    while len(sheets) > 1 and _now() < t_end - 1.0:
+    while len(sheets) > 1 and now() < t_end - 1.0:
         last = sheets[-1]
         moved_any = False
         for pl in sorted(last.placements, key=lambda p: shapes[p.part].area):
@@ -377,12 +319,12 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
                 ids = [p.part for p in sh.placements] + [pl.part]
                 if sum(shapes[i].area for i in ids) > 0.92 * w_use * h_use:
                     continue
-                budget = min(3.0, t_end - _now() - 0.5)
+                budget = min(3.0, t_end - now() - 0.5)
                 if budget < 1.0:
                     return sheets
                 if progress:
                     progress(f"moving {pl.part} from sheet {len(sheets)} to sheet {k + 1}")
-                width, placed = _solve(ids, shapes, h_use, gap, rot, budget, seed + 101 + k)
+                width, placed = solve(ids, shapes, h_use, gap, rot, budget, seed + 101 + k)
                 if width <= w_use + 1e-6:
                     final = tuple(Placement(p.part, p.rotation, (p.translation[0] + margin, p.translation[1] + margin))
                                   for p in placed)

@@ -1,5 +1,7 @@
 """GRBL 1.1 error and alarm codes with their meanings (from the GRBL 1.1 interface docs)."""
 
+__all__ = ["ERRORS", "ALARMS", "ALARMS_LOSING_POSITION", "error_text", "alarm_text"]
+
 ERRORS = {
     1: "G-code words consist of a letter and a value. Letter was not found.",
     2: "Numeric value format is not valid or missing an expected value.",
@@ -25,7 +27,18 @@ ERRORS = {
     24: "Two G-code commands that both require the use of the XYZ axis words were detected in the block.",
     25: "A G-code word was repeated in the block.",
     26: "A G-code command implicitly or explicitly requires XYZ axis words in the block, but none were detected.",
+    27: "N line number value is not within the valid range of 1 - 9,999,999.",
+    28: "A G-code command was sent, but is missing some required P or L value words in the line.",
+    29: "Grbl supports six work coordinate systems G54-G59. G59.1, G59.2, and G59.3 are not supported.",
+    30: "The G53 G-code command requires either a G0 seek or G1 feed motion mode to be active.",
+    31: "There are unused axis words in the block and G80 motion mode cancel is active.",
+    32: "A G2 or G3 arc was commanded but there are no XYZ axis words in the selected plane to trace the arc.",
     33: "The motion command has an invalid target.",
+    34: "A G2 or G3 arc, traced with the radius definition, had a mathematical error when computing the arc geometry.",
+    35: "A G2 or G3 arc, traced with the offset definition, is missing the IJK offset word in the selected plane.",
+    36: "There are unused, leftover G-code words that aren't used by any command in the block.",
+    37: "The G43.1 dynamic tool length offset command cannot apply an offset to an axis other than its configured axis.",
+    38: "Tool number greater than max supported value.",
 }
 
 ALARMS = {

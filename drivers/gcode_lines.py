@@ -139,7 +139,10 @@ class Modal:
         mode, the laser mode with the beam off, air, a travel to the position with the
         beam off, then the motion mode, feed and power in force (no motion)."""
         out = [f"G{self.units}G90", f"M{self.laser}S0", f"M{self.coolant}", f"G0X{fmt(self.x)}Y{fmt(self.y)}S0"]
-        out.append(f"G{min(self.motion, 1)}" + (f"F{fmt(self.feed)}" if self.feed > 0 else ""))
+        if self.feed > 0:
+            out.append(f"G1F{fmt(self.feed)}")  # a lone G1 without a feed would be error:22
+        if self.motion == 0 or self.feed <= 0:
+            out.append("G0")  # arcs carry their own G2/G3
         if not self.absolute:
             out.append("G91")
         out.append(f"S{fmt(self.s)}")

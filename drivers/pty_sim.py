@@ -22,6 +22,7 @@ class PtySim:
         tty.setraw(self.master)
         self.device = os.ttyname(self.slave)
         self.sim = GrblSim(cfg)
+        self.error: OSError | None = None
         self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._host_to_sim, daemon=True),
                          threading.Thread(target=self._sim_to_host, daemon=True)]
@@ -36,8 +37,9 @@ class PtySim:
             if r:
                 try:
                     data = os.read(self.master, 4096)
-                except OSError:
-                    continue  # no client has the other end open yet
+                except OSError as exc:  # we hold the slave open, so this is a real fault
+                    self._broken(exc)
+                    return
                 if data:
                     try:
                         self.sim.write(data)
@@ -51,7 +53,16 @@ class PtySim:
             except ConnectionError:
                 return
             if data:
-                os.write(self.master, data)
+                try:
+                    os.write(self.master, data)
+                except OSError as exc:
+                    self._broken(exc)
+                    return
+
+    def _broken(self, exc: OSError) -> None:
+        """The pseudo-terminal failed: the device stops answering, and says why in ``error``."""
+        if not self._stop.is_set():
+            self.error = exc
 
     def close(self) -> None:
         self._stop.set()

@@ -21,7 +21,8 @@ from .reciprocal import FormDiagram, form_checks, reciprocal
 from .record import Record
 from .subdivision import anticlastic_subdivision, catmull_clark
 from .surface import Surface, SurfaceReport, shellular_surface, surface_report
-from .tets import TetComplex, check_tet_complex, tetrahedralise
+from .tet_checks import check_tet_complex
+from .tets import TetComplex, tetrahedralise
 
 __all__ = ["DesignOptions", "Solution", "Design", "design", "DesignReport", "SolutionReport", "ForceReport",
            "TetReport", "LabyrinthReport", "ReciprocalReport", "SingularTet"]

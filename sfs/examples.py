@@ -11,7 +11,6 @@ from itertools import permutations
 from typing import Callable
 
 import numpy as np
-from scipy.spatial import Voronoi
 
 from .errors import InputError
 from .force import ForceDiagram, build_force_diagram
@@ -114,6 +113,7 @@ def voronoi(cells: int = 20, seed: int = 0, size: float = 1.0, relax: int = 2) -
     ``relax`` Lloyd steps (seeds moved to their cell centroids) remove most of the tiny
     faces and slivers that raw random seeds produce; 0 keeps the raw seeds.
     """
+
     if cells < 2:
         raise InputError("a Voronoi complex needs at least 2 cells")
     rng = np.random.default_rng(seed)
@@ -134,6 +134,8 @@ def _clipped_voronoi(pts: np.ndarray) -> tuple[np.ndarray, list[list[list[int]]]
             m[:, axis] = 2 * side - m[:, axis]
             mirrors.append(m)
     allp = np.vstack(mirrors)
+    from scipy.spatial import Voronoi  # here: scipy.spatial costs 0.2 s of every command's start
+
     vor = Voronoi(allp)
     faces_of: list[list[list[int]]] = [[] for _ in range(cells)]
     for (p, q), rv in zip(vor.ridge_points, vor.ridge_vertices):

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .errors import InputError
 
@@ -103,6 +102,8 @@ def face_areas(vertices: np.ndarray, faces: Sequence[Face]) -> np.ndarray:
 
 def _merge_vertices(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Merge vertices closer than ``tol``; return (unique vertices, old → new map)."""
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.2 s of every command's start
+
     tree = cKDTree(vertices)
     pairs = tree.query_pairs(tol, output_type="ndarray")
     n = len(vertices)

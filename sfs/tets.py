@@ -26,12 +26,12 @@ from typing import Callable, Literal, Mapping
 
 import numpy as np
 
-from .complex import tet_adjacency, tet_volumes
-from .errors import GeometryError, InputError
-from .force import Cell, ForceDiagram, Face, cell_volumes, face_areas, face_normal_area
-from .record import Record
+from .complex import tet_volumes
+from .errors import InputError
+from .force import Cell, Face, ForceDiagram, face_normal_area
+from .tet_checks import check_tet_complex
 
-__all__ = ["TetComplex", "TetChecks", "tetrahedralise", "check_tet_complex", "orient_tets", "METHODS", "APEX_RULES"]
+__all__ = ["TetComplex", "tetrahedralise", "orient_tets", "METHODS", "APEX_RULES"]
 
 METHODS = ("fan", "five", "barycentric")
 APEX_RULES = ("lowest", "valence")
@@ -345,59 +345,3 @@ def _barycentric(force: ForceDiagram) -> TetComplex:
     kind = np.concatenate([np.zeros(n0, dtype=np.int8), np.array(kinds, dtype=np.int8)])
     arr = orient_tets(allv, np.array(tets, dtype=np.int64))
     return TetComplex(allv, arr, np.array(owner, dtype=np.int64), kind, False, "barycentric")
-
-
-@dataclass(frozen=True)
-class TetChecks(Record):
-    """Measures of a checked tet complex: worst volume / longest edge³, total volume, and
-    the largest relative error of a cell's volume (with a force diagram)."""
-
-    min_tet_quality: float
-    volume: float
-    volume_error: float | None = None
-
-
-def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> TetChecks:
-    """Check a geometric tet complex; return its measures.
-
-    Checks: every tet positive and not degenerate, every triangle on at most two tets,
-    per-cell volumes equal to the cell volumes and boundary triangles covering exactly
-    the force diagram's boundary (so shared faces were triangulated alike on both sides).
-    Raises :class:`GeometryError` naming the cell on failure.
-    """
-    vol = tc.volumes()
-    p = tc.vertices[tc.tets]
-    edges = p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]]
-    longest = np.linalg.norm(edges, axis=2).max(axis=1)
-    quality = vol / np.maximum(longest, 1e-300) ** 3
-    worst = int(np.argmin(quality))
-    if quality[worst] <= 1e-9:
-        raise GeometryError(f"degenerate tet {worst} in cell {tc.tet_cell[worst]} "
-                            f"(volume {vol[worst]:.3g})")
-    try:
-        adj = tet_adjacency(tc.tets)
-    except ValueError as exc:
-        raise GeometryError(f"tet complex is not conforming: {exc}") from None
-    if force is None:
-        return TetChecks(float(quality[worst]), float(vol.sum()))
-    per_cell = np.bincount(tc.tet_cell, weights=vol, minlength=len(force.cells))
-    expect = cell_volumes(force.vertices, force.cells)
-    err = np.abs(per_cell - expect) / np.maximum(expect, 1e-300)
-    bad = int(np.argmax(err))
-    if err[bad] > 1e-9:
-        raise GeometryError(f"tets of cell {bad} have volume {per_cell[bad]:.12g}, the cell {expect[bad]:.12g}")
-    keys: dict[tuple[int, ...], Face] = {}
-    count: dict[tuple[int, ...], int] = {}
-    for c in force.cells:
-        for f in c:
-            k = tuple(sorted(f))
-            keys[k] = f
-            count[k] = count.get(k, 0) + 1
-    boundary = [keys[k] for k, n in count.items() if n == 1]
-    barea = float(face_areas(force.vertices, boundary).sum()) if boundary else 0.0
-    tri = tc.vertices[adj.faces[adj.boundary_faces]]
-    tarea = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
-    if abs(tarea - barea) > 1e-9 * max(barea, 1e-300):
-        raise GeometryError("tet complex is not conforming: a shared face was triangulated differently "
-                            f"from its two sides (boundary area {tarea:.12g} vs {barea:.12g})")
-    return TetChecks(float(quality[worst]), float(vol.sum()), float(err.max()))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+__all__ = ["size", "positive", "unit"]
+
 
 def size(text: str) -> tuple[float, float]:
     """``WxH`` in millimetres."""

@@ -13,8 +13,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from .argtypes import positive
-from .options import (add_design_options, add_nest_options, add_unfold_options, design_options, material_from,
-                      unfold_options)
+from .options import (
+    add_design_options,
+    add_nest_options,
+    add_unfold_options,
+    design_options,
+    material_from,
+    unfold_options,
+)
 from .output import progress_printer, staged_folder
 
 
@@ -55,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
     from sfs.examples import example
     from sfs.io import read_force_diagram, write_json
     from sfs.preview import write_preview, write_views
-    from sfs.unfold import unfold
     from sfs.unfold.files import part_record, write_unfolding
+    from sfs.unfold.unfolding import unfold
 
     from .report import SheetStream, StreamResult, write_run_report
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from sfs.errors import InputError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     s = sub.add_parser("sim", help="run a simulated GRBL laser on a pseudo-terminal",
@@ -20,11 +22,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_sim(args: argparse.Namespace) -> int:
-    from drivers.urlhandler.protocol_sim import config_from_url
     from drivers.pty_sim import PtySim
+    from drivers.sim_config import config_from_url
 
     query = "&".join([f"time_scale={args.time_scale}"] + args.set)
-    cfg = config_from_url(f"sim://?{query}")
+    try:
+        cfg = config_from_url(f"sim://?{query}")
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     import signal
 
     def stop(*_: object) -> None:

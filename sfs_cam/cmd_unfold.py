@@ -28,8 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from sfs.io import read_obj_surface
     from sfs.surface import Surface
-    from sfs.unfold import unfold
     from sfs.unfold.files import write_unfolding
+    from sfs.unfold.unfolding import unfold
 
     src = Path(args.surface)
     if not src.is_file():

@@ -8,13 +8,12 @@ import argparse
 import json
 from dataclasses import replace
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 from cam.profiles import MaterialProfile, load_material
 from sfs.errors import InputError
 from sfs.tets import APEX_RULES, METHODS
-from sfs.unfold.parts import UnfoldOptions, default_tuck_width
+from sfs.unfold.options import UnfoldOptions, default_tuck_width
 
 if TYPE_CHECKING:
     from sfs.design import DesignOptions

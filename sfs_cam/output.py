@@ -11,6 +11,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
 
+__all__ = ["progress_printer", "staged_folder"]
+
 
 def progress_printer(prefix: str) -> tuple[Callable[[str], None], Callable[[], None]]:
     """A progress callback that prints each stage with its time, on a terminal only."""

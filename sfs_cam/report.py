@@ -20,7 +20,7 @@ from sfs.design import DesignReport
 from sfs.errors import InputError
 from sfs.io import atomic_write
 from sfs.record import Record
-from sfs.unfold import UnfoldReport
+from sfs.unfold.unfolding import UnfoldReport
 
 __all__ = ["SheetStream", "StreamResult", "write_run_report"]
 

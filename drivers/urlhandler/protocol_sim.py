@@ -1,7 +1,7 @@
 """pyserial URL handler for ``sim://``: a simulated GRBL controller in this process.
 
 ``sim://?baud=115200&rx=128&planner=15&time_scale=0.01&error_line=40`` — every
-:class:`~drivers.sim.SimConfig` field can be set in the query. The opened port's ``sim``
+:class:`~drivers.sim_config.SimConfig` field can be set in the query. The opened port's ``sim``
 attribute is the engine (its laser record, counters and state), for tests and for users
 trying the tool without a machine.
 """
@@ -9,37 +9,13 @@ trying the tool without a machine.
 from __future__ import annotations
 
 import time
-import urllib.parse
-from dataclasses import fields
 
-import serial
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
-from ..sim import GrblSim, SimConfig
+from ..sim import GrblSim
+from ..sim_config import config_from_url
 
-__all__ = ["Serial", "config_from_url"]
-
-_ALIASES = {"rx": "rx_size"}
-
-
-def config_from_url(url: str) -> SimConfig:
-    parts = urllib.parse.urlsplit(url)
-    if parts.scheme != "sim":
-        raise SerialException(f"expected a sim:// URL, got {url!r}")
-    cfg = SimConfig()
-    types = {f.name: f.type for f in fields(SimConfig)}
-    for key, values in urllib.parse.parse_qs(parts.query).items():
-        name = _ALIASES.get(key, key)
-        if name not in types:
-            raise SerialException(f"unknown sim:// option {key!r} (options: {', '.join(sorted(types))})")
-        raw = values[-1]
-        cur = getattr(cfg, name)
-        try:
-            value = (raw.lower() in ("1", "true", "yes")) if isinstance(cur, bool) else type(cur)(float(raw) if isinstance(cur, int) else raw)
-        except ValueError:
-            raise SerialException(f"sim:// option {key}={raw!r} is not a number") from None
-        setattr(cfg, name, value)
-    return cfg
+__all__ = ["Serial"]
 
 
 class Serial(SerialBase):
@@ -52,7 +28,11 @@ class Serial(SerialBase):
             raise SerialException("port must be set before opening")
         if self.is_open:
             raise SerialException("port already open")
-        self.sim = GrblSim(config_from_url(self._port))
+        try:
+            cfg = config_from_url(self._port)
+        except ValueError as exc:
+            raise SerialException(str(exc)) from None
+        self.sim = GrblSim(cfg)
         self.is_open = True
 
     def close(self) -> None:

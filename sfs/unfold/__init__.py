@@ -1,6 +1,7 @@
-"""sfs.unfold — from a planar-faced surface to flat parts: patterns, tucks, parts and their files."""
+"""sfs.unfold — from a planar-faced surface to flat parts.
 
-from .parts import Fold, Label, Part, UnfoldOptions, default_tuck_width
-from .unfolding import UnfoldReport, Unfolding, unfold
-
-__all__ = ["Fold", "Label", "Part", "UnfoldOptions", "UnfoldReport", "Unfolding", "default_tuck_width", "unfold"]
+``options`` (UnfoldOptions) → ``polymesh`` (topology and face frames) → ``patterns`` (disk
+regions) → ``tuck`` (the tuck layout of one pattern) → ``layout`` (cutting until it lies
+flat) → ``parts`` (parts, seams, holes, labels) → ``unfolding`` (``unfold``: the whole
+step and its report) → ``files`` (parts.json, DXF, SVG, overview).
+"""

@@ -16,7 +16,7 @@ from shapely.ops import unary_union
 
 from ..errors import GeometryError, NeedsCut
 from ..surface import Surface, face_corners
-from .parts import UnfoldOptions
+from .options import UnfoldOptions
 from .patterns import disk_cut, partition_faces
 from .polymesh import PolyTopology
 from .tuck import PatternLayout, flatten_pattern

@@ -18,42 +18,11 @@ from shapely.ops import unary_union
 from ..errors import GeometryError
 from ..record import Record
 from ..surface import Surface, face_corners
+from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
 
-__all__ = ["M3_CLEARANCE", "UnfoldOptions", "Fold", "Label", "Part", "PartReport", "default_tuck_width",
-           "build_parts", "etm_holes"]
-
-M3_CLEARANCE = 3.4  # mm, ISO 273 medium
-
-
-def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE) -> float:
-    """Smallest tuck that holds an M3 pair: each half holds a hole with a margin of
-    max(2 thicknesses, 1 mm) to the crease and to the leg."""
-    margin = max(2.0 * thickness, 1.0)
-    return 4.0 * (hole / 2 + margin)
-
-
-@dataclass(frozen=True)
-class UnfoldOptions:
-    """Options of the unfold step (see ``sfs-cam unfold --help``); lengths in mm."""
-
-    patterns: int = 4
-    parts: int = 7
-    max_size: tuple[float, float] = (760.0, 700.0)
-    thickness: float = 0.5
-    tuck_width: float | None = None  # default: default_tuck_width(thickness)
-    hole: float = M3_CLEARANCE
-    max_cut_rounds: int = 200
-
-    @property
-    def min_width(self) -> float:
-        return self.tuck_width if self.tuck_width is not None else default_tuck_width(self.thickness, self.hole)
-
-    @property
-    def margin(self) -> float:
-        return max(2.0 * self.thickness, 1.0)
-
+__all__ = ["Fold", "Label", "Part", "PartReport", "build_parts", "etm_holes"]
 
 @dataclass(frozen=True)
 class Fold:

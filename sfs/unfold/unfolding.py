@@ -18,7 +18,8 @@ from ..errors import GeometryError, InputError
 from ..record import Record
 from ..surface import Surface
 from .layout import LaidOut, fit, layout_with_cuts
-from .parts import Part, PartReport, UnfoldOptions, build_parts
+from .options import UnfoldOptions
+from .parts import Part, PartReport, build_parts
 from .patterns import partition_faces
 from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout

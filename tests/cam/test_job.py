@@ -8,20 +8,20 @@ import pytest
 from shapely.geometry import Polygon, box
 
 from cam.gcode import gcode_lines, motion_time
-from drivers.gcode_lines import Modal, Move, strip, words
-from drivers.gcode_lines import moves as parse_gcode
 from cam.job import make_job
 from cam.placement import place
 from cam.prepare import KIND_ORDER
 from cam.profiles import load_machine, load_material
 from cam.sheet_files import SHEET_LAYERS, write_job
+from drivers.gcode_lines import Modal, Move, strip, words
+from drivers.gcode_lines import moves as parse_gcode
 from sfs.errors import InputError
 
 
 @pytest.fixture(scope="module")
 def job():
-    from tests.cam.conftest import part_record
     from cam.parts import parts_from_data
+    from tests.cam.conftest import part_record
 
     parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(10)]})
     m = load_material("cardstock-0.3")

@@ -15,7 +15,7 @@ from cam.job import JobSummary
 from drivers.gcode_lines import Modal, read_program, split_program, words
 from drivers.gcode_lines import moves as gcode_moves
 from sfs.design import DesignReport, SolutionReport
-from sfs.unfold import UnfoldReport
+from sfs.unfold.unfolding import UnfoldReport
 from sfs_cam.report import StreamResult
 
 

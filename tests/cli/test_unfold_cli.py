@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 from sfs.io import write_obj
-
 from tests.surfaces import saddle
 
 

@@ -10,7 +10,6 @@ import pytest
 
 from drivers.jobqueue import JobQueue, QueueError
 from drivers.worker import run_queue
-
 from tests.drivers.jobs import FAST, job
 
 

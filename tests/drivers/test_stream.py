@@ -11,8 +11,8 @@ from drivers.pty_sim import PtySim
 from drivers.sim import SimConfig
 from drivers.worker import run_gcode
 from sfs.errors import ControllerError, InputError, StreamError
-
 from tests.drivers.jobs import FAST, cut_length, job, lit_segments, seg_key
+
 
 def stream(url, lines):
     program = read_program(lines)

@@ -8,7 +8,8 @@ from sfs.labyrinth import labyrinths
 from sfs.reciprocal import form_checks, reciprocal
 from sfs.subdivision import anticlastic_subdivision, catmull_clark
 from sfs.surface import Surface, shellular_surface, surface_report
-from sfs.tets import check_tet_complex, tetrahedralise
+from sfs.tet_checks import check_tet_complex
+from sfs.tets import tetrahedralise
 
 
 def _surface(name="bridge"):

@@ -1,7 +1,8 @@
 """The shellular surface: 2-manifold, even faces, planar, χ and genus, curvature."""
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sfs import examples as ex
 from sfs.labyrinth import labyrinth_edges, labyrinths

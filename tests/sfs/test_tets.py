@@ -2,13 +2,15 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sfs import examples as ex
 from sfs.complex import tet_adjacency
 from sfs.errors import InputError
 from sfs.force import cell_volume
-from sfs.tets import check_tet_complex, tetrahedralise
+from sfs.tet_checks import check_tet_complex
+from sfs.tets import tetrahedralise
 
 
 @pytest.mark.parametrize("method", ["fan", "five", "barycentric"])

@@ -7,9 +7,9 @@ import ezdxf
 import numpy as np
 import pytest
 
-from sfs.unfold import UnfoldOptions, unfold
 from sfs.unfold.files import LAYERS, write_part_dxf, write_part_svg, write_parts_json
-
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.unfolding import unfold
 from tests.surfaces import saddle
 
 

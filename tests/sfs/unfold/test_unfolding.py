@@ -6,14 +6,14 @@ from shapely.ops import unary_union
 
 from sfs import examples as ex
 from sfs.errors import InputError
-from sfs.unfold import UnfoldOptions, unfold
-from sfs.unfold.parts import etm_holes
 from sfs.labyrinth import labyrinths
 from sfs.reciprocal import reciprocal
 from sfs.surface import Surface, shellular_surface
 from sfs.tets import tetrahedralise
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.parts import etm_holes
 from sfs.unfold.tuck import _convex
-
+from sfs.unfold.unfolding import unfold
 from tests.surfaces import saddle
 
 

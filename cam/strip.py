@@ -1,0 +1,79 @@
+"""One strip packed by sparrow (``spyrrow``), on a time budget or, for reproducible runs,
+an evaluation budget with a virtual clock (the same layout on any machine)."""
+
+from __future__ import annotations
+
+import os
+import time
+from contextvars import ContextVar, Token
+from dataclasses import dataclass
+
+import spyrrow
+from shapely.geometry import Polygon
+
+from .placement import Placement
+
+__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "WORKERS", "EVALUATIONS_PER_SECOND"]
+
+#: sparrow's collision-detection threads: the machine's cores, up to four
+WORKERS = max(1, min(4, os.cpu_count() or 1))
+#: a second of budget in a reproducible run: sparrow evaluations (one thread does about
+#: this many a second on the reference machine)
+EVALUATIONS_PER_SECOND = 200_000
+
+
+@dataclass
+class Clock:
+    """Wall-clock time, or for reproducible runs a virtual clock that advances by exactly the
+    budget each sparrow call is given (the call then stops at an evaluation count, not a time)."""
+
+    reproducible: bool = False
+    virtual: float = 0.0
+
+    def now(self) -> float:
+        return self.virtual if self.reproducible else time.monotonic()
+
+
+_CLOCK: ContextVar[Clock] = ContextVar("nesting_clock", default=Clock())
+
+
+def now() -> float:
+    """The nesting clock's time (virtual in a reproducible run)."""
+    return _CLOCK.get().now()
+
+
+def use_clock(clock: Clock) -> Token[Clock]:
+    """Make ``clock`` the nesting clock of this context; ``token.var.reset(token)`` undoes it."""
+    return _CLOCK.set(clock)
+
+
+def solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
+           seconds: float, seed: int) -> tuple[float, list[Placement]]:
+    width, placed, _ = solve_from(ids, shapes, height, gap, rotations, seconds, seed)
+    return width, placed
+
+
+def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
+                seconds: float, seed: int, start: "spyrrow.StripPackingSolution | None" = None
+                ) -> tuple[float, list[Placement], "spyrrow.StripPackingSolution"]:
+    """sparrow on ``ids`` in a strip of ``height``; ``start``, a solution of the same items,
+    warm-starts it (the strip then only shrinks from there)."""
+    items = [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
+             for i in ids]
+    inst = spyrrow.StripPackingInstance("sheet", float(height), items)
+    # sparrow's separation is measured on slightly simplified shapes: ask for a hair more so
+    # that the real distance is never below the gap
+    sep = gap * 1.01 + 0.02 if gap > 0 else None
+    clock = _CLOCK.get()
+    if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
+        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
+                                         max_evaluations=max(1000, int(EVALUATIONS_PER_SECOND * seconds)),
+                                         min_items_separation=sep, seed=seed, num_workers=1)
+        clock.virtual += seconds
+    else:
+        # whole seconds, rounded down: sparrow overshoots its limit a little
+        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds)),
+                                         min_items_separation=sep, seed=seed, num_workers=WORKERS)
+    sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
+    return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
+                              for p in sol.placed_items], sol

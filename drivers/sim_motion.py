@@ -1,0 +1,95 @@
+"""Motion of the simulated GRBL: planner blocks, their trapezoid timing with GRBL's
+look-ahead (junction speeds from the junction deviation; the last queued block must stop),
+and a feed hold shedding speed along the planned path."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+__all__ = ["Block", "block_time", "decelerate"]
+
+
+@dataclass
+class Block:
+    """One planner block: a straight move start → end (mm) or a dwell of ``dwell`` s."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    feed: float  # mm/min
+    rapid: bool
+    power: float
+    line: int
+    jog: bool = False
+    dwell: float = 0.0
+    duration: float = 0.0
+    elapsed: float = 0.0
+
+
+def decelerate(planner: deque[Block], speed: float, accel: float, budget: float
+               ) -> tuple[float, float, tuple[float, float] | None]:
+    """Advance a hold by up to ``budget`` s: the head, at ``speed`` mm/s, slows at ``accel``
+    along the planned blocks (``planner`` is updated in place).
+
+    returns : (speed left, seconds used, end of the last block passed or None)
+    """
+    t = min(budget, speed / accel)
+    dist = speed * t - 0.5 * accel * t * t
+    speed = max(0.0, speed - accel * t)
+    passed = None
+    while dist > 0 and planner:
+        b = planner[0]
+        L = math.dist(b.start, b.end)
+        if b.dwell or L <= dist:
+            dist -= L
+            planner.popleft()
+            passed = b.end
+            continue
+        f = dist / L
+        p = (b.start[0] + f * (b.end[0] - b.start[0]), b.start[1] + f * (b.end[1] - b.start[1]))
+        planner[0] = Block(p, b.end, b.feed, b.rapid, b.power, b.line, b.jog, b.dwell)
+        dist = 0.0
+    if speed <= 1e-9 or not planner:
+        speed = 0.0
+    return speed, t, passed
+
+
+def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, ovr: float) -> tuple[float, float]:
+    """Seconds block ``b`` (the first of ``chain``, the planner) takes when it is entered at
+    ``v_in`` mm/s, with acceleration ``a``, junction deviation ``jd`` and feed override
+    ``ovr``; and the speed it leaves at."""
+    L = math.dist(b.start, b.end)
+    v = b.feed / 60.0 * ovr
+
+    def junction(p: Block, q: Block) -> float:
+        if p.rapid or q.rapid or p.dwell or q.dwell:
+            return 0.0
+        L1, L2 = math.dist(p.start, p.end), math.dist(q.start, q.end)
+        if L1 <= 0 or L2 <= 0:
+            return 0.0
+        cos_t = -((p.end[0] - p.start[0]) * (q.end[0] - q.start[0]) +
+                  (p.end[1] - p.start[1]) * (q.end[1] - q.start[1])) / (L1 * L2)
+        sin_half = math.sqrt(max(0.0, 0.5 * (1 - cos_t)))
+        vmax = min(p.feed, q.feed) / 60.0 * ovr
+        if sin_half >= 1 - 1e-12:
+            return vmax
+        return min(vmax, math.sqrt(a * jd * sin_half / (1 - sin_half)))
+
+    if b.rapid:
+        v_in = 0.0
+    exit_max = 0.0
+    for k in range(len(chain) - 1, 0, -1):  # full look-ahead over the queued blocks
+        exit_max = min(junction(chain[k - 1], chain[k]),
+                       math.sqrt(exit_max ** 2 + 2 * a * math.dist(chain[k].start, chain[k].end)))
+    v_out = exit_max if len(chain) > 1 else 0.0
+    v_out = min(v_out, math.sqrt(v_in ** 2 + 2 * a * L))
+    v_in = min(v_in, math.sqrt(v_out ** 2 + 2 * a * L))
+    acc_d = (v * v - v_in * v_in) / (2 * a)
+    dec_d = (v * v - v_out * v_out) / (2 * a)
+    if acc_d + dec_d <= L:
+        t = (v - v_in) / a + (v - v_out) / a + (L - acc_d - dec_d) / v
+    else:
+        vp = math.sqrt(max((2 * a * L + v_in ** 2 + v_out ** 2) / 2, 0.0))
+        t = (vp - v_in) / a + (vp - v_out) / a
+    return t, v_out
