@@ -25,6 +25,8 @@ __all__ = ["SheetJob", "Job", "JobSummary", "SheetSummary", "Inlaid", "make_job"
 
 @dataclass(frozen=True)
 class SheetSummary(Record):
+    """One sheet's numbers in ``summary.json`` (lengths in mm, time in s)."""
+
     sheet: int
     parts: list[str]
     utilisation: float
@@ -40,6 +42,8 @@ class SheetSummary(Record):
 
 @dataclass(frozen=True)
 class Inlaid(Record):
+    """A part nested part-in-part: ``part`` sits in a cut-out of ``inside``."""
+
     part: str
     inside: str
 
@@ -82,6 +86,8 @@ class SheetJob:
 
 @dataclass(frozen=True)
 class Job:
+    """A laser job: the profiles, every prepared part by id, the sheets and the summary."""
+
     material: MaterialProfile
     machine: MachineProfile
     parts: dict[str, PreparedPart]

@@ -31,6 +31,9 @@ FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
 
 @dataclass(frozen=True)
 class NestedSheet:
+    """One sheet (``width`` x ``height`` mm) with its placed parts; ``used_length`` is
+    the x extent in use, margin included."""
+
     index: int
     width: float
     height: float

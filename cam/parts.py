@@ -16,12 +16,16 @@ __all__ = ["CamFold", "CamLabel", "CamPart", "read_parts", "parts_from_data"]
 
 @dataclass(frozen=True)
 class CamFold:
+    """A crease as CAM reads it: kind "valley" | "mountain"; points (k, 2) float mm."""
+
     kind: str
     points: np.ndarray  # (k, 2)
 
 
 @dataclass(frozen=True)
 class CamLabel:
+    """Text to engrave: ``at`` (2,) float mm, centre; ``height`` mm."""
+
     text: str
     at: np.ndarray
     height: float

@@ -83,6 +83,9 @@ class Contour:
 
 @dataclass(frozen=True)
 class PreparedPart:
+    """A part with the profile applied: its kerfed outline for nesting and every laser
+    contour in cutting order (part-local mm); ``area`` is the material's in mm²."""
+
     id: str
     nest_shape: Polygon  # the kerfed outline (no holes), what nesting places
     contours: tuple[Contour, ...]

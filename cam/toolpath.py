@@ -27,6 +27,9 @@ __all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "travel_
 
 @dataclass(frozen=True)
 class Toolpath:
+    """A sheet's contours in cutting order, each starting where it is entered, with the
+    travel and the lit cut length (mm)."""
+
     contours: tuple[Contour, ...]  # in cutting order, each starting where it is entered
     travel: float
     cut_length: float

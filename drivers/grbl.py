@@ -9,7 +9,7 @@ Stopping (an error, an alarm, the door, the operator, a stall, Ctrl-C): feed hol
 until the machine has come to rest (``Hold:0``: a reset then keeps the position), soft
 reset to drop what is buffered, then ``M5``/``M9`` confirmed. ``$X`` is never sent: an
 alarm is the operator's to clear, and the message says when it means re-homing. A second
-Ctrl-C during the stop only stops the waiting for rest; the stop itself always runs.
+Ctrl-C during the stop only shortens the wait for rest (to 2 s); the stop always runs.
 """
 
 from __future__ import annotations
@@ -308,9 +308,13 @@ class GrblStreamer:
                 link.write(b"!")
                 sent.append("feed hold")
                 end = time.monotonic() + rest_wait
-                while time.monotonic() < end and not hurry.is_set():
+                while True:
                     st = link.query_status(0.5)
                     if st.stopped or st.state.startswith("Alarm"):
+                        break
+                    if hurry.is_set():
+                        end = min(end, time.monotonic() + 2.0)
+                    if time.monotonic() > end:
                         break
                     time.sleep(0.05)
                 at_rest = st.stopped

@@ -35,6 +35,9 @@ STATES = ("queued", "running", "paused", "interrupted", "done", "failed", "cance
 
 @dataclass(frozen=True)
 class JobRecord:
+    """One row of the queue. ``acked`` counts commands; ``resume_line`` is the file line
+    to resume from (the start of the contour in progress); times are Unix seconds."""
+
     id: int
     name: str
     hash: str
@@ -117,6 +120,8 @@ def device_key(port: str) -> str:
 
 
 class JobQueue:
+    """The queue database; every method is one transaction."""
+
     def __init__(self, path: str | Path | None = None):
         self.path = Path(path) if path else default_db()
         if not self.path.parent.is_dir():

@@ -42,14 +42,14 @@ class PtySim:
                     return
                 if data:
                     try:
-                        self.sim.write(data)
+                        self.sim.wire.send(data)
                     except ConnectionError:
                         return
 
     def _sim_to_host(self) -> None:
         while not self._stop.is_set():
             try:
-                data = self.sim.read(4096, timeout=0.05)
+                data = self.sim.wire.read(4096, timeout=0.05)
             except ConnectionError:
                 return
             if data:

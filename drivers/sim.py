@@ -1,17 +1,14 @@
 """A simulated GRBL 1.1h laser controller, faithful where a sender can tell.
 
-Bytes from the host arrive at baud/10 per second. Real-time bytes (``?``, ``!``, ``~``,
-``0x18``, ``0x84`` door, ``0x85`` jog cancel, ``0x90``–``0x9D`` overrides; anything above
-0x7F) are taken off on arrival; the rest go into a 128-byte receive buffer that silently
-drops (and counts) what does not fit. As in ``protocol.c`` characters are taken out of it
-one at a time into an 80-byte line (a longer one is ``error:11``), lines end at ``\\n`` or
-``\\r``, and a line that needs the planner waits while the 15-block planner is full, so
-``ok`` means "queued". Lines are interpreted by :mod:`drivers.sim_interpreter`. Blocks run
-with trapezoidal timing (junction speeds from ``$11``; the last queued block must stop),
-scaled by ``time_scale``; a feed hold decelerates (``Hold:1``) before it rests
-(``Hold:0``); a reset while moving is ``ALARM:3``. Every laser-on stretch is recorded.
-Faults can be injected. The engine runs on its own thread; the ``sim://`` URL handler
-(:mod:`drivers.urlhandler.protocol_sim`) and :class:`drivers.pty_sim.PtySim` are its faces.
+Host bytes arrive at baud/10 per second (:mod:`.sim_wire`); real-time bytes (``? ! ~``,
+``0x18``, ``0x84`` door, ``0x85`` jog cancel, overrides: anything above 0x7F) are taken
+off on arrival, the rest fill a 128-byte receive buffer that drops (and counts) overflow.
+As in ``protocol.c`` characters go one at a time into an 80-byte line (longer: error:11),
+lines end at ``\n`` or ``\r``, and a line that needs the planner waits while the 15 blocks
+are full, so ``ok`` means "queued". Lines are interpreted by :mod:`.sim_interpreter` and
+:mod:`.sim_system`; blocks run with GRBL's trapezoid timing (:mod:`.sim_motion`), scaled by
+``time_scale``. A hold decelerates (Hold:1) then rests (Hold:0); a reset while moving is
+ALARM:3. Every stretch the beam cut is recorded; faults can be injected (:mod:`.sim_config`).
 """
 
 from __future__ import annotations
@@ -34,6 +31,9 @@ __all__ = ["SimConfig", "LaserSegment", "GrblSim", "WELCOME"]
 WELCOME = "Grbl 1.1h ['$' for help]"
 @dataclass(frozen=True)
 class LaserSegment:
+    """A stretch the simulated beam cut: start, end (x, y) mm at S ``power``, ending at
+    machine time ``t`` s."""
+
     start: tuple[float, float]
     end: tuple[float, float]
     power: float
@@ -67,6 +67,8 @@ class GrblSim:
         self.laser: list[LaserSegment] = []
         self.machine_time = 0.0
         self.stalled = False
+        self.resets: list[str] = []  # the state at every reset
+        self.fault: Exception | None = None  # what killed the engine, if anything did
         self._hold_speed = 0.0  # mm/s left to shed while a hold decelerates
         self._prev_exit_speed = 0.0
         self.reports = 0
@@ -77,27 +79,10 @@ class GrblSim:
         if c.welcome:
             self._welcome()
 
-    # -- host side -------------------------------------------------------------------
+    # -- host side (bytes go through ``wire``) ---------------------------------------
     @property
     def check(self) -> bool:
         return self.state == "Check"
-
-    @property
-    def connected(self) -> bool:
-        return self.wire.connected
-
-    def write(self, data: bytes) -> None:
-        self.wire.send(data)
-
-    def read(self, size: int = 1, timeout: float | None = 0.0) -> bytes:
-        return self.wire.read(size, timeout)
-
-    def in_waiting(self) -> int:
-        return self.wire.in_waiting()
-
-    def discard_output(self) -> None:
-        """Drop what the controller sent and the host has not read (pyserial's reset_input_buffer)."""
-        self.wire.discard()
 
     def close(self) -> None:
         self._stop.set()
@@ -141,8 +126,10 @@ class GrblSim:
 
     def reset(self, soft: bool = False) -> None:
         """Soft reset (0x18, or leaving check mode): the planner and buffers are dropped."""
+        self.pos = self.position()
         moving = bool(self.planner) and self.state in ("Run", "Hold:1", "Jog", "Home")
         moving = moving or (self.state.startswith("Door") and self._hold_speed > 0)
+        self.resets.append(self.state)
         self._cut_short()
         self.planner.clear()
         self._queued.clear()
@@ -168,14 +155,18 @@ class GrblSim:
 
     # -- device side -----------------------------------------------------------------
     def _run(self) -> None:
-        while not self._stop.is_set():
-            time.sleep(0.0005)
-            with self._lock:
-                now = time.monotonic()
-                dt, self._last = now - self._last, now
-                self._deliver(now)
-                self._parse()
-                self._execute(dt)
+        try:
+            while not self._stop.is_set():
+                time.sleep(0.0005)
+                with self._lock:
+                    now = time.monotonic()
+                    dt, self._last = now - self._last, now
+                    self._deliver(now)
+                    self._parse()
+                    self._execute(dt)
+        except Exception as exc:  # noqa: BLE001 - a fault of the device: it goes dead, and says why
+            self.fault = exc
+            self.wire.unplug()
 
     def _deliver(self, now: float) -> None:
         for b in self.wire.arrived(now):
@@ -290,11 +281,9 @@ class GrblSim:
             else:  # also during a hold: GRBL parses ahead, the blocks wait in the planner
                 reply, segs = gcode_block(self, line)
             self._ready = None
-            if reply != "ok" or not segs:
-                self._respond(reply)
-                return True
-            self._queued.extend(segs)
             self._reply = reply
+            if reply == "ok":
+                self._queued.extend(segs)
         while self._queued:
             if len(self.planner) >= self.cfg.planner:
                 return False

@@ -13,6 +13,9 @@ __all__ = ["SimConfig", "config_from_url"]
 
 @dataclass
 class SimConfig:
+    """Settings of the simulated controller (every field can be set from a ``sim://``
+    query); the fault fields inject one fault each, counted from 1."""
+
     baud: int = 115200
     rx_size: int = 128
     planner: int = 15

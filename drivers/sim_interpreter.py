@@ -120,6 +120,8 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
             elif code in (8, 9):
                 md.coolant = code
         else:
+            if letter not in "FIJKLNPRSTXYZ":
+                return "error:20", []
             if letter in vals:
                 return "error:25", []
             if letter in "FNPST" and v < 0:
@@ -140,7 +142,8 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
     if nonmodal == 4:
         if "P" not in vals:
             return "error:28", []
-        return "ok", [Segment(sim.planned_end(), 0.0, True, 0.0, dwell=vals.pop("P"))] if not vals else ("error:36", [])
+        dwell = Segment(sim.planned_end(), 0.0, True, 0.0, dwell=vals.pop("P"))
+        return ("error:36", []) if vals else ("ok", [] if sim.check else [dwell])
     if nonmodal == 10:
         if "L" not in vals or "P" not in vals or not axes:
             return ("error:26" if not axes else "error:28"), []

@@ -24,12 +24,14 @@ class Wire:
         self._out = bytearray()
         self._late: deque[tuple[float, bytes]] = deque()
         self.connected = True
+        self.log = bytearray()  # every byte the host sent, for tests of what reached the wire
 
     # host → controller
     def send(self, data: bytes) -> None:
         with self._lock:
             if not self.connected:
                 raise ConnectionError("simulated controller disconnected")
+            self.log += data
             t = max(time.monotonic(), self._free_at)
             for b in data:
                 t += 10.0 / self.baud

@@ -85,6 +85,8 @@ def executed_through(program: Program, pos: tuple[float, float], lower: int, tol
 
 @dataclass(frozen=True)
 class JobResult:
+    """How a streamed job ended: progress, seconds, what the handshake learnt, warnings."""
+
     progress: Progress
     seconds: float
     info: ControllerInfo

@@ -17,7 +17,7 @@ import numpy as np
 from .complex import tet_adjacency
 from .force import ForceDiagram
 from .labyrinth import Labyrinths, labyrinth_edges, labyrinths
-from .reciprocal import FormDiagram, form_checks, reciprocal
+from .reciprocal import FormChecks, FormDiagram, form_checks, reciprocal
 from .record import Record
 from .subdivision import anticlastic_subdivision, catmull_clark
 from .surface import Surface, SurfaceReport, shellular_surface, surface_report
@@ -49,6 +49,8 @@ class DesignOptions:
 
 @dataclass(frozen=True)
 class ForceReport(Record):
+    """Counts of the force diagram (V, E, F, C), its diagonal, repairs made on loading."""
+
     V: int
     E: int
     F: int
@@ -61,6 +63,8 @@ class ForceReport(Record):
 
 @dataclass(frozen=True)
 class TetReport(Record):
+    """The tetrahedralisation: method, tet count and :class:`~sfs.tet_checks.TetChecks`."""
+
     method: str
     count: int
     min_tet_quality: float
@@ -70,6 +74,8 @@ class TetReport(Record):
 
 @dataclass(frozen=True)
 class SingularTet(Record):
+    """A singular tet found by the labyrinth march, with its monochrome triangles."""
+
     tet: int
     cell: int
     monochrome_triangles: list[list[int]]
@@ -78,6 +84,8 @@ class SingularTet(Record):
 
 @dataclass(frozen=True)
 class LabyrinthReport(Record):
+    """A labyrinth solution: A/B edge counts, singular tets and how they were resolved."""
+
     A_edges: int
     B_edges: int
     singular_tets: int
@@ -89,20 +97,12 @@ class LabyrinthReport(Record):
 
 
 @dataclass(frozen=True)
-class ReciprocalReport(Record):
-    """The form diagram's margin and checks (:class:`~sfs.reciprocal.FormChecks`) and how
-    its weights were found (:class:`~sfs.reciprocal.WeightsInfo`), in one flat record."""
+class ReciprocalReport(FormChecks):
+    """The form diagram's checks (:class:`~sfs.reciprocal.FormChecks`), margin, and how its
+    weights were found (the fields of :class:`~sfs.reciprocal.WeightsInfo`), flat."""
 
     margin: float
     patch: float
-    max_angle_deg: float
-    equilibrium: float
-    zero_length_members: int
-    negative_members: int
-    members: int
-    external: int
-    min_length: float
-    max_length: float
     setup_s: float
     weights_s: float
     weights_used: str
@@ -112,6 +112,8 @@ class ReciprocalReport(Record):
 
 @dataclass(frozen=True)
 class SolutionReport(Record):
+    """Everything measured on one labyrinth solution, stage by stage."""
+
     split: int
     seed_tet: int
     labyrinths: LabyrinthReport
@@ -124,6 +126,8 @@ class SolutionReport(Record):
 
 @dataclass(frozen=True)
 class DesignReport(Record):
+    """The design step's ``report.json``."""
+
     force_diagram: ForceReport
     tets: TetReport
     options: dict[str, Any]
@@ -147,6 +151,8 @@ class Solution:
 
 @dataclass(frozen=True)
 class Design:
+    """The design step's result: the force diagram, its tets and the solutions asked for."""
+
     force: ForceDiagram
     tets: TetComplex
     solutions: tuple[Solution, ...]

@@ -27,6 +27,8 @@ __all__ = ["SheetStream", "StreamResult", "write_run_report"]
 
 @dataclass(frozen=True)
 class SheetStream(Record):
+    """How one sheet's stream ended: commands acknowledged, wall and machine seconds."""
+
     sheet: int
     lines: int
     wall_s: float

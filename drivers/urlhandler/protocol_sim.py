@@ -51,7 +51,7 @@ class Serial(SerialBase):
         if not self.is_open or self.sim is None:
             raise PortNotOpenError()
         try:
-            return self.sim.in_waiting()
+            return self.sim.wire.in_waiting()
         except ConnectionError as exc:
             raise SerialException(str(exc)) from None
 
@@ -63,7 +63,7 @@ class Serial(SerialBase):
         try:
             while len(out) < size:
                 remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-                chunk = self.sim.read(size - len(out), timeout=remaining)
+                chunk = self.sim.wire.read(size - len(out), timeout=remaining)
                 out += chunk
                 if not chunk and (deadline is not None and time.monotonic() >= deadline):
                     break
@@ -77,14 +77,14 @@ class Serial(SerialBase):
         if not self.is_open or self.sim is None:
             raise PortNotOpenError()
         try:
-            self.sim.write(bytes(data))
+            self.sim.wire.send(bytes(data))
         except ConnectionError as exc:
             raise SerialException(str(exc)) from None
         return len(data)
 
     def reset_input_buffer(self) -> None:
         if self.sim is not None:
-            self.sim.discard_output()
+            self.sim.wire.discard()
 
     def reset_output_buffer(self) -> None:
         pass

@@ -25,7 +25,7 @@ def job():
 
     parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(10)]})
     m = load_material("cardstock-0.3")
-    return make_job(parts, m, load_machine(m.machine), seconds=4, seed=3)
+    return make_job(parts, m, load_machine(m.machine), seconds=4, seed=3, reproducible=True)
 
 
 def test_nest_valid(job):
@@ -175,7 +175,7 @@ def test_lead_ins_and_tabs(tmp_path):
 
     parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(4)]})
     m = dc_replace(load_material("cardstock-0.3"), lead_in=2.0, tabs=3, tab_width=0.8, overcut=1.0)
-    job = make_job(parts, m, load_machine(m.machine), seconds=1, seed=1)
+    job = make_job(parts, m, load_machine(m.machine), seconds=1, seed=1, reproducible=True)
     sj = job.sheets[0]
     solid = [place(job.parts[pl.part].material, pl) for pl in sj.sheet.placements]
     leads = [c for c in sj.toolpath.contours if c.lead_in is not None]

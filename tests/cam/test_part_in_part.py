@@ -70,7 +70,7 @@ def test_compose_is_placing_twice(a, x, y, b, u, v):
 
 def test_job_with_part_in_part(parts, material):
     machine = load_machine(material.machine)
-    job = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2)
+    job = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2, reproducible=True)
     inside = {r.part: r.inside for r in job.summary.part_in_part}
     assert len(inside) >= 9
     gap = material.sheet.gap
@@ -89,7 +89,7 @@ def test_job_with_part_in_part(parts, material):
     for g, h in inside.items():
         assert max(k for k, p in enumerate(order) if p == g) < order.index(h)
     assert sj.toolpath.travel <= sj.file_order_travel + 1e-6
-    off = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2, part_in_part=False)
+    off = make_job(parts, material, machine, sheet=(1200.0, 600.0), seconds=1, seed=2, part_in_part=False, reproducible=True)
     assert not off.summary.part_in_part
     assert job.summary.sheet_length_in_use_mm < off.summary.sheet_length_in_use_mm
 
@@ -98,7 +98,7 @@ def test_with_tabs_a_hosting_cut_out_keeps_its_slug(parts, material):
     from dataclasses import replace
 
     m = replace(material, tabs=2, tab_width=0.8)
-    job = make_job(parts, m, load_machine(m.machine), sheet=(1200.0, 600.0), seconds=1, seed=2)
+    job = make_job(parts, m, load_machine(m.machine), sheet=(1200.0, 600.0), seconds=1, seed=2, reproducible=True)
     hosts = {r.inside for r in job.summary.part_in_part}
     assert hosts
     for h in hosts:

@@ -2,7 +2,7 @@
 
 import math
 
-from drivers.gcode_lines import moves, read_program
+from drivers.gcode_lines import Modal, moves, read_program, words
 
 #: a fast simulated laser: motion 5000x faster, a quick wire, Bf: in status reports
 FAST = "time_scale=0.0002&baud=2000000&status_mask=3"
@@ -29,14 +29,50 @@ def lit_segments(lines):
     """(rounded start, rounded end) of every segment the job fires → its contour."""
     prog = read_program(lines)
     out = {}
-    x = y = 0.0
+    st = Modal()
     for cmd, c in zip(prog.commands, prog.contour):
-        for m in moves([cmd], (x, y)):
-            if m.power > 0:
-                out[(tuple(round(v, 3) for v in m.start), tuple(round(v, 3) for v in m.end))] = c
-            x, y = m.end
+        nxt = st.apply(words(cmd))
+        if (nxt.x, nxt.y) != (st.x, st.y) and nxt.motion == 1 and nxt.laser in (3, 4) and nxt.s > 0:
+            out[(tuple(round(v, 3) for v in (st.x, st.y)), tuple(round(v, 3) for v in (nxt.x, nxt.y)))] = c
+        st = nxt
     return out
 
 
 def seg_key(s):
     return tuple(round(v, 3) for v in s.start), tuple(round(v, 3) for v in s.end)
+
+
+def eventually(predicate, timeout=30.0, what="the condition"):
+    """Wait until ``predicate()`` holds (polled every 20 ms); fail after ``timeout`` s with ``what``.
+    For states another process or thread reaches: a test must not guess a sleep."""
+    import time
+
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.02)
+
+
+class Worker:
+    """A thread that runs ``fn`` and keeps its result or exception for the test to check."""
+
+    def __init__(self, fn):
+        import threading
+
+        self.result, self.error = None, None
+        self.thread = threading.Thread(target=self._run, args=(fn,), daemon=True)
+        self.thread.start()
+
+    def _run(self, fn):
+        try:
+            self.result = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the test
+            self.error = exc
+
+    def join(self, timeout=30.0):
+        self.thread.join(timeout)
+        assert not self.thread.is_alive(), "the worker did not finish"
+        if self.error is not None:
+            raise self.error
+        return self.result

@@ -4,13 +4,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from drivers.jobqueue import JobQueue, QueueError
 from drivers.worker import run_queue
-from tests.drivers.jobs import FAST, job
+from tests.drivers.jobs import FAST, Worker, eventually, job
 
 
 def gcode(n=20):
@@ -74,13 +73,7 @@ def test_kill_9_leaves_the_job_interrupted_with_progress(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "sfs_cam", "queue", "run", "--port", url, "--db", str(db)],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.time() + 30
-        while time.time() < deadline:
-            rec = q.get(j)
-            if rec.state == "running" and rec.acked > 50:
-                break
-            time.sleep(0.1)
-        assert q.get(j).state == "running"
+        eventually(lambda: q.get(j).state == "running" and q.get(j).acked > 50, what="the worker to be mid-job")
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
@@ -95,19 +88,14 @@ def test_kill_9_leaves_the_job_interrupted_with_progress(tmp_path):
 
 
 def test_pause_a_running_job_and_resume_it(tmp_path):
-    import threading
-
     db = tmp_path / "q.db"
     url = "sim://?time_scale=0.02&baud=1000000&status_mask=3"
     q = JobQueue(db)
     j = q.add(gcode(40), "p.gcode", url, lines=700)
-    worker = threading.Thread(target=lambda: run_queue(JobQueue(db), url, once=True))
-    worker.start()
-    deadline = time.time() + 20
-    while time.time() < deadline and not (q.get(j).state == "running" and q.get(j).acked > 30):
-        time.sleep(0.05)
+    worker = Worker(lambda: run_queue(JobQueue(db), url, once=True))
+    eventually(lambda: q.get(j).state == "running" and q.get(j).acked > 30, what="the job to be running")
     q.pause(j)
-    worker.join(30)
+    assert worker.join() == 1  # it ran (and stopped) that one job, and raised nothing
     rec = q.get(j)
     assert rec.state == "paused" and rec.acked > 30 and rec.resume_line > 0
     q.resume(j)

@@ -79,8 +79,7 @@ def test_random_complexes_resolve_to_2_2(seed, cells, split):
     check_tet_complex(cx, f)  # still conforming, same volume
     for s in lab.singular:
         assert s.monochrome  # every reported singular tet names its monochrome triangles
-    if lab.singular:
-        assert lab.added_vertices > 0
+    assert (lab.added_vertices > 0) == bool(lab.singular)  # vertices are added exactly to resolve
 
 
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=12))

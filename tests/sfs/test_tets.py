@@ -23,7 +23,11 @@ def test_volumes_conforming(name, method):
     total = sum(cell_volume(f.vertices, c) for c in f.cells)
     assert vol.sum() == pytest.approx(total, rel=1e-12)
     adj = tet_adjacency(tc.tets)
-    assert np.bincount(adj.face_tets[:, 1] >= 0).sum() == len(adj.faces)  # each triangle on 1 or 2 tets
+    # every triangle on one tet (boundary) or two (interior), counted from the tets themselves
+    tri = np.sort(tc.tets[:, [[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]]].reshape(-1, 3), axis=1)
+    uniq, count = np.unique(tri, axis=0, return_counts=True)
+    assert set(count.tolist()) <= {1, 2} and len(uniq) == len(adj.faces)
+    assert (adj.face_tets[:, 1] >= 0).sum() == (count == 2).sum()
 
 
 def test_kuhn_split_of_a_cube():
