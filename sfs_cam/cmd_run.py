@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     step("writing nest/")
     with staged_folder(out / "nest") as tmp:
         write_job(job, tmp)
-    url = args.port or (f"sim://?time_scale={args.time_scale}&baud=1000000&status_mask=3&rx_size={machine.rx_buffer}"
+    url = args.port or (f"sim://?time_scale={args.time_scale}&baud=8000000&status_mask=3&rx_size={machine.rx_buffer}"
                         f"&accel={machine.acceleration}&max_feed={machine.max_feed}&rapid={machine.rapid}")
     results = []
     for sj in job.sheets:

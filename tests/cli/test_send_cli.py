@@ -15,7 +15,36 @@ def test_send_to_the_simulator(tmp_path):
     g.write_text("\n".join(job(10)) + "\n")
     r = run("send", str(g), "--port", f"sim://?{FAST}", "--yes", "--frame")
     assert r.returncode == 0, r.stderr
-    assert "done:" in r.stdout and "framed" in r.stdout
+    assert "done:" in r.stdout and "framed the parts with the laser off: X 0.0..290.0 Y 0.0..17.5" in r.stdout
+
+
+def test_frame_is_the_parts_box_not_the_home_move(tmp_path):
+    shifted = []
+    for ln in job(3):  # every part moved by (15, 5); the job still ends with G0 X0 Y0
+        if ln.startswith(("G0 X", "G1 X")) and ln != "G0 X0 Y0":
+            w = ln.split()
+            x, y = float(w[1][1:]) + 15, float(w[2][1:]) + 5
+            ln = " ".join([w[0], f"X{x:.3f}", f"Y{y:.3f}", *w[3:]])
+        shifted.append(ln)
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(shifted) + "\n")
+    r = run("send", str(g), "--port", f"sim://?{FAST}", "--yes", "--frame")
+    assert r.returncode == 0, r.stderr
+    assert "framed the parts with the laser off: X 15.0..95.0 Y 5.0..22.5" in r.stdout  # not from X 0
+
+
+def test_send_takes_the_machine_from_the_sidecar(tmp_path):
+    g = tmp_path / "sheet-01.gcode"
+    g.write_text("\n".join(job(3)) + "\n")
+    (tmp_path / "sheet-01.json").write_text('{"gcode": "sheet-01.gcode", "machine": "grbl-1.1-laser"}')
+    r = run("send", str(g), "--port", f"sim://?{FAST}&max_s=1000", "--yes")
+    assert "on grbl-1.1-laser" in r.stdout
+    # grbl-1.1-laser scales power to its own $30: a controller with another $30 is refused
+    from cam.profiles import load_machine
+
+    s = load_machine("grbl-1.1-laser").max_s
+    r = run("send", str(g), "--port", f"sim://?{FAST}&max_s={s + 1}", "--yes")
+    assert r.returncode == 1 and "$30=" in r.stderr
 
 
 def test_send_needs_yes_off_a_terminal_and_refuses_bad_gcode(tmp_path):

@@ -80,7 +80,10 @@ def test_kill_9_leaves_the_job_interrupted_with_progress(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert q.get(j).state == "running"  # the record says what it was doing ...
-    assert q.recover() == [j]  # ... and the next start marks it interrupted
+    listed = subprocess.run([sys.executable, "-m", "sfs_cam", "queue", "list", "--db", str(db)],
+                            capture_output=True, text=True, env=env)
+    assert f"job {j} was left running" in listed.stdout  # ... and the next look shows it interrupted
+    assert "interrupted" in listed.stdout.splitlines()[-1]
     rec = q.get(j)
     assert rec.state == "interrupted" and rec.acked > 50 and "resume from line" in rec.message
     q.resume(j)
@@ -102,3 +105,75 @@ def test_pause_a_running_job_and_resume_it(tmp_path):
     assert q.get(j).state == "queued"
     assert run_queue(q, url) == 1  # picks up from the contour it stopped in
     assert q.get(j).state == "done"
+
+
+def test_after_kill_9_the_resume_starts_where_the_controller_stopped(tmp_path):
+    """The worker dies mid-job; the controller runs on through its buffer and rests. The
+    next worker asks it where it is and resumes after what it finished: nothing finished is
+    cut again but the one contour that was cut short."""
+    from drivers.pty_sim import PtySim
+    from drivers.sim import SimConfig
+    from tests.drivers.jobs import lit_segments, seg_key
+
+    pty = PtySim(SimConfig(time_scale=0.05, baud=115200, status_mask=3))
+    db = tmp_path / "q.db"
+    q = JobQueue(db)
+    lines = job(30)
+    j = q.add("\n".join(lines) + "\n", "k.gcode", pty.device, lines=len(lines))
+    proc = subprocess.Popen([sys.executable, "-m", "sfs_cam", "queue", "run", "--port", pty.device, "--db", str(db)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        eventually(lambda: q.get(j).state == "running" and q.get(j).acked > 150, what="the worker to be mid-job")
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        sim = pty.sim
+        eventually(lambda: sim.state == "Idle" and not sim.planner, what="the controller to finish its buffer")
+        first = list(sim.laser)
+        assert q.recover() == [j]
+        q.resume(j)
+        events = []
+        assert run_queue(q, pty.device, once=True, on_event=events.append) == 1
+        assert q.get(j).state == "done", q.get(j).message
+        assert any("the controller finished line" in e for e in events)
+        second = sim.laser[len(first):]
+        seg_contour = lit_segments(lines)
+        again = [s for s in second if seg_key(s) in {seg_key(f) for f in first}]
+        assert len({seg_contour[seg_key(s)] for s in again}) <= 1  # at most the contour cut short
+        assert set(seg_contour) <= {seg_key(s) for s in first + second}  # and everything is cut
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        pty.close()
+
+
+def test_one_device_one_worker_whatever_its_name(tmp_path):
+    """A symlink to the device (as /dev/serial/by-id/... is) is the same device: its lock is
+    refused, and so is opening the device itself while another program has it open."""
+    from drivers.connection import open_port
+    from drivers.pty_sim import PtySim
+    from sfs.errors import ConnectionFailed
+
+    pty = PtySim()
+    link = tmp_path / "by-id-laser"
+    link.symlink_to(pty.device)
+    try:
+        q = JobQueue(tmp_path / "q.db")
+        with q.port_lock(pty.device):
+            with pytest.raises(QueueError, match="another worker"):
+                with JobQueue(tmp_path / "other.db").port_lock(str(link)):
+                    pass
+        port = open_port(pty.device)
+        try:
+            with pytest.raises(ConnectionFailed, match="another program"):
+                open_port(str(link))
+        finally:
+            port.close()
+    finally:
+        pty.close()
+
+
+def test_the_database_is_the_owners_only(tmp_path):
+    q = JobQueue(tmp_path / "new" / "q.db")
+    q.add(gcode(2), "a.gcode", "sim://")
+    assert (tmp_path / "new" / "q.db").stat().st_mode & 0o077 == 0
+    assert (tmp_path / "new").stat().st_mode & 0o077 == 0
