@@ -56,6 +56,17 @@ def _points(value, src: str, obj: str, what: str, closed: bool) -> np.ndarray:
     return arr
 
 
+def _text(value: object, src: str, obj: str, what: str) -> str:
+    """Text that goes into G-code comments and engraving: printable ASCII only (a newline in
+    a part id would become a G-code line of its own)."""
+    text = str(value)
+    bad = [c for c in text if not (32 <= ord(c) < 127)]
+    if bad:
+        raise InputError(f"{what} {text[:30]!r} has a character that is not printable ASCII ({bad[0]!r})",
+                         source=src, obj=obj)
+    return text
+
+
 def parts_from_data(data, src: str = "parts.json") -> list[CamPart]:
     if not isinstance(data, dict) or not isinstance(data.get("parts"), list):
         raise InputError('expected {"parts": [...]}', source=src)
@@ -64,7 +75,7 @@ def parts_from_data(data, src: str = "parts.json") -> list[CamPart]:
     for i, rec in enumerate(data["parts"]):
         if not isinstance(rec, dict):
             raise InputError("a part must be an object", source=src, obj=f"part {i}")
-        pid = str(rec.get("id", f"part{i}"))
+        pid = _text(rec.get("id", f"part{i}"), src, f"part {i}", "the id")
         obj = f"part {pid}"
         if pid in seen:
             raise InputError("duplicate part id", source=src, obj=obj)
@@ -89,10 +100,10 @@ def parts_from_data(data, src: str = "parts.json") -> list[CamPart]:
         labels = []
         for lb in rec.get("labels", []):
             try:
-                labels.append(CamLabel(str(lb["text"]), np.array(lb["at"], dtype=float).reshape(2),
-                                       float(lb.get("height", 5.0))))
-            except (KeyError, TypeError, ValueError):
+                text, at, height = lb["text"], np.array(lb["at"], dtype=float).reshape(2), float(lb.get("height", 5.0))
+            except (KeyError, TypeError, ValueError, AttributeError):
                 raise InputError('a label needs "text" and "at"', source=src, obj=obj) from None
+            labels.append(CamLabel(_text(text, src, obj, "a label"), at, height))
         pattern = rec.get("pattern")
         parts.append(CamPart(pid, poly, tuple(folds), screws, tuple(labels),
                              int(pattern) if isinstance(pattern, int) else None))
