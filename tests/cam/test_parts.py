@@ -4,7 +4,6 @@ import pytest
 
 from cam.parts import parts_from_data
 from sfs.errors import InputError
-
 from tests.cam.conftest import part_record
 
 
