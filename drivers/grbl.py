@@ -301,17 +301,22 @@ class GrblStreamer:
         at_rest = False
         with _sigint_hurries(hurry):
             try:
-                st = link.query_status(0.5)
-                if st.state.startswith("Alarm"):
-                    return StopReport((), False, True, link.alarms[-1] if link.alarms else 0,
-                                      "the controller is in Alarm, which stops the beam")
-                link.write(b"!")
+                link.write(b"!")  # first, whatever else fails: in Alarm it does no harm
                 sent.append("feed hold")
                 end = time.monotonic() + rest_wait
                 while True:
-                    st = link.query_status(0.5)
+                    try:
+                        st = link.query_status(0.5)
+                    except ConnectionError:  # a busy controller may miss one report: keep asking
+                        if time.monotonic() > end:
+                            raise
+                        continue
                     if st.stopped or st.state.startswith("Alarm"):
                         break
+                    if st.state in ("Run", "Jog"):
+                        # still moving: the hold did not take, or GRBL's auto cycle start resumed it
+                        # while it parsed what was left in its buffer; hold again
+                        link.write(b"!")
                     if hurry.is_set():
                         end = min(end, time.monotonic() + 2.0)
                     if time.monotonic() > end:
@@ -320,7 +325,7 @@ class GrblStreamer:
                 at_rest = st.stopped
                 if st.state.startswith("Alarm"):
                     return StopReport(tuple(sent), False, True, link.alarms[-1] if link.alarms else 0,
-                                      "GRBL's alarm stopped the beam")
+                                      "the controller is in Alarm, which stops the beam")
                 n_alarms = len(link.alarms)
                 link.write(b"\x18")
                 sent.append("soft reset")

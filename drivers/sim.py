@@ -181,7 +181,10 @@ class GrblSim:
         if b == ord("?"):
             self.emit(status_report(self))
         elif b == ord("!"):
-            self._hold()
+            if self.cfg.lost_holds > 0:
+                self.cfg.lost_holds -= 1
+            else:
+                self._hold()
         elif b == ord("~"):
             if self.state == "Hold:0" or self.state == "Door:0":
                 self.state = "Run" if self.planner else "Idle"

@@ -38,6 +38,7 @@ class SimConfig:
     door_after: int = 0
     disconnect_after: int = 0  # lines received
     stall_after: int = 0  # blocks executed: then the machine reports Run and stops moving
+    lost_holds: int = 0  # feed holds that do not take (seen on grbl-sim while it parses buffered lines)
     latency_ms: float = 0.0
     corrupt_line: int = 0
     welcome: bool = True

@@ -204,3 +204,26 @@ def test_every_g0_of_a_program_is_dark_by_its_own_words():
         if ln.startswith("G0"):
             assert st.s == 0
     assert math.isclose(st.s, 800)
+
+
+def test_a_hold_that_does_not_take_is_sent_again():
+    """On the real firmware (grbl-sim) a hold sent while GRBL parsed its buffered lines did
+    not take: the machine kept running at full feed. The stop holds again until it rests,
+    long before the job would have ended."""
+    slow = "time_scale=0.05&baud=1000000&status_mask=3&accel=100&lost_holds=1"
+    calls = [0]
+
+    def stop_soon():
+        calls[0] += 1
+        return calls[0] > 300
+
+    lines = job(30)
+    port, prog, err = _stream(f"sim://?{slow}", lines, should_stop=stop_soon)
+    sim = port.sim
+    try:
+        assert err.kind == "aborted" and "laser off confirmed" in str(err)
+        assert sim.wire.log.count(b"!") >= 2 and sim.alarm == 0
+        # it came to rest holding (Hold:0), not by running out of buffered moves (Idle)
+        assert sim.resets == ["Hold:0"]
+    finally:
+        port.close()
