@@ -324,8 +324,15 @@ class GrblStreamer:
                     time.sleep(0.05)
                 at_rest = st.stopped
                 if st.state.startswith("Alarm"):
-                    return StopReport(tuple(sent), False, True, link.alarms[-1] if link.alarms else 0,
-                                      "the controller is in Alarm, which stops the beam")
+                    # GRBL halted on its own; a reset (safe: nothing moves) clears a critical
+                    # alarm's lock-up and leaves it in Alarm for the operator to home or unlock
+                    alarm = link.alarms[-1] if link.alarms else 0
+                    link.write(b"\x18")
+                    sent.append("soft reset")
+                    link.wait_welcome(3.0)
+                    link.drain(0.1)
+                    return StopReport(tuple(sent), False, True, alarm,
+                                      "the controller is in Alarm, which stopped the beam")
                 n_alarms = len(link.alarms)
                 link.write(b"\x18")
                 sent.append("soft reset")

@@ -55,6 +55,7 @@ def test_an_alarm_is_left_to_the_operator_with_a_re_home_note():
     port, prog, err = _stream(f"sim://?{FAST}&alarm_after=200&alarm_code=1", job(30))
     try:
         assert err.kind == "alarm" and "Re-home ($H)" in str(err)
+        assert "sent feed hold, soft reset" in str(err)  # the reset clears a critical alarm's lock-up
         assert port.sim.state == "Alarm" and b"$X" not in port.sim.wire.log
     finally:
         port.close()
