@@ -63,7 +63,7 @@ def main() -> None:
     print(f"unfold total {total:.2f} s (target < 60 s): {len(r.patterns)} patterns "
           f"(4 asked), {len(r.parts)} parts")
     print(f"material overhead {r.material_overhead:.1%}, fold-back deviation "
-          f"{r.fold_back_max_deviation_mm:.1e} mm, closure residual {r.closure_residual_max:.1e} rad")
+          f"(see report.fold_back when written), closure residual {r.closure_residual_max:.1e} rad")
 
 
 if __name__ == "__main__":

@@ -43,9 +43,8 @@ def run(args: argparse.Namespace) -> int:
     u = unfold(surface, opts, source=str(src), progress=step)
     step("writing")
     with staged_folder(args.output) as tmp:
-        write_unfolding(u, tmp, opts.hole)
+        r = write_unfolding(u, tmp, opts.hole)
     close()
-    r = u.report
     extra = len(r.patterns) - r.patterns_requested
     note = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
     print(f"{r.faces} faces -> {len(r.patterns)} patterns{note}, {len(r.parts)} parts; "
@@ -56,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  pattern {pat.pattern}: {pat.faces} faces, {pat.tucks} tucks, {pat.slits} slits, "
               f"{pat.interior_vertices} VTMs, {pat.size_mm[0]:.0f} x {pat.size_mm[1]:.0f} mm")
     print(f"material overhead (tucks / faces): {r.material_overhead:.1%}; "
-          f"fold-back deviation {r.fold_back_max_deviation_mm:.1e} mm; "
-          f"closure residual {r.closure_residual_max:.1e} rad")
+          f"tuck-angle closure (the layout LP's equality) {r.closure_residual_max:.1e} rad")
+    fb = r.fold_back
+    print(f"folded back from parts.json: {fb.faces} faces within {fb.max_vertex_deviation_mm:.1e} mm of the surface, "
+          f"{fb.hole_pairs} bolted hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm")
     print(f"wrote {args.output}/")
     return 0

@@ -109,8 +109,10 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
         ("patterns", len(unfold.patterns)), ("parts", len(unfold.parts)),
         ("tuck width", f"{unfold.tuck_width_mm:.1f} mm"),
         ("material overhead (tucks / faces)", f"{unfold.material_overhead:.1%}"),
-        ("fold-back deviation", f"{unfold.fold_back_max_deviation_mm:.1e} mm"),
-        ("angle closure residual", f"{unfold.closure_residual_max:.1e} rad"),
+        ("folded back from parts.json", f"faces within {unfold.fold_back.max_vertex_deviation_mm:.1e} mm of the "
+                                        f"surface, {unfold.fold_back.hole_pairs} hole pairs within "
+                                        f"{unfold.fold_back.max_hole_pair_gap_mm:.1e} mm" if unfold.fold_back else "not measured"),
+        ("tuck-angle closure (the layout LP's equality)", f"{unfold.closure_residual_max:.1e} rad"),
     ] + [(f"pattern {p.pattern}", f"{p.faces} faces, {p.tucks} tucks, {p.interior_vertices} VTMs, "
                                      f"{p.size_mm[0]:.0f} × {p.size_mm[1]:.0f} mm")
          for p in unfold.patterns]))

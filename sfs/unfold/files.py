@@ -7,15 +7,19 @@ LABEL; SVG has the same layers as groups. All writes are atomic.
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import escape
 
 import numpy as np
 
+from ..errors import GeometryError
 from ..io import atomic_write, write_json
+from .foldback import TOLERANCE_MM, fold_back
 from .parts import Part
-from .unfolding import Unfolding
+from .unfolding import Unfolding, UnfoldReport
 
 __all__ = ["LAYERS", "part_record", "write_parts_json", "write_part_dxf", "write_part_svg", "write_overview",
            "write_assembly", "write_unfolding"]
@@ -46,7 +50,11 @@ def part_record(p: Part, hole: float) -> dict[str, Any]:
         "pattern": p.pattern,
         "outline": ring(p.outline),
         "cutouts": [ring(c) for c in p.cutouts],
-        "folds": [{"kind": f.kind, "points": ring(f.points)} for f in p.folds],
+        "placement": {"rotation": 0.0, "translation": np.round(o, 6).tolist()},  # part-local → pattern
+        "folds": [{"kind": f.kind, "points": ring(f.points), "between": list(f.between), "angle": round(f.angle, 9),
+                   "edge": list(f.edge)} for f in p.folds],
+        "regions": [{"id": r.id, "kind": r.kind, "polygon": ring(r.polygon), "face": r.face,
+                     "vertices": list(r.vertices)} for r in p.regions],
         "screws": ring(p.screws) if len(p.screws) else [],
         "labels": [{"text": lb.text, "at": np.round(lb.at - o, 6).tolist(), "height": lb.height} for lb in p.labels],
         "faces": p.faces.tolist(),
@@ -55,8 +63,13 @@ def part_record(p: Part, hole: float) -> dict[str, Any]:
     }
 
 
+#: parts.json format: 2 adds placements, regions (faces with their surface vertices, tuck
+#: halves, flanges) and, per crease, the regions it joins, its angle and its surface edge
+PARTS_FORMAT = 2
+
+
 def write_parts_json(path: str | Path, u: Unfolding, hole: float) -> None:
-    write_json(path, {"units": "mm", "parts": [part_record(p, hole) for p in u.parts]})
+    write_json(path, {"format": PARTS_FORMAT, "units": "mm", "parts": [part_record(p, hole) for p in u.parts]})
 
 
 def write_part_dxf(path: str | Path, p: Part, hole: float) -> None:
@@ -158,14 +171,24 @@ def write_assembly(path: str | Path, u: Unfolding) -> None:
                                 for p in u.parts}})
 
 
-def write_unfolding(u: Unfolding, folder: str | Path, hole: float) -> None:
+def write_unfolding(u: Unfolding, folder: str | Path, hole: float) -> UnfoldReport:
     """Everything ``sfs-cam unfold`` writes: parts.json, DXF and SVG per part, overview,
-    assembly map and report."""
+    assembly map and report. The parts.json written is read back and folded onto the
+    surface (:func:`~sfs.unfold.foldback.fold_back`); returns the report with that fold-back.
+    Raises :class:`GeometryError` when the folded parts miss the surface by more than
+    :data:`~sfs.unfold.foldback.TOLERANCE_MM` (write into a staged folder: nothing is left)."""
     out = Path(folder)
     write_parts_json(out / "parts.json", u, hole)
+    written = json.loads((out / "parts.json").read_text(encoding="utf-8"))
+    fb = fold_back(written["parts"], u.surface.vertices, str(out / "parts.json"))
+    if fb.worst_mm > TOLERANCE_MM:
+        raise GeometryError(f"the written parts fold back {fb.worst_mm:.3g} mm off the surface (part "
+                            f"{fb.worst_part}; at most {TOLERANCE_MM} mm is allowed)")
+    report = replace(u.report, fold_back=fb)
     for part in u.parts:
         write_part_dxf(out / "dxf" / f"{part.id}.dxf", part, hole)
         write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)
     write_overview(out / "overview.png", u)
     write_assembly(out / "assembly.json", u)
-    write_json(out / "report.json", u.report.to_json())
+    write_json(out / "report.json", report.to_json())
+    return report

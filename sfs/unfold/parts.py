@@ -18,18 +18,43 @@ from shapely.ops import unary_union
 from ..errors import GeometryError
 from ..record import Record
 from ..surface import Surface, face_corners
+from .creases import Pose, crease_angle, face_pose, flap_pose, tuck_plane
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
 
-__all__ = ["Fold", "Label", "Part", "PartReport", "build_parts", "etm_holes"]
+__all__ = ["Fold", "Label", "Region", "Part", "PartReport", "build_parts", "etm_holes"]
 
 @dataclass(frozen=True)
 class Fold:
-    """A crease: kind "valley" | "mountain"; points (k, 2) float."""
+    """A crease: kind "valley" | "mountain"; points (2, 2) float, directed.
+
+    between : the ids of the regions on its two sides (a, b); angle : degrees to rotate
+    about points[0] → points[1] that take region a's pose to region b's; edge : the surface
+    edge (u, v) it folds along
+    """
 
     kind: str
     points: np.ndarray
+    between: tuple[str, str] = ("", "")
+    angle: float = 0.0
+    edge: tuple[int, int] = (-1, -1)
+
+
+@dataclass(frozen=True)
+class Region:
+    """A flat piece of a part that stays flat when folded: a face, a tuck half or a flange.
+
+    id : "f<face>", "t<edge>f" / "t<edge>g" (the halves of a tuck), "s<edge>:<face>" (a flange)
+    polygon : (k, 2) float; face and vertices : the surface face and its vertex ids, corner
+    by corner (faces only)
+    """
+
+    id: str
+    kind: str
+    polygon: np.ndarray
+    face: int = -1
+    vertices: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -59,6 +84,7 @@ class Part:
     labels: tuple[Label, ...]
     faces: np.ndarray
     neighbours: dict[str, int] = field(default_factory=dict)
+    regions: tuple[Region, ...] = ()
 
     @property
     def polygon(self) -> Polygon:
@@ -106,6 +132,7 @@ class _Pieces:
     """What one part collects before it is merged: polygons, creases, holes, seam labels."""
 
     polygons: list[Polygon] = field(default_factory=list)
+    regions: list[Region] = field(default_factory=list)
     folds: list[Fold] = field(default_factory=list)
     screws: list[np.ndarray] = field(default_factory=list)
     labels: list[Label] = field(default_factory=list)
@@ -127,29 +154,47 @@ def _flat_corners(s: Surface, layouts: list[PatternLayout]) -> tuple[np.ndarray,
     return flat, pattern_of_face
 
 
-def _add_tucks(pieces: list[_Pieces], layouts: list[PatternLayout], part_of: np.ndarray, names: list[str],
-               text_h: float) -> None:
+def _crease(kind: str, p0: np.ndarray, p1: np.ndarray, a: tuple[str, Pose], b: tuple[str, Pose],
+            edge: tuple[int, int]) -> Fold:
+    return Fold(kind, np.array([p0, p1]), (a[0], b[0]), crease_angle(a[1], b[1], p0, p1), edge)
+
+
+def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
+               part_of: np.ndarray, names: list[str], poses: dict[int, Pose], text_h: float) -> None:
     """ETMs inside a part whole (valley between two mountains, a hole pair); an ETM cut by
-    a seam as two flanges along its valley, one hole each."""
+    a seam as two flanges along its valley, one hole each. Every crease says which regions
+    it joins and by what angle (the tuck folded in half, into :func:`tuck_plane`)."""
     for lay in layouts:
         for k in range(len(lay.tucks)):
-            f, g = lay.tuck_faces[k]
+            e = int(lay.tucks[k])
+            f, g = (int(x) for x in lay.tuck_faces[k])
+            u, v = (int(x) for x in lay.tuck_uv[k])
             pf, pg = part_of[f], part_of[g]
             U_f, V_f, V_g, U_g = lay.etm[k]
             Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
             hole_f, hole_g = etm_holes(lay.etm[k])
+            d = tuck_plane(s, topo, e)
+            mid = (Um + Vm) / 2
+            half_f = (f"t{e}f", flap_pose(U_f, V_f, mid, s.vertices[u], s.vertices[v], d))
+            half_g = (f"t{e}g", flap_pose(U_g, V_g, mid, s.vertices[u], s.vertices[v], d))
+            face_f, face_g = (f"f{f}", poses[f]), (f"f{g}", poses[g])
+            mountain_f = _crease("mountain", U_f, V_f, face_f, half_f, (u, v))
+            mountain_g = _crease("mountain", U_g, V_g, half_g, face_g, (u, v))
             if pf == pg:
                 pp = pieces[pf]
                 pp.polygons.append(Polygon([U_f, V_f, V_g, U_g]))
-                pp.folds += [Fold("valley", np.array([Um, Vm])), Fold("mountain", np.array([U_f, V_f])),
-                             Fold("mountain", np.array([U_g, V_g]))]
+                pp.regions += [Region(half_f[0], "tuck", np.array([U_f, V_f, Vm, Um])),
+                               Region(half_g[0], "tuck", np.array([Um, Vm, V_g, U_g]))]
+                pp.folds += [_crease("valley", Um, Vm, half_f, half_g, (u, v)), mountain_f, mountain_g]
                 pp.screws += [hole_f, hole_g]
                 continue
             a, b = pieces[pf], pieces[pg]
             a.polygons.append(Polygon([U_f, V_f, Vm, Um]))
             b.polygons.append(Polygon([Um, Vm, V_g, U_g]))
-            a.folds.append(Fold("mountain", np.array([U_f, V_f])))
-            b.folds.append(Fold("mountain", np.array([U_g, V_g])))
+            a.regions.append(Region(half_f[0], "tuck", np.array([U_f, V_f, Vm, Um])))
+            b.regions.append(Region(half_g[0], "tuck", np.array([Um, Vm, V_g, U_g])))
+            a.folds.append(mountain_f)
+            b.folds.append(mountain_g)
             a.screws.append(hole_f)
             b.screws.append(hole_g)
             a.meet(names[pg])
@@ -159,24 +204,29 @@ def _add_tucks(pieces: list[_Pieces], layouts: list[PatternLayout], part_of: np.
 
 
 def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, flat: np.ndarray,
-                      tucked_edge: np.ndarray, part_of: np.ndarray, names: list[str], width: float,
-                      text_h: float) -> None:
+                      tucked_edge: np.ndarray, part_of: np.ndarray, names: list[str], poses: dict[int, Pose],
+                      width: float, text_h: float) -> None:
     """Edges between faces that are not tucked (slits and pattern seams): a flange on both
-    sides, its hole a quarter tuck out from the fold at the edge's midpoint, so the two
-    flanges' holes meet when folded back to back."""
+    sides, folded into :func:`tuck_plane` so the two meet back to back; its hole a quarter
+    tuck out from the fold at the edge's midpoint, so the two flanges' holes meet."""
     _, nxt, _ = face_corners(s.face_offsets)
-    fo = s.face_offsets
+    fo, fv = s.face_offsets, s.face_vertices
     ef = topo.edge_faces
     for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
+        d = tuck_plane(s, topo, e)
         for side in (0, 1):
             f, other = int(ef[e, side]), int(ef[e, 1 - side])
             c = next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
             a, b = flat[c], flat[nxt[c]]
+            ua, ub = int(fv[c]), int(fv[nxt[c]])
             pp = pieces[part_of[f]]
-            pp.polygons.append(Polygon(_flange(a, b, width)))
-            pp.folds.append(Fold("mountain", np.array([a, b])))
-            d = (b - a) / np.linalg.norm(b - a)
-            r = np.array([d[1], -d[0]])
+            fl = _flange(a, b, width)
+            pp.polygons.append(Polygon(fl))
+            flap = (f"s{e}:{f}", flap_pose(a, b, fl.mean(axis=0), s.vertices[ua], s.vertices[ub], d))
+            pp.regions.append(Region(flap[0], "flange", fl))
+            pp.folds.append(_crease("mountain", a, b, (f"f{f}", poses[f]), flap, (ua, ub)))
+            dd = (b - a) / np.linalg.norm(b - a)
+            r = np.array([dd[1], -dd[0]])
             pp.screws.append((a + b) / 2 + r * (width / 2))
             pp.meet(names[part_of[other]])
             pp.labels.append(Label(names[part_of[other]], (a + b) / 2 - r * text_h, text_h))
@@ -188,17 +238,21 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
 
     returns : (parts, one line per screw hole too close to an edge or a crease)
     """
-    fo = s.face_offsets
+    fo, fv = s.face_offsets, s.face_vertices
     pieces = [_Pieces() for _ in names]
     flat, pattern_of_face = _flat_corners(s, layouts)
+    poses: dict[int, Pose] = {}
     for f in range(s.n_faces):
-        pieces[part_of[f]].polygons.append(Polygon(flat[fo[f]:fo[f + 1]]))
+        corners = flat[fo[f]:fo[f + 1]]
+        pieces[part_of[f]].polygons.append(Polygon(corners))
+        pieces[part_of[f]].regions.append(Region(f"f{f}", "face", corners, f, tuple(fv[fo[f]:fo[f + 1]].tolist())))
+        poses[f] = face_pose(corners, s.vertices[fv[fo[f]:fo[f + 1]]])
     tucked_edge = np.zeros(len(topo.edges), dtype=bool)
     for lay in layouts:
         tucked_edge[lay.tucks] = True
     text_h = max(3.0, min(6.0, opts.min_width / 2))
-    _add_tucks(pieces, layouts, part_of, names, text_h)
-    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, opts.min_width / 2, text_h)
+    _add_tucks(pieces, s, topo, layouts, part_of, names, poses, text_h)
+    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, poses, opts.min_width / 2, text_h)
     parts: list[Part] = []
     problems: list[str] = []
     for p, pp in enumerate(pieces):
@@ -216,7 +270,7 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
             outline=np.asarray(geom.exterior.coords)[:-1],
             cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
             folds=tuple(pp.folds), screws=holes, labels=(Label(names[p], centre, text_h), *pp.labels),
-            faces=faces_p, neighbours=pp.neighbours))
+            faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions)))
     return parts, problems
 
 

@@ -17,6 +17,7 @@ from shapely.ops import unary_union
 from ..errors import GeometryError, InputError
 from ..record import Record
 from ..surface import Surface
+from .foldback import FoldBackReport
 from .layout import LaidOut, fit, layout_with_cuts
 from .options import UnfoldOptions
 from .parts import Part, PartReport, build_parts
@@ -24,7 +25,7 @@ from .patterns import partition_faces
 from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout
 
-__all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold", "fold_back_deviation"]
+__all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold"]
 
 
 @dataclass(frozen=True)
@@ -53,12 +54,12 @@ class UnfoldReport(Record):
     material_overhead: float
     sheet_area_mm2: float
     face_area_mm2: float
-    fold_back_max_deviation_mm: float
     closure_residual_max: float
     patterns_requested: int
     parts_requested: int
     max_size_mm: list[float]
     hole_problems: list[str]
+    fold_back: FoldBackReport | None = None  # measured on the written parts.json (see files.write_unfolding)
 
 
 @dataclass(frozen=True)
@@ -149,43 +150,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
                           int(len(p.screws)), len(p.cutouts), p.neighbours) for p in parts],
         tuck_width_mm=opts.min_width, hole_mm=opts.hole,
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
-        fold_back_max_deviation_mm=fold_back_deviation(s, topo, layouts),
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
         hole_problems=hole_problems[:100])
     return Unfolding(s, tuple(layouts), tuple(parts), report)
-
-
-def fold_back_deviation(s: Surface, topo: PolyTopology, layouts: list[PatternLayout]) -> float:
-    """Fold the flat layout back: largest distance of a face vertex from its 3D position
-    after the best rigid motion (det +1) per face, and of an ETM's folded halves from each
-    other (both halves must land in the plane through their edge)."""
-    fo, fv = s.face_offsets, s.face_vertices
-    worst = 0.0
-    for lay in layouts:
-        for f in lay.faces.tolist():
-            P = np.column_stack([lay.flat[fo[f]:fo[f + 1]], np.zeros(fo[f + 1] - fo[f])])
-            Q = s.vertices[fv[fo[f]:fo[f + 1]]]
-            Pc, Qc = P - P.mean(axis=0), Q - Q.mean(axis=0)
-            U, _, Vt = np.linalg.svd(Pc.T @ Qc)
-            dfix = np.sign(np.linalg.det(Vt.T @ U.T))
-            Rm = Vt.T @ np.diag([1.0, 1.0, dfix]) @ U.T
-            # planar point sets leave the third axis free: Rm is the proper rotation (det +1);
-            # a mirrored layout shows as the flat normal landing on the back of the face
-            normal_flat = Rm @ np.array([0.0, 0.0, 1.0])
-            if np.dot(normal_flat, topo.normals[f]) < 0:
-                worst = max(worst, float(np.linalg.norm(Qc, axis=1).max()))
-            worst = max(worst, float(np.linalg.norm(Pc @ Rm.T - Qc, axis=1).max()))
-        # ETM halves: folded about the axis, the two legs coincide (mirror images)
-        q = lay.etm
-        Um, Vm = (q[:, 0] + q[:, 3]) / 2, (q[:, 1] + q[:, 2]) / 2
-        ax = (Vm - Um) / np.linalg.norm(Vm - Um, axis=1)[:, None]
-
-        def mirror(p: np.ndarray) -> np.ndarray:
-            rel = p - Um
-            along = np.einsum("ij,ij->i", rel, ax)[:, None] * ax
-            return Um + 2 * along - rel
-
-        worst = max(worst, float(np.linalg.norm(mirror(q[:, 0]) - q[:, 3], axis=1).max(initial=0.0)),
-                    float(np.linalg.norm(mirror(q[:, 1]) - q[:, 2], axis=1).max(initial=0.0)))
-    return worst

@@ -47,7 +47,14 @@ def check_unfold(out: Path) -> UnfoldReport:
     from cam.parts import read_parts
 
     rep = UnfoldReport.from_json(_json(out / "unfold" / "report.json"))
-    assert rep.fold_back_max_deviation_mm < 1e-6  # folding the flat parts rebuilds the surface
+    # the parts.json a user gets, folded back onto the surface.obj a user gets
+    from sfs.io import read_obj_surface
+    from sfs.unfold.foldback import fold_back
+
+    again = fold_back(_json(out / "unfold" / "parts.json")["parts"],
+                      read_obj_surface(out / "design" / "surface.obj").vertices)
+    assert again.worst_mm < 1e-3 and again.hole_pairs > 0 and again.faces == rep.faces
+    assert rep.fold_back is not None and rep.fold_back.worst_mm < 1e-3
     assert all(p.fits for p in rep.patterns)
     w, h = rep.max_size_mm
     assert all(min(p.size_mm) <= min(w, h) + 1e-6 and max(p.size_mm) <= max(w, h) + 1e-6 for p in rep.patterns)

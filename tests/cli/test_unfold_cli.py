@@ -24,7 +24,7 @@ def test_unfold_writes_parts(tmp_path):
         assert (out / "dxf" / f"{p['id']}.dxf").is_file() and (out / "svg" / f"{p['id']}.svg").is_file()
     assert (out / "overview.png").read_bytes()[:4] == b"\x89PNG"
     rep = json.loads((out / "report.json").read_text())
-    assert rep["fold_back_max_deviation_mm"] < 1e-6
+    assert rep["fold_back"]["max_vertex_deviation_mm"] < 1e-3 and rep["fold_back"]["hole_pairs"] > 0
     assembly = json.loads((out / "assembly.json").read_text())
     assert set(assembly["parts"]) == {p["id"] for p in data["parts"]}
     assert "material overhead" in r.stdout

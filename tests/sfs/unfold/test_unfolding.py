@@ -10,6 +10,8 @@ from sfs.labyrinth import labyrinths
 from sfs.reciprocal import reciprocal
 from sfs.surface import Surface, shellular_surface
 from sfs.tets import tetrahedralise
+from sfs.unfold.files import part_record
+from sfs.unfold.foldback import fold_back
 from sfs.unfold.options import UnfoldOptions
 from sfs.unfold.parts import etm_holes
 from sfs.unfold.tuck import _convex
@@ -104,16 +106,10 @@ def test_screws_mirrored_and_seams_matched(hp):
             assert by_id[other].neighbours.get(p.id) == n
 
 
-def test_fold_back(hp):
-    _, u = hp
-    assert u.report.fold_back_max_deviation_mm < 1e-6
-
-
 def test_saddle_with_holes():
     s = saddle(10, 500.0, holes=[(3, 3), (6, 6), (6, 2)])
     u = unfold(s, UnfoldOptions(patterns=4, parts=5))
     assert sorted(np.concatenate([p.faces for p in u.parts]).tolist()) == list(range(s.n_faces))
-    assert u.report.fold_back_max_deviation_mm < 1e-6
     for lay in u.patterns:
         for w, (a, b) in lay.vertex_defect.items():
             assert a == pytest.approx(b, abs=1e-9)
@@ -122,7 +118,8 @@ def test_saddle_with_holes():
 def test_design_core_surface_unfolds():
     s = sfs_surface()
     u = unfold(s, UnfoldOptions(patterns=4, parts=3, max_size=(3000, 3000)))
-    assert u.report.fold_back_max_deviation_mm < 1e-6
+    fb = fold_back([part_record(p, 3.4) for p in u.parts], s.vertices)  # the records parts.json holds
+    assert fb.worst_mm < 1e-4  # the records keep 6 decimals
     for p in u.parts:
         assert p.polygon.is_valid
 

@@ -1,0 +1,164 @@
+"""Folding the written parts back, from ``parts.json`` alone (format 2).
+
+Each part is placed by one rigid motion — its first face onto its surface face — and every
+other region is reached along the part's creases by rotating about the crease line by the
+written angle: the 3D faces are never copied in. Then every face corner is measured
+against its surface vertex, every crease that closes a loop against the pose it should
+reproduce, and every bolted hole pair (the two halves of a tuck, the two flanges of a seam,
+in one part or across two) for coincidence.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from shapely import contains_xy
+from shapely.geometry import Polygon
+
+from ..errors import InputError
+from ..record import Record
+from .creases import Pose, face_pose, rotation_about
+
+__all__ = ["FoldBackReport", "fold_back", "folded_regions", "TOLERANCE_MM"]
+
+#: what the folded parts may deviate from the surface, at most
+TOLERANCE_MM = 0.1
+
+
+@dataclass(frozen=True)
+class FoldBackReport(Record):
+    """Distances in mm after folding the written parts: face corners from their surface
+    vertices, loop-closing creases from the pose they should give, bolted hole pairs apart."""
+
+    parts: int
+    faces: int
+    creases: int
+    max_vertex_deviation_mm: float
+    mean_vertex_deviation_mm: float
+    max_loop_gap_mm: float
+    hole_pairs: int
+    max_hole_pair_gap_mm: float
+    split_tucks: int  # tucks cut by a seam between two parts of one pattern
+    max_placement_gap_mm: float  # their two halves apart along the cut, in the pattern's frame
+    worst_part: str
+
+    @property
+    def worst_mm(self) -> float:
+        return max(self.max_vertex_deviation_mm, self.max_loop_gap_mm, self.max_hole_pair_gap_mm,
+                   self.max_placement_gap_mm)
+
+
+def _compose(a: Pose, p0: np.ndarray, p1: np.ndarray, angle_deg: float) -> Pose:
+    """a ∘ (rotation about the flat line p0 → p1)."""
+    P0 = np.array([p0[0], p0[1], 0.0])
+    axis = np.array([p1[0] - p0[0], p1[1] - p0[1], 0.0])
+    axis /= np.linalg.norm(axis)
+    Rl = rotation_about(axis, np.radians(angle_deg))
+    return a[0] @ Rl, a[0] @ (P0 - Rl @ P0) + a[1]
+
+
+def _apply(pose: Pose, pts: np.ndarray) -> np.ndarray:
+    P = np.column_stack([pts, np.zeros(len(pts))])
+    return P @ pose[0].T + pose[1]
+
+
+def folded_regions(part: dict[str, Any], vertices: np.ndarray, source: str = "parts.json"
+                   ) -> tuple[dict[str, Pose], float]:
+    """Poses of every region of one part record, and the largest gap at creases that close
+    a loop. Raises :class:`InputError` for a part without fold data or a region no crease
+    reaches."""
+    pid = part.get("id", "?")
+    regions = {r["id"]: r for r in part.get("regions", [])}
+    faces = [r for r in part.get("regions", []) if r["kind"] == "face"]
+    creases = [f for f in part.get("folds", []) if f.get("between") and all(f["between"])]
+    if not faces:
+        raise InputError("has no fold data (parts.json format 2 is needed)", source=source, obj=f"part {pid}")
+    root = faces[0]
+    poses: dict[str, Pose] = {root["id"]: face_pose(np.asarray(root["polygon"], float),
+                                                    vertices[np.asarray(root["vertices"], int)])}
+    nbrs: dict[str, list[tuple[int, bool]]] = {}
+    for k, c in enumerate(creases):
+        a, b = c["between"]
+        nbrs.setdefault(a, []).append((k, True))
+        nbrs.setdefault(b, []).append((k, False))
+    used: set[int] = set()
+    q = deque([root["id"]])
+    while q:
+        rid = q.popleft()
+        for k, forward in nbrs.get(rid, []):
+            c = creases[k]
+            other = c["between"][1] if forward else c["between"][0]
+            if other in poses:
+                continue
+            p0, p1 = (np.asarray(x, float) for x in c["points"][:2])
+            poses[other] = _compose(poses[rid], p0, p1, c["angle"] if forward else -c["angle"])
+            used.add(k)
+            q.append(other)
+    lost = sorted(set(regions) - set(poses))
+    if lost:
+        raise InputError(f"regions {lost[:5]} are not reached by any crease", source=source, obj=f"part {pid}")
+    gap = 0.0
+    for k, c in enumerate(creases):
+        if k in used:
+            continue
+        a, b = c["between"]
+        p0, p1 = (np.asarray(x, float) for x in c["points"][:2])
+        want = _compose(poses[a], p0, p1, c["angle"])
+        pts = np.asarray(regions[b]["polygon"], float)
+        gap = max(gap, float(np.linalg.norm(_apply(want, pts) - _apply(poses[b], pts), axis=1).max()))
+    return poses, gap
+
+
+def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "parts.json") -> FoldBackReport:
+    """Fold every part record of ``parts.json`` (format 2) onto surface ``vertices`` (n, 3)."""
+    devs: list[np.ndarray] = []
+    worst, worst_part = -1.0, ""
+    loop_gap = 0.0
+    holes: dict[str, list[np.ndarray]] = {}  # pair key → 3D hole centres
+    cuts: dict[tuple[int, str], list[np.ndarray]] = {}  # (pattern, tuck) → its valley in the pattern frame
+    n_faces = n_creases = 0
+    for part in parts:
+        poses, gap = folded_regions(part, vertices, source)
+        loop_gap = max(loop_gap, gap)
+        n_creases += sum(1 for f in part.get("folds", []) if f.get("between"))
+        part_worst = gap
+        for r in part["regions"]:
+            if r["kind"] != "face":
+                continue
+            n_faces += 1
+            d = np.linalg.norm(_apply(poses[r["id"]], np.asarray(r["polygon"], float))
+                               - vertices[np.asarray(r["vertices"], int)], axis=1)
+            devs.append(d)
+            part_worst = max(part_worst, float(d.max()))
+        shift = np.asarray(part.get("placement", {}).get("translation", (0.0, 0.0)), float)
+        for r in part["regions"]:
+            if r["kind"] == "tuck":  # the valley: corners 2, 3 of an f half, 0, 1 of a g half
+                poly = np.asarray(r["polygon"], float)
+                valley = poly[[3, 2]] if r["id"].endswith("f") else poly[[0, 1]]
+                cuts.setdefault((part.get("pattern", 0), r["id"][:-1]), []).append(valley + shift)
+        flaps = [r for r in part["regions"] if r["kind"] in ("tuck", "flange")]
+        polys = [Polygon(r["polygon"]) for r in flaps]
+        for h in np.asarray(part.get("screws", []), float).reshape(-1, 2):
+            for r, poly in zip(flaps, polys):
+                if contains_xy(poly.buffer(1e-6), h[0], h[1]):
+                    key = r["id"][1:].split(":")[0].rstrip("fg")  # the edge id: both sides of it pair up
+                    holes.setdefault(r["kind"][0] + key, []).append(_apply(poses[r["id"]], h[None])[0])
+                    break
+        if part_worst > worst:
+            worst, worst_part = part_worst, part.get("id", "?")
+    pair_gap = 0.0
+    pairs = 0
+    for pts in holes.values():
+        if len(pts) == 2:
+            pairs += 1
+            pair_gap = max(pair_gap, float(np.linalg.norm(pts[0] - pts[1])))
+    split = [v for v in cuts.values() if len(v) == 2]
+    placement_gap = max((float(np.linalg.norm(a - b, axis=1).max()) for a, b in split), default=0.0)
+    alld = np.concatenate(devs) if devs else np.zeros(1)
+    return FoldBackReport(parts=len(parts), faces=n_faces, creases=n_creases,
+                          max_vertex_deviation_mm=float(alld.max()), mean_vertex_deviation_mm=float(alld.mean()),
+                          max_loop_gap_mm=loop_gap, hole_pairs=pairs, max_hole_pair_gap_mm=pair_gap,
+                          split_tucks=len(split), max_placement_gap_mm=placement_gap, worst_part=worst_part)

@@ -1,0 +1,87 @@
+"""The written parts fold back onto the surface, and every kind of mistake in them shows."""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sfs.errors import GeometryError
+from sfs.surface import Surface
+from sfs.unfold.files import part_record, write_parts_json, write_unfolding
+from sfs.unfold.foldback import TOLERANCE_MM, fold_back
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.unfolding import unfold
+from tests.surfaces import saddle
+
+
+def written(u, tmp_path):
+    path = tmp_path / "parts.json"
+    write_parts_json(path, u, 3.4)
+    return json.loads(path.read_text())
+
+
+@pytest.fixture(scope="module")
+def hp(tmp_path_factory):
+    s = saddle()
+    u = unfold(s, UnfoldOptions(patterns=4, parts=7))
+    return s, u, written(u, tmp_path_factory.mktemp("fb"))
+
+
+def test_the_written_parts_fold_onto_the_surface(hp):
+    s, u, data = hp
+    assert data["format"] == 2
+    fb = fold_back(data["parts"], s.vertices)
+    assert fb.faces == s.n_faces and fb.parts == len(u.parts)
+    assert fb.worst_mm < 1e-4  # the file's 6 decimals
+    assert fb.hole_pairs > 100 and fb.split_tucks > 0
+
+
+def _crease(data, kind):
+    for part in data["parts"]:
+        for f in part["folds"]:
+            if f["kind"] == kind and f["between"][0]:
+                return f
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize("mutation", ["crease", "angle", "face", "placement", "valley"])
+def test_a_mistake_in_the_file_is_caught(hp, mutation):
+    s, _, data = hp
+    bad = copy.deepcopy(data)
+    if mutation in ("crease", "valley"):  # a crease line moved 0.5 mm across itself
+        f = _crease(bad, "mountain" if mutation == "crease" else "valley")
+        p0, p1 = np.array(f["points"][0]), np.array(f["points"][1])
+        n = np.array([-(p1 - p0)[1], (p1 - p0)[0]]) / np.linalg.norm(p1 - p0)
+        f["points"][0] = (p0 + 0.5 * n).tolist()
+        f["points"][1] = (p1 + 0.5 * n).tolist()
+    elif mutation == "angle":  # one fold 1 degree off
+        _crease(bad, "mountain")["angle"] += 1.0
+    elif mutation == "face":  # one face's flat corners moved 0.5 mm
+        part = next(p for p in bad["parts"] if sum(r["kind"] == "face" for r in p["regions"]) > 1)
+        r = [r for r in part["regions"] if r["kind"] == "face"][1]
+        r["polygon"] = (np.array(r["polygon"]) + [0.5, 0.0]).tolist()
+    else:  # one part placed 0.5 mm off in its pattern
+        part = next(p for p in bad["parts"] if any(r["kind"] == "tuck" for r in p["regions"]))
+        part["placement"]["translation"][0] += 0.5
+    assert fold_back(bad["parts"], s.vertices).worst_mm > TOLERANCE_MM
+
+
+def test_unfold_refuses_parts_that_miss_the_surface(hp, tmp_path):
+    s, u, _ = hp
+    v = s.vertices.copy()
+    v[20] += [0.0, 0.0, 1.0]  # the surface the parts are folded onto is not theirs
+    other = type(u)(Surface(v, s.face_vertices, s.face_offsets, s.face_source, 0), u.patterns, u.parts, u.report)
+    with pytest.raises(GeometryError, match="fold back"):
+        write_unfolding(other, tmp_path / "out", 3.4)
+
+
+@settings(max_examples=4, deadline=None)
+@given(st.integers(5, 9), st.floats(0.0008, 0.0025), st.integers(0, 1000))
+def test_random_saddles_fold_back(n, k, seed):
+    s = saddle(n, 500.0, k=k)
+    u = unfold(s, UnfoldOptions(patterns=2, parts=3))
+    records = json.loads(json.dumps([part_record(p, 3.4) for p in u.parts]))  # as parts.json holds them
+    assert fold_back(records, s.vertices).worst_mm < 1e-4
