@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     u = unfold(surface, opts, source=str(src), progress=step)
     step("writing")
     with staged_folder(args.output) as tmp:
-        r = write_unfolding(u, tmp, opts.hole)
+        r = write_unfolding(u, tmp, opts.hole, opts.thickness)
     close()
     extra = len(r.patterns) - r.patterns_requested
     note = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
@@ -59,5 +59,9 @@ def run(args: argparse.Namespace) -> int:
     fb = r.fold_back
     print(f"folded back from parts.json: {fb.faces} faces within {fb.max_vertex_deviation_mm:.1e} mm of the surface, "
           f"{fb.hole_pairs} bolted hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm")
+    if fb.collision_count:
+        worst = fb.collisions[0]
+        print(f"  warning: {fb.collision_count} of {fb.flaps} folded tucks/flanges run through another by more "
+              f"than {fb.clearance_mm:g} mm (deepest {worst.depth_mm:.1f} mm: {worst.a} and {worst.b}); see report.json")
     print(f"wrote {args.output}/")
     return 0

@@ -105,6 +105,10 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
     ]))
     parts.append("<h2>2. Patterns and parts (tuck folding)</h2>")
     parts.append(_img(out / "unfold" / "overview.png", "patterns and parts"))
+    parts.append("<p>The parts folded back from <code>parts.json</code> (faces by part, tucks and flanges darker; "
+                 "<code>unfold/folded.glb</code> turns in any viewer):</p>")
+    parts.append('<div class="row">' + "".join(_img(out / "unfold" / f"folded-{k}.png", f"folded view {k}")
+                                               for k in range(3)) + "</div>")
     parts.append(_table([
         ("patterns", len(unfold.patterns)), ("parts", len(unfold.parts)),
         ("tuck width", f"{unfold.tuck_width_mm:.1f} mm"),
@@ -112,6 +116,10 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
         ("folded back from parts.json", f"faces within {unfold.fold_back.max_vertex_deviation_mm:.1e} mm of the "
                                         f"surface, {unfold.fold_back.hole_pairs} hole pairs within "
                                         f"{unfold.fold_back.max_hole_pair_gap_mm:.1e} mm" if unfold.fold_back else "not measured"),
+        ("tuck and flange collisions when folded", (f"{unfold.fold_back.collision_count} of {unfold.fold_back.flaps} "
+                                                    f"flaps, deepest {unfold.fold_back.collisions[0].depth_mm:.1f} mm"
+                                                    if unfold.fold_back and unfold.fold_back.collision_count else
+                                                    "none" if unfold.fold_back else "not measured")),
         ("tuck-angle closure (the layout LP's equality)", f"{unfold.closure_residual_max:.1e} rad"),
     ] + [(f"pattern {p.pattern}", f"{p.faces} faces, {p.tucks} tucks, {p.interior_vertices} VTMs, "
                                      f"{p.size_mm[0]:.0f} × {p.size_mm[1]:.0f} mm")

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import GeometryError
 from ..io import atomic_write, write_json
 from .foldback import TOLERANCE_MM, fold_back
+from .folded_files import write_folded_glb, write_folded_views
 from .parts import Part
 from .unfolding import Unfolding, UnfoldReport
 
@@ -171,7 +172,7 @@ def write_assembly(path: str | Path, u: Unfolding) -> None:
                                 for p in u.parts}})
 
 
-def write_unfolding(u: Unfolding, folder: str | Path, hole: float) -> UnfoldReport:
+def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: float = 0.5) -> UnfoldReport:
     """Everything ``sfs-cam unfold`` writes: parts.json, DXF and SVG per part, overview,
     assembly map and report. The parts.json written is read back and folded onto the
     surface (:func:`~sfs.unfold.foldback.fold_back`); returns the report with that fold-back.
@@ -180,11 +181,13 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float) -> UnfoldRepo
     out = Path(folder)
     write_parts_json(out / "parts.json", u, hole)
     written = json.loads((out / "parts.json").read_text(encoding="utf-8"))
-    fb = fold_back(written["parts"], u.surface.vertices, str(out / "parts.json"))
+    fb = fold_back(written["parts"], u.surface.vertices, str(out / "parts.json"), thickness)
     if fb.worst_mm > TOLERANCE_MM:
         raise GeometryError(f"the written parts fold back {fb.worst_mm:.3g} mm off the surface (part "
                             f"{fb.worst_part}; at most {TOLERANCE_MM} mm is allowed)")
     report = replace(u.report, fold_back=fb)
+    write_folded_glb(out / "folded.glb", written["parts"], u.surface.vertices)
+    write_folded_views(out, written["parts"], u.surface.vertices)
     for part in u.parts:
         write_part_dxf(out / "dxf" / f"{part.id}.dxf", part, hole)
         write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)

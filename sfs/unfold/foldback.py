@@ -11,7 +11,7 @@ in one part or across two) for coincidence.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,9 +20,10 @@ from shapely.geometry import Polygon
 
 from ..errors import InputError
 from ..record import Record
+from .collisions import Collision, collisions
 from .creases import Pose, face_pose, rotation_about
 
-__all__ = ["FoldBackReport", "fold_back", "folded_regions", "TOLERANCE_MM"]
+__all__ = ["FoldBackReport", "fold_back", "folded_regions", "folded_polygons", "TOLERANCE_MM"]
 
 #: what the folded parts may deviate from the surface, at most
 TOLERANCE_MM = 0.1
@@ -44,6 +45,10 @@ class FoldBackReport(Record):
     split_tucks: int  # tucks cut by a seam between two parts of one pattern
     max_placement_gap_mm: float  # their two halves apart along the cut, in the pattern's frame
     worst_part: str
+    flaps: int = 0  # folded tucks and seam flange pairs tested for collisions
+    collisions: list[Collision] = field(default_factory=list)  # the first 100, deepest first
+    collision_count: int = 0
+    clearance_mm: float = 0.0
 
     @property
     def worst_mm(self) -> float:
@@ -112,8 +117,22 @@ def folded_regions(part: dict[str, Any], vertices: np.ndarray, source: str = "pa
     return poses, gap
 
 
-def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "parts.json") -> FoldBackReport:
-    """Fold every part record of ``parts.json`` (format 2) onto surface ``vertices`` (n, 3)."""
+def folded_polygons(parts: list[dict[str, Any]], vertices: np.ndarray) -> dict[str, list[tuple[str, np.ndarray]]]:
+    """Part id → (region kind, polygon (k, 3)) of every region, folded (for pictures)."""
+    out: dict[str, list[tuple[str, np.ndarray]]] = {}
+    for part in parts:
+        poses, _ = folded_regions(part, vertices)
+        out[part["id"]] = [(r["kind"], _apply(poses[r["id"]], np.asarray(r["polygon"], float)))
+                           for r in part["regions"]]
+    return out
+
+
+def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "parts.json",
+              thickness: float = 0.5) -> FoldBackReport:
+    """Fold every part record of ``parts.json`` (format 2) onto surface ``vertices`` (n, 3);
+    flaps and faces that run through each other by more than ``thickness`` are collisions."""
+    flaps3: dict[str, tuple[np.ndarray, tuple[int, int]]] = {}
+    faces3: dict[str, tuple[np.ndarray, tuple[int, ...]]] = {}
     devs: list[np.ndarray] = []
     worst, worst_part = -1.0, ""
     loop_gap = 0.0
@@ -125,7 +144,15 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
         loop_gap = max(loop_gap, gap)
         n_creases += sum(1 for f in part.get("folds", []) if f.get("between"))
         part_worst = gap
+        edge_of = {b: tuple(c["edge"]) for c in part.get("folds", []) if c.get("between")
+                   for b in c["between"] if not b.startswith("f")}
         for r in part["regions"]:
+            P3 = _apply(poses[r["id"]], np.asarray(r["polygon"], float))
+            if r["kind"] == "face":
+                faces3[r["id"]] = (P3, tuple(r["vertices"]))
+            else:  # one folded flap per tuck, one per seam (its two flanges lie back to back)
+                key = r["id"][:-1] if r["kind"] == "tuck" else r["id"].split(":")[0]
+                flaps3.setdefault(key, (P3, edge_of.get(r["id"], (-1, -1))))
             if r["kind"] != "face":
                 continue
             n_faces += 1
@@ -158,7 +185,9 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
     split = [v for v in cuts.values() if len(v) == 2]
     placement_gap = max((float(np.linalg.norm(a - b, axis=1).max()) for a, b in split), default=0.0)
     alld = np.concatenate(devs) if devs else np.zeros(1)
+    hits = sorted(collisions(flaps3, faces3, thickness), key=lambda c: -c.depth_mm)
     return FoldBackReport(parts=len(parts), faces=n_faces, creases=n_creases,
                           max_vertex_deviation_mm=float(alld.max()), mean_vertex_deviation_mm=float(alld.mean()),
                           max_loop_gap_mm=loop_gap, hole_pairs=pairs, max_hole_pair_gap_mm=pair_gap,
-                          split_tucks=len(split), max_placement_gap_mm=placement_gap, worst_part=worst_part)
+                          split_tucks=len(split), max_placement_gap_mm=placement_gap, worst_part=worst_part,
+                          flaps=len(flaps3), collisions=hits[:100], collision_count=len(hits), clearance_mm=thickness)

@@ -18,10 +18,11 @@ from shapely.ops import unary_union
 from ..errors import GeometryError
 from ..record import Record
 from ..surface import Surface, face_corners
-from .creases import Pose, crease_angle, face_pose, flap_pose, tuck_plane
+from .creases import Pose, crease_angle, face_pose, flap_pose
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
+from .tuck_planes import Flap, choose_planes, wedge_direction
 
 __all__ = ["Fold", "Label", "Region", "Part", "PartReport", "build_parts", "etm_holes"]
 
@@ -159,11 +160,34 @@ def _crease(kind: str, p0: np.ndarray, p1: np.ndarray, a: tuple[str, Pose], b: t
     return Fold(kind, np.array([p0, p1]), (a[0], b[0]), crease_angle(a[1], b[1], p0, p1), edge)
 
 
+def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
+                 tucked_edge: np.ndarray, width: float, clearance: float) -> dict[int, np.ndarray]:
+    """The direction every tuck and seam flange pair hangs in (:mod:`.tuck_planes`), by edge."""
+    _, nxt, _ = face_corners(s.face_offsets)
+    fo, fv = s.face_offsets, s.face_vertices
+    flaps: list[Flap] = []
+    for lay in layouts:
+        for k in range(len(lay.tucks)):
+            U_f, V_f, V_g, U_g = lay.etm[k]
+            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+            u, v = (int(x) for x in lay.tuck_uv[k])
+            flaps.append((int(lay.tucks[k]), U_f, V_f, u, v, (Um + Vm) / 2, np.array([U_f, V_f, Vm, Um])))
+    ef = topo.edge_faces
+    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
+        f = int(ef[e, 0])
+        c = next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
+        fl = _flange(flat[c], flat[nxt[c]], width)
+        flaps.append((e, flat[c], flat[nxt[c]], int(fv[c]), int(fv[nxt[c]]), fl.mean(axis=0), fl))
+    frac = choose_planes(s, topo, flaps, clearance)
+    return {e: wedge_direction(s, topo, e, x) for e, x in frac.items()}
+
+
 def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
-               part_of: np.ndarray, names: list[str], poses: dict[int, Pose], text_h: float) -> None:
+               part_of: np.ndarray, names: list[str], poses: dict[int, Pose], dirs: dict[int, np.ndarray],
+               text_h: float) -> None:
     """ETMs inside a part whole (valley between two mountains, a hole pair); an ETM cut by
     a seam as two flanges along its valley, one hole each. Every crease says which regions
-    it joins and by what angle (the tuck folded in half, into :func:`tuck_plane`)."""
+    it joins and by what angle (the tuck folded in half, into its plane in ``dirs``)."""
     for lay in layouts:
         for k in range(len(lay.tucks)):
             e = int(lay.tucks[k])
@@ -173,7 +197,7 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             U_f, V_f, V_g, U_g = lay.etm[k]
             Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
             hole_f, hole_g = etm_holes(lay.etm[k])
-            d = tuck_plane(s, topo, e)
+            d = dirs[e]
             mid = (Um + Vm) / 2
             half_f = (f"t{e}f", flap_pose(U_f, V_f, mid, s.vertices[u], s.vertices[v], d))
             half_g = (f"t{e}g", flap_pose(U_g, V_g, mid, s.vertices[u], s.vertices[v], d))
@@ -205,15 +229,15 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
 
 def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, flat: np.ndarray,
                       tucked_edge: np.ndarray, part_of: np.ndarray, names: list[str], poses: dict[int, Pose],
-                      width: float, text_h: float) -> None:
+                      dirs: dict[int, np.ndarray], width: float, text_h: float) -> None:
     """Edges between faces that are not tucked (slits and pattern seams): a flange on both
-    sides, folded into :func:`tuck_plane` so the two meet back to back; its hole a quarter
+    sides, both folded into the edge's plane in ``dirs``, so the two meet back to back; its hole a quarter
     tuck out from the fold at the edge's midpoint, so the two flanges' holes meet."""
     _, nxt, _ = face_corners(s.face_offsets)
     fo, fv = s.face_offsets, s.face_vertices
     ef = topo.edge_faces
     for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
-        d = tuck_plane(s, topo, e)
+        d = dirs[e]
         for side in (0, 1):
             f, other = int(ef[e, side]), int(ef[e, 1 - side])
             c = next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
@@ -251,8 +275,9 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
     for lay in layouts:
         tucked_edge[lay.tucks] = True
     text_h = max(3.0, min(6.0, opts.min_width / 2))
-    _add_tucks(pieces, s, topo, layouts, part_of, names, poses, text_h)
-    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, poses, opts.min_width / 2, text_h)
+    dirs = _flap_planes(s, topo, layouts, flat, tucked_edge, opts.min_width / 2, opts.thickness)
+    _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h)
+    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, poses, dirs, opts.min_width / 2, text_h)
     parts: list[Part] = []
     problems: list[str] = []
     for p, pp in enumerate(pieces):

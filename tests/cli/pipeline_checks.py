@@ -55,6 +55,10 @@ def check_unfold(out: Path) -> UnfoldReport:
                       read_obj_surface(out / "design" / "surface.obj").vertices)
     assert again.worst_mm < 1e-3 and again.hole_pairs > 0 and again.faces == rep.faces
     assert rep.fold_back is not None and rep.fold_back.worst_mm < 1e-3
+    import trimesh
+
+    glb = trimesh.load(out / "unfold" / "folded.glb")  # what a viewer opens: one node per part
+    assert sorted(glb.geometry) == sorted(p["id"] for p in _json(out / "unfold" / "parts.json")["parts"])
     assert all(p.fits for p in rep.patterns)
     w, h = rep.max_size_mm
     assert all(min(p.size_mm) <= min(w, h) + 1e-6 and max(p.size_mm) <= max(w, h) + 1e-6 for p in rep.patterns)

@@ -55,10 +55,11 @@ def test_faults_stop_the_laser(fault, kind, text):
         assert err is not None and err.kind == kind and text in str(err)
         assert not port.sim.laser_on
         assert prog.acked > 0 and prog.resume_contour is not None
-        # the resume line is the marker of the contour in progress, at or before the last acknowledged
+        # the resume line is the marker of the contour in progress, at or before the first command
+        # not acknowledged (everything acknowledged may have run when the planner was empty)
         program = read_program(job(60))
         assert program.marker_line[prog.resume_contour] == prog.resume_line
-        assert prog.resume_line <= program.file_line[prog.acked - 1]
+        assert prog.resume_line <= program.file_line[min(prog.acked, len(program) - 1)]
     finally:
         port.close()
 

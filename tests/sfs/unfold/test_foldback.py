@@ -85,3 +85,39 @@ def test_random_saddles_fold_back(n, k, seed):
     u = unfold(s, UnfoldOptions(patterns=2, parts=3))
     records = json.loads(json.dumps([part_record(p, 3.4) for p in u.parts]))  # as parts.json holds them
     assert fold_back(records, s.vertices).worst_mm < 1e-4
+
+
+def test_overlap_length_measures_how_far_polygons_run_through_each_other():
+    from sfs.unfold.collisions import overlap_length
+
+    square = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0]], float)
+    across = np.array([[5, -5, -5], [5, 15, -5], [5, 15, 5], [5, -5, 5]], float)  # cuts it in two
+    assert overlap_length(square, across) == pytest.approx(10.0)
+    beside = across + [20, 0, 0]
+    assert overlap_length(square, beside) == 0.0
+    at_a_corner = np.array([[10, 10, 0], [10, 10, 5], [15, 15, 5], [15, 15, 0]], float)  # touches at (10, 10)
+    assert overlap_length(square, at_a_corner) == pytest.approx(0.0, abs=1e-9)
+    half_in = across + [0, 10, 0]  # goes in from the side: 5 mm of it inside
+    assert overlap_length(square, half_in) == pytest.approx(5.0)
+
+
+def test_flap_planes_are_chosen_to_clear_each_other():
+    """On the bridge the halfway planes make five tucks collide; the chosen planes leave fewer
+    (all are reported: how many remain, and how deep, is in report.json)."""
+    from sfs.design import DesignOptions, design
+    from sfs.examples import example
+    from sfs.unfold import tuck_planes
+
+    surf = design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
+    counts = {}
+    for name, fractions in (("halfway", (0.5,)), ("chosen", tuck_planes.FRACTIONS)):
+        old = tuck_planes.FRACTIONS
+        tuck_planes.FRACTIONS = fractions
+        try:
+            u = unfold(surf, UnfoldOptions(patterns=4, parts=7))
+        finally:
+            tuck_planes.FRACTIONS = old
+        fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), surf.vertices)
+        assert fb.worst_mm < 1e-4
+        counts[name] = fb.collision_count
+    assert counts["halfway"] >= 3 and counts["chosen"] < counts["halfway"]
