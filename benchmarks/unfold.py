@@ -11,6 +11,7 @@ Run: python benchmarks/unfold.py [--faces N]
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -22,6 +23,8 @@ from sfs.labyrinth import labyrinths  # noqa: E402
 from sfs.reciprocal import reciprocal  # noqa: E402
 from sfs.surface import shellular_surface  # noqa: E402
 from sfs.tets import tetrahedralise  # noqa: E402
+from sfs.unfold.files import part_record  # noqa: E402
+from sfs.unfold.foldback import fold_back  # noqa: E402
 from sfs.unfold.options import UnfoldOptions  # noqa: E402
 from sfs.unfold.unfolding import unfold  # noqa: E402
 
@@ -39,7 +42,7 @@ def sfs_with_faces(target: int, size_mm: float):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--faces", type=int, default=2000)
+    ap.add_argument("--faces", type=int, default=3000)
     args = ap.parse_args()
     t0 = time.perf_counter()
     s = sfs_with_faces(args.faces, size_mm=6000.0)
@@ -62,8 +65,14 @@ def main() -> None:
     r = u.report
     print(f"unfold total {total:.2f} s (target < 60 s): {len(r.patterns)} patterns "
           f"(4 asked), {len(r.parts)} parts")
-    print(f"material overhead {r.material_overhead:.1%}, fold-back deviation "
-          f"(see report.fold_back when written), closure residual {r.closure_residual_max:.1e} rad")
+    # the fold-back, as unfold runs it: on the parts.json records, through JSON
+    records = json.loads(json.dumps([part_record(p, 3.4) for p in u.parts]))
+    t2 = time.perf_counter()
+    fb = fold_back(records, s.vertices)
+    print(f"fold-back from the parts.json records: {time.perf_counter() - t2:.2f} s (target < 10 s); faces within "
+          f"{fb.max_vertex_deviation_mm:.1e} mm, {fb.hole_pairs} hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm, "
+          f"{fb.collision_count} of {fb.flaps} flaps colliding")
+    print(f"material overhead {r.material_overhead:.1%}, closure residual {r.closure_residual_max:.1e} rad")
 
 
 if __name__ == "__main__":

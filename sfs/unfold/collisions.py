@@ -15,10 +15,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..record import Record
 
-__all__ = ["Collision", "overlap_length", "collisions"]
+__all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "collisions"]
 
 
 @dataclass(frozen=True)
@@ -31,46 +32,74 @@ class Collision(Record):
     depth_mm: float
 
 
-def _plane(P: np.ndarray) -> tuple[np.ndarray, float] | None:
-    c = P.mean(axis=0)
-    n = np.cross(P[np.arange(len(P))] - c, P[(np.arange(len(P)) + 1) % len(P)] - c).sum(axis=0)
-    norm = np.linalg.norm(n)
+#: a polygon ready for the overlap test: its corners, unit normal and offset (n · x = d)
+Prepared = tuple[list[tuple[float, float, float]], tuple[float, float, float], float]
+
+
+def prepare(P: np.ndarray) -> Prepared | None:
+    """Corners (as plain floats: these polygons have a handful of corners, and plain Python is
+    faster than numpy on them), unit Newell normal and offset; None if degenerate."""
+    pts = [tuple(map(float, p)) for p in P]
+    nx = ny = nz = 0.0
+    for (x0, y0, z0), (x1, y1, z1) in zip(pts, pts[1:] + pts[:1]):
+        nx += (y0 - y1) * (z0 + z1)
+        ny += (z0 - z1) * (x0 + x1)
+        nz += (x0 - x1) * (y0 + y1)
+    norm = (nx * nx + ny * ny + nz * nz) ** 0.5
     if norm < 1e-12:
         return None
-    n = n / norm
-    return n, float(n @ c)
+    n = (nx / norm, ny / norm, nz / norm)
+    k = len(pts)
+    c = (sum(p[0] for p in pts) / k, sum(p[1] for p in pts) / k, sum(p[2] for p in pts) / k)
+    return pts, n, n[0] * c[0] + n[1] * c[1] + n[2] * c[2]
 
 
-def _intervals(P: np.ndarray, n: np.ndarray, d: float, x0: np.ndarray, u: np.ndarray) -> list[tuple[float, float]]:
-    """What polygon P (k, 3) covers of the line x0 + t u, which lies in P's plane and in the
-    plane n · x = d: its edges cross that plane at points, taken in pairs along the line."""
-    s = P @ n - d
-    s = np.where(np.abs(s) < 1e-6, 1e-6, s)  # a corner on the plane (to a micron) counts on one side
-    s1 = np.roll(s, -1)
-    cross = np.flatnonzero(s * s1 < 0)
-    if len(cross) < 2:
-        return []
-    Q, Q1 = P[cross], np.roll(P, -1, axis=0)[cross]
-    f = (s[cross] / (s[cross] - s1[cross]))[:, None]
-    t = np.sort(((Q + f * (Q1 - Q)) - x0) @ u)
-    return [(float(t[i]), float(t[i + 1])) for i in range(0, len(t) - 1, 2)]
+def _dot(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _intervals(pts: list[tuple[float, float, float]], n: tuple[float, float, float], d: float,
+               x0: tuple[float, float, float], u: tuple[float, float, float]) -> list[tuple[float, float]]:
+    """What a polygon covers of the line x0 + t u, which lies in its plane and in the plane
+    n · x = d: its edges cross that plane at points, taken in pairs along the line."""
+    s = [_dot(p, n) - d for p in pts]
+    s = [1e-6 if abs(v) < 1e-6 else v for v in s]  # a corner on the plane (to a micron) counts on one side
+    ts = []
+    for i in range(len(pts)):
+        j = (i + 1) % len(pts)
+        if s[i] * s[j] < 0:
+            f = s[i] / (s[i] - s[j])
+            p, q = pts[i], pts[j]
+            x = (p[0] + f * (q[0] - p[0]) - x0[0], p[1] + f * (q[1] - p[1]) - x0[1], p[2] + f * (q[2] - p[2]) - x0[2])
+            ts.append(_dot(x, u))
+    ts.sort()
+    return [(ts[i], ts[i + 1]) for i in range(0, len(ts) - 1, 2)]
+
+
+def overlap_prepared(a: Prepared, b: Prepared) -> float:
+    """:func:`overlap_length` on prepared polygons."""
+    (pa, na, da), (pb, nb, db) = a, b
+    sa = [_dot(p, nb) - db for p in pa]
+    if min(sa) > 1e-6 or max(sa) < -1e-6:
+        return 0.0  # a lies wholly on one side of b's plane
+    u = (na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0])
+    un = _dot(u, u) ** 0.5
+    if un < 1e-6:  # parallel planes (coplanar overlap is not measured here)
+        return 0.0
+    u = (u[0] / un, u[1] / un, u[2] / un)
+    # the point of both planes nearest the origin: x0 = α na + β nb
+    c = _dot(na, nb)
+    det = 1.0 - c * c
+    alpha, beta = (da - c * db) / det, (db - c * da) / det
+    x0 = (alpha * na[0] + beta * nb[0], alpha * na[1] + beta * nb[1], alpha * na[2] + beta * nb[2])
+    ia, ib = _intervals(pa, nb, db, x0, u), _intervals(pb, na, da, x0, u)
+    return sum(max(0.0, min(a1, b1) - max(a0, b0)) for a0, a1 in ia for b0, b1 in ib)
 
 
 def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
     """Length of the segment(s) two planar polygons (k, 3) share (0 for parallel planes)."""
-    pa, pb = _plane(A), _plane(B)
-    if pa is None or pb is None:
-        return 0.0
-    (na, da), (nb, db) = pa, pb
-    u = np.cross(na, nb)
-    if np.linalg.norm(u) < 1e-6:  # parallel planes (coplanar overlap is not measured here)
-        return 0.0
-    u /= np.linalg.norm(u)
-    # a point on both planes: the least-norm solution of na·x = da, nb·x = db
-    M = np.stack([na, nb])
-    x0 = M.T @ np.linalg.solve(M @ M.T, np.array([da, db]))
-    ia, ib = _intervals(A, nb, db, x0, u), _intervals(B, na, da, x0, u)
-    return float(sum(max(0.0, min(a1, b1) - max(a0, b0)) for a0, a1 in ia for b0, b1 in ib))
+    a, b = prepare(A), prepare(B)
+    return 0.0 if a is None or b is None else overlap_prepared(a, b)
 
 
 def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict[str, tuple[np.ndarray, tuple[int, ...]]],
@@ -82,19 +111,25 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     """
     items = [(k, P, set(e), True) for k, (P, e) in flaps.items()] + \
             [(k, P, set(v), False) for k, (P, v) in faces.items()]
+    prep = [prepare(P) for _, P, _, _ in items]
     lo = np.array([P.min(axis=0) for _, P, _, _ in items]) - clearance
     hi = np.array([P.max(axis=0) for _, P, _, _ in items]) + clearance
+    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
+    tree = cKDTree(centre)
     out: list[Collision] = []
     for i in range(len(items)):
         if not items[i][3]:
             continue  # pairs start at a flap
-        touch = np.flatnonzero(np.all(lo <= hi[i], axis=1) & np.all(hi >= lo[i], axis=1))
+        near = np.array(tree.query_ball_point(centre[i], radius[i] + radius.max()), dtype=np.int64)
+        touch = near[np.all(lo[near] <= hi[i], axis=1) & np.all(hi[near] >= lo[i], axis=1)]
         for j in touch.tolist():
             if j == i or (items[j][3] and j < i):
                 continue
             if not items[j][3] and items[i][2] <= items[j][2]:
                 continue  # the faces of the flap's own edge
-            depth = overlap_length(items[i][1], items[j][1])
+            if prep[i] is None or prep[j] is None:
+                continue
+            depth = overlap_prepared(prep[i], prep[j])
             if depth > clearance:
                 out.append(Collision(items[i][0], items[j][0], depth))
     return out

@@ -167,10 +167,10 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
                 valley = poly[[3, 2]] if r["id"].endswith("f") else poly[[0, 1]]
                 cuts.setdefault((part.get("pattern", 0), r["id"][:-1]), []).append(valley + shift)
         flaps = [r for r in part["regions"] if r["kind"] in ("tuck", "flange")]
-        polys = [Polygon(r["polygon"]) for r in flaps]
+        polys = [Polygon(r["polygon"]).buffer(1e-6) for r in flaps]
         for h in np.asarray(part.get("screws", []), float).reshape(-1, 2):
             for r, poly in zip(flaps, polys):
-                if contains_xy(poly.buffer(1e-6), h[0], h[1]):
+                if contains_xy(poly, h[0], h[1]):
                     key = r["id"][1:].split(":")[0].rstrip("fg")  # the edge id: both sides of it pair up
                     holes.setdefault(r["kind"][0] + key, []).append(_apply(poses[r["id"]], h[None])[0])
                     break

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..surface import Surface
-from .collisions import overlap_length
+from .collisions import overlap_prepared, prepare
 from .creases import flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
 
@@ -77,24 +77,42 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
         for w in (fl[3], fl[4]):
             flaps_at.setdefault(w, []).append(k)
     frac = {fl[0]: 0.5 for fl in flaps}
-    cur = [_polygon3(s, topo, fl, 0.5) for fl in flaps]
+    cur = [prepare(_polygon3(s, topo, fl, 0.5)) for fl in flaps]
+    face_prep = [prepare(s.vertices[fv[fo[f]:fo[f + 1]]]) for f in range(s.n_faces)]
+    todo = set(range(len(flaps)))
     for _ in range(sweeps):
-        changed = False
-        for k, fl in enumerate(flaps):
+        changed: set[int] = set()
+        for k in sorted(todo):
+            fl = flaps[k]
             e, _, _, u, v = fl[:5]
             own = set(topo.edge_faces[e].tolist())
-            others = [cur[j] for j in {*flaps_at[u], *flaps_at[v]} if flaps[j][0] != e]
-            others += [s.vertices[fv[fo[f]:fo[f + 1]]] for f in {*faces_at[u], *faces_at[v]} if f not in own]
-            best, best_cost = frac[e], None
+            near = [j for j in {*flaps_at[u], *flaps_at[v]} if flaps[j][0] != e]
+            others = [cur[j] for j in near] + [face_prep[f] for f in {*faces_at[u], *faces_at[v]} if f not in own]
+            others = [q for q in others if q is not None]
+
+            def cost_of(P: object) -> float:
+                return sum(max(0.0, overlap_prepared(P, Q) - clearance) for Q in others)  # type: ignore[arg-type]
+
+            best, best_P = frac[e], cur[k]
+            best_cost = cost_of(best_P) if best_P is not None else 0.0
+            if best_cost == 0.0:
+                continue
             for x in _fractions():
-                P = _polygon3(s, topo, fl, x)
-                cost = sum(max(0.0, overlap_length(P, Q) - clearance) for Q in others)
-                if best_cost is None or cost < best_cost - 1e-9:
+                if x == frac[e]:
+                    continue
+                P = prepare(_polygon3(s, topo, fl, x))
+                if P is None:
+                    continue
+                cost = cost_of(P)
+                if cost < best_cost - 1e-9:
                     best, best_cost, best_P = x, cost, P
                 if cost == 0.0:
                     break
             if best != frac[e]:
-                frac[e], cur[k], changed = best, best_P, True
+                frac[e], cur[k] = best, best_P
+                changed.update(near)
+                changed.add(k)
         if not changed:
             break
+        todo = changed  # only flaps whose neighbourhood moved are looked at again
     return frac
