@@ -82,7 +82,7 @@ def test_unfold_refuses_parts_that_miss_the_surface(hp, tmp_path):
 @given(st.integers(5, 9), st.floats(0.0008, 0.0025), st.integers(0, 1000))
 def test_random_saddles_fold_back(n, k, seed):
     s = saddle(n, 500.0, k=k)
-    u = unfold(s, UnfoldOptions(patterns=2, parts=3))
+    u = unfold(s, UnfoldOptions(patterns=2, parts=3, max_size=(2000.0, 2000.0)))  # the fold, not the size
     records = json.loads(json.dumps([part_record(p, 3.4) for p in u.parts]))  # as parts.json holds them
     assert fold_back(records, s.vertices).worst_mm < 1e-4
 
