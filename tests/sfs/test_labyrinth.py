@@ -68,10 +68,23 @@ def _mixed_even(cx, colours):
     return np.all(adj.edge_valence[mixed] % 2 == 0)
 
 
+def _tets_or_reject(f, method="fan"):
+    """The fan tets of a random diagram; one with a sliver cell is refused by name (GeometryError:
+    the design core's own check) and is not an input these properties are about."""
+    from hypothesis import reject
+
+    from sfs.errors import GeometryError
+
+    try:
+        return tetrahedralise(f, method)
+    except GeometryError:
+        reject()
+
+
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=16), st.integers(0, 2))
 def test_random_complexes_resolve_to_2_2(seed, cells, split):
     f = ex.voronoi(cells, seed=seed)
-    tc = tetrahedralise(f)
+    tc = _tets_or_reject(f)
     lab = labyrinths(tc, split)
     cx = lab.complex
     assert _all_2_2(cx, lab.colours)
@@ -108,7 +121,7 @@ def test_column_singularities_are_reported_and_resolved():
 def test_reduce_monochrome_never_adds_and_keeps_the_seed(seed, cells):
     from sfs.labyrinth import labyrinth_colouring, reduce_monochrome
 
-    tc = tetrahedralise(ex.voronoi(cells, seed=seed, relax=0))
+    tc = _tets_or_reject(ex.voronoi(cells, seed=seed, relax=0))
     adj = tet_adjacency(tc.tets)
     raw = labyrinth_colouring(tc.tets, len(tc.vertices), 0, 0, adj)
 
