@@ -16,7 +16,7 @@ from .design import Design, Solution
 from .io import atomic_write
 from .labyrinth import labyrinth_edges
 
-__all__ = ["write_preview", "write_views", "VIEWS"]
+__all__ = ["write_preview", "write_views", "frame_view", "save_figure", "VIEWS"]
 
 #: (elevation, azimuth) of the report's views
 VIEWS = ((24, -58), (12, 30), (75, -90))
@@ -52,14 +52,30 @@ def _draw(ax: "object", sol: Solution, title: str, elev: float = 24, azim: float
         if len(edges):
             ax.add_collection3d(Line3DCollection(pts[edges], colors=colour, linewidths=1.2))
     lo, hi = s.vertices.min(axis=0), s.vertices.max(axis=0)
+    frame_view(ax, lo, hi, elev, azim, title)
+
+
+def save_figure(fig: object, path: str | Path) -> Path:
+    """Write a matplotlib figure as PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
+
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png")  # type: ignore[attr-defined]
+    plt.close(fig)  # type: ignore[arg-type]
+    return Path(path)
+
+
+def frame_view(ax: object, lo: np.ndarray, hi: np.ndarray, elev: float, azim: float, title: str,
+               zoom: float = 1.25) -> None:
+    """A 3D axes fitted to the box lo..hi (3,) with equal scale on every axis, no axes drawn."""
     ext = np.maximum(hi - lo, 1e-9 * float((hi - lo).max() or 1.0))
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(tuple(ext / ext.max()), zoom=1.25)  # equal scale on every axis
-    ax.set_axis_off()
-    ax.view_init(elev=elev, azim=azim)
-    ax.set_title(title, fontsize=9)
+    ax.set_xlim(lo[0], hi[0])  # type: ignore[attr-defined]
+    ax.set_ylim(lo[1], hi[1])  # type: ignore[attr-defined]
+    ax.set_zlim(lo[2], hi[2])  # type: ignore[attr-defined]
+    ax.set_box_aspect(tuple(ext / ext.max()), zoom=zoom)  # type: ignore[attr-defined]
+    ax.set_axis_off()  # type: ignore[attr-defined]
+    ax.view_init(elev=elev, azim=azim)  # type: ignore[attr-defined]
+    ax.set_title(title, fontsize=9)  # type: ignore[attr-defined]
 
 
 def write_preview(path: str | Path, d: Design) -> None:
@@ -79,9 +95,7 @@ def write_preview(path: str | Path, d: Design) -> None:
                  f"A {r.labyrinths.A_edges} (red) / B {r.labyrinths.B_edges} (blue) labyrinth edges")
         _draw(ax, sol, title)
     fig.subplots_adjust(left=0, right=1, bottom=0, top=0.9, wspace=0)
-    with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def write_views(folder: str | Path, d: Design, size: float = 4.5) -> list[Path]:
@@ -99,9 +113,5 @@ def write_views(folder: str | Path, d: Design, size: float = 4.5) -> list[Path]:
         ax = fig.add_subplot(1, 1, 1, projection="3d")
         _draw(ax, sol, f"view {k + 1}", elev, azim)
         fig.subplots_adjust(left=0, right=1, bottom=0, top=0.93)
-        path = Path(folder) / f"view-{k}.png"
-        with atomic_write(path, "wb") as fh:
-            fig.savefig(fh, format="png")
-        plt.close(fig)
-        out.append(path)
+        out.append(save_figure(fig, Path(folder) / f"view-{k}.png"))
     return out

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..io import atomic_write
+from ..preview import frame_view, save_figure
 from .foldback import folded_polygons
 
 __all__ = ["write_folded_glb", "write_folded_views", "FOLDED_VIEWS"]
@@ -61,7 +62,6 @@ def write_folded_views(folder: str | Path, parts: list[dict[str, Any]], vertices
     polys = folded_polygons(parts, vertices)
     allp = np.vstack([P for ps in polys.values() for _, P in ps])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    ext = np.maximum(hi - lo, 1e-9)
     out = []
     for v, (elev, azim) in enumerate(FOLDED_VIEWS):
         fig = plt.figure(figsize=(size, size), dpi=100)
@@ -73,16 +73,6 @@ def write_folded_views(folder: str | Path, parts: list[dict[str, Any]], vertices
             ax.add_collection3d(Poly3DCollection(faces, facecolor=(*base, 0.75), edgecolor=(0.2, 0.2, 0.2, 0.4),
                                                  linewidth=0.2))
             ax.add_collection3d(Poly3DCollection(flaps, facecolor=(*(0.55 * base), 0.9), edgecolor="none"))
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(ext / ext.max()), zoom=1.2)
-        ax.set_axis_off()
-        ax.view_init(elev=elev, azim=azim)
-        ax.set_title(f"folded from parts.json, view {v + 1}", fontsize=9)
-        path = Path(folder) / f"folded-{v}.png"
-        with atomic_write(path, "wb") as fh:
-            fig.savefig(fh, format="png")
-        plt.close(fig)
-        out.append(path)
+        frame_view(ax, lo, hi, elev, azim, f"folded from parts.json, view {v + 1}", zoom=1.2)
+        out.append(save_figure(fig, Path(folder) / f"folded-{v}.png"))
     return out
