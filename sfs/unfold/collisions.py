@@ -4,10 +4,11 @@ in 3D.
 
 Two polygons in different planes meet along the line where the planes cross; what each
 polygon covers of that line is a set of intervals (its edges crossing the other plane, in
-pairs, so a non-convex face works too), and the length both cover is how far they run
-through each other. Flaps that only touch — at the vertex they share, or along their own
-edge — cover next to nothing in common; anything longer than the sheet thickness is a
-collision. A flap is not tested against the faces of its own edge.
+pairs, so a non-convex face works too). Along the stretch both cover, the deepest point —
+the farthest from the nearer of the two boundaries — says how far they run into each
+other. Flaps that only touch (at the vertex they share, along their own edge, or in a thin
+sliver where their ends cross) go in by next to nothing; deeper than the sheet thickness
+is a collision. A flap is not tested against the faces of its own edge.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from scipy.spatial import cKDTree
 
 from ..record import Record
 
-__all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "collisions"]
+__all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "penetration_prepared",
+           "collisions"]
 
 
 @dataclass(frozen=True)
@@ -76,16 +78,16 @@ def _intervals(pts: list[tuple[float, float, float]], n: tuple[float, float, flo
     return [(ts[i], ts[i + 1]) for i in range(0, len(ts) - 1, 2)]
 
 
-def overlap_prepared(a: Prepared, b: Prepared) -> float:
-    """:func:`overlap_length` on prepared polygons."""
+def _shared(a: Prepared, b: Prepared) -> tuple[list[tuple[float, float]], tuple[float, ...], tuple[float, ...]]:
+    """The stretches of the two planes' common line both polygons cover: (intervals, x0, u)."""
     (pa, na, da), (pb, nb, db) = a, b
     sa = [_dot(p, nb) - db for p in pa]
     if min(sa) > 1e-6 or max(sa) < -1e-6:
-        return 0.0  # a lies wholly on one side of b's plane
+        return [], (), ()  # a lies wholly on one side of b's plane
     u = (na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0])
     un = _dot(u, u) ** 0.5
     if un < 1e-6:  # parallel planes (coplanar overlap is not measured here)
-        return 0.0
+        return [], (), ()
     u = (u[0] / un, u[1] / un, u[2] / un)
     # the point of both planes nearest the origin: x0 = α na + β nb
     c = _dot(na, nb)
@@ -93,7 +95,42 @@ def overlap_prepared(a: Prepared, b: Prepared) -> float:
     alpha, beta = (da - c * db) / det, (db - c * da) / det
     x0 = (alpha * na[0] + beta * nb[0], alpha * na[1] + beta * nb[1], alpha * na[2] + beta * nb[2])
     ia, ib = _intervals(pa, nb, db, x0, u), _intervals(pb, na, da, x0, u)
-    return sum(max(0.0, min(a1, b1) - max(a0, b0)) for a0, a1 in ia for b0, b1 in ib)
+    both = [(max(a0, b0), min(a1, b1)) for a0, a1 in ia for b0, b1 in ib if min(a1, b1) > max(a0, b0)]
+    return both, x0, u
+
+
+def _to_boundary(x: tuple[float, float, float], pts: list[tuple[float, float, float]]) -> float:
+    """Distance from a point of a polygon to its boundary."""
+    best = float("inf")
+    for p, q in zip(pts, pts[1:] + pts[:1]):
+        d = (q[0] - p[0], q[1] - p[1], q[2] - p[2])
+        w = (x[0] - p[0], x[1] - p[1], x[2] - p[2])
+        dd = _dot(d, d)
+        t = 0.0 if dd == 0 else max(0.0, min(1.0, _dot(w, d) / dd))
+        r = (w[0] - t * d[0], w[1] - t * d[1], w[2] - t * d[2])
+        best = min(best, _dot(r, r))
+    return best ** 0.5
+
+
+def overlap_prepared(a: Prepared, b: Prepared) -> float:
+    """:func:`overlap_length` on prepared polygons."""
+    both, _, _ = _shared(a, b)
+    return sum(t1 - t0 for t0, t1 in both)
+
+
+def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9) -> float:
+    """How deep two polygons run into each other: along the stretch they share, the largest
+    distance that stays inside both (a point's distance to the nearer of the two
+    boundaries). Two flaps that only graze — a thin sliver where their ends cross at a
+    vertex — go in by next to nothing even when the stretch is long."""
+    both, x0, u = _shared(a, b)
+    deepest = 0.0
+    for t0, t1 in both:
+        for k in range(samples):
+            t = t0 + (t1 - t0) * k / (samples - 1)
+            x = (x0[0] + t * u[0], x0[1] + t * u[1], x0[2] + t * u[2])
+            deepest = max(deepest, min(_to_boundary(x, a[0]), _to_boundary(x, b[0])))
+    return deepest
 
 
 def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
@@ -104,8 +141,8 @@ def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
 
 def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict[str, tuple[np.ndarray, tuple[int, ...]]],
                clearance: float) -> list[Collision]:
-    """Every pair of flaps, and of a flap and a face not on its edge, that overlap by more
-    than ``clearance`` mm.
+    """Every pair of flaps, and of a flap and a face not on its edge, that run into each
+    other deeper than ``clearance`` mm (:func:`penetration_prepared`).
 
     flaps : id → (polygon (k, 3), its surface edge); faces : id → (polygon (k, 3), vertex ids)
     """
@@ -129,7 +166,7 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
                 continue  # the faces of the flap's own edge
             if prep[i] is None or prep[j] is None:
                 continue
-            depth = overlap_prepared(prep[i], prep[j])
+            depth = penetration_prepared(prep[i], prep[j])
             if depth > clearance:
                 out.append(Collision(items[i][0], items[j][0], depth))
     return out

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..surface import Surface
-from .collisions import overlap_prepared, prepare
+from .collisions import penetration_prepared, prepare
 from .creases import flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
 
@@ -91,7 +91,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
             others = [q for q in others if q is not None]
 
             def cost_of(P: object) -> float:
-                return sum(max(0.0, overlap_prepared(P, Q) - clearance) for Q in others)  # type: ignore[arg-type]
+                return sum(max(0.0, penetration_prepared(P, Q) - clearance) for Q in others)  # type: ignore[arg-type]
 
             best, best_P = frac[e], cur[k]
             best_cost = cost_of(best_P) if best_P is not None else 0.0

@@ -102,7 +102,7 @@ def test_overlap_length_measures_how_far_polygons_run_through_each_other():
 
 
 def test_flap_planes_are_chosen_to_clear_each_other():
-    """On the bridge the halfway planes make five tucks collide; the chosen planes leave fewer
+    """On the bridge the halfway planes make three tucks collide; the chosen planes leave fewer
     (all are reported: how many remain, and how deep, is in report.json)."""
     from sfs.design import DesignOptions, design
     from sfs.examples import example
