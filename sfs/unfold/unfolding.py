@@ -24,6 +24,7 @@ from .parts import Part, PartReport, build_parts
 from .patterns import partition_faces
 from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout
+from .tuck_angles import tuck_angle_residuals
 
 __all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold"]
 
@@ -59,6 +60,9 @@ class UnfoldReport(Record):
     parts_requested: int
     max_size_mm: list[float]
     hole_problems: list[str]
+    tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured, not imposed
+    tuck_angle_residual_max_deg: float = 0.0
+    tuck_angle_worst_vertex: int = -1
     fold_back: FoldBackReport | None = None  # measured on the written parts.json (see files.write_unfolding)
 
 
@@ -124,6 +128,15 @@ def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopolog
         width_range_mm=[float(layout.widths.min()), float(layout.widths.max())] if len(layout.tucks) else None)
 
 
+def _tuck_angle_summary(s: Surface, layouts: list[PatternLayout]) -> dict[str, float | int]:
+    res = tuck_angle_residuals(s, layouts)
+    if not res:
+        return {}
+    worst = max(res, key=res.__getitem__)
+    return {"tuck_angle_residual_median_deg": float(np.median(list(res.values()))),
+            "tuck_angle_residual_max_deg": res[worst], "tuck_angle_worst_vertex": int(worst)}
+
+
 def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None = None,
            progress: Callable[[str], None] | None = None) -> Unfolding:
     """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
@@ -152,5 +165,5 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
-        hole_problems=hole_problems[:100])
+        hole_problems=hole_problems[:100], **_tuck_angle_summary(s, layouts))
     return Unfolding(s, tuple(layouts), tuple(parts), report)

@@ -121,3 +121,13 @@ def test_flap_planes_are_chosen_to_clear_each_other():
         assert fb.worst_mm < 1e-4
         counts[name] = fb.collision_count
     assert counts["halfway"] >= 3 and counts["chosen"] < counts["halfway"]
+
+
+def test_the_tuck_angle_residual_is_zero_where_the_condition_can_hold():
+    """On a flat grid every ETM is a rectangle (β = 90°) and the face normal is an exact
+    vertex axis: residual 0. A saddle cannot satisfy it: the residual shows."""
+    flat = saddle(8, 400.0, k=0.0)
+    u = unfold(flat, UnfoldOptions(patterns=1, parts=2, max_size=(2000.0, 2000.0)))
+    assert u.report.tuck_angle_residual_max_deg < 1e-3
+    curved = unfold(saddle(8, 400.0, k=0.002), UnfoldOptions(patterns=1, parts=2, max_size=(2000.0, 2000.0)))
+    assert curved.report.tuck_angle_residual_median_deg > 0.5
