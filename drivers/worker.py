@@ -14,8 +14,8 @@ from .gcode_lines import GRBL_LINE, Program, modal_at, moves, read_program, spli
 from .grbl import ControllerInfo, GrblStreamer, Progress
 from .jobqueue import JobQueue
 
-__all__ = ["JobNeeds", "JobResult", "job_needs", "check_controller", "executed_through", "run_gcode",
-           "run_queue"]
+__all__ = ["JobNeeds", "JobResult", "job_needs", "check_controller", "probe_controller", "executed_through",
+           "run_gcode", "run_queue"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,19 @@ def executed_through(program: Program, pos: tuple[float, float], lower: int, tol
         if any(letter in "XY" for letter, _ in ws) and math.dist((st.x, st.y), pos) <= tol:
             return k
     return None
+
+
+def probe_controller(port_url: str, baud: int, needs: JobNeeds | None = None) -> ControllerInfo:
+    """Open the port, shake hands and check the controller against ``needs``, sending no
+    motion; close it again. For a command that works for a while before it streams."""
+    port = open_port(port_url, baud=baud)
+    try:
+        info = GrblStreamer(port).connect()
+        if needs is not None:
+            check_controller(info, needs)
+        return info
+    finally:
+        port.close()
 
 
 @dataclass(frozen=True)

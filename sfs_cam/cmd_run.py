@@ -48,6 +48,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def _check_before_work(args: argparse.Namespace, material: object, machine: object, step: object) -> None:
+    """What would stop the run at its end, checked before its first stage: the sheet against
+    the bed, and a real laser's port, controller state, laser mode and settings."""
+    from drivers.worker import JobNeeds, probe_controller
+    from sfs.errors import InputError
+
+    w, h = args.sheet or (material.sheet.width, material.sheet.height)  # type: ignore[attr-defined]
+    if w > machine.bed_width + 1e-9 or h > machine.bed_height + 1e-9:  # type: ignore[attr-defined]
+        raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "  # type: ignore[attr-defined]
+                         f"{machine.bed_height:g} mm bed of {machine.name}")  # type: ignore[attr-defined]
+    if args.port:
+        step(f"checking the laser on {args.port}")  # type: ignore[operator]
+        ops = (material.cut, material.perforate, material.engrave)  # type: ignore[attr-defined]
+        feed = min(max(op.speed for op in ops), machine.max_feed)  # type: ignore[attr-defined]
+        probe_controller(args.port, machine.baud, JobNeeds(machine.name, machine.max_s, feed,  # type: ignore[attr-defined]
+                                                           ((0.0, 0.0), (w, h)), machine.acceleration))  # type: ignore[attr-defined]
+
+
 def run(args: argparse.Namespace) -> int:
     from cam.job import make_job
     from cam.parts import parts_from_data
@@ -76,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     machine = load_machine(args.machine or material.machine)
     dopts = design_options(args, (args.labyrinth,))
     opts = unfold_options(args, thickness=material.thickness, hole=material.hole_diameter)
+    _check_before_work(args, material, machine, step)
     d = design(force, dopts, step)
     step("writing design/")
     all_three = design(force, replace(dopts, splits=(0, 1, 2)))

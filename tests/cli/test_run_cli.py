@@ -127,3 +127,15 @@ def test_run_interrupted_mid_stream_then_resumed(tmp_path):
                          "--resume-line", str(line)], capture_output=True, text=True)
     assert r2.returncode == 0, r2.stderr
     assert "done:" in r2.stdout
+
+
+@pytest.mark.parametrize("port,message", [
+    ("/dev/ttyNOPE", "cannot open /dev/ttyNOPE"),
+    ("sim://?laser_mode=0", "laser mode is off"),
+])
+def test_run_checks_the_laser_before_any_work(tmp_path, port, message):
+    """A laser that cannot take the job is found before the design starts: nothing is written."""
+    out = tmp_path / "b"
+    r = _run("--example", "bridge", "--port", port, "--yes", "-o", str(out))
+    assert r.returncode == 1 and message in r.stderr
+    assert not out.exists()
