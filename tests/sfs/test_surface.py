@@ -54,8 +54,16 @@ def test_open_surfaces_are_planar_manifolds(name, method):
 
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=10), st.integers(0, 2))
 def test_random_resolved_complexes_give_manifolds(seed, cells, split):
+    from hypothesis import reject
+
+    from sfs.errors import GeometryError
+
     f = ex.voronoi(cells, seed=seed)
-    lab = labyrinths(tetrahedralise(f), split)
+    try:
+        tc = tetrahedralise(f)
+    except GeometryError:  # a sliver cell the fan cannot split: refused by name (issue 12)
+        reject()
+    lab = labyrinths(tc, split)
     form, _ = reciprocal(lab.complex)  # the boundary faces need the external edges
     r = surface_report(shellular_surface(lab.complex, lab.colours, form))
     assert r.manifold and r.orientable

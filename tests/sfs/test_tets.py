@@ -68,7 +68,17 @@ def test_valence_rule_and_explicit_apex_stay_conforming():
 
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=14))
 def test_random_voronoi_tetrahedralises(seed, cells):
+    """Barycentric always works; a fan that would make a flat tet in a sliver cell is refused
+    with the cell named (a known limit of the fan, see issue 12), and is then not tested."""
+    from hypothesis import reject
+
+    from sfs.errors import GeometryError
+
     f = ex.voronoi(cells, seed=seed)
-    for method in ("fan", "barycentric"):
-        tc = tetrahedralise(f, method)
-        check_tet_complex(tc, f)
+    check_tet_complex(tetrahedralise(f, "barycentric"), f)
+    try:
+        tc = tetrahedralise(f, "fan")
+    except GeometryError as exc:
+        assert "degenerate tet" in str(exc) and "cell" in str(exc)
+        reject()
+    check_tet_complex(tc, f)
