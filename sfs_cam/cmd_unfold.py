@@ -49,6 +49,9 @@ def run(args: argparse.Namespace) -> int:
     note = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
     print(f"{r.faces} faces -> {len(r.patterns)} patterns{note}, {len(r.parts)} parts; "
           f"tuck width {r.tuck_width_mm:.1f} mm")
+    if r.hole_problem_count > 10:
+        print(f"  warning: {r.hole_problem_count} screw holes lack their margin; the first 10 (all of the first 100 "
+              "in report.json):")
     for problem in r.hole_problems[:10]:
         print(f"  warning: {problem}")
     for pat in r.patterns:

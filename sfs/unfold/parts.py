@@ -300,13 +300,16 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
 
 
 def _hole_problems(geom: Polygon, holes: np.ndarray, folds: list[Fold], opts: UnfoldOptions) -> list[str]:
-    """Holes that are not inside the material with their margin, or too close to a crease."""
+    """Holes that break out of the material, lack their margin to an edge, or sit too close
+    to a crease."""
     clear = opts.hole / 2 + opts.margin * 0.999
     lines = shapely.linestrings([f.points for f in folds]) if folds else None
     out = []
     for h in holes:
         pt = Point(h)
-        if not geom.contains(pt) or geom.exterior.distance(pt) < clear or any(
+        if not geom.covers(pt.buffer(opts.hole / 2, 16)):
+            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) breaks out of the part")
+        elif geom.exterior.distance(pt) < clear or any(
                 ring.distance(pt) < clear for ring in geom.interiors):
             out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to an edge")
         elif lines is not None and float(shapely.distance(lines, pt).min()) < clear:

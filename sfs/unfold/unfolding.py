@@ -59,7 +59,8 @@ class UnfoldReport(Record):
     patterns_requested: int
     parts_requested: int
     max_size_mm: list[float]
-    hole_problems: list[str]
+    hole_problems: list[str]  # the first 100
+    hole_problem_count: int = 0
     tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured, not imposed
     tuck_angle_residual_max_deg: float = 0.0
     tuck_angle_worst_vertex: int = -1
@@ -154,6 +155,12 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
     part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
     layouts = [piece[0] for piece in pieces]
     parts, hole_problems = build_parts(s, topo, layouts, part_of, names, opts)
+    broken = [p for p in hole_problems if p.endswith("breaks out of the part")]
+    if broken:
+        raise GeometryError(
+            f"{len(broken)} of the screw holes break out of their parts (first {broken[0].split(' breaks')[0]}): "
+            "the tuck or flange there is narrower than the hole; widen the tucks (--tuck-width) or avoid the "
+            "short edges that make needle flanges (--boundary-length in design)")
     patterns = [_pattern_report(k, piece, parts, topo, opts) for k, piece in enumerate(pieces)]
     face_area = float(topo.areas.sum())
     part_area = float(sum(p.polygon.area for p in parts))
@@ -165,5 +172,6 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
-        hole_problems=hole_problems[:100], **_tuck_angle_summary(s, layouts))
+        hole_problems=hole_problems[:100], hole_problem_count=len(hole_problems),
+        **_tuck_angle_summary(s, layouts))
     return Unfolding(s, tuple(layouts), tuple(parts), report)

@@ -43,3 +43,15 @@ def test_unfold_bad_surface_no_output(tmp_path):
     assert r.returncode == 1
     assert len(r.stderr.strip().splitlines()) == 1 and "bent.obj" in r.stderr and "non-planar" in r.stderr
     assert not out.exists()
+
+
+def test_holes_that_break_out_are_refused(tmp_path):
+    """Needle flanges on 0.2 mm boundary edges (the issue's own example): 240 holes break out
+    of their parts. That is an error naming a part and what to change, and nothing is written."""
+    d = tmp_path / "A"
+    r = run("design", "--example", "lattice:3x3x1", "--subdivide", "2x2", "--patch", "0.5", "--boundary-length", "0.2",
+            "--size", "937", "--no-preview", "-o", str(d))
+    assert r.returncode == 0, r.stderr
+    r = run("unfold", str(d / "surface.obj"), "-o", str(d / "u"))
+    assert r.returncode == 1 and "break out of their parts" in r.stderr and "--tuck-width" in r.stderr
+    assert not (d / "u").exists()
