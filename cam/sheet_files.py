@@ -3,7 +3,9 @@ cut order and travel drawn, the ``.gcode`` with its JSON sidecar, and ``summary.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
@@ -11,11 +13,15 @@ from sfs.io import atomic_write, write_json
 
 from .job import Job, SheetJob
 
-__all__ = ["SHEET_LAYERS", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_job"]
+__all__ = ["SHEET_LAYERS", "SHEET_OUTLINE", "KERF_NOTE", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_job"]
 
-#: layer → (DXF colour index, SVG colour)
+#: layer → (DXF colour index, the same colour as RGB for SVG and the DXF layer): one palette,
+#: so a LightBurn user gets the same layers from either file
 SHEET_LAYERS = {"CUT": (1, "#ff0000"), "PERFORATE": (5, "#0000ff"), "HOLES": (6, "#ff00ff"),
-                "ENGRAVE": (3, "#00a000")}
+                "ENGRAVE": (3, "#00ff00")}
+#: the stock outline: for reference only, never cut (DXF: off and not plotted; SVG: hidden)
+SHEET_OUTLINE = ("SHEET", 8, "#808080")
+KERF_NOTE = "geometry already kerf-compensated: do not offset it again"
 
 
 def layer_of(kind: str) -> str:
@@ -40,15 +46,45 @@ def _lit_runs(c) -> list[np.ndarray]:
     return runs
 
 
-def write_sheet_dxf(path: Path, sj: SheetJob) -> None:
+@contextmanager
+def _fixed_metadata(on: bool) -> Iterator[None]:
+    """ezdxf's fixed dates and GUIDs while a reproducible DXF is made (it is a global option)."""
+    import ezdxf
+
+    old = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = on or old
+    try:
+        yield
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = old
+
+
+def write_sheet_dxf(path: Path, sj: SheetJob, kerf: float = 0.0, reproducible: bool = False) -> None:
+    """R2010, mm; one layer per operation; the stock outline on a layer that is off; real
+    extents; byte-identical across runs when ``reproducible``."""
+    with _fixed_metadata(reproducible):
+        _write_sheet_dxf(path, sj, kerf)
+
+
+def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
     import ezdxf
 
     doc = ezdxf.new("R2010", setup=False)
     doc.header["$INSUNITS"] = 4
-    for name, (colour, _) in SHEET_LAYERS.items():
-        doc.layers.add(name, color=colour)
-    msp = doc.modelspace()
     w, h = sj.sheet.width, sj.sheet.height
+    doc.header.custom_vars.append("sfs-cam kerf", f"{KERF_NOTE} ({kerf:g} mm)")
+    for name, (colour, rgb) in SHEET_LAYERS.items():
+        layer = doc.layers.add(name, color=colour)
+        layer.rgb = tuple(int(rgb[k:k + 2], 16) for k in (1, 3, 5))
+    sheet_layer = doc.layers.add(SHEET_OUTLINE[0], color=SHEET_OUTLINE[1])
+    sheet_layer.off()
+    sheet_layer.dxf.plot = 0
+    msp = doc.modelspace()
+    # real extents: everything is on the sheet. ezdxf copies the layout's extents into the
+    # header on write unless the layout's minimum is the origin (a falsy vector): set both
+    msp.dxf.extmin, msp.dxf.extmax = (0.0, 0.0, 0.0), (float(w), float(h), 0.0)
+    doc.header["$EXTMIN"], doc.header["$EXTMAX"] = (0.0, 0.0, 0.0), (float(w), float(h), 0.0)
+    msp.dxf.limmin, msp.dxf.limmax = (0.0, 0.0), (float(w), float(h))
     for c in sj.toolpath.contours:
         layer = layer_of(c.kind)
         if c.closed and c.segments_off is None:
@@ -58,7 +94,7 @@ def write_sheet_dxf(path: Path, sj: SheetJob) -> None:
         else:
             for run in _lit_runs(c):
                 msp.add_lwpolyline(run.tolist(), dxfattribs={"layer": layer})
-    msp.add_lwpolyline([(0, 0), (w, 0), (w, h), (0, h)], close=True, dxfattribs={"layer": "0"})
+    msp.add_lwpolyline([(0, 0), (w, 0), (w, h), (0, h)], close=True, dxfattribs={"layer": SHEET_OUTLINE[0]})
     with atomic_write(path) as fh:
         doc.write(fh)
 
@@ -77,7 +113,9 @@ def write_sheet_svg(path: Path, sj: SheetJob) -> None:
         body.append("</g>")
     svg = (f'<?xml version="1.0" encoding="UTF-8"?>\n<svg xmlns="http://www.w3.org/2000/svg" '
            f'width="{w:g}mm" height="{h:g}mm" viewBox="0 0 {w:g} {h:g}">\n'
-           f'<rect x="0" y="0" width="{w:g}" height="{h:g}" fill="none" stroke="#888888" stroke-width="0.5"/>\n'
+           f'<desc>{KERF_NOTE}</desc>\n'
+           f'<g id="{SHEET_OUTLINE[0]}" style="display:none"><rect x="0" y="0" width="{w:g}" height="{h:g}" '
+           f'fill="none" stroke="{SHEET_OUTLINE[2]}" stroke-width="0.5"/></g>\n'
            + "\n".join(body) + "\n</svg>\n")
     with atomic_write(path) as fh:
         fh.write(svg)
@@ -125,7 +163,7 @@ def write_job(job: Job, outdir: Path) -> list[Path]:
     n = len(job.sheets)
     for sj in job.sheets:
         stem = outdir / f"sheet-{sj.sheet.index + 1:02d}"
-        write_sheet_dxf(stem.with_suffix(".dxf"), sj)
+        write_sheet_dxf(stem.with_suffix(".dxf"), sj, job.material.kerf, job.summary.reproducible)
         write_sheet_svg(stem.with_suffix(".svg"), sj)
         write_sheet_png(stem.with_suffix(".png"), sj,
                         f"sheet {sj.sheet.index + 1} of {n}: {len(sj.sheet.placements)} parts, "

@@ -62,5 +62,35 @@ def test_reproducible_runs_repeat_exactly(tmp_path):
         out = tmp_path / f"job{k}"
         assert main(["nest", str(src), "--time", "1", "--seed", "4", "--reproducible", "--sheet", "500x300",
                      "--profile", "cardstock-0.3", "-o", str(out)]) == 0
-        outs.append(sorted(p.read_bytes() for p in out.glob("sheet-*.gcode")))
-    assert outs[0] == outs[1] and outs[0]
+        outs.append({p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".gcode", ".dxf", ".svg", ".json")})
+    assert outs[0] == outs[1] and any(n.endswith(".dxf") for n in outs[0])  # the DXF too, byte for byte
+
+
+def test_sheet_files_a_laser_shop_can_import(tmp_path):
+    """One palette in DXF and SVG, the stock outline on a layer that is off and never cut,
+    real extents, and the kerf note in both files."""
+    import xml.etree.ElementTree as ET
+
+    import ezdxf
+
+    from cam.sheet_files import KERF_NOTE, SHEET_LAYERS
+
+    src = _parts_file(tmp_path, [small(i) for i in range(3)])
+    out = tmp_path / "job"
+    assert main(["nest", str(src), "--time", "1", "--reproducible", "--sheet", "500x300", "--profile", "cardstock-0.3",
+                 "-o", str(out)]) == 0
+    doc = ezdxf.readfile(out / "sheet-01.dxf")
+    assert doc.header["$EXTMIN"][:2] == (0.0, 0.0) and doc.header["$EXTMAX"][:2] == (500.0, 300.0)
+    sheet = doc.layers.get("SHEET")
+    assert sheet.is_off() and not sheet.dxf.plot
+    assert all(e.dxf.layer != "0" for e in doc.modelspace())
+    assert KERF_NOTE in str(dict(doc.header.custom_vars))
+    svg = ET.parse(out / "sheet-01.svg").getroot()
+    ns = "{http://www.w3.org/2000/svg}"
+    for g in svg.iter(ns + "g"):
+        if g.get("id") in SHEET_LAYERS:
+            colour = doc.layers.get(g.get("id")).rgb
+            assert g.get("stroke") == "#{:02x}{:02x}{:02x}".format(*colour)  # the same colour in both
+        elif g.get("id") == "SHEET":
+            assert "display:none" in g.get("style")
+    assert KERF_NOTE in (svg.find(ns + "desc").text or "")
