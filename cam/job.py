@@ -12,7 +12,7 @@ from sfs.errors import InputError
 from sfs.record import Record
 
 from .gcode import estimate_gcode_time, gcode_lines
-from .nesting import ROTATIONS, NestedSheet, nest_sheets
+from .nesting import NestedSheet, nest_sheets, rotation_angles
 from .part_in_part import Inlay, fill_cutouts
 from .parts import CamPart
 from .placement import compose, place
@@ -114,13 +114,12 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
         except InputError as exc:
             raise InputError(exc.reason, obj=exc.obj or f"part {p.id}") from None
     rot = rotations or material.sheet.rotations
-    if rot not in ROTATIONS:
-        raise InputError(f"rotations must be one of {', '.join(ROTATIONS)}")
+    angles = rotation_angles(rot)
     inlays: list[Inlay] = []
     if material.sheet.part_in_part if part_in_part is None else part_in_part:
         if progress:
             progress("part-in-part")
-        inlays = fill_cutouts(prepared, material.sheet.gap, ROTATIONS[rot])
+        inlays = fill_cutouts(prepared, material.sheet.gap, angles)
     guests_of: dict[str, list[Inlay]] = {}
     for inl in inlays:
         guests_of.setdefault(inl.host, []).append(inl)

@@ -23,9 +23,23 @@ from sfs.errors import InputError
 from .placement import Placement, place
 from .strip import Clock, now, solve, solve_from, use_clock
 
-__all__ = ["NestedSheet", "nest_sheets", "ROTATIONS"]
+__all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles"]
 
 ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
+
+
+def rotation_angles(text: str) -> list[float] | None:
+    """The part rotations a name or list allows: "fixed", "90" (quarter turns), "free"
+    (None: any angle), or angles in degrees like "0,180" (a flip, for grained sheet)."""
+    if text in ROTATIONS:
+        return ROTATIONS[text]
+    try:
+        angles = sorted({float(a) % 360.0 for a in text.split(",") if a.strip()})
+    except ValueError:
+        angles = []
+    if not angles:
+        raise InputError(f"rotations {text!r}: expected fixed, 90, free or a list of angles such as 0,180")
+    return angles
 FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
 
 
@@ -190,9 +204,7 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
 
 def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float, rotations: str,
           seconds: float, seed: int, progress: Callable[[str], None] | None) -> list[NestedSheet]:
-    if rotations not in ROTATIONS:
-        raise InputError(f"rotations must be one of {', '.join(ROTATIONS)}")
-    rot = ROTATIONS[rotations]
+    rot = rotation_angles(rotations)
     w_use, h_use = sheet[0] - 2 * margin, sheet[1] - 2 * margin
     if w_use <= 0 or h_use <= 0:
         raise InputError(f"a {sheet[0]:g} x {sheet[1]:g} mm sheet has no room inside a {margin:g} mm margin")

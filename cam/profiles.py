@@ -14,7 +14,7 @@ from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
-from sfs.errors import ProfileError
+from sfs.errors import InputError, ProfileError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -72,7 +72,7 @@ class SheetStock:
     height: float = spec(10.0, 10000.0)
     gap: float = spec(0.0, 100.0)
     margin: float = spec(0.0, 200.0)
-    rotations: str = spec(choices=("free", "90", "fixed"))
+    rotations: str = spec()  # "free" | "90" | "fixed" | angles like "0,180" (checked on load)
     part_in_part: bool = spec(default=True)  # small parts into large cut-outs
 
 
@@ -248,6 +248,12 @@ def load_profile(name_or_path: str) -> MaterialProfile | MachineProfile:
     kind = data.pop("kind", None)
     if kind == "material":
         m = _table(MaterialProfile, data, src)
+        from .nesting import rotation_angles  # here: nesting imports spyrrow, not needed for other profiles
+
+        try:
+            rotation_angles(m.sheet.rotations)
+        except InputError as exc:
+            raise ProfileError(f"{src}: 'sheet.rotations' = {m.sheet.rotations!r}: {exc.reason}") from None
         if m.kerf >= m.hole_diameter:
             raise ProfileError(f"{src}: 'kerf' = {m.kerf} must be smaller than 'hole_diameter'")
         if m.tabs and m.tab_width <= m.kerf:

@@ -128,7 +128,9 @@ def add_nest_options(p: Group) -> None:
     p.add_argument("--profile", default="stainless-0.5", help="material profile name or .toml (default stainless-0.5)")
     p.add_argument("--machine", help="machine profile name or .toml (default: the material's)")
     p.add_argument("--sheet", type=argtypes.size, metavar="WxH", help="stock sheet in mm (default: the material's)")
-    p.add_argument("--rotations", choices=("fixed", "90", "free"), help="allowed part rotations (default: the material's)")
+    p.add_argument("--rotations", metavar="fixed|90|free|A,B,...",
+                   help="allowed part rotations: none, quarter turns, any, or a list of angles in degrees such as "
+                        "0,180 for grained sheet that may be flipped but not turned (default: the material's)")
     p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
     p.add_argument("--reproducible", action="store_true",

@@ -27,7 +27,7 @@ BASE = (open(__import__("profiles").SHIPPED / "stainless-0.5.toml").read())
     (("speed = 1500.0", "speed = -3.0", 1), r"cut.speed' = -3.0 is out of range \[1.0, 200000.0\]"),
     (("kerf = 0.05", "kerf = 0.05\nlaser_colour = 3", 1), "unknown key 'laser_colour'"),
     (("density = 0.4", "density = 1.4", 1), r"perforation.valley.density' = 1.4 is out of range"),
-    (('rotations = "90"', 'rotations = "45"', 1), "allowed: free, 90, fixed"),
+    (('rotations = "90"', 'rotations = "sideways"', 1), "expected fixed, 90, free or a list of angles"),
     (("passes = 1", "passes = 1.5", 1), "must be an integer"),
     (("air = true", "air = 1", 1), "true or false"),
     (("tabs = 0", "tabs = 2", 1), None),  # fine on its own ...

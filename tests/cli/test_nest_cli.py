@@ -94,3 +94,16 @@ def test_sheet_files_a_laser_shop_can_import(tmp_path):
         elif g.get("id") == "SHEET":
             assert "display:none" in g.get("style")
     assert KERF_NOTE in (svg.find(ns + "desc").text or "")
+
+
+def test_rotations_as_a_list_of_angles(tmp_path):
+    """Grained stainless may be flipped but not turned: --rotations 0,180."""
+    import json
+
+    src = _parts_file(tmp_path, [small(i) for i in range(6)])
+    out = tmp_path / "job"
+    assert main(["nest", str(src), "--time", "1", "--reproducible", "--rotations", "0,180", "--sheet", "500x300",
+                 "--profile", "cardstock-0.3", "-o", str(out)]) == 0
+    angles = {round(p["rotation"]) % 360 for s in out.glob("sheet-*.json") for p in json.loads(s.read_text())["parts"]}
+    assert angles <= {0, 180}
+    assert main(["nest", str(src), "--rotations", "sideways", "-o", str(tmp_path / "bad")]) == 1
