@@ -11,3 +11,4 @@ cp "$out/bridge/design/view-0.png" bridge-surface.png
 cp "$out/bridge/design/labyrinths.png" bridge-labyrinths.png
 cp "$out/bridge/unfold/overview.png" bridge-parts.png
 cp "$out/bridge/nest/sheet-01.png" bridge-sheet.png
+cp "$out/bridge/unfold/folded-2.png" bridge-folded.png
