@@ -3,7 +3,8 @@
 # report's own pictures): bash docs/pictures.sh [SFS_CAM]
 set -euo pipefail
 cd "$(dirname "$0")"
-sfs=${1:-sfs-cam}
+here=$(pwd)
+sfs=${1:-$( [ -x "$here/../.venv/bin/sfs-cam" ] && echo "$here/../.venv/bin/sfs-cam" || echo sfs-cam )}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 "$sfs" run --example bridge --time 5 -o "$out/bridge" >/dev/null

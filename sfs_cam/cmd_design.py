@@ -7,7 +7,7 @@ from pathlib import Path
 
 from sfs.examples import EXAMPLES
 
-from .options import add_design_options, design_options, labyrinth_choice
+from .options import EXAMPLE_SIZE, add_design_options, design_options, labyrinth_choice
 from .output import progress_printer, staged_folder
 
 
@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from sfs.io import read_force_diagram
 
     force = example(args.example, seed=args.seed) if args.example else read_force_diagram(args.force_file)
+    if args.example and args.size is None:
+        args.size = EXAMPLE_SIZE  # the size 'run' uses, so 'unfold' takes the surface as it is
     opts = design_options(args, args.labyrinth)
     step, close = progress_printer("design")
     d = design(force, opts, progress=step)

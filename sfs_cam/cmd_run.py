@@ -14,6 +14,7 @@ from pathlib import Path
 
 from .argtypes import positive
 from .options import (
+    EXAMPLE_SIZE,
     add_design_options,
     add_nest_options,
     add_unfold_options,
@@ -36,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("design (as 'sfs-cam design')")
     g.add_argument("--labyrinth", type=int, choices=(0, 1, 2), default=0,
                    help="labyrinth solution carried on to fabrication (default 0); the report shows all three")
-    add_design_options(g, size=620.0)
+    add_design_options(g, size=EXAMPLE_SIZE)
     add_unfold_options(p.add_argument_group("unfold (as 'sfs-cam unfold')"), material=True)
     g = p.add_argument_group("nest (as 'sfs-cam nest'); --seed also seeds the voronoi example")
     add_nest_options(g)
@@ -45,6 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--time-scale", type=positive, default=0.001,
                    help="speed of the built-in simulated laser: 0.001 runs an hour of cutting in 3.6 s")
     g.add_argument("--yes", action="store_true", help="stream to a real --port without asking")
+    p.add_argument("--quiet", action="store_true", help="no progress lines (the summary still prints)")
     p.set_defaults(run=run)
 
 
@@ -87,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if args.port and not args.yes:
         raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
     out = Path(args.output)
-    step, close = progress_printer("run")
+    step, close = progress_printer("run", quiet=args.quiet)
     t0 = time.monotonic()
     force = read_force_diagram(args.force_file) if args.force_file else example(args.example or "bridge", args.seed)
     material = material_from(args)
@@ -138,7 +140,9 @@ def run(args: argparse.Namespace) -> int:
     s = job.summary
     print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
-    print(f"unfold: {len(u.patterns)} patterns, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
+    extra = len(u.patterns) - urep.patterns_requested
+    split = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
+    print(f"unfold: {len(u.patterns)} patterns{split}, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
           f"folded back from parts.json within {urep.fold_back.worst_mm:.1e} mm, "
           f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding")
     print(f"nest: {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "

@@ -20,10 +20,13 @@ if TYPE_CHECKING:
 
 from . import argtypes
 
-__all__ = ["labyrinth_choice", "add_design_options", "design_options", "add_unfold_options", "unfold_options",
+__all__ = ["EXAMPLE_SIZE", "labyrinth_choice", "add_design_options", "design_options", "add_unfold_options", "unfold_options",
            "add_nest_options", "material_from"]
 
 Group = argparse.ArgumentParser | argparse._ArgumentGroup
+
+#: mm: the bounding-box diagonal a built-in example is designed at (design and run alike)
+EXAMPLE_SIZE = 620.0
 
 
 def _split(text: str) -> tuple[int, int]:

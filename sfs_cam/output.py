@@ -14,20 +14,26 @@ from typing import Callable, Iterator
 __all__ = ["progress_printer", "staged_folder"]
 
 
-def progress_printer(prefix: str) -> tuple[Callable[[str], None], Callable[[], None]]:
-    """A progress callback that prints each stage with its time, on a terminal only."""
+def progress_printer(prefix: str, quiet: bool = False) -> tuple[Callable[[str], None], Callable[[], None]]:
+    """A progress callback: each stage with its time on stderr — growing on one line on a
+    terminal, one plain line per finished stage elsewhere (a log, CI, a pipe); nothing when
+    ``quiet``."""
     tty = sys.stderr.isatty()
     state: dict[str, object] = {"name": None, "t": 0.0}
 
     def close() -> None:
-        if state["name"] is not None and tty:
-            print(f" {time.perf_counter() - float(state['t']):.2f} s", file=sys.stderr, flush=True)
+        if state["name"] is not None and not quiet:
+            dt = time.perf_counter() - float(state["t"])
+            if tty:
+                print(f" {dt:.2f} s", file=sys.stderr, flush=True)
+            else:
+                print(f"{prefix}: {state['name']} {dt:.2f} s", file=sys.stderr, flush=True)
         state["name"] = None
 
     def step(name: str) -> None:
         close()
         state["name"], state["t"] = name, time.perf_counter()
-        if tty:
+        if tty and not quiet:
             print(f"{prefix}: {name} ...", end="", file=sys.stderr, flush=True)
 
     return step, close

@@ -28,6 +28,8 @@ def test_run_pipeline(bridge, tmp_path):
     assert len(unfold.patterns) == 4 and len(unfold.parts) == 28  # the paper's 4 x 7
     assert nest.sheets <= 2
     assert "stream:" in r.stdout
+    # not a terminal: one plain line per stage, with its time
+    assert "run: writing unfold/ " in r.stderr and r.stderr.count("\nrun: ") >= 10
     # any later stage re-runs alone on the files of the one before
     from sfs_cam.cli import main
 
@@ -139,3 +141,20 @@ def test_run_checks_the_laser_before_any_work(tmp_path, port, message):
     r = _run("--example", "bridge", "--port", port, "--yes", "-o", str(out))
     assert r.returncode == 1 and message in r.stderr
     assert not out.exists()
+
+
+def test_quiet_run_prints_no_progress(tmp_path):
+    r = _run("--example", "lattice:1x1x1", "--patterns", "1", "--parts", "2", "--time", "1", "--quiet",
+             "-o", str(tmp_path / "q"))
+    assert r.returncode == 0, r.stderr
+    assert "run: " not in r.stderr and "stream:" in r.stdout
+
+
+def test_design_alone_then_unfold_as_the_readme_shows(tmp_path):
+    """'sfs-cam design --example bridge' designs at the size 'run' uses, so 'unfold' takes it."""
+    d = tmp_path / "d"
+    assert subprocess.run([sys.executable, "-m", "sfs_cam", "design", "--example", "bridge", "--no-preview", "-o",
+                           str(d)], capture_output=True).returncode == 0
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "unfold", str(d / "surface.obj"), "-o", str(d / "u")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
