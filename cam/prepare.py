@@ -13,7 +13,7 @@ shorter than the kerf, a cut-out that vanishes under the kerf) are rejected by n
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -44,6 +44,7 @@ class Contour:
     segments_off: np.ndarray | None = None
     lead_in: np.ndarray | None = None  # (2,): pierce here and cut to points[0] first
     overcut: float = 0.0  # mm cut again past the start of a closed ring, so it surely closes
+    fold: str = ""  # a perforation's fold: "valley" | "mountain"
 
     @property
     def op(self) -> str:
@@ -227,7 +228,7 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
         keep_out = unary_union([g.buffer(perf.clearance + half) for g in cut_lines])
         for f in part.folds:
             if f.kind == kind:
-                contours += perforate(f.points, keep_out, perf, kerf, part.id)
+                contours += [replace(c, fold=kind) for c in perforate(f.points, keep_out, perf, kerf, part.id)]
     for lb in part.labels:
         contours += _glyphs(lb.text, lb.at, lb.height, part.id)
     return PreparedPart(part.id, outer, tuple(contours), float(poly.area))

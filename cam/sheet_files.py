@@ -12,20 +12,25 @@ import numpy as np
 from sfs.io import atomic_write, write_json
 
 from .job import Job, SheetJob
+from .prepare import Contour
 
 __all__ = ["SHEET_LAYERS", "SHEET_OUTLINE", "KERF_NOTE", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_job"]
 
 #: layer → (DXF colour index, the same colour as RGB for SVG and the DXF layer): one palette,
 #: so a LightBurn user gets the same layers from either file
-SHEET_LAYERS = {"CUT": (1, "#ff0000"), "PERFORATE": (5, "#0000ff"), "HOLES": (6, "#ff00ff"),
-                "ENGRAVE": (3, "#00ff00")}
+SHEET_LAYERS = {"CUT": (1, "#ff0000"), "PERFORATE_VALLEY": (5, "#0000ff"), "PERFORATE_MOUNTAIN": (4, "#00ffff"),
+                "HOLES": (6, "#ff00ff"), "ENGRAVE": (3, "#00ff00")}
 #: the stock outline: for reference only, never cut (DXF: off and not plotted; SVG: hidden)
 SHEET_OUTLINE = ("SHEET", 8, "#808080")
 KERF_NOTE = "geometry already kerf-compensated: do not offset it again"
 
 
-def layer_of(kind: str) -> str:
-    return {"outline": "CUT", "cutout": "CUT", "hole": "HOLES", "perforate": "PERFORATE", "engrave": "ENGRAVE"}[kind]
+def layer_of(c: Contour) -> str:
+    """The layer of a contour: valley and mountain perforations apart, so the shop can tell
+    them from the files (and give them their own settings in LightBurn)."""
+    if c.kind == "perforate":
+        return "PERFORATE_MOUNTAIN" if c.fold == "mountain" else "PERFORATE_VALLEY"
+    return {"outline": "CUT", "cutout": "CUT", "hole": "HOLES", "engrave": "ENGRAVE"}[c.kind]
 
 
 def _lit_runs(c) -> list[np.ndarray]:
@@ -86,7 +91,7 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
     doc.header["$EXTMIN"], doc.header["$EXTMAX"] = (0.0, 0.0, 0.0), (float(w), float(h), 0.0)
     msp.dxf.limmin, msp.dxf.limmax = (0.0, 0.0), (float(w), float(h))
     for c in sj.toolpath.contours:
-        layer = layer_of(c.kind)
+        layer = layer_of(c)
         if c.closed and c.segments_off is None:
             msp.add_lwpolyline(c.points.tolist(), close=True, dxfattribs={"layer": layer})
             if c.lead_in is not None:
@@ -105,7 +110,7 @@ def write_sheet_svg(path: Path, sj: SheetJob) -> None:
     for c in sj.toolpath.contours:
         for run in _lit_runs(c):
             pts = " ".join(f"{x:.3f},{h - y:.3f}" for x, y in run)
-            groups[layer_of(c.kind)].append(f'<polyline points="{pts}"/>')
+            groups[layer_of(c)].append(f'<polyline points="{pts}"/>')
     body = []
     for name, items in groups.items():
         body.append(f'<g id="{name}" fill="none" stroke="{SHEET_LAYERS[name][1]}" stroke-width="0.2">')
@@ -133,7 +138,7 @@ def write_sheet_png(path: Path, sj: SheetJob, title: str = "") -> None:
     ax.add_patch(plt.Rectangle((0, 0), w, h, fill=False, ec="#888", lw=1))
     segs: dict[str, list[np.ndarray]] = {k: [] for k in SHEET_LAYERS}
     for c in sj.toolpath.contours:
-        segs[layer_of(c.kind)] += _lit_runs(c)
+        segs[layer_of(c)] += _lit_runs(c)
     for name, runs in segs.items():
         if runs:
             ax.add_collection(LineCollection(runs, colors=SHEET_LAYERS[name][1], linewidths=0.5))

@@ -150,6 +150,17 @@ def test_outputs_read_back(tmp_path, job):
     for name, (_, colour) in SHEET_LAYERS.items():
         assert f'id="{name}" fill="none" stroke="{colour}"' in svg
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "sheet-01.gcode").is_file()
+    # valley and mountain perforations on their own layers: the valley's slots are the longer
+    # ones (cardstock: density 0.5 against 0.6), so a swap of the layers would show
+
+    def mean_slot(layer):
+        lengths = [np.hypot(*np.subtract(e.dxf.end, e.dxf.start)[:2]) for e in doc.modelspace().query(f"LINE[layer=='{layer}']")]
+        lengths += [sum(np.hypot(*np.subtract(b, a)) for a, b in zip(e.get_points("xy"), e.get_points("xy")[1:]))
+                    for e in doc.modelspace().query(f"LWPOLYLINE[layer=='{layer}']")]
+        assert lengths, layer
+        return float(np.mean(lengths))
+
+    assert mean_slot("PERFORATE_VALLEY") > mean_slot("PERFORATE_MOUNTAIN")
 
 
 def test_oversize_part_and_bed_errors(job):
