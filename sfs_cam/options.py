@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from cam.profiles import MaterialProfile, load_material
 from sfs.errors import InputError
 from sfs.tets import APEX_RULES, METHODS
-from sfs.unfold.options import UnfoldOptions, default_tuck_width
+from sfs.unfold.options import M3_WASHER, UnfoldOptions, default_tuck_width
 
 if TYPE_CHECKING:
     from sfs.design import DesignOptions
@@ -110,8 +110,12 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
     p.add_argument("--thickness", type=argtypes.positive, default=None if material else 0.5,
                    help="sheet thickness in mm (default " + ("the material's)" if material else "0.5)"))
     p.add_argument("--tuck-width", type=argtypes.positive, metavar="MM",
-                   help="smallest tuck width in mm (default: room for an M3 pair with margins of two "
-                        f"thicknesses, {default_tuck_width(0.5):.1f} mm at 0.5 mm)")
+                   help="smallest tuck width in mm (default: each half takes a bolt with its washer, the washer "
+                        f"a margin of two thicknesses from the creases: {default_tuck_width(0.5):.1f} mm for M3 "
+                        "at 0.5 mm)")
+    p.add_argument("--washer", type=argtypes.positive, default=M3_WASHER, metavar="MM",
+                   help=f"widest hardware round a hole, washer, nut or head (default {M3_WASHER:g}, an ISO 7089 M3 "
+                        "washer): holes keep it clear of creases and edges")
     p.add_argument("--hole", type=argtypes.positive, default=None if material else 3.4, metavar="MM",
                    help="screw clearance hole diameter for previews and the margin checks (default " +
                         ("the material's)" if material else "3.4, M3)"))
@@ -123,7 +127,7 @@ def unfold_options(args: argparse.Namespace, thickness: float | None = None,
         raise InputError("--patterns and --parts must be at least 1")
     return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
                          thickness=args.thickness or thickness or 0.5, tuck_width=args.tuck_width,
-                         hole=args.hole or hole or 3.4)
+                         hole=args.hole or hole or 3.4, washer=args.washer)
 
 
 def add_nest_options(p: Group) -> None:

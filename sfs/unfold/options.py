@@ -5,16 +5,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["M3_CLEARANCE", "UnfoldOptions", "default_tuck_width"]
+__all__ = ["M3_CLEARANCE", "M3_WASHER", "UnfoldOptions", "default_tuck_width"]
 
 M3_CLEARANCE = 3.4  # mm, ISO 273 medium
+#: mm, the widest M3 hardware on a tuck: an ISO 7089 washer (a 4032 nut is 6.0 across its
+#: corners, a pan head 5.6)
+M3_WASHER = 7.0
 
 
-def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE) -> float:
-    """Smallest tuck that holds an M3 pair: each half holds a hole with a margin of
-    max(2 thicknesses, 1 mm) to the crease and to the leg."""
+def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE, washer: float = M3_WASHER) -> float:
+    """Smallest tuck whose halves each take a bolt with its washer: the washer's rim keeps a
+    margin of max(2 thicknesses, 1 mm) from the crease and from the leg (18 mm for M3)."""
     margin = max(2.0 * thickness, 1.0)
-    return 4.0 * (hole / 2 + margin)
+    return 4.0 * (max(hole, washer) / 2 + margin)
 
 
 @dataclass(frozen=True)
@@ -27,11 +30,14 @@ class UnfoldOptions:
     thickness: float = 0.5
     tuck_width: float | None = None  # default: default_tuck_width(thickness)
     hole: float = M3_CLEARANCE
+    washer: float = M3_WASHER  # the widest hardware round a hole (washer, nut or head)
     max_cut_rounds: int = 200
 
     @property
     def min_width(self) -> float:
-        return self.tuck_width if self.tuck_width is not None else default_tuck_width(self.thickness, self.hole)
+        if self.tuck_width is not None:
+            return self.tuck_width
+        return default_tuck_width(self.thickness, self.hole, self.washer)
 
     @property
     def margin(self) -> float:

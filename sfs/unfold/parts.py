@@ -302,7 +302,7 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
 def _hole_problems(geom: Polygon, holes: np.ndarray, folds: list[Fold], opts: UnfoldOptions) -> list[str]:
     """Holes that break out of the material, lack their margin to an edge, or sit too close
     to a crease."""
-    clear = opts.hole / 2 + opts.margin * 0.999
+    clear = max(opts.hole, opts.washer) / 2 + opts.margin * 0.999  # the hardware must fit, not only the hole
     lines = shapely.linestrings([f.points for f in folds]) if folds else None
     out = []
     for h in holes:

@@ -131,3 +131,26 @@ def test_the_tuck_angle_residual_is_zero_where_the_condition_can_hold():
     assert u.report.tuck_angle_residual_max_deg < 1e-3
     curved = unfold(saddle(8, 400.0, k=0.002), UnfoldOptions(patterns=1, parts=2, max_size=(2000.0, 2000.0)))
     assert curved.report.tuck_angle_residual_median_deg > 0.5
+
+
+def _hardware_clearance(records):
+    """Least distance from a screw centre to a crease or the part's boundary, over parts.json."""
+    from shapely.geometry import LineString, Point, Polygon
+
+    least = np.inf
+    for part in records:
+        poly = Polygon(part["outline"], part["cutouts"])
+        lines = [LineString(f["points"]) for f in part["folds"]]
+        for h in part["screws"]:
+            pt = Point(h)
+            least = min(least, poly.boundary.distance(pt), min((ln.distance(pt) for ln in lines), default=np.inf))
+    return least
+
+
+def test_m3_hardware_fits_by_default(hp):
+    """An ISO 7089 washer (7 mm) round every hole keeps a 1 mm margin from creases and edges,
+    measured on the written parts; the old 10.8 mm tucks left 2.7 mm."""
+    _, _, data = hp
+    assert _hardware_clearance(data["parts"]) >= 3.5 + 1.0 - 1e-6
+    narrow = unfold(saddle(6, 300.0), UnfoldOptions(patterns=1, parts=2, tuck_width=10.8, max_size=(2000, 2000)))
+    assert _hardware_clearance([part_record(p, 3.4) for p in narrow.parts]) < 3.5
