@@ -11,6 +11,7 @@ import argparse
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 from .argtypes import positive
 from .options import (
@@ -23,6 +24,9 @@ from .options import (
     unfold_options,
 )
 from .output import progress_printer, staged_folder
+
+if TYPE_CHECKING:
+    from cam.profiles import MachineProfile, MaterialProfile
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,22 +54,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _check_before_work(args: argparse.Namespace, material: object, machine: object, step: object) -> None:
+def _check_before_work(args: argparse.Namespace, material: MaterialProfile, machine: MachineProfile,
+                       step: Callable[[str], None]) -> None:
     """What would stop the run at its end, checked before its first stage: the sheet against
     the bed, and a real laser's port, controller state, laser mode and settings."""
     from drivers.worker import JobNeeds, probe_controller
     from sfs.errors import InputError
 
-    w, h = args.sheet or (material.sheet.width, material.sheet.height)  # type: ignore[attr-defined]
-    if w > machine.bed_width + 1e-9 or h > machine.bed_height + 1e-9:  # type: ignore[attr-defined]
-        raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "  # type: ignore[attr-defined]
-                         f"{machine.bed_height:g} mm bed of {machine.name}")  # type: ignore[attr-defined]
+    w, h = args.sheet or (material.sheet.width, material.sheet.height)
+    if w > machine.bed_width + 1e-9 or h > machine.bed_height + 1e-9:
+        raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "
+                         f"{machine.bed_height:g} mm bed of {machine.name}")
     if args.port:
-        step(f"checking the laser on {args.port}")  # type: ignore[operator]
-        ops = (material.cut, material.perforate, material.engrave)  # type: ignore[attr-defined]
-        feed = min(max(op.speed for op in ops), machine.max_feed)  # type: ignore[attr-defined]
-        probe_controller(args.port, machine.baud, JobNeeds(machine.name, machine.max_s, feed,  # type: ignore[attr-defined]
-                                                           ((0.0, 0.0), (w, h)), machine.acceleration))  # type: ignore[attr-defined]
+        step(f"checking the laser on {args.port}")
+        feed = min(max(op.speed for op in (material.cut, material.perforate, material.engrave)), machine.max_feed)
+        needs = JobNeeds(machine.name, machine.max_s, feed, ((0.0, 0.0), (w, h)), machine.acceleration)
+        probe_controller(args.port, machine.baud, needs)
 
 
 def run(args: argparse.Namespace) -> int:
