@@ -91,9 +91,13 @@ def _check_surface(s: Surface, opts: UnfoldOptions, source: str | None) -> PolyT
             raise InputError(f"face needs {w:.0f} x {h:.0f} mm with its tucks, more than the "
                              f"{opts.max_size[0]:g} x {opts.max_size[1]:g} mm limit", source=source, obj=f"face {f}")
     edge_len = np.linalg.norm(s.vertices[topo.edges[:, 1]] - s.vertices[topo.edges[:, 0]], axis=1)
-    if np.median(edge_len) < opts.min_width:
-        raise InputError(f"the median edge is {np.median(edge_len):.3g} long but tucks are {opts.min_width:.3g} mm "
-                         "wide: is the surface in millimetres? (scale it)", source=source)
+    median = float(np.median(edge_len))
+    if median < opts.min_width:
+        why = ("is the surface in millimetres? (scale it)" if median < 0.2 * opts.min_width else
+               "design the piece larger (--size), or take smaller hardware (--washer, --hole) or narrower tucks "
+               "(--tuck-width)")
+        raise InputError(f"the median edge is {median:.3g} mm long but the tucks that hold the bolts are "
+                         f"{opts.min_width:.3g} mm wide: {why}", source=source)
     return topo
 
 

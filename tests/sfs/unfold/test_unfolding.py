@@ -141,3 +141,10 @@ def test_bad_inputs_named():
     nm = Surface(s.vertices, fv, fo, np.full((len(fo) - 1, 2), -1), 0)
     with pytest.raises(InputError, match="non-manifold"):
         unfold(nm)
+
+
+def test_edges_too_short_for_the_hardware_say_what_to_change():
+    with pytest.raises(InputError, match="millimetres"):
+        unfold(saddle(4, 2.0))  # 0.5 mm edges: a surface in metres
+    with pytest.raises(InputError, match="--size.*--washer"):
+        unfold(saddle(4, 40.0))  # 10 mm edges: real, but too small for M3 with washers
