@@ -45,6 +45,7 @@ class Contour:
     lead_in: np.ndarray | None = None  # (2,): pierce here and cut to points[0] first
     overcut: float = 0.0  # mm cut again past the start of a closed ring, so it surely closes
     fold: str = ""  # a perforation's fold: "valley" | "mountain"
+    circle: tuple[float, float, float] | None = None  # a hole's exact circle (cx, cy, r) as cut
 
     @property
     def op(self) -> str:
@@ -215,7 +216,8 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
     for c in part.screws:
         if not poly.contains(Point(c)):
             raise InputError(f"screw hole at ({c[0]:.1f}, {c[1]:.1f}) is outside the part", obj=name)
-        contours.append(Contour("hole", _circle(c, r - half)[::-1], True, part.id, overcut=profile.overcut))
+        contours.append(Contour("hole", _circle(c, r - half)[::-1], True, part.id, overcut=profile.overcut,
+                                circle=(float(c[0]), float(c[1]), float(r - half))))
         cut_lines.append(Point(c).buffer(r, 32).exterior)
     for perf in (profile.valley, profile.mountain):
         if perf.bridge < kerf:

@@ -92,7 +92,9 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
     msp.dxf.limmin, msp.dxf.limmax = (0.0, 0.0), (float(w), float(h))
     for c in sj.toolpath.contours:
         layer = layer_of(c)
-        if c.closed and c.segments_off is None:
+        if c.circle is not None and c.segments_off is None and c.lead_in is None:
+            msp.add_circle(c.circle[:2], c.circle[2], dxfattribs={"layer": layer})  # exact, one entity
+        elif c.closed and c.segments_off is None:
             msp.add_lwpolyline(c.points.tolist(), close=True, dxfattribs={"layer": layer})
             if c.lead_in is not None:
                 msp.add_line(tuple(c.lead_in), tuple(c.points[0]), dxfattribs={"layer": layer})

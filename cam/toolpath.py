@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 from shapely.geometry import MultiPoint
 
 from .nesting import NestedSheet
-from .placement import place_points
+from .placement import Placement, place_points
 from .prepare import KIND_ORDER, Contour, PreparedPart
 
 __all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "travel_lower_bound", "file_order",
@@ -37,8 +37,15 @@ class Toolpath:
 
 def sheet_contours(sheet: NestedSheet, parts: dict[str, PreparedPart]) -> list[list[Contour]]:
     """Every placed part's contours in sheet coordinates, part by part."""
-    return [[replace(c, points=place_points(c.points, pl)) for c in parts[pl.part].contours]
-            for pl in sheet.placements]
+    return [[_moved(c, pl) for c in parts[pl.part].contours] for pl in sheet.placements]
+
+
+def _moved(c: Contour, pl: Placement) -> Contour:
+    circle = None
+    if c.circle is not None:
+        (x, y), = place_points(np.array([c.circle[:2]]), pl)
+        circle = (float(x), float(y), c.circle[2])
+    return replace(c, points=place_points(c.points, pl), circle=circle)
 
 
 def _enter(c: Contour, at: np.ndarray) -> tuple[Contour, np.ndarray, float]:

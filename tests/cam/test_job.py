@@ -161,6 +161,15 @@ def test_outputs_read_back(tmp_path, job):
         return float(np.mean(lengths))
 
     assert mean_slot("PERFORATE_VALLEY") > mean_slot("PERFORATE_MOUNTAIN")
+    # screw holes are exact circles, each where its part's hole went, of the kerfed radius
+    circles = doc.modelspace().query("CIRCLE[layer=='HOLES']")
+    holes = [c for c in job.sheets[0].toolpath.contours if c.kind == "hole"]
+    assert len(circles) == len(holes) > 0
+    r = (job.material.hole_diameter - job.material.kerf) / 2
+    assert all(abs(c.dxf.radius - r) < 1e-9 for c in circles)
+    centres = np.array([np.mean(h.points, axis=0) for h in holes])
+    for c in circles:
+        assert np.min(np.linalg.norm(centres - np.array(c.dxf.center)[:2], axis=1)) < 1e-6
 
 
 def test_oversize_part_and_bed_errors(job):
