@@ -103,7 +103,7 @@ def lock_dir() -> Path:
         try:
             os.chmod(d, 0o1777)  # shared, like /tmp: each user may only remove their own files
         except OSError:
-            pass
+            pass  # another user made it first: it is theirs to set, and already shared
     return d
 
 
@@ -115,7 +115,7 @@ def device_key(port: str) -> str:
             st = os.stat(port)
             return f"dev-{st.st_dev:x}-{st.st_ino:x}"
         except OSError:
-            pass
+            pass  # not there (yet): the path's text is all there is to go by
     return "url-" + hashlib.sha1(port.encode()).hexdigest()[:16]
 
 
