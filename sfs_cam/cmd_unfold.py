@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
               f"{pat.interior_vertices} VTMs, {pat.size_mm[0]:.0f} x {pat.size_mm[1]:.0f} mm")
     print(f"material overhead (tucks / faces): {r.material_overhead:.1%}; "
           f"tuck-angle closure (the layout LP's equality) {r.closure_residual_max:.1e} rad; "
-          f"Tachi's tuck-angle condition (not imposed yet): median {r.tuck_angle_residual_median_deg:.1f} deg, "
+          f"Tachi's tuck-angle condition ({'imposed, --tuck-angles paper' if r.tuck_angles == 'paper' else 'measured; --tuck-angles paper imposes it'}): median {r.tuck_angle_residual_median_deg:.1f} deg, "
           f"worst {r.tuck_angle_residual_max_deg:.1f} deg at vertex {r.tuck_angle_worst_vertex}")
     fb = r.fold_back
     print(f"folded back from parts.json: {fb.faces} faces within {fb.max_vertex_deviation_mm:.1e} mm of the surface, "

@@ -116,6 +116,9 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
     p.add_argument("--washer", type=argtypes.positive, default=M3_WASHER, metavar="MM",
                    help=f"widest hardware round a hole, washer, nut or head (default {M3_WASHER:g}, an ISO 7089 M3 "
                         "washer): holes keep it clear of creases and edges")
+    p.add_argument("--tuck-angles", choices=("compact", "paper"), default="compact",
+                   help="how far the tucks turn: compact (narrow, even tucks; default) or paper (the paper's "
+                        "tuck-angle condition first: a smaller residual, wider tucks, often more patterns)")
     p.add_argument("--hole", type=argtypes.positive, default=None if material else 3.4, metavar="MM",
                    help="screw clearance hole diameter for previews and the margin checks (default " +
                         ("the material's)" if material else "3.4, M3)"))
@@ -127,7 +130,7 @@ def unfold_options(args: argparse.Namespace, thickness: float | None = None,
         raise InputError("--patterns and --parts must be at least 1")
     return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
                          thickness=args.thickness or thickness or 0.5, tuck_width=args.tuck_width,
-                         hole=args.hole or hole or 3.4, washer=args.washer)
+                         hole=args.hole or hole or 3.4, washer=args.washer, tuck_angles=args.tuck_angles)
 
 
 def add_nest_options(p: Group) -> None:

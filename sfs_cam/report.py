@@ -121,7 +121,7 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
                                                     if unfold.fold_back and unfold.fold_back.collision_count else
                                                     "none" if unfold.fold_back else "not measured")),
         ("tuck-angle closure (the layout LP's equality)", f"{unfold.closure_residual_max:.1e} rad"),
-        ("Tachi's tuck-angle condition (measured, not imposed)",
+        ("Tachi's tuck-angle condition (" + ("imposed" if unfold.tuck_angles == "paper" else "measured") + ")",
          f"residual median {unfold.tuck_angle_residual_median_deg:.1f}°, worst "
          f"{unfold.tuck_angle_residual_max_deg:.1f}° (vertex {unfold.tuck_angle_worst_vertex})"),
     ] + [(f"pattern {p.pattern}", f"{p.faces} faces, {p.tucks} tucks, {p.interior_vertices} VTMs, "

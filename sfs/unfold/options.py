@@ -32,6 +32,9 @@ class UnfoldOptions:
     hole: float = M3_CLEARANCE
     washer: float = M3_WASHER  # the widest hardware round a hole (washer, nut or head)
     max_cut_rounds: int = 200
+    #: how the tucks turn: "compact" (narrow, even tucks) or "paper" (Tachi's tuck-angle
+    #: condition first; wider tucks, more patterns — see sfs.unfold.tuck_turns)
+    tuck_angles: str = "compact"
 
     @property
     def min_width(self) -> float:

@@ -9,7 +9,7 @@ the copies together when folded. Two linear steps solve it exactly:
 1. **Angles.** With θ_e the angle from f's copy to g's copy, φ_g − φ_f = θ_e + a_f − a_g
    (a = the edge's angle in each frame). Going around an interior vertex the rotations
    must close, which is one linear equation per interior vertex: Σ ±θ = 2π − Σα up to
-   sign (the angle defect). The θ of least Σ (L θ)² meeting them is one sparse solve.
+   sign (the angle defect). :mod:`.tuck_turns` chooses θ by a sparse LP meeting them.
 2. **Widths.** With the rotations fixed, the mirror condition (U_g − U_f) · m = 0 (m the
    bisector of the copies) is linear in the translations, and so are the widths of the
    ETM at both ends. A sparse LP minimises the ETM area Σ L (w_u + w_v) / 2 subject to
@@ -31,6 +31,7 @@ from scipy.optimize import linprog
 from ..errors import GeometryError, NeedsCut
 from ..surface import Surface, face_corners
 from .polymesh import PolyTopology
+from .tuck_turns import tuck_turns
 
 __all__ = ["PatternLayout", "flatten_pattern", "rot"]
 
@@ -93,8 +94,9 @@ def _edge_corners(topo: PolyTopology, s: Surface, tucks: np.ndarray) -> tuple[np
 
 def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np.ndarray,
                     min_width: float, max_turn: float = np.radians(60),
-                    fan_gap: float = np.radians(10)) -> PatternLayout:
-    """Lay a disk pattern flat with ETMs of at least ``min_width`` (see module docstring).
+                    fan_gap: float = np.radians(10), tuck_angles: str = "compact") -> PatternLayout:
+    """Lay a disk pattern flat with ETMs of at least ``min_width`` (see module docstring;
+    ``tuck_angles`` is the objective of :func:`.tuck_turns.tuck_turns`).
 
     Raises :class:`NeedsCut` (naming the vertices) when a VTM comes out non-convex or a
     tuck would need to turn by ``max_turn`` or more: the pattern needs more cuts there.
@@ -132,8 +134,11 @@ def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np
     iv = np.flatnonzero(interior)
 
     # step 1: angles, by an LP over the fans of faces around every vertex
-    theta, iv, cw, pos, violated = _tuck_angles(s, topo, face, nxt, in_pat, tucked, tucks, cf, cg, length,
-                                                interior, max_turn, fan_gap)
+    theta, violated = tuck_turns(s, topo, face, nxt, in_pat, tucks, cf, cg, length, max_turn, fan_gap,
+                                  tuck_angles)
+    pos = np.full(len(topo.edges), -1)
+    pos[tucks] = np.arange(m)
+    cw = np.flatnonzero(interior[fv] & in_pat[face])
     if violated:
         raise NeedsCut(f"the faces around vertices {violated[:8]} cannot close or open flat with tucks "
                        f"under {np.degrees(max_turn):.0f} degrees: the pattern needs more cuts there", violated)
@@ -240,116 +245,6 @@ def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np
     return PatternLayout(faces, phi, t, flat, tucks, np.stack([ff, gg], axis=1), np.stack([u, v], axis=1),
                          etm, -theta, np.stack([wu, wv], axis=1), vtms,
                          {w: (-a, b) for w, (a, b) in defects.items()})
-
-
-def _tuck_angles(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray, in_pat: np.ndarray,
-                 tucked: np.ndarray, tucks: np.ndarray, cf: np.ndarray, cg: np.ndarray, length: np.ndarray,
-                 interior: np.ndarray, max_turn: float, fan_gap: float):
-    """θ per tuck: Σ L|θ| least subject to, at every vertex, each fan of faces joined by
-    tucks spanning exactly 2π when it closes (interior vertex) and at most 2π − gap when it
-    is open. Elastic: violations are paid for and reported as the vertices to cut at.
-
-    The span of a fan is Σα − Σ s·θ (α the 3D corner angles, s the side the walk crosses).
-    """
-    fv = s.face_vertices
-    m = len(tucks)
-    pos = np.full(len(topo.edges), -1)
-    pos[tucks] = np.arange(m)
-    # corner angles
-    p = s.vertices
-    prv = np.empty_like(nxt)
-    prv[nxt] = np.arange(len(nxt))
-    e1, e0 = p[fv[nxt]] - p[fv], p[fv[prv]] - p[fv]
-    # interior corner angle in (0, 2π): reflex corners of non-convex faces count as such
-    turn = np.einsum("ij,ij->i", np.cross(e1, e0), topo.normals[face])
-    alpha = np.mod(np.arctan2(turn, np.einsum("ij,ij->i", e0, e1)), 2 * np.pi)
-    corners = np.flatnonzero(in_pat[face])
-    succ = np.full(len(fv), -1)
-    out_k = pos[topo.corner_edge[corners]]
-    has = out_k >= 0
-    c, k = corners[has], out_k[has]
-    succ[c] = np.where(cf[k] == c, nxt[cg[k]], nxt[cf[k]])
-    pred = np.full(len(fv), -1)
-    pred[succ[c]] = c
-    rows_eq, rows_ub = [], []  # (vertex, corners, crossed tucks with signs)
-    seen = np.zeros(len(fv), dtype=bool)
-    for start in corners.tolist():
-        if seen[start] or pred[start] >= 0:
-            continue
-        chain = [start]
-        seen[start] = True
-        while succ[chain[-1]] >= 0:
-            chain.append(int(succ[chain[-1]]))
-            seen[chain[-1]] = True
-        if len(chain) > 1:
-            rows_ub.append((int(fv[start]), chain[:], chain[:-1]))
-    for start in corners.tolist():  # what is left are closed cycles
-        if seen[start]:
-            continue
-        chain = [start]
-        seen[start] = True
-        while not seen[succ[chain[-1]]]:
-            chain.append(int(succ[chain[-1]]))
-            seen[chain[-1]] = True
-        rows_eq.append((int(fv[start]), chain[:], chain[:]))
-
-    def row(cross: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        ks = pos[topo.corner_edge[cross]]
-        sg = np.where(cf[ks] == np.array(cross), 1.0, -1.0)
-        return ks, sg
-
-    n_eq, n_ub = len(rows_eq), len(rows_ub)
-    # variables: θ+ (m), θ- (m), slack_eq+ (n_eq), slack_eq- (n_eq), slack_ub (n_ub), τ ≥ |θ|
-    # cost: violations first, then the largest width growth (so turning spreads), then material
-    nvar = 2 * m + 2 * n_eq + n_ub + 1
-    lsum = float(length.sum() or 1.0)
-    big = 1e6 * lsum
-    # material: a tuck turning by θ grows by about L·θ over its length L, costing L²θ/2
-    area = length ** 2
-    cost = np.concatenate([area, area, np.full(2 * n_eq + n_ub, big), [1e2 * float(area.sum() or 1.0) / lsum]])
-    A_eq = sp.lil_matrix((n_eq, nvar))
-    b_eq = np.zeros(n_eq)
-    for r, (_, chain, cross) in enumerate(rows_eq):
-        ks, sg = row(cross)
-        for kk, ss in zip(ks, sg):  # Σα − Σ s θ = 2π
-            A_eq[r, kk] += -ss
-            A_eq[r, m + kk] += ss
-        A_eq[r, 2 * m + r] = 1.0
-        A_eq[r, 2 * m + n_eq + r] = -1.0
-        b_eq[r] = 2 * np.pi - alpha[chain].sum()
-    A_ub = sp.lil_matrix((n_ub, nvar))
-    b_ub = np.zeros(n_ub)
-    for r, (_, chain, cross) in enumerate(rows_ub):
-        ks, sg = row(cross)
-        for kk, ss in zip(ks, sg):  # Σα − Σ s θ ≤ 2π − gap
-            A_ub[r, kk] += -ss
-            A_ub[r, m + kk] += ss
-        A_ub[r, 2 * m + 2 * n_eq + r] = -1.0
-        b_ub[r] = 2 * np.pi - fan_gap - alpha[chain].sum()
-    bounds = [(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (2 * n_eq + n_ub + 1)
-    # L (θ+ + θ-) - τ <= 0 for every tuck: τ is the largest width growth
-    tau = sp.csr_matrix((np.concatenate([length, length, -np.ones(m)]),
-                         (np.concatenate([np.arange(m), np.arange(m), np.arange(m)]),
-                          np.concatenate([np.arange(m), m + np.arange(m), np.full(m, nvar - 1)]))), shape=(m, nvar))
-    theta = np.zeros(m)
-    violated: list[int] = []
-    if n_eq + n_ub:
-        a_ub = sp.vstack([A_ub.tocsr(), tau], format="csr")
-        res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate([b_ub, np.zeros(m)]),
-                      A_eq=A_eq.tocsr() if n_eq else None, b_eq=b_eq if n_eq else None,
-                      bounds=bounds, method="highs")
-        if res.status != 0:
-            raise GeometryError(f"tuck angle LP failed: {res.message}")
-        x = res.x
-        theta = x[:m] - x[m:2 * m]
-        slack_eq = x[2 * m:2 * m + n_eq] + x[2 * m + n_eq:2 * m + 2 * n_eq]
-        slack_ub = x[2 * m + 2 * n_eq:2 * m + 2 * n_eq + n_ub]
-        tol = 1e-9
-        violated = sorted({rows_eq[i][0] for i in np.flatnonzero(slack_eq > tol)}
-                          | {rows_ub[i][0] for i in np.flatnonzero(slack_ub > tol)})
-    iv = np.flatnonzero(interior)
-    cw = np.flatnonzero(interior[fv] & in_pat[face])
-    return theta, iv, cw, pos, violated
 
 
 def _convex(poly: np.ndarray) -> bool:

@@ -61,7 +61,8 @@ class UnfoldReport(Record):
     max_size_mm: list[float]
     hole_problems: list[str]  # the first 100
     hole_problem_count: int = 0
-    tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured, not imposed
+    tuck_angles: str = "compact"  # the objective the turns were chosen by (options.UnfoldOptions)
+    tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured at every VTM
     tuck_angle_residual_max_deg: float = 0.0
     tuck_angle_worst_vertex: int = -1
     fold_back: FoldBackReport | None = None  # measured on the written parts.json (see files.write_unfolding)
@@ -176,6 +177,6 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
-        hole_problems=hole_problems[:100], hole_problem_count=len(hole_problems),
+        hole_problems=hole_problems[:100], hole_problem_count=len(hole_problems), tuck_angles=opts.tuck_angles,
         **_tuck_angle_summary(s, layouts))
     return Unfolding(s, tuple(layouts), tuple(parts), report)

@@ -1,0 +1,220 @@
+"""How far every tuck turns: the angle θ between the two copies of a tucked edge.
+
+Hard conditions, per vertex: each fan of faces joined by tucks spans exactly 2π when it
+closes (an interior vertex: Σα − Σ s·θ = 2π, α the 3D corner angles, s the side the walk
+crosses) and at most 2π − gap when it is open; |θ| below the largest turn. They are
+elastic: what cannot be met is paid for and reported as the vertices to cut at.
+
+Objective, one of two. *compact* (the default): the largest width growth L |θ| least, then
+material — narrow, even tucks. *paper*: the paper's (Tachi's) tuck-angle condition. A tuck
+turning by θ meets its
+vertex u at β_u = π/2 − θ/2 and v at β_v = π/2 + θ/2 (the base angles of its isosceles
+trapezoid); at a vertex w where tucks close round a VTM one *vertex axis* a_w should make the
+angle β with every edge w → x. Over-determined at a saddle (closure plus one condition per
+edge end against one θ per edge and two axis angles per vertex), so the sum of
+|angle(a_w, w→x) − β| is minimised: an LP in θ with the axes fixed, then the axes refitted
+(:mod:`.vertex_axes`), a few rounds, keeping the best. Material (Σ L² |θ|) breaks ties.
+
+The two pull apart: on the saddle and lattice pieces the condition's median residual drops
+from 2.7° to 0.6° and from 11.8° to 2.0°, but its turns reach the 60° limit where a tuck
+ends on a pattern's edge (no VTM there to hold it), the tucks grow to 100–400 mm and the
+patterns must be halved more often (6 → 9, 8 → 14).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from ..errors import GeometryError
+from ..surface import Surface
+from .polymesh import PolyTopology
+from .vertex_axes import fit_vertex_axes
+
+__all__ = ["tuck_turns", "Fans"]
+
+#: (vertex, corners of the fan, corners whose outgoing tuck the walk crosses) per fan
+Fans = list[tuple[int, list[int], list[int]]]
+
+
+def _fans(fv: np.ndarray, nxt: np.ndarray, corners: np.ndarray, succ: np.ndarray) -> tuple[Fans, Fans]:
+    """Closed fans (around interior vertices) and open ones, walking corner to corner."""
+    pred = np.full(len(fv), -1)
+    has = succ[corners] >= 0
+    pred[succ[corners[has]]] = corners[has]
+    closed, open_ = [], []
+    seen = np.zeros(len(fv), dtype=bool)
+    for start in corners.tolist():
+        if seen[start] or pred[start] >= 0:
+            continue
+        chain = [start]
+        seen[start] = True
+        while succ[chain[-1]] >= 0:
+            chain.append(int(succ[chain[-1]]))
+            seen[chain[-1]] = True
+        if len(chain) > 1:
+            open_.append((int(fv[start]), chain[:], chain[:-1]))
+    for start in corners.tolist():  # what is left are closed cycles
+        if seen[start]:
+            continue
+        chain = [start]
+        seen[start] = True
+        while not seen[succ[chain[-1]]]:
+            chain.append(int(succ[chain[-1]]))
+            seen[chain[-1]] = True
+        closed.append((int(fv[start]), chain[:], chain[:]))
+    return closed, open_
+
+
+def _ends(s: Surface, fv: np.ndarray, nxt: np.ndarray, cf: np.ndarray, closed: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Tuck ends at the ``closed`` vertices (those with a VTM): (vertex rows, tuck, sign c
+    with β = π/2 − c θ/2, unit direction w → x), and the vertex of each row."""
+    m = len(cf)
+    u, v = fv[cf], fv[nxt[cf]]
+    w = np.concatenate([u, v])
+    k = np.concatenate([np.arange(m), np.arange(m)])
+    c = np.concatenate([np.ones(m), -np.ones(m)])
+    d = s.vertices[np.concatenate([v, u])] - s.vertices[w]
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    keep = np.isin(w, closed)
+    w, k, c, d = w[keep], k[keep], c[keep], d[keep]
+    verts, row = np.unique(w, return_inverse=True)
+    return row, k, c, d, verts
+
+
+def _padded(row: np.ndarray, nrows: int, *cols: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Scatter per-end arrays into (rows, slots) padded arrays, and the mask."""
+    order = np.argsort(row, kind="stable")
+    counts = np.bincount(row, minlength=nrows)
+    slot = np.empty(len(row), dtype=np.int64)
+    slot[order] = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
+    width = int(counts.max(initial=1))
+    mask = np.zeros((nrows, width), dtype=bool)
+    mask[row, slot] = True
+    out = []
+    for a in cols:
+        P = np.zeros((nrows, width) + a.shape[1:])
+        P[row, slot] = a
+        out.append(P)
+    return mask, out
+
+
+def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray, in_pat: np.ndarray,
+               tucks: np.ndarray, cf: np.ndarray, cg: np.ndarray, length: np.ndarray, max_turn: float,
+               fan_gap: float, objective: str = "compact", rounds: int = 8) -> tuple[np.ndarray, list[int]]:
+    """θ (m,) of every tuck (see module docstring) and the vertices whose fans cannot be met.
+
+    objective : "compact" — the largest width growth L |θ| least, then material (narrow,
+    even tucks; the default) — or "paper" — the tuck-angle condition's residual least,
+    material breaking ties.
+
+    cf, cg : (m,) the corner starting each tucked edge in its face f (u → v) and g (v → u);
+    length : (m,) the edges' lengths.
+    """
+    fv = s.face_vertices
+    m = len(tucks)
+    pos = np.full(len(topo.edges), -1)
+    pos[tucks] = np.arange(m)
+    p = s.vertices
+    prv = np.empty_like(nxt)
+    prv[nxt] = np.arange(len(nxt))
+    e1, e0 = p[fv[nxt]] - p[fv], p[fv[prv]] - p[fv]
+    # interior corner angle in (0, 2π): reflex corners of non-convex faces count as such
+    turn = np.einsum("ij,ij->i", np.cross(e1, e0), topo.normals[face])
+    alpha = np.mod(np.arctan2(turn, np.einsum("ij,ij->i", e0, e1)), 2 * np.pi)
+    corners = np.flatnonzero(in_pat[face])
+    succ = np.full(len(fv), -1)
+    out_k = pos[topo.corner_edge[corners]]
+    c, k = corners[out_k >= 0], out_k[out_k >= 0]
+    succ[c] = np.where(cf[k] == c, nxt[cg[k]], nxt[cf[k]])
+    rows_eq, rows_ub = _fans(fv, nxt, corners, succ)
+    n_eq, n_ub = len(rows_eq), len(rows_ub)
+    if n_eq + n_ub == 0:
+        return np.zeros(m), []
+    if objective == "paper":
+        row, end_k, end_c, end_d, verts = _ends(s, fv, nxt, cf, np.array([r[0] for r in rows_eq], dtype=np.int64))
+    else:
+        row = end_k = end_c = np.zeros(0, dtype=np.int64)
+        end_d, verts = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    n_end = len(end_k)
+
+    # variables: θ+ (m), θ- (m), slack_eq± (2 n_eq), slack_ub (n_ub), ρ ≥ |residual| (n_end),
+    # τ ≥ the largest width growth L |θ|
+    nvar = 2 * m + 2 * n_eq + n_ub + n_end + 1
+    area = length ** 2  # a tuck turning by θ grows by about L θ over its length L: L² θ / 2 of material
+    mean_area = float(area.mean())
+    big = 1e6 * mean_area * m
+    if objective == "paper":  # the condition first, material to break ties
+        cost = np.concatenate([1e-2 * area, 1e-2 * area, np.full(2 * n_eq + n_ub, big), np.full(n_end, mean_area), [0.0]])
+    else:  # the largest width growth first (so turning spreads), then material
+        cost = np.concatenate([area, area, np.full(2 * n_eq + n_ub, big), np.zeros(n_end),
+                               [1e2 * float(area.sum()) / float(length.sum())]])
+
+    def fan_rows(fans: Fans, slack_col: int, slack_signs: tuple[float, ...]) -> tuple[sp.csr_matrix, np.ndarray]:
+        r_, c_, v_ = [], [], []
+        b = np.zeros(len(fans))
+        for r, (_, chain, cross) in enumerate(fans):
+            ks = pos[topo.corner_edge[cross]]
+            sg = np.where(cf[ks] == np.array(cross), 1.0, -1.0)
+            r_ += [r] * (2 * len(ks))
+            c_ += ks.tolist() + (m + ks).tolist()
+            v_ += (-sg).tolist() + sg.tolist()  # Σα − Σ s θ
+            for j, sign in enumerate(slack_signs):
+                r_.append(r)
+                c_.append(slack_col + j * len(fans) + r)
+                v_.append(sign)
+            b[r] = 2 * np.pi - alpha[chain].sum()
+        return sp.csr_matrix((v_, (r_, c_)), shape=(len(fans), nvar)), b
+
+    A_eq, b_eq = fan_rows(rows_eq, 2 * m, (1.0, -1.0))
+    A_fan, b_fan = fan_rows(rows_ub, 2 * m + 2 * n_eq, (-1.0,))
+    b_fan = b_fan - fan_gap
+    # ±(γ − π/2 + c θ / 2) ≤ ρ for every tuck end
+    er = np.arange(n_end)
+    cols = np.concatenate([end_k, m + end_k, 2 * m + 2 * n_eq + n_ub + er])
+
+    def end_rows(sign: float) -> sp.csr_matrix:
+        vals = np.concatenate([sign * end_c / 2, -sign * end_c / 2, -np.ones(n_end)])
+        return sp.csr_matrix((vals, (np.tile(er, 3), cols)), shape=(n_end, nvar))
+
+    # L (θ+ + θ-) − τ ≤ 0 for every tuck
+    mr = np.arange(m)
+    A_tau = sp.csr_matrix((np.concatenate([length, length, -np.ones(m)]),
+                           (np.tile(mr, 3), np.concatenate([mr, m + mr, np.full(m, nvar - 1)]))), shape=(m, nvar))
+    A_ub = sp.vstack([A_fan, end_rows(1.0), end_rows(-1.0), A_tau], format="csr")
+    bounds = [(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (2 * n_eq + n_ub + n_end + 1)
+    mask, (dirs, ks_pad, cs_pad) = _padded(row, len(verts), end_d, end_k.astype(float), end_c)
+    ks_pad = ks_pad.astype(np.int64)
+
+    def fit(theta: np.ndarray, axes: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        return fit_vertex_axes(dirs, np.pi / 2 - cs_pad * theta[ks_pad] / 2, mask, start=axes)
+
+    def solve(axes: np.ndarray) -> np.ndarray:
+        gamma = np.arccos(np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)) - np.pi / 2
+        res = linprog(cost, A_ub=A_ub, b_ub=np.concatenate([b_fan, -gamma, gamma, np.zeros(m)]),
+                      A_eq=A_eq if n_eq else None, b_eq=b_eq if n_eq else None, bounds=bounds, method="highs")
+        if res.status != 0:
+            raise GeometryError(f"tuck angle LP failed: {res.message}")
+        return res.x
+
+    axes, _ = fit(np.zeros(m), None)  # to start: the axes that suit rectangular tucks (β = π/2)
+    x = solve(axes)
+    if n_end:
+        best = np.inf
+        for _ in range(rounds):  # refit the axes to the turns, re-solve the turns, while it improves
+            axes, rms = fit(x[:m] - x[m:2 * m], axes)
+            score = float(x[2 * m:2 * m + 2 * n_eq + n_ub].sum()) * big + float((rms ** 2).sum())
+            if score >= best - 1e-12:
+                break
+            best, kept = score, x
+            x = solve(axes)
+        x = kept
+    theta = x[:m] - x[m:2 * m]
+    slack_eq = x[2 * m:2 * m + n_eq] + x[2 * m + n_eq:2 * m + 2 * n_eq]
+    slack_ub = x[2 * m + 2 * n_eq:2 * m + 2 * n_eq + n_ub]
+    tol = 1e-9
+    violated = sorted({rows_eq[i][0] for i in np.flatnonzero(slack_eq > tol)}
+                      | {rows_ub[i][0] for i in np.flatnonzero(slack_ub > tol)})
+    return theta, violated

@@ -1,0 +1,86 @@
+"""The vertex axis of Tachi's tuck-angle condition, fitted to many vertices at once.
+
+At a vertex w with edges toward x₁ … x_k (unit directions d_j) whose tucks meet w at the
+angles β_j, the condition asks for one axis a with angle(a, d_j) = β_j for every j. With
+three or more edges it holds only approximately: the axis of least Σ (angle − β)² is found
+by Levenberg–Marquardt steps on the unit sphere (the axis moved in its own tangent plane
+and normalised), all vertices at once on padded arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["fit_vertex_axes", "axis_residuals"]
+
+
+def axis_residuals(axes: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(v, k) angle(axis, d) − β, 0 where ``mask`` is False.
+
+    axes : (v, 3) unit; dirs : (v, k, 3) unit; beta, mask : (v, k)
+    """
+    c = np.einsum("vkj,vj->vk", dirs, axes)
+    return np.where(mask, np.arccos(np.clip(c, -1.0, 1.0)) - beta, 0.0)
+
+
+def _tangent_basis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (v, 3) completing each unit axis (v, 3) to an orthonormal frame."""
+    helper = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    e1 = np.cross(a, helper)
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    return e1, np.cross(a, e1)
+
+
+def _refine(a: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray, iterations: int) -> np.ndarray:
+    lam = np.full(len(a), 1e-3)
+    r = axis_residuals(a, dirs, beta, mask)
+    cost = (r ** 2).sum(axis=1)
+    for _ in range(iterations):
+        e1, e2 = _tangent_basis(a)
+        c = np.clip(np.einsum("vkj,vj->vk", dirs, a), -1.0, 1.0)
+        sin = np.maximum(np.sqrt(1.0 - c * c), 1e-9)
+        # d angle(a, d) / d(a + x e1 + y e2) = −(d · e) / sin(angle)
+        J = -np.stack([np.einsum("vkj,vj->vk", dirs, e1), np.einsum("vkj,vj->vk", dirs, e2)], axis=2) / sin[..., None]
+        J *= mask[..., None]
+        A = np.einsum("vki,vkj->vij", J, J) + lam[:, None, None] * np.eye(2)
+        g = np.einsum("vki,vk->vi", J, r)
+        x = np.linalg.solve(A, -g[..., None])[..., 0]
+        new = a + x[:, :1] * e1 + x[:, 1:] * e2
+        new /= np.linalg.norm(new, axis=1)[:, None]
+        r_new = axis_residuals(new, dirs, beta, mask)
+        cost_new = (r_new ** 2).sum(axis=1)
+        better = cost_new < cost
+        a = np.where(better[:, None], new, a)
+        r = np.where(better[:, None], r_new, r)
+        cost = np.where(better, cost_new, cost)
+        lam = np.where(better, lam * 0.3, lam * 10.0)
+    return a
+
+
+def fit_vertex_axes(dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray, start: np.ndarray | None = None,
+                    iterations: int = 25) -> tuple[np.ndarray, np.ndarray]:
+    """The best axis of every vertex and its RMS residual (radians).
+
+    dirs : (v, k, 3) unit edge directions, padded; beta : (v, k) tuck angles; mask : (v, k)
+    which entries are real; start : optional (v, 3) axes to start from as well (a previous
+    fit).
+
+    Returns axes (v, 3) unit and rms (v,).
+    """
+    mean = (dirs * mask[..., None]).sum(axis=1)
+    norm = np.linalg.norm(mean, axis=1)
+    mean = np.where(norm[:, None] > 1e-9, mean / np.maximum(norm, 1e-9)[:, None], np.array([[0.0, 0.0, 1.0]]))
+    # the fit has local minima: start from ± the mean edge, the six coordinate directions
+    # and the given axes, keep the best
+    eye = np.eye(3)
+    starts = [-mean, mean] + [np.broadcast_to(sg * eye[i], mean.shape) for i in range(3) for sg in (1.0, -1.0)]
+    starts += [start] if start is not None else []
+    best_a = starts[0]
+    best = np.full(len(dirs), np.inf)
+    for a0 in starts:
+        a = _refine(a0, dirs, beta, mask, iterations)
+        cost = (axis_residuals(a, dirs, beta, mask) ** 2).sum(axis=1)
+        take = cost < best
+        best_a = np.where(take[:, None], a, best_a)
+        best = np.where(take, cost, best)
+    return best_a, np.sqrt(best / np.maximum(mask.sum(axis=1), 1))

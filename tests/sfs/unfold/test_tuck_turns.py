@@ -1,0 +1,66 @@
+"""The tucks' turns and Tachi's tuck-angle condition (oracles.md → "Patterns and parts")."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.tuck_angles import _angle, tuck_angle_residuals
+from sfs.unfold.unfolding import unfold
+from sfs.unfold.vertex_axes import fit_vertex_axes
+from tests.surfaces import saddle
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(3, 6))
+def test_vertex_axis_found_when_one_exists(seed, k):
+    rng = np.random.default_rng(seed)
+    axis = _unit(rng.normal(size=3))
+    dirs = _unit(rng.normal(size=(1, k, 3)))
+    beta = np.arccos(np.clip(dirs[0] @ axis, -1, 1))[None]
+    mask = np.ones((1, k), dtype=bool)
+    found, rms = fit_vertex_axes(dirs, beta, mask)
+    # the exact axis exists: the fit reaches it (up to directions that fit equally well)
+    assert rms[0] < 1e-5
+    assert np.allclose(np.arccos(np.clip(dirs[0] @ found[0], -1, 1)), beta[0], atol=1e-5)
+    # mutation: one tuck angle 5 degrees off cannot be fitted exactly by any axis of k ≥ 3 edges
+    # in general position (the fit spreads it over the others)
+    bent = beta.copy()
+    bent[0, 0] += np.radians(5)
+    _, rms_bent = fit_vertex_axes(dirs, bent, mask)
+    if k >= 3 and np.linalg.matrix_rank(dirs[0], tol=1e-2) == 3:
+        assert rms_bent[0] > 1e-4
+
+
+@pytest.fixture(scope="module")
+def saddles():
+    s = saddle()
+    return s, {mode: unfold(s, UnfoldOptions(tuck_angles=mode)) for mode in ("compact", "paper")}
+
+
+def test_tuck_angles_are_the_etms_base_angles(saddles):
+    """β_u = π/2 + θ/2 and β_v = π/2 − θ/2 on the laid-out ETMs: the relation the LP is built on."""
+    _, us = saddles
+    for lay in us["paper"].patterns:
+        U_f, V_f, V_g, U_g = (lay.etm[:, i] for i in range(4))
+        bu = np.array([_angle(a, b) for a, b in zip(V_f - U_f, U_g - U_f)])
+        bv = np.array([_angle(a, b) for a, b in zip(U_f - V_f, V_g - V_f)])
+        assert np.allclose(bu, np.pi / 2 + lay.theta / 2, atol=1e-9)
+        assert np.allclose(bv, np.pi / 2 - lay.theta / 2, atol=1e-9)
+
+
+def test_paper_objective_lowers_the_residual_and_keeps_the_hard_conditions(saddles):
+    s, us = saddles
+    med = {m: np.median(list(tuck_angle_residuals(s, list(u.patterns)).values())) for m, u in us.items()}
+    assert med["paper"] < 0.5 * med["compact"]
+    assert us["paper"].report.tuck_angles == "paper"
+    assert us["paper"].report.tuck_angle_residual_median_deg == pytest.approx(med["paper"])
+    for lay in us["paper"].patterns:
+        for theta_sum, defect in lay.vertex_defect.values():
+            assert theta_sum == pytest.approx(defect, abs=1e-9)
+        assert lay.widths.min() >= us["paper"].report.tuck_width_mm - 1e-7
+        assert np.abs(lay.theta).max() < np.radians(60)
