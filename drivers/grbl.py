@@ -200,10 +200,12 @@ class GrblStreamer:
         link.last_status = now
         last_move, last_pos = now, link.status.pos
 
-        def estimate() -> None:
+        def estimate(planner_free: int | None = None) -> None:
+            """What has executed, from the planner's free blocks (now, or as read before a stop)."""
+            free = link.status.planner_free if planner_free is None else planner_free
             queued = None
-            if link.status.planner_free is not None:
-                queued = self.planner_size - link.status.planner_free
+            if free is not None:
+                queued = self.planner_size - free
             elif motion_acked:
                 queued = self.planner_size  # without Bf: assume a full planner (conservative)
             k = max(0, len(motion_acked) - (queued or 0))
@@ -288,8 +290,9 @@ class GrblStreamer:
             raise StreamError(f"connection lost: {exc}; nothing more could be sent: check the machine, it may "
                               "still be moving", prog, "disconnect") from None
         except KeyboardInterrupt:
-            estimate()
-            report = self.stop()
+            free = link.status.planner_free  # as it was while streaming: the stop resets the planner
+            report = self.stop()  # at once: a second Ctrl-C is shielded only once the stop has begun
+            estimate(free)
             raise StreamError(f"interrupted (Ctrl-C); {report.text()}", prog, "aborted") from None
 
     # -- stopping ---------------------------------------------------------------------
