@@ -24,11 +24,12 @@ class CamFold:
 
 @dataclass(frozen=True)
 class CamLabel:
-    """Text to engrave: ``at`` (2,) float mm, centre; ``height`` mm."""
+    """Text to engrave: ``at`` (2,) float mm, centre; ``height`` mm; baseline ``angle`` in degrees."""
 
     text: str
     at: np.ndarray
     height: float
+    angle: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -101,9 +102,10 @@ def parts_from_data(data, src: str = "parts.json") -> list[CamPart]:
         for lb in rec.get("labels", []):
             try:
                 text, at, height = lb["text"], np.array(lb["at"], dtype=float).reshape(2), float(lb.get("height", 5.0))
+                angle = float(lb.get("angle", 0.0))
             except (KeyError, TypeError, ValueError, AttributeError):
                 raise InputError('a label needs "text" and "at"', source=src, obj=obj) from None
-            labels.append(CamLabel(_text(text, src, obj, "a label"), at, height))
+            labels.append(CamLabel(_text(text, src, obj, "a label"), at, height, angle))
         pattern = rec.get("pattern")
         parts.append(CamPart(pid, poly, tuple(folds), screws, tuple(labels),
                              int(pattern) if isinstance(pattern, int) else None))

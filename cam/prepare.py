@@ -172,7 +172,7 @@ def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: 
     return out
 
 
-def _glyphs(text: str, at: np.ndarray, height: float, part: str) -> list[Contour]:
+def _glyphs(text: str, at: np.ndarray, height: float, part: str, angle_deg: float = 0.0) -> list[Contour]:
     from matplotlib.font_manager import FontProperties
     from matplotlib.textpath import TextPath
 
@@ -182,7 +182,9 @@ def _glyphs(text: str, at: np.ndarray, height: float, part: str) -> list[Contour
         return []
     allp = np.vstack(polys)
     centre = (allp.min(axis=0) + allp.max(axis=0)) / 2
-    return [Contour("engrave", q[:-1] - centre + at, True, part) for q in polys]
+    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+    R = np.array([[c, -s], [s, c]])
+    return [Contour("engrave", (q[:-1] - centre) @ R.T + at, True, part) for q in polys]
 
 
 def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
@@ -232,5 +234,5 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
             if f.kind == kind:
                 contours += [replace(c, fold=kind) for c in perforate(f.points, keep_out, perf, kerf, part.id)]
     for lb in part.labels:
-        contours += _glyphs(lb.text, lb.at, lb.height, part.id)
+        contours += _glyphs(lb.text, lb.at, lb.height, part.id, lb.angle)
     return PreparedPart(part.id, outer, tuple(contours), float(poly.area))

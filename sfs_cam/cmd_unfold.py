@@ -54,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
               "in report.json):")
     for problem in r.hole_problems[:10]:
         print(f"  warning: {problem}")
+    if r.unplaced_mark_count:
+        print(f"  warning: {r.unplaced_mark_count} engraved marks found no room clear of creases and holes "
+              f"(first: {r.unplaced_marks[0]}; all of the first 100 in report.json)")
     for pat in r.patterns:
         print(f"  pattern {pat.pattern}: {pat.faces} faces, {pat.tucks} tucks, {pat.slits} slits, "
               f"{pat.interior_vertices} VTMs, {pat.size_mm[0]:.0f} x {pat.size_mm[1]:.0f} mm")

@@ -57,7 +57,8 @@ def part_record(p: Part, hole: float) -> dict[str, Any]:
         "regions": [{"id": r.id, "kind": r.kind, "polygon": ring(r.polygon), "face": r.face,
                      "vertices": list(r.vertices)} for r in p.regions],
         "screws": ring(p.screws) if len(p.screws) else [],
-        "labels": [{"text": lb.text, "at": np.round(lb.at - o, 6).tolist(), "height": lb.height} for lb in p.labels],
+        "labels": [{"text": lb.text, "at": np.round(lb.at - o, 6).tolist(), "height": round(lb.height, 6),
+                    "angle": round(float(np.degrees(lb.angle)), 6)} for lb in p.labels],
         "faces": p.faces.tolist(),
         "neighbours": p.neighbours,
         "hole_diameter_hint": hole,
@@ -92,7 +93,7 @@ def write_part_dxf(path: str | Path, p: Part, hole: float) -> None:
     for h in p.screws:
         msp.add_circle((h - o).tolist(), hole / 2, dxfattribs={"layer": "SCREW"})
     for lb in p.labels:
-        t = msp.add_text(lb.text, height=lb.height, dxfattribs={"layer": "LABEL"})
+        t = msp.add_text(lb.text, height=lb.height, rotation=float(np.degrees(lb.angle)), dxfattribs={"layer": "LABEL"})
         t.set_placement((lb.at - o).tolist(), align=ezdxf.enums.TextEntityAlignment.MIDDLE_CENTER)
     with atomic_write(path) as fh:
         doc.write(fh)
@@ -118,6 +119,7 @@ def write_part_svg(path: str | Path, p: Part, hole: float) -> None:
     for lb in p.labels:
         x, y = lb.at - o
         groups["LABEL"].append(f'<text x="{x:.3f}" y="{h - y:.3f}" font-size="{lb.height:.2f}" '
+                               f'transform="rotate({-np.degrees(lb.angle):.3f} {x:.3f} {h - y:.3f})" '
                                f'text-anchor="middle" dominant-baseline="middle" stroke="none" '
                                f'fill="{LAYERS["LABEL"][1]}">{escape(lb.text)}</text>')
     body = []

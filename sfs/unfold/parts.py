@@ -19,6 +19,7 @@ from ..errors import GeometryError
 from ..record import Record
 from ..surface import Surface, face_corners
 from .creases import Pose, crease_angle, face_pose, flap_pose
+from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
@@ -60,11 +61,13 @@ class Region:
 
 @dataclass(frozen=True)
 class Label:
-    """Engraved text centred at ``at`` (2,) float, ``height`` mm."""
+    """Engraved text centred at ``at`` (2,) float, ``height`` mm, its baseline turned by
+    ``angle`` rad (along the edge or crease it names)."""
 
     text: str
     at: np.ndarray
     height: float
+    angle: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -130,13 +133,13 @@ def _inward(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Pieces:
-    """What one part collects before it is merged: polygons, creases, holes, seam labels."""
+    """What one part collects before it is merged: polygons, creases, holes, seam marks."""
 
     polygons: list[Polygon] = field(default_factory=list)
     regions: list[Region] = field(default_factory=list)
     folds: list[Fold] = field(default_factory=list)
     screws: list[np.ndarray] = field(default_factory=list)
-    labels: list[Label] = field(default_factory=list)
+    marks: list[MarkRequest] = field(default_factory=list)
     neighbours: dict[str, int] = field(default_factory=dict)
 
     def meet(self, other: str) -> None:
@@ -184,7 +187,7 @@ def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
 
 def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
                part_of: np.ndarray, names: list[str], poses: dict[int, Pose], dirs: dict[int, np.ndarray],
-               text_h: float) -> None:
+               text_h: float, seam_ids: dict[int, int]) -> None:
     """ETMs inside a part whole (valley between two mountains, a hole pair); an ETM cut by
     a seam as two flanges along its valley, one hole each. Every crease says which regions
     it joins and by what angle (the tuck folded in half, into its plane in ``dirs``)."""
@@ -223,13 +226,14 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             b.screws.append(hole_g)
             a.meet(names[pg])
             b.meet(names[pf])
-            a.labels.append(Label(names[pg], (U_f + V_f) / 2 + _inward(U_f, V_f) * text_h, text_h))
-            b.labels.append(Label(names[pf], (U_g + V_g) / 2 + _inward(V_g, U_g) * text_h, text_h))
+            sid = seam_ids.setdefault(e, len(seam_ids) + 1)
+            a.marks.append(_seam_mark(sid, names[pg], U_f, V_f, text_h))
+            b.marks.append(_seam_mark(sid, names[pf], V_g, U_g, text_h))
 
 
 def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, flat: np.ndarray,
                       tucked_edge: np.ndarray, part_of: np.ndarray, names: list[str], poses: dict[int, Pose],
-                      dirs: dict[int, np.ndarray], width: float, text_h: float) -> None:
+                      dirs: dict[int, np.ndarray], width: float, text_h: float, seam_ids: dict[int, int]) -> None:
     """Edges between faces that are not tucked (slits and pattern seams): a flange on both
     sides, both folded into the edge's plane in ``dirs``, so the two meet back to back; its hole a quarter
     tuck out from the fold at the edge's midpoint, so the two flanges' holes meet."""
@@ -253,14 +257,16 @@ def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, fla
             r = np.array([dd[1], -dd[0]])
             pp.screws.append((a + b) / 2 + r * (width / 2))
             pp.meet(names[part_of[other]])
-            pp.labels.append(Label(names[part_of[other]], (a + b) / 2 - r * text_h, text_h))
+            sid = seam_ids.setdefault(e, len(seam_ids) + 1)
+            pp.marks.append(_seam_mark(sid, names[part_of[other]], a, b, text_h))
 
 
 def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
-                names: list[str], opts: UnfoldOptions) -> tuple[list[Part], list[str]]:
+                names: list[str], opts: UnfoldOptions) -> tuple[list[Part], list[str], list[str]]:
     """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part.
 
-    returns : (parts, one line per screw hole too close to an edge or a crease)
+    returns : (parts, one line per screw hole too close to an edge or a crease, one line per
+    mark that found no room)
     """
     fo, fv = s.face_offsets, s.face_vertices
     pieces = [_Pieces() for _ in names]
@@ -276,10 +282,13 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
         tucked_edge[lay.tucks] = True
     text_h = max(3.0, min(6.0, opts.min_width / 2))
     dirs = _flap_planes(s, topo, layouts, flat, tucked_edge, opts.min_width / 2, opts.thickness)
-    _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h)
-    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, poses, dirs, opts.min_width / 2, text_h)
+    seam_ids: dict[int, int] = {}  # surface edge → the id engraved on both sides of its seam
+    _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids)
+    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, poses, dirs, opts.min_width / 2, text_h,
+                      seam_ids)
     parts: list[Part] = []
     problems: list[str] = []
+    marks_missing: list[str] = []
     for p, pp in enumerate(pieces):
         geom = unary_union(pp.polygons)
         if geom.geom_type != "Polygon":
@@ -290,13 +299,41 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
         centre = np.asarray(Polygon(flat[fo[big]:fo[big + 1]]).representative_point().coords[0])
         holes = np.array(pp.screws) if pp.screws else np.zeros((0, 2))
         problems += [f"{names[p]}: {msg}" for msg in _hole_problems(geom, holes, pp.folds, opts)]
+        labels, unplaced = _marks(geom, pp, holes, names[p], centre, text_h, opts)
+        marks_missing += [f"{names[p]}: no room for the mark {m}" for m in unplaced]
         parts.append(Part(
             id=names[p], pattern=int(pattern_of_face[faces_p[0]]) + 1,
             outline=np.asarray(geom.exterior.coords)[:-1],
             cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
-            folds=tuple(pp.folds), screws=holes, labels=(Label(names[p], centre, text_h), *pp.labels),
+            folds=tuple(pp.folds), screws=holes, labels=tuple(labels),
             faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions)))
-    return parts, problems
+    return parts, problems, marks_missing
+
+
+def _seam_mark(sid: int, other: str, a: np.ndarray, b: np.ndarray, text_h: float) -> MarkRequest:
+    """The seam's id (and the part across it) along the part's edge a → b, inside it."""
+    d = b - a
+    length = float(np.linalg.norm(d))
+    return MarkRequest((f"S{sid} {other}", f"S{sid}"), (a + b) / 2, d / length, _inward(a, b), text_h,
+                       slide=length / 4)
+
+
+def _marks(geom: Polygon, pp: _Pieces, holes: np.ndarray, name: str, centre: np.ndarray, text_h: float,
+           opts: UnfoldOptions) -> tuple[list[Label], list[str]]:
+    """Place the part's name with its side up, its seam ids and a V or M at every crease
+    (:mod:`.marks`); returns the labels and what found no room."""
+    requests = [MarkRequest((f"{name} UP", name), centre, np.array([1.0, 0.0]), np.zeros(2), text_h,
+                            slide=3 * text_h), *pp.marks]
+    letter_h = max(2.0, 0.6 * text_h)
+    for f in pp.folds:
+        p0, p1 = f.points[0], f.points[-1]
+        d = p1 - p0
+        length = float(np.linalg.norm(d))
+        requests.append(MarkRequest(("V" if f.kind == "valley" else "M",), p0 + 0.3 * d, d / length,
+                                    _inward(p0, p1), letter_h, slide=0.25 * length, both_sides=True))
+    placed, missing = place_marks(geom, [f.points for f in pp.folds], holes, opts.hole / 2, requests, opts.margin)
+    what = [f"{requests[i].texts[-1]}" for i in missing]
+    return [Label(t, at, h, a) for t, at, h, a in placed], what
 
 
 def _hole_problems(geom: Polygon, holes: np.ndarray, folds: list[Fold], opts: UnfoldOptions) -> list[str]:

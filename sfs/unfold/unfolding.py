@@ -7,7 +7,7 @@ the size limit, and splits every pattern into parts along face edges (:mod:`.par
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -61,6 +61,8 @@ class UnfoldReport(Record):
     max_size_mm: list[float]
     hole_problems: list[str]  # the first 100
     hole_problem_count: int = 0
+    unplaced_marks: list[str] = field(default_factory=list)  # engraved marks that found no room (first 100)
+    unplaced_mark_count: int = 0
     tuck_angles: str = "compact"  # the objective the turns were chosen by (options.UnfoldOptions)
     tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured at every VTM
     tuck_angle_residual_max_deg: float = 0.0
@@ -159,7 +161,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         progress("parts")
     part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
     layouts = [piece[0] for piece in pieces]
-    parts, hole_problems = build_parts(s, topo, layouts, part_of, names, opts)
+    parts, hole_problems, marks_missing = build_parts(s, topo, layouts, part_of, names, opts)
     broken = [p for p in hole_problems if p.endswith("breaks out of the part")]
     if broken:
         raise GeometryError(
@@ -178,5 +180,6 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
         hole_problems=hole_problems[:100], hole_problem_count=len(hole_problems), tuck_angles=opts.tuck_angles,
+        unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
         **_tuck_angle_summary(s, layouts))
     return Unfolding(s, tuple(layouts), tuple(parts), report)

@@ -1,0 +1,121 @@
+"""What is engraved on a part for the folder: the id of every seam along its edge (the same
+id on both sides of the cut), a letter at every crease saying which way it folds (V valley,
+M mountain, seen from the engraved side), and the part's name with "UP" on the engraved side.
+
+Each mark is a box of its text's real extent (the font the laser engraves,
+:mod:`cam.prepare`), tried at a few places, sizes and wordings until it lies inside the part
+and clear of every crease, hole and mark already placed; what finds no room is reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Iterator
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+from shapely.ops import unary_union
+
+__all__ = ["MarkRequest", "text_extent", "place_marks", "mark_box", "FONT"]
+
+#: the font of the engraved text (cam.prepare draws the same glyphs)
+FONT = "DejaVu Sans"
+
+
+@lru_cache(maxsize=4096)
+def _extent_at_1mm(text: str) -> tuple[float, float]:
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextPath
+
+    path = TextPath((0, 0), text, size=1.0, prop=FontProperties(family=FONT))
+    v = path.vertices
+    if len(v) == 0:
+        return 0.0, 0.0
+    return float(np.ptp(v[:, 0])), float(np.ptp(v[:, 1]))
+
+
+def text_extent(text: str, height: float) -> tuple[float, float]:
+    """Width and height in mm of the engraved glyphs of ``text`` at font size ``height``."""
+    w, h = _extent_at_1mm(text)
+    return w * height, h * height
+
+
+def mark_box(text: str, at: np.ndarray, height: float, angle: float, pad: float = 0.0) -> Polygon:
+    """The rectangle the glyphs of ``text`` fill, centred at ``at``, turned by ``angle`` rad."""
+    w, h = text_extent(text, height)
+    d = np.array([np.cos(angle), np.sin(angle)])
+    n = np.array([-d[1], d[0]])
+    a, b = w / 2 + pad, h / 2 + pad
+    return Polygon([at - a * d - b * n, at + a * d - b * n, at + a * d + b * n, at - a * d + b * n])
+
+
+@dataclass(frozen=True)
+class MarkRequest:
+    """A mark to place: its wordings (best first), the point and direction of the line it
+    runs along (2,), the side it goes (unit normal (2,); zero: centred on the point), its
+    font size, and how far along the line it may slide (mm either way)."""
+
+    texts: tuple[str, ...]
+    anchor: np.ndarray
+    direction: np.ndarray
+    normal: np.ndarray
+    height: float
+    slide: float = 0.0
+    both_sides: bool = False
+
+
+def _upright(d: np.ndarray) -> np.ndarray:
+    """The direction, or its reverse, whose text does not read upside down."""
+    return -d if d[0] < -1e-9 or (abs(d[0]) <= 1e-9 and d[1] < 0) else d
+
+
+def _candidates(rq: MarkRequest, d: np.ndarray, clearance: float, min_height: float
+                ) -> Iterator[tuple[str, np.ndarray, float]]:
+    """(text, centre, height) to try for one request, the best first: full size before
+    smaller, the fullest wording before shorter, the anchor before sliding along."""
+    heights = sorted({rq.height, 0.8 * rq.height, 0.65 * rq.height, min_height}, reverse=True)
+    for height in (h for h in heights if h >= min_height):
+        for text in rq.texts:
+            th = text_extent(text, height)[1]
+            away = [th / 2 + 1.5 * clearance, th / 2 + 3 * clearance] if rq.normal.any() else [0.0]
+            for t in [0.0] + [s * f * rq.slide for f in (0.5, 1.0) for s in (1.0, -1.0)]:
+                for off in away:
+                    for side in ((1.0, -1.0) if rq.both_sides else (1.0,)):
+                        yield text, rq.anchor + t * d + side * off * rq.normal, height
+
+
+def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, hole_radius: float,
+                requests: list[MarkRequest], clearance: float, min_height: float = 2.0
+                ) -> tuple[list[tuple[str, np.ndarray, float, float]], list[int]]:
+    """Place every request (see module docstring), in order.
+
+    outline : the part; creases : (k, 2) polylines; holes : (s, 2) centres.
+    Returns the placed marks (text, centre, height, angle in rad) and the indices of the
+    requests that found no room.
+    """
+    keep_out = unary_union([LineString(c).buffer(clearance) for c in creases] +
+                           [Point(h).buffer(hole_radius + clearance, 16) for h in holes])
+    inside = outline.buffer(-clearance)
+    shapely.prepare(keep_out)
+    shapely.prepare(inside)
+    placed: list[Polygon] = []
+    out: list[tuple[str, np.ndarray, float, float]] = []
+    missing: list[int] = []
+    for i, rq in enumerate(requests):
+        d = _upright(rq.direction / np.linalg.norm(rq.direction))
+        angle = float(np.arctan2(d[1], d[0]))
+
+        def free(box: Polygon) -> bool:
+            return inside.contains(box) and not keep_out.intersects(box) and not any(box.intersects(q) for q in placed)
+
+        hit = next(((text, at, h, box) for text, at, h in _candidates(rq, d, clearance, min_height)
+                    if free(box := mark_box(text, at, h, angle))), None)
+        if hit is None:
+            missing.append(i)
+            continue
+        text, at, h, box = hit
+        placed.append(box.buffer(clearance / 2))
+        out.append((text, at, h, angle))
+    return out, missing

@@ -1,0 +1,93 @@
+"""Engraved marks, checked on what the laser gets: the parts.json written by unfold, read by
+cam and turned into contours (oracles.md → "Patterns and parts": labels)."""
+
+import json
+import re
+from collections import Counter
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Polygon
+from shapely.ops import unary_union
+
+import sfs.unfold.marks as marks
+from cam.parts import read_parts
+from cam.prepare import prepare_part
+from cam.profiles import load_material
+from sfs.design import DesignOptions, design
+from sfs.examples import example
+from sfs.unfold.files import write_unfolding
+from sfs.unfold.unfolding import unfold
+
+
+def _bridge_folder(tmp_path):
+    surface = design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
+    u = unfold(surface)
+    write_unfolding(u, tmp_path, 3.4, 0.5)
+    return tmp_path
+
+
+@pytest.fixture(scope="module")
+def bridge(tmp_path_factory):
+    folder = _bridge_folder(tmp_path_factory.mktemp("marks"))
+    return folder, json.loads((folder / "parts.json").read_text())
+
+
+def _engraving_problems(folder):
+    """Per part: engraved glyphs outside the part, across a crease, or on a hole or slot."""
+    profile = load_material("stainless-0.5")
+    written = {p["id"]: p for p in json.loads((folder / "parts.json").read_text())["parts"]}
+    problems = []
+    for part in read_parts(folder / "parts.json"):
+        pp = prepare_part(part, profile)
+        glyphs = [Polygon(c.points).buffer(0) for c in pp.contours if c.kind == "engrave"]
+        cuts = unary_union([Polygon(c.points).buffer(0.5) for c in pp.contours if c.kind in ("hole", "perforate")])
+        folds = unary_union([LineString(f["points"]).buffer(0.5) for f in written[part.id]["folds"]])
+        inner = part.polygon.buffer(-0.5)
+        for g in glyphs:
+            if not inner.contains(g) or g.intersects(cuts) or g.intersects(folds):
+                problems.append(part.id)
+    return problems
+
+
+def test_engraving_clear_of_creases_holes_and_edges(bridge):
+    folder, data = bridge
+    assert sum(len(p["labels"]) for p in data["parts"]) > 100
+    assert _engraving_problems(folder) == []
+
+
+def test_engraving_check_catches_marks_placed_blindly(tmp_path, monkeypatch):
+    """Mutation: marks placed without looking at creases and holes fail the check above."""
+    real = marks.place_marks
+    monkeypatch.setattr("sfs.unfold.parts.place_marks",
+                        lambda outline, creases, holes, r, requests, clearance: real(
+                            outline, [], np.zeros((0, 2)), r, requests, clearance))
+    assert _engraving_problems(_bridge_folder(tmp_path)) != []
+
+
+def test_seam_ids_name_the_edge_on_both_sides(bridge):
+    _, data = bridge
+    seen = Counter()
+    for p in data["parts"]:
+        ids = [m.group(1) for lb in p["labels"] if (m := re.fullmatch(r"S(\d+)( .*)?", lb["text"]))]
+        assert len(ids) == len(set(ids)), f"{p['id']} repeats a seam id"
+        seen.update(ids)
+    assert seen and set(seen.values()) == {2}  # every seam id on both sides of its cut
+
+
+def test_every_crease_says_which_way_it_folds(bridge):
+    folder, data = bridge
+    report = json.loads((folder / "report.json").read_text())
+    assert report["unplaced_mark_count"] == 0
+    for p in data["parts"]:
+        letters = [lb for lb in p["labels"] if lb["text"] in ("V", "M")]
+        assert len(letters) == len(p["folds"])
+        for f in p["folds"]:
+            line = LineString(f["points"])
+            d = np.subtract(*f["points"][::-1][:2])
+            want = "V" if f["kind"] == "valley" else "M"
+            near = [lb for lb in letters if lb["text"] == want and line.distance(
+                LineString([lb["at"], lb["at"]]).centroid) < 3 * lb["height"]
+                and abs(np.sin(np.arctan2(d[1], d[0]) - np.radians(lb["angle"]))) < 1e-6]
+            assert near, f"{p['id']}: no {want} along the crease at {f['points'][0]}"
+        assert p["labels"][0]["text"].startswith(p["id"])
