@@ -21,7 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["ProfileError", "Operation", "Perforation", "SheetStock", "MaterialProfile", "MachineProfile",
+__all__ = ["ProfileError", "Fastener", "Operation", "Perforation", "SheetStock", "MaterialProfile", "MachineProfile",
            "load_profile", "load_material", "load_machine", "profile_dirs", "list_profiles", "user_profile_dir"]
 
 
@@ -77,6 +77,29 @@ class SheetStock:
 
 
 @dataclass(frozen=True)
+class Fastener:
+    """The bolt, nut and washer that close every tuck and seam (ISO M3 by default), in mm.
+
+    The widest of nut, washer and head, with ``margin`` of sheet round it, sets how far a
+    hole's centre stays from a crease or an edge, hence the default tuck width; ``spacing``
+    is the longest stretch of seam one bolt holds.
+    """
+
+    name: str = spec(default="M3")
+    hole: float = spec(0.5, 30.0, default=3.4)  # clearance hole, ISO 273 medium
+    nut: float = spec(0.5, 60.0, default=6.01)  # across corners, ISO 4032
+    washer: float = spec(0.5, 80.0, default=7.0)  # outside diameter, ISO 7089
+    head: float = spec(0.5, 60.0, default=5.6)  # pan head, ISO 7045
+    margin: float = spec(0.0, 20.0, default=1.0)  # sheet kept between the hardware's rim and a crease or edge
+    spacing: float = spec(5.0, 2000.0, default=40.0)  # longest stretch of seam between two bolts
+
+    @property
+    def widest(self) -> float:
+        """The widest hardware round a hole."""
+        return max(self.hole, self.nut, self.washer, self.head)
+
+
+@dataclass(frozen=True)
 class MaterialProfile:
     """A sheet material and how the laser treats it (``kind = "material"``)."""
 
@@ -86,7 +109,6 @@ class MaterialProfile:
     thickness: float = spec(0.01, 20.0)
     kerf: float = spec(0.0, 2.0)
     min_feature: float = spec(0.0, 20.0)
-    hole_diameter: float = spec(0.5, 30.0)
     cut: Operation = spec()
     perforate: Operation = spec()
     engrave: Operation = spec()
@@ -97,6 +119,8 @@ class MaterialProfile:
     tabs: int = spec(0, 50, default=0)  # uncut bridges per outline that hold a part in the sheet
     tab_width: float = spec(0.05, 20.0, default=0.5)  # mm, kerf included
     overcut: float = spec(0.0, 5.0, default=0.0)  # mm cut again past the start of every closed cut
+    fastener: Fastener = spec(default=Fastener())
+    hole_diameter: float = spec(0.0, 30.0, default=0.0)  # an older spelling of fastener.hole; set on load
     source: str = ""  # the file it was read from
 
 
@@ -248,6 +272,15 @@ def load_profile(name_or_path: str) -> MaterialProfile | MachineProfile:
     kind = data.pop("kind", None)
     if kind == "material":
         m = _table(MaterialProfile, data, src)
+        given = "hole" in data.get("fastener", {}) if isinstance(data.get("fastener"), dict) else False
+        if m.hole_diameter and given and m.hole_diameter != m.fastener.hole:
+            raise ProfileError(f"{src}: 'hole_diameter' = {m.hole_diameter} and 'fastener.hole' = "
+                               f"{m.fastener.hole} disagree; give the clearance hole once, as 'fastener.hole'")
+        if m.hole_diameter and m.hole_diameter < 0.5:
+            raise ProfileError(f"{src}: 'hole_diameter' = {m.hole_diameter} is out of range [0.5, 30.0]")
+        if m.hole_diameter and not given:  # profiles written before [fastener] existed
+            m = replace(m, fastener=replace(m.fastener, hole=m.hole_diameter))
+        m = replace(m, hole_diameter=m.fastener.hole)
         from .nesting import rotation_angles  # here: nesting imports spyrrow, not needed for other profiles
 
         try:

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     material = material_from(args)
     machine = load_machine(args.machine or material.machine)
     dopts = design_options(args, (args.labyrinth,))
-    opts = unfold_options(args, thickness=material.thickness, hole=material.hole_diameter)
+    opts = unfold_options(args, material)
     _check_before_work(args, material, machine, step)
     d = design(force, dopts, step)
     step("writing design/")

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "unfold", help="cut a surface into tuck-folding patterns and bolted parts",
         description="Cut a planar-faced surface (the SFS from 'sfs-cam design', or any OBJ) into disk patterns, "
-                    "flatten them with edge- and vertex-tucking molecules, add M3 screw-hole pairs, and split "
+                    "flatten them with edge- and vertex-tucking molecules, add screw-hole pairs for the profile's bolts, and split "
                     "every pattern into parts with bolted seams. Coordinates are millimetres.")
     p.add_argument("surface", metavar="SURFACE.obj", help="polygon surface in millimetres (see --scale)")
     add_unfold_options(p)
@@ -38,7 +38,9 @@ def run(args: argparse.Namespace) -> int:
     if args.scale != 1.0:
         surface = Surface(surface.vertices * args.scale, surface.face_vertices, surface.face_offsets,
                           surface.face_source, surface.n_nodes)
-    opts = unfold_options(args)
+    from cam.profiles import load_material
+
+    opts = unfold_options(args, load_material(args.profile))
     step, close = progress_printer("unfold")
     u = unfold(surface, opts, source=str(src), progress=step)
     step("writing")
@@ -49,11 +51,9 @@ def run(args: argparse.Namespace) -> int:
     note = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
     print(f"{r.faces} faces -> {len(r.patterns)} patterns{note}, {len(r.parts)} parts; "
           f"tuck width {r.tuck_width_mm:.1f} mm")
-    if r.hole_problem_count > 10:
-        print(f"  warning: {r.hole_problem_count} screw holes lack their margin; the first 10 (all of the first 100 "
-              "in report.json):")
-    for problem in r.hole_problems[:10]:
-        print(f"  warning: {problem}")
+    print(f"  {r.bolts // 2} {r.fastener} bolts ({r.hardware_mm:g} mm hardware, at most {r.bolt_spacing_mm:g} mm apart "
+          f"along a seam)" + (f"; {r.unbolted_count} short tucks and seams carry none (first: {r.unbolted[0]}; "
+                              "see report.json)" if r.unbolted_count else ""))
     if r.unplaced_mark_count:
         print(f"  warning: {r.unplaced_mark_count} engraved marks found no room clear of creases and holes "
               f"(first: {r.unplaced_marks[0]}; all of the first 100 in report.json)")

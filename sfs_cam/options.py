@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from cam.profiles import MaterialProfile, load_material
 from sfs.errors import InputError
 from sfs.tets import APEX_RULES, METHODS
-from sfs.unfold.options import M3_WASHER, UnfoldOptions, default_tuck_width
+from sfs.unfold.options import BOLT_SPACING, M3_WASHER, UnfoldOptions, default_tuck_width
 
 if TYPE_CHECKING:
     from sfs.design import DesignOptions
@@ -101,36 +101,46 @@ def _apex(text: str) -> str | dict[int, int]:
 
 
 def add_unfold_options(p: Group, material: bool = False) -> None:
-    """The unfold options shared by ``unfold`` and ``run``; with ``material`` the thickness and the
-    hole default to the material profile's."""
+    """The unfold options shared by ``unfold`` and ``run``: the sheet thickness and the bolts
+    come from the material profile (``--profile``; ``material``: the caller adds that option
+    itself, with the nesting ones), each overridable here."""
     p.add_argument("--patterns", type=int, default=4, help="number of patterns (default 4, as in the paper)")
     p.add_argument("--parts", type=int, default=7, help="parts per pattern (default 7, as in the paper)")
     p.add_argument("--max-size", type=argtypes.size, default=(760.0, 700.0), metavar="WxH",
                    help="every pattern must fit this rectangle, in mm (default 760x700)")
-    p.add_argument("--thickness", type=argtypes.positive, default=None if material else 0.5,
-                   help="sheet thickness in mm (default " + ("the material's)" if material else "0.5)"))
+    if not material:
+        p.add_argument("--profile", default="stainless-0.5",
+                       help="material profile name or .toml: its thickness and [fastener] (default stainless-0.5)")
+    p.add_argument("--thickness", type=argtypes.positive, default=None,
+                   help="sheet thickness in mm (default the material's: 0.5 for stainless-0.5)")
     p.add_argument("--tuck-width", type=argtypes.positive, metavar="MM",
                    help="smallest tuck width in mm (default: each half takes a bolt with its washer, the washer "
                         f"a margin of two thicknesses from the creases: {default_tuck_width(0.5):.1f} mm for M3 "
                         "at 0.5 mm)")
-    p.add_argument("--washer", type=argtypes.positive, default=M3_WASHER, metavar="MM",
-                   help=f"widest hardware round a hole, washer, nut or head (default {M3_WASHER:g}, an ISO 7089 M3 "
-                        "washer): holes keep it clear of creases and edges")
+    p.add_argument("--washer", type=argtypes.positive, default=None, metavar="MM",
+                   help=f"widest hardware round a hole, washer, nut or head (default the profile's [fastener]: "
+                        f"{M3_WASHER:g}, an ISO 7089 M3 washer): holes keep it clear of creases and edges")
+    p.add_argument("--bolt-spacing", type=argtypes.positive, default=None, metavar="MM",
+                   help="longest stretch of seam one bolt holds; longer seams get two or more (default the "
+                        f"profile's [fastener]: {BOLT_SPACING:g})")
     p.add_argument("--tuck-angles", choices=("compact", "paper"), default="compact",
                    help="how far the tucks turn: compact (narrow, even tucks; default) or paper (the paper's "
                         "tuck-angle condition first: a smaller residual, wider tucks, often more patterns)")
-    p.add_argument("--hole", type=argtypes.positive, default=None if material else 3.4, metavar="MM",
-                   help="screw clearance hole diameter for previews and the margin checks (default " +
-                        ("the material's)" if material else "3.4, M3)"))
+    p.add_argument("--hole", type=argtypes.positive, default=None, metavar="MM",
+                   help="screw clearance hole diameter (default the profile's [fastener]: 3.4 for M3)")
 
 
-def unfold_options(args: argparse.Namespace, thickness: float | None = None,
-                   hole: float | None = None) -> UnfoldOptions:
+def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> UnfoldOptions:
+    """Unfold options from the command line, the thickness and hardware from ``material``
+    unless the command line overrides them."""
     if args.patterns < 1 or args.parts < 1:
         raise InputError("--patterns and --parts must be at least 1")
+    fast = material.fastener
     return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
-                         thickness=args.thickness or thickness or 0.5, tuck_width=args.tuck_width,
-                         hole=args.hole or hole or 3.4, washer=args.washer, tuck_angles=args.tuck_angles)
+                         thickness=args.thickness or material.thickness, tuck_width=args.tuck_width,
+                         hole=args.hole or fast.hole, washer=args.washer or fast.widest,
+                         hardware_margin=fast.margin, bolt_spacing=args.bolt_spacing or fast.spacing,
+                         fastener=fast.name, tuck_angles=args.tuck_angles)
 
 
 def add_nest_options(p: Group) -> None:
@@ -160,6 +170,8 @@ def add_nest_options(p: Group) -> None:
 def material_from(args: argparse.Namespace) -> MaterialProfile:
     """The material profile with the command line's overrides."""
     m = load_material(args.profile)
+    if getattr(args, "hole", None):  # run's --hole: the holes cam cuts are the ones unfold checked
+        m = replace(m, hole_diameter=args.hole, fastener=replace(m.fastener, hole=args.hole))
     lead = m.lead_in if args.lead_in is None else args.lead_in
     tabs = m.tabs if args.tabs is None else args.tabs
     width = m.tab_width if args.tab_width is None else args.tab_width

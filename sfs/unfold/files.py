@@ -184,6 +184,9 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
     write_parts_json(out / "parts.json", u, hole)
     written = json.loads((out / "parts.json").read_text(encoding="utf-8"))
     fb = fold_back(written["parts"], u.surface.vertices, str(out / "parts.json"), thickness)
+    if fb.unpaired_holes:
+        raise GeometryError(f"{fb.unpaired_holes} screw holes of the written parts meet no hole across their seam "
+                            "when folded back")
     if fb.worst_mm > TOLERANCE_MM:
         raise GeometryError(f"the written parts fold back {fb.worst_mm:.3g} mm off the surface (part "
                             f"{fb.worst_part}; at most {TOLERANCE_MM} mm is allowed)")

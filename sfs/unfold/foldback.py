@@ -49,9 +49,13 @@ class FoldBackReport(Record):
     collisions: list[Collision] = field(default_factory=list)  # the first 100, deepest first
     collision_count: int = 0
     clearance_mm: float = 0.0
+    unpaired_holes: int = 0  # holes whose seam's other side has no hole to meet them
 
     @property
     def worst_mm(self) -> float:
+        """The largest distance measured; infinite while a hole has no partner to meet."""
+        if self.unpaired_holes:
+            return float("inf")
         return max(self.max_vertex_deviation_mm, self.max_loop_gap_mm, self.max_hole_pair_gap_mm,
                    self.max_placement_gap_mm)
 
@@ -127,6 +131,30 @@ def folded_polygons(parts: list[dict[str, Any]], vertices: np.ndarray) -> dict[s
     return out
 
 
+def _seam_side(region: str) -> tuple[str, str]:
+    """(seam, side) of a flap region: "t12f" → ("t12", "f"), "s7:31" → ("s7", "31")."""
+    if region.startswith("t"):
+        return region[:-1], region[-1]
+    seam, _, face = region.partition(":")
+    return seam, face
+
+
+def _hole_pairs(holes: dict[str, dict[str, list[np.ndarray]]]) -> tuple[int, float, int]:
+    """(bolted pairs, the widest gap between partners, holes without a partner): every hole
+    on one side of a seam is paired with the nearest on the other; a seam whose sides hold
+    different numbers of holes, or holes on one side only, leaves bolts without partners."""
+    pairs, gap, lone = 0, 0.0, 0
+    for sides in holes.values():
+        pts = [np.array(v) for v in sides.values()]
+        if len(pts) != 2 or len(pts[0]) != len(pts[1]):
+            lone += sum(len(p) for p in pts)
+            continue
+        d = np.linalg.norm(pts[0][:, None] - pts[1][None], axis=2)
+        pairs += len(pts[0])
+        gap = max(gap, float(d.min(axis=1).max()), float(d.min(axis=0).max()))
+    return pairs, gap, lone
+
+
 def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "parts.json",
               thickness: float = 0.5) -> FoldBackReport:
     """Fold every part record of ``parts.json`` (format 2) onto surface ``vertices`` (n, 3);
@@ -136,7 +164,7 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
     devs: list[np.ndarray] = []
     worst, worst_part = -1.0, ""
     loop_gap = 0.0
-    holes: dict[str, list[np.ndarray]] = {}  # pair key → 3D hole centres
+    holes: dict[str, dict[str, list[np.ndarray]]] = {}  # seam → its two sides → 3D hole centres
     cuts: dict[tuple[int, str], list[np.ndarray]] = {}  # (pattern, tuck) → its valley in the pattern frame
     n_faces = n_creases = 0
     for part in parts:
@@ -171,23 +199,18 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
         for h in np.asarray(part.get("screws", []), float).reshape(-1, 2):
             for r, poly in zip(flaps, polys):
                 if contains_xy(poly, h[0], h[1]):
-                    key = r["id"][1:].split(":")[0].rstrip("fg")  # the edge id: both sides of it pair up
-                    holes.setdefault(r["kind"][0] + key, []).append(_apply(poses[r["id"]], h[None])[0])
+                    key, side = _seam_side(r["id"])
+                    holes.setdefault(key, {}).setdefault(side, []).append(_apply(poses[r["id"]], h[None])[0])
                     break
         if part_worst > worst:
             worst, worst_part = part_worst, part.get("id", "?")
-    pair_gap = 0.0
-    pairs = 0
-    for pts in holes.values():
-        if len(pts) == 2:
-            pairs += 1
-            pair_gap = max(pair_gap, float(np.linalg.norm(pts[0] - pts[1])))
+    pairs, pair_gap, lone = _hole_pairs(holes)
     split = [v for v in cuts.values() if len(v) == 2]
     placement_gap = max((float(np.linalg.norm(a - b, axis=1).max()) for a, b in split), default=0.0)
     alld = np.concatenate(devs) if devs else np.zeros(1)
     hits = sorted(collisions(flaps3, faces3, thickness), key=lambda c: -c.depth_mm)
     return FoldBackReport(parts=len(parts), faces=n_faces, creases=n_creases,
                           max_vertex_deviation_mm=float(alld.max()), mean_vertex_deviation_mm=float(alld.mean()),
-                          max_loop_gap_mm=loop_gap, hole_pairs=pairs, max_hole_pair_gap_mm=pair_gap,
+                          max_loop_gap_mm=loop_gap, hole_pairs=pairs, max_hole_pair_gap_mm=pair_gap, unpaired_holes=lone,
                           split_tucks=len(split), max_placement_gap_mm=placement_gap, worst_part=worst_part,
                           flaps=len(flaps3), collisions=hits[:100], collision_count=len(hits), clearance_mm=thickness)

@@ -5,18 +5,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["M3_CLEARANCE", "M3_WASHER", "UnfoldOptions", "default_tuck_width"]
+__all__ = ["M3_CLEARANCE", "M3_WASHER", "BOLT_SPACING", "UnfoldOptions", "default_tuck_width"]
 
 M3_CLEARANCE = 3.4  # mm, ISO 273 medium
 #: mm, the widest M3 hardware on a tuck: an ISO 7089 washer (a 4032 nut is 6.0 across its
 #: corners, a pan head 5.6)
 M3_WASHER = 7.0
+#: mm, the longest stretch of seam one bolt holds: seams longer than this get two or more
+BOLT_SPACING = 40.0
 
 
-def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE, washer: float = M3_WASHER) -> float:
+def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE, washer: float = M3_WASHER,
+                       hardware_margin: float = 1.0) -> float:
     """Smallest tuck whose halves each take a bolt with its washer: the washer's rim keeps a
-    margin of max(2 thicknesses, 1 mm) from the crease and from the leg (18 mm for M3)."""
-    margin = max(2.0 * thickness, 1.0)
+    margin of max(2 thicknesses, ``hardware_margin``) from the crease and from the leg (18 mm
+    for M3)."""
+    margin = max(2.0 * thickness, hardware_margin)
     return 4.0 * (max(hole, washer) / 2 + margin)
 
 
@@ -31,6 +35,9 @@ class UnfoldOptions:
     tuck_width: float | None = None  # default: default_tuck_width(thickness)
     hole: float = M3_CLEARANCE
     washer: float = M3_WASHER  # the widest hardware round a hole (washer, nut or head)
+    hardware_margin: float = 1.0  # least steel between the hardware's rim and a crease or an edge
+    bolt_spacing: float = BOLT_SPACING  # longest stretch of seam between bolts
+    fastener: str = "M3"  # the hardware's name, for the reports
     max_cut_rounds: int = 200
     #: how the tucks turn: "compact" (narrow, even tucks) or "paper" (Tachi's tuck-angle
     #: condition first; wider tucks, more patterns — see sfs.unfold.tuck_turns)
@@ -40,8 +47,14 @@ class UnfoldOptions:
     def min_width(self) -> float:
         if self.tuck_width is not None:
             return self.tuck_width
-        return default_tuck_width(self.thickness, self.hole, self.washer)
+        return default_tuck_width(self.thickness, self.hole, self.washer, self.hardware_margin)
 
     @property
     def margin(self) -> float:
-        return max(2.0 * self.thickness, 1.0)
+        return max(2.0 * self.thickness, self.hardware_margin)
+
+    @property
+    def bolt_clearance(self) -> float:
+        """Least distance from a bolt's centre to a crease or an edge: the hardware's radius
+        plus the margin."""
+        return max(self.hole, self.washer) / 2 + self.margin

@@ -18,6 +18,7 @@ from shapely.ops import unary_union
 from ..errors import GeometryError
 from ..record import Record
 from ..surface import Surface, face_corners
+from .bolts import etm_bolts, flange, flange_bolts
 from .creases import Pose, crease_angle, face_pose, flap_pose
 from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
@@ -25,7 +26,7 @@ from .polymesh import PolyTopology
 from .tuck import PatternLayout
 from .tuck_planes import Flap, choose_planes, wedge_direction
 
-__all__ = ["Fold", "Label", "Region", "Part", "PartReport", "build_parts", "etm_holes"]
+__all__ = ["Fold", "Label", "Region", "Part", "PartReport", "build_parts"]
 
 @dataclass(frozen=True)
 class Fold:
@@ -106,26 +107,6 @@ class PartReport(Record):
     neighbours: dict[str, int]
 
 
-def etm_holes(quad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The screw-hole pair of an ETM (U_f, V_f, V_g, U_g): at the middle of the edge,
-    halfway between the valley crease and each leg — mirror images across the valley."""
-    U_f, V_f, V_g, U_g = quad
-    Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
-    mid = (Um + Vm) / 2
-    leg_f, leg_g = (U_f + V_f) / 2, (U_g + V_g) / 2
-    return (mid + leg_f) / 2, (mid + leg_g) / 2
-
-
-def _flange(a: np.ndarray, b: np.ndarray, width: float) -> np.ndarray:
-    """A chamfered strip of ``width`` on the right of a → b (outside a CCW face)."""
-    d = b - a
-    L = float(np.linalg.norm(d))
-    dh = d / L
-    r = np.array([dh[1], -dh[0]])
-    c = min(width, 0.45 * L)
-    return np.array([a, b, b + width * r - c * dh, a + width * r + c * dh])
-
-
 def _inward(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = (b - a) / np.linalg.norm(b - a)
     return np.array([-d[1], d[0]])  # left of a → b: inside a counter-clockwise face
@@ -163,8 +144,28 @@ def _crease(kind: str, p0: np.ndarray, p1: np.ndarray, a: tuple[str, Pose], b: t
     return Fold(kind, np.array([p0, p1]), (a[0], b[0]), crease_angle(a[1], b[1], p0, p1), edge)
 
 
+def _edge_corner(topo: PolyTopology, fo: np.ndarray, f: int, e: int) -> int:
+    """The corner of face ``f`` whose edge to the next corner is surface edge ``e``."""
+    return next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
+
+
+def _flanged_edges(s: Surface, topo: PolyTopology, flat: np.ndarray, tucked_edge: np.ndarray,
+                   opts: UnfoldOptions) -> tuple[list[int], list[int]]:
+    """Seam and slit edges (not tucked, two faces) that carry flanges, and those too short
+    to carry one bolt with its hardware: those get no flange (no needle of steel), they are
+    reported."""
+    _, nxt, _ = face_corners(s.face_offsets)
+    ef = topo.edge_faces
+    with_flange, without = [], []
+    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
+        c = _edge_corner(topo, s.face_offsets, int(ef[e, 0]), e)
+        fits = len(flange_bolts(flat[c], flat[nxt[c]], opts.min_width / 2, opts.bolt_clearance, opts.bolt_spacing))
+        (with_flange if fits else without).append(e)
+    return with_flange, without
+
+
 def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
-                 tucked_edge: np.ndarray, width: float, clearance: float) -> dict[int, np.ndarray]:
+                 flanged: list[int], width: float, clearance: float) -> dict[int, np.ndarray]:
     """The direction every tuck and seam flange pair hangs in (:mod:`.tuck_planes`), by edge."""
     _, nxt, _ = face_corners(s.face_offsets)
     fo, fv = s.face_offsets, s.face_vertices
@@ -175,11 +176,9 @@ def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
             Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
             u, v = (int(x) for x in lay.tuck_uv[k])
             flaps.append((int(lay.tucks[k]), U_f, V_f, u, v, (Um + Vm) / 2, np.array([U_f, V_f, Vm, Um])))
-    ef = topo.edge_faces
-    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
-        f = int(ef[e, 0])
-        c = next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
-        fl = _flange(flat[c], flat[nxt[c]], width)
+    for e in flanged:
+        c = _edge_corner(topo, fo, int(topo.edge_faces[e, 0]), e)
+        fl = flange(flat[c], flat[nxt[c]], width)
         flaps.append((e, flat[c], flat[nxt[c]], int(fv[c]), int(fv[nxt[c]]), fl.mean(axis=0), fl))
     frac = choose_planes(s, topo, flaps, clearance)
     return {e: wedge_direction(s, topo, e, x) for e, x in frac.items()}
@@ -187,10 +186,12 @@ def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
 
 def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
                part_of: np.ndarray, names: list[str], poses: dict[int, Pose], dirs: dict[int, np.ndarray],
-               text_h: float, seam_ids: dict[int, int]) -> None:
-    """ETMs inside a part whole (valley between two mountains, a hole pair); an ETM cut by
-    a seam as two flanges along its valley, one hole each. Every crease says which regions
-    it joins and by what angle (the tuck folded in half, into its plane in ``dirs``)."""
+               text_h: float, seam_ids: dict[int, int], opts: UnfoldOptions) -> list[str]:
+    """ETMs inside a part whole (valley between two mountains, bolt pairs across it); an ETM
+    cut by a seam as two flanges along its valley, the same bolts on each. Every crease says
+    which regions it joins and by what angle (the tuck folded in half, into its plane in
+    ``dirs``). Returns one line per tuck too short to carry a bolt with its hardware."""
+    unbolted = []
     for lay in layouts:
         for k in range(len(lay.tucks)):
             e = int(lay.tucks[k])
@@ -199,7 +200,11 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             pf, pg = part_of[f], part_of[g]
             U_f, V_f, V_g, U_g = lay.etm[k]
             Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
-            hole_f, hole_g = etm_holes(lay.etm[k])
+            hole_f, hole_g = etm_bolts(lay.etm[k], opts.bolt_clearance, opts.bolt_spacing)
+            if not len(hole_f):
+                length = float(np.linalg.norm(s.vertices[u] - s.vertices[v]))
+                unbolted.append(f"tuck on edge ({u}, {v}) of {names[pf]}"
+                                f"{'' if pf == pg else ' / ' + names[pg]}: {length:.1f} mm, no room for a bolt")
             d = dirs[e]
             mid = (Um + Vm) / 2
             half_f = (f"t{e}f", flap_pose(U_f, V_f, mid, s.vertices[u], s.vertices[v], d))
@@ -213,7 +218,7 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
                 pp.regions += [Region(half_f[0], "tuck", np.array([U_f, V_f, Vm, Um])),
                                Region(half_g[0], "tuck", np.array([Um, Vm, V_g, U_g]))]
                 pp.folds += [_crease("valley", Um, Vm, half_f, half_g, (u, v)), mountain_f, mountain_g]
-                pp.screws += [hole_f, hole_g]
+                pp.screws += [*hole_f, *hole_g]
                 continue
             a, b = pieces[pf], pieces[pg]
             a.polygons.append(Polygon([U_f, V_f, Vm, Um]))
@@ -222,51 +227,53 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             b.regions.append(Region(half_g[0], "tuck", np.array([Um, Vm, V_g, U_g])))
             a.folds.append(mountain_f)
             b.folds.append(mountain_g)
-            a.screws.append(hole_f)
-            b.screws.append(hole_g)
+            a.screws += list(hole_f)
+            b.screws += list(hole_g)
             a.meet(names[pg])
             b.meet(names[pf])
             sid = seam_ids.setdefault(e, len(seam_ids) + 1)
             a.marks.append(_seam_mark(sid, names[pg], U_f, V_f, text_h))
             b.marks.append(_seam_mark(sid, names[pf], V_g, U_g, text_h))
+    return unbolted
 
 
 def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, flat: np.ndarray,
-                      tucked_edge: np.ndarray, part_of: np.ndarray, names: list[str], poses: dict[int, Pose],
-                      dirs: dict[int, np.ndarray], width: float, text_h: float, seam_ids: dict[int, int]) -> None:
+                      edges: list[int], part_of: np.ndarray, names: list[str], poses: dict[int, Pose],
+                      dirs: dict[int, np.ndarray], text_h: float, seam_ids: dict[int, int],
+                      opts: UnfoldOptions) -> None:
     """Edges between faces that are not tucked (slits and pattern seams): a flange on both
-    sides, both folded into the edge's plane in ``dirs``, so the two meet back to back; its hole a quarter
-    tuck out from the fold at the edge's midpoint, so the two flanges' holes meet."""
+    sides, both folded into the edge's plane in ``dirs``, so the two meet back to back; its
+    bolts on its middle line, symmetric about the edge's midpoint, so the two flanges' holes
+    meet."""
     _, nxt, _ = face_corners(s.face_offsets)
     fo, fv = s.face_offsets, s.face_vertices
     ef = topo.edge_faces
-    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
+    width = opts.min_width / 2
+    for e in edges:
         d = dirs[e]
         for side in (0, 1):
             f, other = int(ef[e, side]), int(ef[e, 1 - side])
-            c = next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
+            c = _edge_corner(topo, fo, f, e)
             a, b = flat[c], flat[nxt[c]]
             ua, ub = int(fv[c]), int(fv[nxt[c]])
             pp = pieces[part_of[f]]
-            fl = _flange(a, b, width)
+            fl = flange(a, b, width)
             pp.polygons.append(Polygon(fl))
             flap = (f"s{e}:{f}", flap_pose(a, b, fl.mean(axis=0), s.vertices[ua], s.vertices[ub], d))
             pp.regions.append(Region(flap[0], "flange", fl))
             pp.folds.append(_crease("mountain", a, b, (f"f{f}", poses[f]), flap, (ua, ub)))
-            dd = (b - a) / np.linalg.norm(b - a)
-            r = np.array([dd[1], -dd[0]])
-            pp.screws.append((a + b) / 2 + r * (width / 2))
+            pp.screws += list(flange_bolts(a, b, width, opts.bolt_clearance, opts.bolt_spacing))
             pp.meet(names[part_of[other]])
             sid = seam_ids.setdefault(e, len(seam_ids) + 1)
             pp.marks.append(_seam_mark(sid, names[part_of[other]], a, b, text_h))
 
 
 def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
-                names: list[str], opts: UnfoldOptions) -> tuple[list[Part], list[str], list[str]]:
+                names: list[str], opts: UnfoldOptions) -> tuple[list[Part], list[str], list[str], list[str]]:
     """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part.
 
     returns : (parts, one line per screw hole too close to an edge or a crease, one line per
-    mark that found no room)
+    mark that found no room, one line per tuck or seam too short to carry a bolt)
     """
     fo, fv = s.face_offsets, s.face_vertices
     pieces = [_Pieces() for _ in names]
@@ -281,11 +288,22 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
     for lay in layouts:
         tucked_edge[lay.tucks] = True
     text_h = max(3.0, min(6.0, opts.min_width / 2))
-    dirs = _flap_planes(s, topo, layouts, flat, tucked_edge, opts.min_width / 2, opts.thickness)
+    flanged, bare = _flanged_edges(s, topo, flat, tucked_edge, opts)
+    dirs = _flap_planes(s, topo, layouts, flat, flanged, opts.min_width / 2, opts.thickness)
     seam_ids: dict[int, int] = {}  # surface edge → the id engraved on both sides of its seam
-    _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids)
-    _add_seam_flanges(pieces, s, topo, flat, tucked_edge, part_of, names, poses, dirs, opts.min_width / 2, text_h,
-                      seam_ids)
+    unbolted = _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids, opts)
+    _add_seam_flanges(pieces, s, topo, flat, flanged, part_of, names, poses, dirs, text_h, seam_ids, opts)
+    _, nxt, _ = face_corners(fo)
+    for e in bare:  # a seam too short for a bolt: the edges just meet, named on both sides
+        f, g = (int(x) for x in topo.edge_faces[e])
+        sid = seam_ids.setdefault(e, len(seam_ids) + 1)
+        for a, b in ((f, g), (g, f)):
+            c = _edge_corner(topo, fo, a, e)
+            pieces[part_of[a]].meet(names[part_of[b]])
+            pieces[part_of[a]].marks.append(_seam_mark(sid, names[part_of[b]], flat[c], flat[nxt[c]], text_h))
+        u, v = (int(x) for x in topo.edges[e])
+        unbolted.append(f"seam on edge ({u}, {v}) of {names[part_of[f]]} / {names[part_of[g]]}: "
+                        f"{np.linalg.norm(s.vertices[u] - s.vertices[v]):.1f} mm, no room for a flange and its bolt")
     parts: list[Part] = []
     problems: list[str] = []
     marks_missing: list[str] = []
@@ -307,7 +325,7 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
             cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
             folds=tuple(pp.folds), screws=holes, labels=tuple(labels),
             faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions)))
-    return parts, problems, marks_missing
+    return parts, problems, marks_missing, unbolted
 
 
 def _seam_mark(sid: int, other: str, a: np.ndarray, b: np.ndarray, text_h: float) -> MarkRequest:

@@ -59,8 +59,12 @@ class UnfoldReport(Record):
     patterns_requested: int
     parts_requested: int
     max_size_mm: list[float]
-    hole_problems: list[str]  # the first 100
-    hole_problem_count: int = 0
+    fastener: str = "M3"
+    bolts: int = 0  # screw holes cut, two per bolt
+    bolt_spacing_mm: float = 0.0
+    hardware_mm: float = 0.0  # the widest hardware round a hole (washer, nut or head)
+    unbolted: list[str] = field(default_factory=list)  # tucks and seams too short for a bolt (first 100)
+    unbolted_count: int = 0
     unplaced_marks: list[str] = field(default_factory=list)  # engraved marks that found no room (first 100)
     unplaced_mark_count: int = 0
     tuck_angles: str = "compact"  # the objective the turns were chosen by (options.UnfoldOptions)
@@ -161,13 +165,12 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         progress("parts")
     part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
     layouts = [piece[0] for piece in pieces]
-    parts, hole_problems, marks_missing = build_parts(s, topo, layouts, part_of, names, opts)
-    broken = [p for p in hole_problems if p.endswith("breaks out of the part")]
-    if broken:
+    parts, hole_problems, marks_missing, unbolted = build_parts(s, topo, layouts, part_of, names, opts)
+    if hole_problems:
         raise GeometryError(
-            f"{len(broken)} of the screw holes break out of their parts (first {broken[0].split(' breaks')[0]}): "
-            "the tuck or flange there is narrower than the hole; widen the tucks (--tuck-width) or avoid the "
-            "short edges that make needle flanges (--boundary-length in design)")
+            f"{len(hole_problems)} screw holes leave their hardware no room (first: {hole_problems[0]}): "
+            f"a {opts.washer:g} mm washer needs {opts.bolt_clearance:.2f} mm round its hole's centre; widen the "
+            "tucks (--tuck-width) or take smaller hardware (the profile's [fastener], --washer)")
     patterns = [_pattern_report(k, piece, parts, topo, opts) for k, piece in enumerate(pieces)]
     face_area = float(topo.areas.sum())
     part_area = float(sum(p.polygon.area for p in parts))
@@ -179,7 +182,8 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
-        hole_problems=hole_problems[:100], hole_problem_count=len(hole_problems), tuck_angles=opts.tuck_angles,
+        fastener=opts.fastener, bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
+        unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles,
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
         **_tuck_angle_summary(s, layouts))
     return Unfolding(s, tuple(layouts), tuple(parts), report)

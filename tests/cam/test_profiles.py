@@ -68,3 +68,18 @@ def test_user_folder_overrides(tmp_path, monkeypatch):
     _write(tmp_path, BASE.replace("kerf = 0.05", "kerf = 0.08"), "stainless-0.5.toml")
     assert load_material("stainless-0.5").kerf == pytest.approx(0.08)
     assert next(p for n, _, p in list_profiles() if n == "stainless-0.5").parent == tmp_path
+
+
+def test_fastener_table(tmp_path):
+    """The shipped profile's M3 table; a profile of before [fastener] (a top-level
+    hole_diameter) keeps loading; two holes that disagree, or an unknown key, are refused."""
+    m = load_material("stainless-0.5")
+    assert (m.fastener.name, m.fastener.hole, m.fastener.washer, m.fastener.spacing) == ("M3", 3.4, 7.0, 40.0)
+    assert m.fastener.widest == 7.0
+    old = "hole_diameter = 3.0\n" + BASE.split("[fastener]")[0]
+    m = load_material(str(_write(tmp_path, old, "old.toml")))
+    assert m.fastener.hole == m.hole_diameter == 3.0 and m.fastener.washer == 7.0
+    with pytest.raises(ProfileError, match="'hole_diameter' = 3.0 and 'fastener.hole' = 3.4 disagree"):
+        load_material(str(_write(tmp_path, "hole_diameter = 3.0\n" + BASE, "both.toml")))
+    with pytest.raises(ProfileError, match="unknown key 'fastener.thread'"):
+        load_material(str(_write(tmp_path, BASE.replace("spacing = 40.0", "spacing = 40.0\nthread = 0.5"), "k.toml")))

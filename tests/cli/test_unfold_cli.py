@@ -5,11 +5,17 @@ import subprocess
 import sys
 
 from sfs.io import write_obj
-from tests.surfaces import saddle
+from tests.surfaces import hardware_clearance, saddle
 
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "sfs_cam", *args], capture_output=True, text=True)
+
+
+def _saddle_obj(folder, n=8, size=400.0):
+    src = folder / "saddle.obj"
+    write_obj(src, saddle(n, size))
+    return src
 
 
 def test_unfold_writes_parts(tmp_path):
@@ -45,13 +51,29 @@ def test_unfold_bad_surface_no_output(tmp_path):
     assert not out.exists()
 
 
-def test_holes_that_break_out_are_refused(tmp_path):
-    """Needle flanges on 0.2 mm boundary edges (the issue's own example): 240 holes break out
-    of their parts. That is an error naming a part and what to change, and nothing is written."""
+def test_short_edges_get_no_needle_bolts(tmp_path):
+    """The issue's own example (0.2 mm boundary edges) used to give 0.2 mm needle flanges
+    with a 3.4 mm hole at the tip, 240 of them breaking out. Those tucks now carry no bolt,
+    each is reported, and every hole written keeps its washer clear of creases and edges."""
     d = tmp_path / "A"
     r = run("design", "--example", "lattice:3x3x1", "--subdivide", "2x2", "--patch", "0.5", "--boundary-length", "0.2",
             "--size", "937", "--no-preview", "-o", str(d))
     assert r.returncode == 0, r.stderr
     r = run("unfold", str(d / "surface.obj"), "-o", str(d / "u"))
-    assert r.returncode == 1 and "break out of their parts" in r.stderr and "--tuck-width" in r.stderr
-    assert not (d / "u").exists()
+    assert r.returncode == 0, r.stderr
+    assert "short tucks and seams carry none" in r.stdout
+    rep = json.loads((d / "u" / "report.json").read_text())
+    assert rep["unbolted_count"] > 0 and all("no room" in x for x in rep["unbolted"])
+    parts = json.loads((d / "u" / "parts.json").read_text())["parts"]
+    assert hardware_clearance(parts) >= 4.5 - 1e-5
+
+
+def test_hardware_that_does_not_fit_is_refused(tmp_path):
+    """A washer wider than the tucks leave room for: one error naming the part and the hole,
+    with what to change, and nothing written."""
+    out = tmp_path / "never"
+    r = run("unfold", str(_saddle_obj(tmp_path)), "--washer", "12", "--tuck-width", "18", "-o", str(out))
+    assert r.returncode == 1
+    errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
+    assert len(errors) == 1 and "screw hole at" in errors[0] and "P1-" in errors[0] and "--tuck-width" in errors[0]
+    assert not out.exists()

@@ -14,7 +14,7 @@ from sfs.unfold.files import part_record, write_parts_json, write_unfolding
 from sfs.unfold.foldback import TOLERANCE_MM, fold_back
 from sfs.unfold.options import UnfoldOptions
 from sfs.unfold.unfolding import unfold
-from tests.surfaces import saddle
+from tests.surfaces import hardware_clearance, saddle
 
 
 def written(u, tmp_path):
@@ -133,24 +133,12 @@ def test_the_tuck_angle_residual_is_zero_where_the_condition_can_hold():
     assert curved.report.tuck_angle_residual_median_deg > 0.5
 
 
-def _hardware_clearance(records):
-    """Least distance from a screw centre to a crease or the part's boundary, over parts.json."""
-    from shapely.geometry import LineString, Point, Polygon
-
-    least = np.inf
-    for part in records:
-        poly = Polygon(part["outline"], part["cutouts"])
-        lines = [LineString(f["points"]) for f in part["folds"]]
-        for h in part["screws"]:
-            pt = Point(h)
-            least = min(least, poly.boundary.distance(pt), min((ln.distance(pt) for ln in lines), default=np.inf))
-    return least
-
-
 def test_m3_hardware_fits_by_default(hp):
     """An ISO 7089 washer (7 mm) round every hole keeps a 1 mm margin from creases and edges,
     measured on the written parts; the old 10.8 mm tucks left 2.7 mm."""
     _, _, data = hp
-    assert _hardware_clearance(data["parts"]) >= 3.5 + 1.0 - 1e-6
-    narrow = unfold(saddle(6, 300.0), UnfoldOptions(patterns=1, parts=2, tuck_width=10.8, max_size=(2000, 2000)))
-    assert _hardware_clearance([part_record(p, 3.4) for p in narrow.parts]) < 3.5
+    assert hardware_clearance(data["parts"]) >= 3.5 + 1.0 - 1e-6
+    # the old width: the washers would overhang the creases, so nothing is made
+    with pytest.raises(GeometryError, match=r"screw holes leave.*P1-\d: screw hole at .* closer than 4.50 mm to a "
+                                            r"crease.*--tuck-width"):
+        unfold(saddle(6, 300.0), UnfoldOptions(patterns=1, parts=2, tuck_width=10.8, max_size=(2000, 2000)))

@@ -10,10 +10,10 @@ from sfs.labyrinth import labyrinths
 from sfs.reciprocal import reciprocal
 from sfs.surface import Surface, shellular_surface
 from sfs.tets import tetrahedralise
+from sfs.unfold.bolts import etm_bolts
 from sfs.unfold.files import part_record
 from sfs.unfold.foldback import fold_back
 from sfs.unfold.options import UnfoldOptions
-from sfs.unfold.parts import etm_holes
 from sfs.unfold.tuck import _convex
 from sfs.unfold.unfolding import unfold
 from tests.surfaces import saddle
@@ -37,7 +37,7 @@ def test_counts_and_limits(hp):
     assert sorted(np.concatenate([p.faces for p in u.parts]).tolist()) == list(range(s.n_faces))
     for rp in u.report.patterns:
         assert rp.fits
-    assert u.report.hole_problems == []
+    assert u.report.bolts == sum(len(p.screws) for p in u.parts) > 0
     assert u.report.material_overhead > 0
 
 
@@ -94,12 +94,12 @@ def test_screws_mirrored_and_seams_matched(hp):
     _, u = hp
     for lay in u.patterns:
         for q in lay.etm:
-            a, b = etm_holes(q)
             Um, Vm = (q[0] + q[3]) / 2, (q[1] + q[2]) / 2
             ax = (Vm - Um) / np.linalg.norm(Vm - Um)
-            rel = a - Um
-            mirrored = Um + 2 * np.dot(rel, ax) * ax - rel
-            assert np.allclose(mirrored, b)
+            for a, b in zip(*etm_bolts(q, 4.5, 40.0)):
+                rel = a - Um
+                mirrored = Um + 2 * np.dot(rel, ax) * ax - rel
+                assert np.allclose(mirrored, b)
     by_id = {p.id: p for p in u.parts}
     for p in u.parts:
         for other, n in p.neighbours.items():
