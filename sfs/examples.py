@@ -16,7 +16,11 @@ from .errors import InputError
 from .force import ForceDiagram, build_force_diagram
 from .tets import TetComplex
 
-__all__ = ["cube", "lattice", "column", "bridge", "voronoi", "periodic_lattice", "example", "EXAMPLES"]
+__all__ = ["cube", "lattice", "column", "bridge", "piece", "voronoi", "periodic_lattice", "example", "example_design",
+           "EXAMPLES", "EXAMPLE_SIZE"]
+
+#: mm: the bounding-box diagonal of the form an example is designed at, unless it says otherwise
+EXAMPLE_SIZE = 620.0
 
 
 def _box_lattice(xs: np.ndarray, ys: np.ndarray, zs: np.ndarray,
@@ -103,6 +107,15 @@ def bridge(nx: int = 4, ny: int = 1, nz: int = 1, span: float = 6.0, width: floa
     supports = [[vid(e, j, k), vid(e, j + 1, k), vid(e, j + 1, k + 1), vid(e, j, k + 1)]
                 for e in (0, nx) for j in range(ny) for k in range(nz)]
     return build_force_diagram(verts, cells, orient=True, loads=loads, supports=supports)
+
+
+def piece(nx: int = 2, ny: int = 2, depth: float = 1.8) -> ForceDiagram:
+    """The paper's trial piece: an ``nx × ny`` bay of the bridge slab, one box deep, whose
+    cells are ``depth`` times as tall as they are wide, so that its shellular surface (with
+    a 2 × 2 anticlastic subdivision) is twice as wide as it is tall: 620 × 620 × 308 mm at
+    the diagonal :data:`EXAMPLE_DESIGN` gives it, 126 faces, every interior vertex a saddle.
+    """
+    return bridge(nx, ny, 1, span=float(nx), width=float(ny), depth=depth, sag=0.0)
 
 
 def voronoi(cells: int = 20, seed: int = 0, size: float = 1.0, relax: int = 2) -> ForceDiagram:
@@ -248,9 +261,21 @@ EXAMPLES: dict[str, tuple[str, Callable[..., ForceDiagram]]] = {
     "bridge": ("NXxNYxNZ arched slab, loads on top, supports at the ends (default 4x1x1: at --size 620 "
                "the paper's piece, 4 patterns x 7 parts)",
                lambda a, seed: bridge(*_ints(a, 3, (4, 1, 1), "bridge"))),
+    "piece": ("the paper's trial piece: a 2x2 bay of the bridge, designed with a 2x2 anticlastic subdivision at "
+              "620 x 620 x 308 mm, 4 patterns x 7 parts within 760 x 700 mm (the default of 'run')",
+              lambda a, seed: piece(*_ints(a, 2, (2, 2), "piece"))),
     "voronoi": ("N random convex cells in a box (default 20; --seed sets the points)",
                 lambda a, seed: voronoi(*_ints(a, 1, (20,), "voronoi"), seed=seed)),
 }
+
+#: design defaults an example brings (the command line wins): the form's diagonal in mm and
+#: the anticlastic subdivision. The piece's diagonal makes its surface 620 mm across.
+EXAMPLE_DESIGN: dict[str, tuple[float, tuple[int, int] | None]] = {"piece": (772.4, (2, 2))}
+
+
+def example_design(spec: str) -> tuple[float, tuple[int, int] | None]:
+    """(form diagonal in mm, anticlastic subdivision) an example is designed with by default."""
+    return EXAMPLE_DESIGN.get(spec.partition(":")[0], (EXAMPLE_SIZE, None))
 
 
 def example(spec: str, seed: int = 0) -> ForceDiagram:

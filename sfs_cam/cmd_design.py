@@ -7,7 +7,7 @@ from pathlib import Path
 
 from sfs.examples import EXAMPLES
 
-from .options import EXAMPLE_SIZE, add_design_options, design_options, labyrinth_choice
+from .options import add_design_options, design_options, labyrinth_choice
 from .output import progress_printer, staged_folder
 
 
@@ -35,12 +35,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from sfs.design import design
     from sfs.design_files import write_design
-    from sfs.examples import example
+    from sfs.examples import example, example_design
     from sfs.io import read_force_diagram
 
     force = example(args.example, seed=args.seed) if args.example else read_force_diagram(args.force_file)
-    if args.example and args.size is None:
-        args.size = EXAMPLE_SIZE  # the size 'run' uses, so 'unfold' takes the surface as it is
+    if args.example:  # the example's own size and subdivision, as 'run' designs it
+        size, sub = example_design(args.example)
+        args.size = args.size or size
+        args.subdivide = args.subdivide or sub
     opts = design_options(args, args.labyrinth)
     step, close = progress_printer("design")
     d = design(force, opts, progress=step)

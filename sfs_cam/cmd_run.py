@@ -23,7 +23,7 @@ from .options import (
     material_from,
     unfold_options,
 )
-from .output import progress_printer, staged_folder
+from .output import halving_note, progress_printer, staged_folder
 
 if TYPE_CHECKING:
     from cam.profiles import MachineProfile, MaterialProfile
@@ -31,17 +31,18 @@ if TYPE_CHECKING:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="the whole pipeline: design, unfold, nest, G-code and stream",
-                       description="Run every stage on a force diagram (or the built-in bridge) and stream the "
+                       description="Run every stage on a force diagram (or the built-in trial piece) and stream the "
                                    "sheets to a laser, or to the built-in simulated one when --port is not given.")
     src = p.add_mutually_exclusive_group()
     src.add_argument("force_file", nargs="?", metavar="FORCE_FILE", help="force diagram (.json or .obj)")
     src.add_argument("--example", default=None, metavar="NAME[:AxBxC]",
-                     help="built-in force diagram (default: bridge; see 'sfs-cam design --help')")
+                     help="built-in force diagram (default: piece, the paper's 620 x 620 x 310 mm trial piece; see "
+                          "'sfs-cam design --help')")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     g = p.add_argument_group("design (as 'sfs-cam design')")
     g.add_argument("--labyrinth", type=int, choices=(0, 1, 2), default=0,
                    help="labyrinth solution carried on to fabrication (default 0); the report shows all three")
-    add_design_options(g, size=EXAMPLE_SIZE)
+    add_design_options(g, size_note=f"default: the example's own; {EXAMPLE_SIZE:g} for a force file")
     add_unfold_options(p.add_argument_group("unfold (as 'sfs-cam unfold')"), material=True)
     g = p.add_argument_group("nest (as 'sfs-cam nest'); --seed also seeds the voronoi example")
     add_nest_options(g)
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from sfs.design import design
     from sfs.design_files import write_design
     from sfs.errors import InputError, StreamError
-    from sfs.examples import example
+    from sfs.examples import example, example_design
     from sfs.io import read_force_diagram, write_json
     from sfs.preview import write_preview, write_views
     from sfs.unfold.files import part_record, write_unfolding
@@ -95,7 +96,11 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     step, close = progress_printer("run", quiet=args.quiet)
     t0 = time.monotonic()
-    force = read_force_diagram(args.force_file) if args.force_file else example(args.example or "bridge", args.seed)
+    args.example = None if args.force_file else args.example or "piece"
+    force = read_force_diagram(args.force_file) if args.force_file else example(args.example, args.seed)
+    size, sub = example_design(args.example) if args.example else (EXAMPLE_SIZE, None)
+    args.size = args.size or size
+    args.subdivide = args.subdivide or sub
     material = material_from(args)
     machine = load_machine(args.machine or material.machine)
     dopts = design_options(args, (args.labyrinth,))
@@ -137,15 +142,14 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "stream" / "result.json",
                StreamResult(port=args.port or "built-in simulated laser",
                             time_scale=None if args.port else args.time_scale, sheets=results).to_json())
-    write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example or 'bridge'}")
+    write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example}")
     close()
     srep = sol.report.surface
     rec = sol.report.reciprocal
     s = job.summary
     print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
-    extra = len(u.patterns) - urep.patterns_requested
-    split = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
+    split = halving_note(urep)
     print(f"unfold: {len(u.patterns)} patterns{split}, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
           f"folded back from parts.json within {urep.fold_back.worst_mm:.1e} mm, "
           f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding")

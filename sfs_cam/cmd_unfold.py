@@ -9,7 +9,7 @@ from sfs.errors import InputError
 
 from .argtypes import positive
 from .options import add_unfold_options, unfold_options
-from .output import progress_printer, staged_folder
+from .output import halving_note, progress_printer, staged_folder
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,8 +47,7 @@ def run(args: argparse.Namespace) -> int:
     with staged_folder(args.output) as tmp:
         r = write_unfolding(u, tmp, opts.hole, opts.thickness)
     close()
-    extra = len(r.patterns) - r.patterns_requested
-    note = f" ({extra} split off where a pattern could not lie flat in one piece)" if extra > 0 else ""
+    note = halving_note(r)
     print(f"{r.faces} faces -> {len(r.patterns)} patterns{note}, {len(r.parts)} parts; "
           f"tuck width {r.tuck_width_mm:.1f} mm")
     print(f"  {r.bolts // 2} {r.fastener} bolts ({r.hardware_mm:g} mm hardware, at most {r.bolt_spacing_mm:g} mm apart "

@@ -25,7 +25,7 @@ __all__ = ["EXAMPLE_SIZE", "labyrinth_choice", "add_design_options", "design_opt
 
 Group = argparse.ArgumentParser | argparse._ArgumentGroup
 
-#: mm: the bounding-box diagonal a built-in example is designed at (design and run alike)
+#: mm: the form diagonal a force file is designed at in 'run' (examples bring their own, sfs.examples)
 EXAMPLE_SIZE = 620.0
 
 
@@ -50,7 +50,7 @@ def labyrinth_choice(text: str) -> tuple[int, ...]:
     raise argparse.ArgumentTypeError("choose 0, 1, 2 or all")
 
 
-def add_design_options(p: Group, size: float | None = None) -> None:
+def add_design_options(p: Group, size: float | None = None, size_note: str | None = None) -> None:
     """The design options shared by ``design`` and ``run`` (read back by ``design_options``)."""
     p.add_argument("--seed-tet", type=int, default=0, help="tet the labyrinth march starts from (default 0)")
     p.add_argument("--tets", choices=METHODS, default="fan",
@@ -73,8 +73,10 @@ def add_design_options(p: Group, size: float | None = None) -> None:
     p.add_argument("--boundary-length", type=argtypes.positive, metavar="L",
                    help="drawn length of the external force edges closing boundary faces (default: mean member)")
     p.add_argument("--size", type=argtypes.positive, metavar="D", default=size,
-                   help="bounding-box diagonal of the form diagram" +
-                        (f" in mm (default {size:g})" if size else " (default: the force diagram's)"))
+                   help="bounding-box diagonal of the form diagram" + (
+                       f" in mm ({size_note})" if size_note else
+                       f" in mm (default {size:g})" if size else " (default: the force diagram's; a built-in "
+                       "example's own)"))
 
 
 def design_options(args: argparse.Namespace, splits: tuple[int, ...]) -> DesignOptions:

@@ -9,9 +9,28 @@ import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
-__all__ = ["progress_printer", "staged_folder"]
+if TYPE_CHECKING:
+    from sfs.unfold.unfolding import UnfoldReport
+
+__all__ = ["halving_note", "progress_printer", "staged_folder"]
+
+
+def halving_note(r: UnfoldReport) -> str:
+    """" (N split off: K too large for W x H, J too curved to lie flat in one piece)", or ""."""
+    extra = len(r.patterns) - r.patterns_requested
+    if extra <= 0:
+        return ""
+    size = sum(1 for p in r.patterns if "size" in p.halved)
+    curved = sum(1 for p in r.patterns if "curvature" in p.halved)
+    why = []
+    if size:
+        why.append(f"{size} from regions too large for {r.max_size_mm[0]:g} x {r.max_size_mm[1]:g} mm")
+    if curved:
+        why.append(f"{curved} from regions too curved to lie flat in one piece")
+    tries = f" after {r.partitions_tried} partitions tried" if r.partitions_tried > 1 else ""
+    return f" ({extra} split off{tries}: " + "; ".join(why) + ")" if why else f" ({extra} split off{tries})"
 
 
 def progress_printer(prefix: str, quiet: bool = False) -> tuple[Callable[[str], None], Callable[[], None]]:

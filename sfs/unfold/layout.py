@@ -8,23 +8,34 @@ limit is halved too. Every piece must lie flat without overlap (checked exactly)
 from __future__ import annotations
 
 from collections import deque
+from typing import Callable, NamedTuple
 
 import numpy as np
-import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from ..errors import GeometryError, NeedsCut
 from ..surface import Surface, face_corners
+from .balance import fitted_partition
+from .boxes import fit
 from .options import UnfoldOptions
+from .overlap import overlapping_vertices
 from .patterns import disk_cut, partition_faces
 from .polymesh import PolyTopology
 from .tuck import PatternLayout, flatten_pattern
 
-__all__ = ["LaidOut", "layout_with_cuts", "fit"]
+__all__ = ["LaidOut", "laid_out_patterns", "layout_with_cuts", "fit"]
 
-#: a flattened piece: its layout, tucked edge ids, slit edge ids, cutting rounds it took
-LaidOut = tuple[PatternLayout, np.ndarray, np.ndarray, int]
+
+class LaidOut(NamedTuple):
+    """A flattened piece: its layout, tucked and slit edge ids, the cutting rounds it took,
+    and why the region it came from was halved ("" not halved, "size", "curvature")."""
+
+    layout: PatternLayout
+    tucked: np.ndarray
+    slits: np.ndarray
+    rounds: int
+    halved: str = ""
 
 
 def _pattern_boundary_distance(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked: np.ndarray
@@ -77,6 +88,49 @@ def _components(topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray) -> li
     return [faces[roots == r] for r in np.unique(roots)]
 
 
+def laid_out_patterns(s: Surface, topo: PolyTopology, opts: UnfoldOptions,
+                      progress: Callable[[str], None] | None = None) -> tuple[list[LaidOut], int]:
+    """The surface partitioned into ``opts.patterns`` regions, each laid out flat.
+
+    Faces first move between regions until each lies flat within ``max_size``
+    (:func:`.balance.fitted_partition`). When a region still has to be halved (too large or
+    too curved to lie flat), up to ``opts.partition_tries`` partitions seeded from other faces are tried and the one
+    giving the fewest patterns is kept: where the region borders fall decides both. A first
+    partition that needs more than twice the patterns asked for is kept as it is (the count
+    is beyond what reseeding mends). Returns (pieces, partitions tried).
+    """
+    rng = np.random.default_rng(0)
+    best: list[LaidOut] | None = None
+    error: GeometryError | None = None
+    tried = 0
+    for trial in range(max(1, opts.partition_tries)):
+        tried += 1
+        labels = partition_faces(topo, opts.patterns, first=None if trial == 0 else int(rng.integers(len(topo.areas))))
+        if opts.patterns > 1:
+            if progress:
+                progress("fit patterns" + (f" (partition {trial + 1})" if trial else ""))
+            labels = fitted_partition(s, topo, labels, opts)
+        pieces: list[LaidOut] = []
+        try:
+            for k in range(opts.patterns):
+                if progress:
+                    progress(f"flatten pattern {k + 1}" + (f" (partition {trial + 1})" if trial else ""))
+                pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts)
+                if best is not None and len(pieces) >= len(best):
+                    break  # this partition cannot beat the best one
+        except GeometryError as exc:
+            error = error or exc
+            continue
+        if best is None or len(pieces) < len(best):
+            best = pieces
+        if len(best) <= opts.patterns or (trial == 0 and len(best) > 2 * opts.patterns):
+            break
+    if best is None:
+        assert error is not None
+        raise error
+    return best, tried
+
+
 def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions,
                       tucked: np.ndarray | None = None, slits: np.ndarray | None = None
                       ) -> list[LaidOut]:
@@ -90,11 +144,11 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
     while True:
         try:
             layout = flatten_pattern(s, topo, faces, tucked, opts.min_width, tuck_angles=opts.tuck_angles)
-            bad = _overlapping_vertices(s, topo, layout)
+            bad = overlapping_vertices(s, topo, layout)
             if not bad:
                 if len(faces) > 1 and not _layout_fits(s, layout, opts):
-                    return _halves(s, topo, faces, tucked, opts)
-                return [(layout, tucked, slits, rounds)]
+                    return _halves(s, topo, faces, tucked, opts, "size")
+                return [LaidOut(layout, tucked, slits, rounds)]
             raise NeedsCut("the flattened pattern overlaps itself", bad)
         except NeedsCut as exc:
             rounds += 1
@@ -104,7 +158,7 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
             if len(faces) > 1 and not any(dist.get(int(w), 0) > 0 for w in exc.vertices):
                 # only boundary vertices fail: the region is too curved to lie flat in one
                 # piece, so halve it (balanced, compact) rather than peel faces off
-                return _halves(s, topo, faces, tucked, opts)
+                return _halves(s, topo, faces, tucked, opts, "curvature")
             cut = _cuts_for(topo, s, faces, tucked, exc.vertices)
             if not cut:
                 raise GeometryError(f"{exc}; no tucked edge left to cut (faces {faces[:12].tolist()})") from None
@@ -121,15 +175,18 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
                 return out
 
 
-def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, opts: UnfoldOptions
-            ) -> list[LaidOut]:
-    """Split a region into two balanced, compact halves along its tucked edges and lay out each."""
+def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, opts: UnfoldOptions,
+            why: str) -> list[LaidOut]:
+    """Split a region into two balanced, compact halves along its tucked edges and lay out
+    each; every piece records ``why`` (and what halved it further)."""
     allowed = np.zeros(len(topo.edges), dtype=bool)
     allowed[tucked] = True
     halves = partition_faces(topo, 2, faces=faces, allowed_edges=allowed)
     out = []
     for h in range(2):
-        out += layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts)
+        for piece in layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts):
+            reasons = [why] + [r for r in piece.halved.split(", ") if r and r != why]
+            out.append(piece._replace(halved=", ".join(reasons)))
     return out
 
 
@@ -164,39 +221,3 @@ def _cuts_for(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked: np.ndar
     return cut
 
 
-def _overlapping_vertices(s: Surface, topo: PolyTopology, layout: PatternLayout) -> list[int]:
-    """Vertices of faces/ETMs that overlap (a little slack for shared boundaries)."""
-    polys, owners = [], []
-    for f in layout.faces.tolist():
-        polys.append(Polygon(layout.face_polygon(s, f)))
-        owners.append(("f", f))
-    for k, q in enumerate(layout.etm):
-        polys.append(Polygon(q))
-        owners.append(("e", k))
-    total = sum(p.area for p in polys)
-    union = unary_union(polys).area
-    if total - union <= 1e-7 * total:
-        return []
-    tree = shapely.STRtree(polys)
-    left, right = tree.query(polys, predicate="overlaps")
-    verts: set[int] = set()
-    fo, fv = s.face_offsets, s.face_vertices
-    for i, j in zip(left.tolist(), right.tolist()):
-        if i >= j or polys[i].intersection(polys[j]).area <= 1e-9 * max(polys[i].area, polys[j].area):
-            continue
-        for kind, ref in (owners[i], owners[j]):
-            if kind == "f":
-                verts.update(fv[fo[ref]:fo[ref + 1]].tolist())
-            else:
-                verts.update(layout.tuck_uv[ref].tolist())
-    return sorted(verts)
-
-
-def fit(poly: Polygon, limit: tuple[float, float]) -> tuple[float, float, bool]:
-    """(long side, short side, fits) of ``poly``'s minimum rotated rectangle against ``limit``."""
-    rect = poly.minimum_rotated_rectangle
-    xy = np.asarray(rect.exterior.coords)[:4]
-    a, b = np.linalg.norm(xy[1] - xy[0]), np.linalg.norm(xy[2] - xy[1])
-    w, h = max(a, b), min(a, b)  # the smallest-area box: a good proxy for the best fit
-    lw, lh = max(limit), min(limit)
-    return float(w), float(h), bool(w <= lw + 1e-9 and h <= lh + 1e-9)

@@ -39,6 +39,7 @@ class UnfoldOptions:
     bolt_spacing: float = BOLT_SPACING  # longest stretch of seam between bolts
     fastener: str = "M3"  # the hardware's name, for the reports
     max_cut_rounds: int = 200
+    partition_tries: int = 4  # partitions seeded from other faces, tried when a region must be halved
     #: how the tucks turn: "compact" (narrow, even tucks) or "paper" (Tachi's tuck-angle
     #: condition first; wider tucks, more patterns — see sfs.unfold.tuck_turns)
     tuck_angles: str = "compact"

@@ -18,10 +18,10 @@ import numpy as np
 from ..errors import TopologyError
 from .polymesh import PolyTopology
 
-__all__ = ["partition_faces", "disk_cut"]
+__all__ = ["face_neighbours", "partition_faces", "disk_cut"]
 
 
-def _neighbours(topo: PolyTopology, allowed: np.ndarray | None = None) -> list[list[tuple[int, int]]]:
+def face_neighbours(topo: PolyTopology, allowed: np.ndarray | None = None) -> list[list[tuple[int, int]]]:
     nf = len(topo.areas)
     nb: list[list[tuple[int, int]]] = [[] for _ in range(nf)]
     for a, b, e in topo.face_adjacency().tolist():
@@ -33,17 +33,18 @@ def _neighbours(topo: PolyTopology, allowed: np.ndarray | None = None) -> list[l
 
 
 def partition_faces(topo: PolyTopology, k: int, faces: np.ndarray | None = None,
-                    allowed_edges: np.ndarray | None = None, lloyd: int = 4) -> np.ndarray:
+                    allowed_edges: np.ndarray | None = None, lloyd: int = 4, first: int | None = None) -> np.ndarray:
     """Split ``faces`` (default: all) into ``k`` connected, area-balanced regions.
 
     allowed_edges : (e,) bool — regions may only grow across these edges
+    first : the face the farthest-point seeding starts from (default: each piece's largest)
     returns : (f,) int region label, -1 for faces not in ``faces``
     Raises :class:`TopologyError` when the faces fall into more than ``k`` pieces.
     """
     nf = len(topo.areas)
     member = np.zeros(nf, dtype=bool)
     member[np.arange(nf) if faces is None else faces] = True
-    nb = _neighbours(topo, allowed_edges)
+    nb = face_neighbours(topo, allowed_edges)
     ids = np.flatnonzero(member)
     if k >= len(ids):
         labels = np.full(nf, -1)
@@ -70,6 +71,8 @@ def partition_faces(topo: PolyTopology, k: int, faces: np.ndarray | None = None,
     if len(pieces) > k:
         raise TopologyError(f"the faces form {len(pieces)} separate pieces, more than the {k} patterns asked for")
     seeds = [max(p, key=lambda f: topo.areas[f]) for p in pieces]
+    if first is not None and len(pieces) == 1 and member[first]:
+        seeds = [int(first)]
     while len(seeds) < k:
         d = np.min(np.linalg.norm(cen[ids][:, None] - cen[seeds][None], axis=2), axis=1)
         seeds.append(int(ids[int(np.argmax(d))]))

@@ -18,7 +18,7 @@ from ..errors import GeometryError, InputError
 from ..record import Record
 from ..surface import Surface
 from .foldback import FoldBackReport
-from .layout import LaidOut, fit, layout_with_cuts
+from .layout import LaidOut, fit, laid_out_patterns
 from .options import UnfoldOptions
 from .parts import Part, PartReport, build_parts
 from .patterns import partition_faces
@@ -43,6 +43,7 @@ class PatternReport(Record):
     max_turn_deg: float
     closure_residual: float
     width_range_mm: list[float] | None
+    halved: str = ""  # why the region it came from was halved: "", "size", "curvature" (or both)
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class UnfoldReport(Record):
     parts_requested: int
     max_size_mm: list[float]
     fastener: str = "M3"
+    partitions_tried: int = 1  # partitions seeded from other faces when a region had to be halved
     bolts: int = 0  # screw holes cut, two per bolt
     bolt_spacing_mm: float = 0.0
     hardware_mm: float = 0.0  # the widest hardware round a hole (washer, nut or head)
@@ -113,7 +115,7 @@ def _split_into_parts(topo: PolyTopology, s: Surface, pieces: list[LaidOut], par
     """(f,) part index of every face and the part names ``P<pattern>-<part>``."""
     part_of = np.full(s.n_faces, -1)
     names: list[str] = []
-    for k, (layout, tucked, _, _) in enumerate(pieces):
+    for k, (layout, tucked, *_) in enumerate(pieces):
         allowed = np.zeros(len(topo.edges), dtype=bool)
         allowed[tucked] = True
         sub = partition_faces(topo, min(parts, len(layout.faces)), faces=layout.faces, allowed_edges=allowed)
@@ -125,7 +127,7 @@ def _split_into_parts(topo: PolyTopology, s: Surface, pieces: list[LaidOut], par
 
 def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopology,
                     opts: UnfoldOptions) -> PatternReport:
-    layout, _, slits, rounds = piece
+    layout, _, slits, rounds, halved = piece
     w, h, ok = fit(unary_union([p.polygon for p in parts if p.pattern == k + 1]), opts.max_size)
     if not ok:
         raise GeometryError(
@@ -133,7 +135,7 @@ def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopolog
             f"{opts.max_size[1]:g} mm limit (faces {layout.faces[:12].tolist()} ...); use more --patterns")
     return PatternReport(
         pattern=k + 1, faces=int(len(layout.faces)), tucks=int(len(layout.tucks)), slits=int(len(slits)),
-        cut_rounds=rounds, interior_vertices=len(layout.vtms), size_mm=[round(w, 1), round(h, 1)], fits=ok,
+        cut_rounds=rounds, halved=halved, interior_vertices=len(layout.vtms), size_mm=[round(w, 1), round(h, 1)], fits=ok,
         face_area_mm2=float(topo.areas[layout.faces].sum()),
         max_turn_deg=float(np.degrees(np.abs(layout.theta)).max(initial=0.0)),
         closure_residual=float(max((abs(a - b) for a, b in layout.vertex_defect.values()), default=0.0)),
@@ -155,12 +157,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
     topo = _check_surface(s, opts, source)
     if progress:
         progress("patterns")
-    labels = partition_faces(topo, opts.patterns)
-    pieces: list[LaidOut] = []
-    for k in range(opts.patterns):
-        if progress:
-            progress(f"flatten pattern {k + 1}")
-        pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts)
+    pieces, tried = laid_out_patterns(s, topo, opts, progress)
     if progress:
         progress("parts")
     part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
@@ -182,7 +179,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
-        fastener=opts.fastener, bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
+        fastener=opts.fastener, partitions_tried=tried, bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
         unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles,
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
         **_tuck_angle_summary(s, layouts))

@@ -15,17 +15,41 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def bridge(tmp_path_factory):
-    """One run of the README's main job, shared by the tests that read its files."""
-    out = tmp_path_factory.mktemp("run") / "bridge"
-    r = _run("--example", "bridge", "--time", "2", "-o", str(out))
+    """One run of the README's main job (the default: the paper's trial piece), shared by the
+    tests that read its files."""
+    out = tmp_path_factory.mktemp("run") / "piece"
+    r = _run("--time", "2", "-o", str(out))
     assert r.returncode == 0, r.stderr
     return out, r
+
+
+def _pattern_boxes(parts):
+    """(long, short) side of every pattern's best-turned bounding box, from the parts as
+    written: their outlines moved by their placements in the pattern."""
+    from shapely.affinity import translate
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    from sfs.unfold.boxes import fit
+
+    out = {}
+    for k in sorted({p["pattern"] for p in parts}):
+        polys = [translate(Polygon(p["outline"]), *p["placement"]["translation"]) for p in parts if p["pattern"] == k]
+        assert all(p["placement"]["rotation"] == 0.0 for p in parts)
+        out[k] = fit(unary_union(polys), (760.0, 700.0))
+    return out
 
 
 def test_run_pipeline(bridge, tmp_path):
     out, r = bridge
     sol, unfold, nest = check_pipeline(out)
-    assert len(unfold.patterns) == 4 and len(unfold.parts) == 28  # the paper's 4 x 7
+    surface = json.loads((out / "design" / "report.json").read_text())["solutions"][0]["surface"]
+    assert surface["F"] == 126 and surface["manifold"]
+    parts = json.loads((out / "unfold" / "parts.json").read_text())["parts"]
+    boxes = _pattern_boxes(parts)
+    # the paper's trial piece: 4 patterns, each within 760 x 700 mm, 7 parts each
+    assert len(boxes) == 4 and len(parts) == 28 and all(ok for _, _, ok in boxes.values())
+    assert all(sum(p["pattern"] == k for p in parts) == 7 for k in boxes)
     assert nest.sheets <= 2
     assert "stream:" in r.stdout
     # not a terminal: one plain line per stage, with its time
@@ -39,6 +63,7 @@ def test_run_pipeline(bridge, tmp_path):
     assert main(["nest", str(out / "unfold" / "parts.json"), "--sheet", "2000x1000", "--time", "1",
                  "-o", str(tmp_path / "nest2")]) == 0
     assert json.loads((tmp_path / "nest2" / "summary.json").read_text())["parts"] == 28
+    assert "piece" in (out / "report.html").read_text()
 
 
 def test_run_pipeline_on_a_random_force_diagram(tmp_path):
