@@ -7,9 +7,9 @@ here=$(pwd)
 sfs=${1:-$( [ -x "$here/../.venv/bin/sfs-cam" ] && echo "$here/../.venv/bin/sfs-cam" || echo sfs-cam )}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-"$sfs" run --example bridge --time 5 -o "$out/bridge" >/dev/null
-cp "$out/bridge/design/view-0.png" bridge-surface.png
-cp "$out/bridge/design/labyrinths.png" bridge-labyrinths.png
-cp "$out/bridge/unfold/overview.png" bridge-parts.png
-cp "$out/bridge/nest/sheet-01.png" bridge-sheet.png
-cp "$out/bridge/unfold/folded-2.png" bridge-folded.png
+"$sfs" run --time 5 -o "$out/piece" >/dev/null
+cp "$out/piece/design/view-0.png" piece-surface.png
+cp "$out/piece/design/labyrinths.png" piece-labyrinths.png
+cp "$out/piece/unfold/overview.png" piece-parts.png
+cp "$out/piece/nest/sheet-01.png" piece-sheet.png
+cp "$out/piece/unfold/folded-2.png" piece-folded.png

@@ -15,8 +15,7 @@ from typing import Iterator
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon
-from shapely.ops import unary_union
+from shapely.geometry import LineString, Polygon
 
 __all__ = ["MarkRequest", "text_extent", "place_marks", "mark_box", "FONT"]
 
@@ -95,12 +94,16 @@ def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, 
     Returns the placed marks (text, centre, height, angle in rad) and the indices of the
     requests that found no room.
     """
-    keep_out = unary_union([LineString(c).buffer(clearance) for c in creases] +
-                           [Point(h).buffer(hole_radius + clearance, 16) for h in holes])
+    # what marks keep clear of, as a tree of separate shapes: a union of hundreds costs more
+    # than every query against them
+    keep_out = np.concatenate([
+        shapely.buffer(np.array([LineString(c) for c in creases], dtype=object), clearance),
+        shapely.buffer(shapely.points(np.asarray(holes, float).reshape(-1, 2)), hole_radius + clearance, quad_segs=16)])
+    tree = shapely.STRtree(keep_out)
     inside = outline.buffer(-clearance)
-    shapely.prepare(keep_out)
     shapely.prepare(inside)
     placed: list[Polygon] = []
+    bounds = np.zeros((len(requests), 4))  # of the placed marks: a cheap first test before shapely's
     out: list[tuple[str, np.ndarray, float, float]] = []
     missing: list[int] = []
     for i, rq in enumerate(requests):
@@ -108,7 +111,12 @@ def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, 
         angle = float(np.arctan2(d[1], d[0]))
 
         def free(box: Polygon) -> bool:
-            return inside.contains(box) and not keep_out.intersects(box) and not any(box.intersects(q) for q in placed)
+            if not inside.contains(box) or tree.query(box, predicate="intersects").size:
+                return False
+            x0, y0, x1, y1 = box.bounds
+            b = bounds[:len(placed)]
+            near = np.flatnonzero((b[:, 0] <= x1) & (b[:, 2] >= x0) & (b[:, 1] <= y1) & (b[:, 3] >= y0))
+            return not any(box.intersects(placed[j]) for j in near.tolist())
 
         hit = next(((text, at, h, box) for text, at, h in _candidates(rq, d, clearance, min_height)
                     if free(box := mark_box(text, at, h, angle))), None)
@@ -117,5 +125,6 @@ def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, 
             continue
         text, at, h, box = hit
         placed.append(box.buffer(clearance / 2))
+        bounds[len(placed) - 1] = placed[-1].bounds
         out.append((text, at, h, angle))
     return out, missing

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from ..errors import GeometryError
@@ -20,6 +20,7 @@ from ..record import Record
 from ..surface import Surface, face_corners
 from .bolts import etm_bolts, flange, flange_bolts
 from .creases import Pose, crease_angle, face_pose, flap_pose
+from .flanges import edge_corner, seam_flanges
 from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
@@ -144,26 +145,6 @@ def _crease(kind: str, p0: np.ndarray, p1: np.ndarray, a: tuple[str, Pose], b: t
     return Fold(kind, np.array([p0, p1]), (a[0], b[0]), crease_angle(a[1], b[1], p0, p1), edge)
 
 
-def _edge_corner(topo: PolyTopology, fo: np.ndarray, f: int, e: int) -> int:
-    """The corner of face ``f`` whose edge to the next corner is surface edge ``e``."""
-    return next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
-
-
-def _flanged_edges(s: Surface, topo: PolyTopology, flat: np.ndarray, tucked_edge: np.ndarray,
-                   opts: UnfoldOptions) -> tuple[list[int], list[int]]:
-    """Seam and slit edges (not tucked, two faces) that carry flanges, and those too short
-    to carry one bolt with its hardware: those get no flange (no needle of steel), they are
-    reported."""
-    _, nxt, _ = face_corners(s.face_offsets)
-    ef = topo.edge_faces
-    with_flange, without = [], []
-    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
-        c = _edge_corner(topo, s.face_offsets, int(ef[e, 0]), e)
-        fits = len(flange_bolts(flat[c], flat[nxt[c]], opts.min_width / 2, opts.bolt_clearance, opts.bolt_spacing))
-        (with_flange if fits else without).append(e)
-    return with_flange, without
-
-
 def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
                  flanged: list[int], width: float, clearance: float) -> dict[int, np.ndarray]:
     """The direction every tuck and seam flange pair hangs in (:mod:`.tuck_planes`), by edge."""
@@ -177,7 +158,7 @@ def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
             u, v = (int(x) for x in lay.tuck_uv[k])
             flaps.append((int(lay.tucks[k]), U_f, V_f, u, v, (Um + Vm) / 2, np.array([U_f, V_f, Vm, Um])))
     for e in flanged:
-        c = _edge_corner(topo, fo, int(topo.edge_faces[e, 0]), e)
+        c = edge_corner(topo, fo, int(topo.edge_faces[e, 0]), e)
         fl = flange(flat[c], flat[nxt[c]], width)
         flaps.append((e, flat[c], flat[nxt[c]], int(fv[c]), int(fv[nxt[c]]), fl.mean(axis=0), fl))
     frac = choose_planes(s, topo, flaps, clearance)
@@ -253,7 +234,7 @@ def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, fla
         d = dirs[e]
         for side in (0, 1):
             f, other = int(ef[e, side]), int(ef[e, 1 - side])
-            c = _edge_corner(topo, fo, f, e)
+            c = edge_corner(topo, fo, f, e)
             a, b = flat[c], flat[nxt[c]]
             ua, ub = int(fv[c]), int(fv[nxt[c]])
             pp = pieces[part_of[f]]
@@ -288,22 +269,22 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
     for lay in layouts:
         tucked_edge[lay.tucks] = True
     text_h = max(3.0, min(6.0, opts.min_width / 2))
-    flanged, bare = _flanged_edges(s, topo, flat, tucked_edge, opts)
+    flanged, bare = seam_flanges(s, topo, layouts, flat, tucked_edge, part_of, opts)
     dirs = _flap_planes(s, topo, layouts, flat, flanged, opts.min_width / 2, opts.thickness)
     seam_ids: dict[int, int] = {}  # surface edge → the id engraved on both sides of its seam
     unbolted = _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids, opts)
     _add_seam_flanges(pieces, s, topo, flat, flanged, part_of, names, poses, dirs, text_h, seam_ids, opts)
     _, nxt, _ = face_corners(fo)
-    for e in bare:  # a seam too short for a bolt: the edges just meet, named on both sides
+    for e, why in bare.items():  # a bare seam: the edges just meet, named on both sides
         f, g = (int(x) for x in topo.edge_faces[e])
         sid = seam_ids.setdefault(e, len(seam_ids) + 1)
         for a, b in ((f, g), (g, f)):
-            c = _edge_corner(topo, fo, a, e)
+            c = edge_corner(topo, fo, a, e)
             pieces[part_of[a]].meet(names[part_of[b]])
             pieces[part_of[a]].marks.append(_seam_mark(sid, names[part_of[b]], flat[c], flat[nxt[c]], text_h))
         u, v = (int(x) for x in topo.edges[e])
         unbolted.append(f"seam on edge ({u}, {v}) of {names[part_of[f]]} / {names[part_of[g]]}: "
-                        f"{np.linalg.norm(s.vertices[u] - s.vertices[v]):.1f} mm, no room for a flange and its bolt")
+                        f"{np.linalg.norm(s.vertices[u] - s.vertices[v]):.1f} mm, {why}")
     parts: list[Part] = []
     problems: list[str] = []
     marks_missing: list[str] = []
@@ -356,17 +337,23 @@ def _marks(geom: Polygon, pp: _Pieces, holes: np.ndarray, name: str, centre: np.
 
 def _hole_problems(geom: Polygon, holes: np.ndarray, folds: list[Fold], opts: UnfoldOptions) -> list[str]:
     """Holes that break out of the material, lack their margin to an edge, or sit too close
-    to a crease."""
+    to a crease (vectorised over the holes: a part can hold hundreds)."""
+    if not len(holes):
+        return []
     clear = max(opts.hole, opts.washer) / 2 + opts.margin * 0.999  # the hardware must fit, not only the hole
-    lines = shapely.linestrings([f.points for f in folds]) if folds else None
+    pts = shapely.points(holes)
+    breaks = ~shapely.covers(geom, shapely.buffer(pts, opts.hole / 2, quad_segs=16))
+    edge = shapely.distance(geom.boundary, pts) < clear
+    crease = np.zeros(len(holes), dtype=bool)
+    if folds:
+        lines = shapely.multilinestrings([f.points for f in folds])
+        crease = shapely.distance(lines, pts) < clear
     out = []
-    for h in holes:
-        pt = Point(h)
-        if not geom.covers(pt.buffer(opts.hole / 2, 16)):
+    for h, b, e, c in zip(holes, breaks, edge, crease):
+        if b:
             out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) breaks out of the part")
-        elif geom.exterior.distance(pt) < clear or any(
-                ring.distance(pt) < clear for ring in geom.interiors):
+        elif e:
             out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to an edge")
-        elif lines is not None and float(shapely.distance(lines, pt).min()) < clear:
+        elif c:
             out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to a crease")
     return out

@@ -116,3 +116,34 @@ def test_long_seams_get_two_or_more_bolts_in_the_written_parts(long_seams):
 def test_the_check_catches_one_bolt_per_seam(long_seams):
     """Mutation: one bolt per seam, whatever its length; the pivoting flanges show."""
     assert not _long_seams_hold(long_seams["one bolt"])
+
+
+def _two_faces_laid_apart(gap):
+    """Two unit-ish triangles sharing a seam edge, both in one part, laid out flat with
+    their copies of the seam facing each other ``gap`` mm apart (a notch in the outline)."""
+    from sfs.surface import Surface
+    from sfs.unfold.polymesh import poly_topology
+
+    v = np.array([[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [30.0, 40.0, 0.0], [30.0, -40.0, 0.0]])
+    fv = np.array([0, 1, 2, 1, 0, 3])  # the seam 0-1: run 0 → 1 by the first, 1 → 0 by the second
+    s = Surface(v, fv, np.array([0, 3, 6]), np.zeros(2, dtype=np.int64), 0)
+    topo = poly_topology(s)
+    # first face as it is (seam along y = 0, the face above); the second turned over and
+    # moved so its seam runs along y = -gap with the face below
+    flat = np.array([[0.0, 0.0], [60.0, 0.0], [30.0, 40.0], [60.0, -gap], [0.0, -gap], [30.0, -gap - 40.0]])
+    return s, topo, flat
+
+
+@pytest.mark.parametrize("gap,bare", [(10.0, True), (30.0, False)])
+def test_flanges_that_would_lie_on_each_other_are_left_off(gap, bare):
+    """Two flanges reaching into a 10 mm notch would share steel: the seam stays bare (and
+    is reported). At 30 mm they have room (the check is not blind)."""
+    from sfs.unfold.flanges import seam_flanges
+
+    s, topo, flat = _two_faces_laid_apart(gap)
+    flanged, why = seam_flanges(s, topo, [], flat, np.zeros(len(topo.edges), dtype=bool), np.zeros(2, dtype=np.int64),
+                                UnfoldOptions())
+    seam = int(np.flatnonzero(topo.edge_faces[:, 1] >= 0)[0])
+    assert (seam in why) == bare and (seam in flanged) != bare
+    if bare:
+        assert "other steel" in why[seam]

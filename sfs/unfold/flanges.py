@@ -1,0 +1,73 @@
+"""Which seams get flanges: the edges between faces that are not tucked (pattern seams and
+slits) get a flange on each side, except where a flange could not carry one bolt with its
+hardware (a needle of steel) or would lie on other steel of its own part (two flanges
+reaching into one notch of a pattern's outline). Those seams stay bare: the faces just meet,
+their neighbours' bolts hold them, and the report lists them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from ..surface import Surface, face_corners
+from .bolts import flange, flange_bolts
+from .options import UnfoldOptions
+from .polymesh import PolyTopology
+from .tuck import PatternLayout
+
+__all__ = ["edge_corner", "seam_flanges"]
+
+
+def edge_corner(topo: PolyTopology, fo: np.ndarray, f: int, e: int) -> int:
+    """The corner of face ``f`` whose edge to the next corner is surface edge ``e``."""
+    return next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
+
+
+def seam_flanges(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
+                 tucked_edge: np.ndarray, part_of: np.ndarray, opts: UnfoldOptions
+                 ) -> tuple[list[int], dict[int, str]]:
+    """(edges that carry flanges, bare edge → why) over the untucked edges between two faces.
+
+    flat : (Σ k, 2) every corner where its pattern put it; part_of : (f,) the part of each face
+    """
+    _, nxt, _ = face_corners(s.face_offsets)
+    fo = s.face_offsets
+    ef = topo.edge_faces
+    width = opts.min_width / 2
+    bare: dict[int, str] = {}
+    candidates: list[tuple[int, int, Polygon]] = []  # (edge, part, flange) for each side
+    for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
+        c = edge_corner(topo, fo, int(ef[e, 0]), e)
+        if not len(flange_bolts(flat[c], flat[nxt[c]], width, opts.bolt_clearance, opts.bolt_spacing)):
+            bare[e] = "no room for a flange and its bolt"
+            continue
+        for side in (0, 1):
+            f = int(ef[e, side])
+            c = edge_corner(topo, fo, f, e)
+            candidates.append((e, int(part_of[f]), Polygon(flange(flat[c], flat[nxt[c]], width))))
+    # the other steel of every part: its faces and tucks (whole, or the half a seam leaves)
+    steel: list[tuple[int, int, Polygon]] = [(-1, int(part_of[f]), Polygon(flat[fo[f]:fo[f + 1]]))
+                                             for f in range(s.n_faces)]
+    for lay in layouts:
+        for k in range(len(lay.tucks)):
+            U_f, V_f, V_g, U_g = lay.etm[k]
+            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+            f, g = (int(x) for x in lay.tuck_faces[k])
+            steel += [(-1, int(part_of[f]), Polygon([U_f, V_f, Vm, Um])), (-1, int(part_of[g]), Polygon([Um, Vm, V_g, U_g]))]
+    if not candidates:
+        return [], bare
+    every = steel + candidates
+    polys = [p for _, _, p in every]
+    tree = shapely.STRtree(polys)
+    first = len(steel)
+    left, right = tree.query(polys[first:], predicate="intersects")
+    for i, j in zip(left.tolist(), right.tolist()):
+        e, part, mine = candidates[i]
+        _, other_part, other = every[j]
+        if j == first + i or other_part != part or e in bare:
+            continue
+        if mine.intersection(other).area > 1e-6 * mine.area:
+            bare[e] = "its flange would lie on other steel of the part"
+    return [e for e in dict.fromkeys(c[0] for c in candidates) if e not in bare], bare

@@ -1,0 +1,79 @@
+"""``sfs-cam run`` on other inputs and paths: a random force diagram, an interrupted stream,
+a laser checked before any work, quiet output, and design alone as the README shows it."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.cli.pipeline_checks import check_pipeline
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sfs_cam", "run", *args], capture_output=True, text=True)
+
+
+def test_run_pipeline_on_a_random_force_diagram(tmp_path):
+    """Random Voronoi cells, given as a file: unfold may split off extra patterns where a
+    random surface is too curved or too large for one, but every stage must hold."""
+    from sfs.examples import voronoi
+    from sfs.io import write_force_json
+
+    force = voronoi(3, seed=3)
+    src = tmp_path / "random.json"
+    write_force_json(src, force.vertices, force.cells)
+    out = tmp_path / "random"
+    r = _run(str(src), "--time", "1", "--size", "560", "--time-scale", "0.0002", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    sol, unfold, nest = check_pipeline(out)
+    assert unfold.patterns_requested == 4 and len(unfold.patterns) >= 4
+    assert json.loads((out / "design" / "report.json").read_text())["force_diagram"]["C"] == 3
+
+
+def test_run_interrupted_mid_stream_then_resumed(tmp_path):
+    import re
+
+    out = tmp_path / "b"
+    url = "sim://?time_scale=0.0002&baud=2000000&status_mask=3&rx_size=1024&alarm_after=300"
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "run", "--example", "lattice:1x1x1", "--size", "500",
+                        "--patterns", "1", "--parts", "2", "--time", "1", "--port", url, "--yes", "-o", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "ALARM:1" in r.stderr
+    line = int(re.search(r"--resume-line (\d+)", r.stderr).group(1))
+    gcode = (out / "nest" / "sheet-01.gcode").read_text().splitlines()
+    assert gcode[line - 1].startswith("; contour")  # the file's own line: the contour's marker
+    r2 = subprocess.run([sys.executable, "-m", "sfs_cam", "send", str(out / "nest" / "sheet-01.gcode"),
+                         "--port", "sim://?time_scale=0.0002&baud=2000000&rx_size=1024", "--yes",
+                         "--resume-line", str(line)], capture_output=True, text=True)
+    assert r2.returncode == 0, r2.stderr
+    assert "done:" in r2.stdout
+
+
+@pytest.mark.parametrize("port,message", [
+    ("/dev/ttyNOPE", "cannot open /dev/ttyNOPE"),
+    ("sim://?laser_mode=0", "laser mode is off"),
+])
+def test_run_checks_the_laser_before_any_work(tmp_path, port, message):
+    """A laser that cannot take the job is found before the design starts: nothing is written."""
+    out = tmp_path / "b"
+    r = _run("--example", "bridge", "--port", port, "--yes", "-o", str(out))
+    assert r.returncode == 1 and message in r.stderr
+    assert not out.exists()
+
+
+def test_quiet_run_prints_no_progress(tmp_path):
+    r = _run("--example", "lattice:1x1x1", "--patterns", "1", "--parts", "2", "--time", "1", "--quiet",
+             "-o", str(tmp_path / "q"))
+    assert r.returncode == 0, r.stderr
+    assert "run: " not in r.stderr and "stream:" in r.stdout
+
+
+def test_design_alone_then_unfold_as_the_readme_shows(tmp_path):
+    """'sfs-cam design --example bridge' designs at the size 'run' uses, so 'unfold' takes it."""
+    d = tmp_path / "d"
+    assert subprocess.run([sys.executable, "-m", "sfs_cam", "design", "--example", "bridge", "--no-preview", "-o",
+                           str(d)], capture_output=True).returncode == 0
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "unfold", str(d / "surface.obj"), "-o", str(d / "u")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
