@@ -8,8 +8,10 @@ Without ``--port`` the job goes to the built-in simulated laser, fast-forwarded.
 from __future__ import annotations
 
 import argparse
+import shlex
 import time
 from dataclasses import replace
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -142,7 +144,9 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "stream" / "result.json",
                StreamResult(port=args.port or "built-in simulated laser",
                             time_scale=None if args.port else args.time_scale, sheets=results).to_json())
-    write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example}")
+    write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example}",
+                     command=shlex.join(["sfs-cam", *args.argv]),
+                     created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
     close()
     srep = sol.report.surface
     rec = sol.report.reciprocal
@@ -161,5 +165,5 @@ def run(args: argparse.Namespace) -> int:
     where = args.port or f"the built-in simulated laser at {1 / args.time_scale:g}x speed"
     print(f"stream: {sent} lines to {where}, all acknowledged: {all(r.ok for r in results)}, "
           f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s")
-    print(f"wrote {out}/ (design/, unfold/, nest/, stream/, report.html)")
+    print(f"wrote {out}/ (design/, unfold/, nest/, stream/, report.html; the assembly sheet: unfold/assembly.html)")
     return 0

@@ -70,5 +70,5 @@ def run(args: argparse.Namespace) -> int:
         worst = fb.collisions[0]
         print(f"  warning: {fb.collision_count} of {fb.flaps} folded tucks/flanges run through another by more "
               f"than {fb.clearance_mm:g} mm (deepest {worst.depth_mm:.1f} mm: {worst.a} and {worst.b}); see report.json")
-    print(f"wrote {args.output}/")
+    print(f"wrote {args.output}/ (parts.json, dxf/, svg/, assembly.html: the assembly sheet, print on A3)")
     return 0

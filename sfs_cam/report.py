@@ -73,8 +73,13 @@ def _table(rows: list[tuple[str, object]]) -> str:
     return f"<table>{body}</table>"
 
 
-def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
-    """Write ``OUTDIR/report.html`` from the stage folders of a run; return its path."""
+def write_run_report(outdir: str | Path, title: str = "sfs-cam run", command: str = "", created: str = "") -> Path:
+    """Write ``OUTDIR/report.html`` from the stage folders of a run; return its path.
+
+    command : the command line that made the run; created : when (ISO 8601)
+    """
+    from sfs import __version__
+
     out = Path(outdir)
     design = DesignReport.from_json(_read(out / "design" / "report.json"), str(out / "design" / "report.json"))
     unfold = UnfoldReport.from_json(_read(out / "unfold" / "report.json"), str(out / "unfold" / "report.json"))
@@ -85,6 +90,8 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
     srf, rec, lab = sol.surface, sol.reciprocal, sol.labyrinths
     parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{escape(title)}</title>"
              f"<style>{_CSS}</style></head><body><h1>{escape(title)}</h1>"]
+    parts.append(_table([("sfs-cam", __version__), ("made", created or "not recorded"),
+                         ("command", command or "not recorded")]))
     parts.append("<h2>1. Design: force diagram → labyrinths → exact reciprocal → shellular surface</h2>")
     parts.append('<div class="row">' + "".join(_img(out / "design" / f"view-{k}.png", f"surface view {k}")
                                                for k in range(3)) + "</div>")
@@ -104,7 +111,16 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run") -> Path:
                     f"{srf.interior_vertices} interior vertices anticlastic"),
     ]))
     parts.append("<h2>2. Patterns and parts (tuck folding)</h2>")
-    parts.append(_img(out / "unfold" / "overview.png", "patterns and parts"))
+    parts.append('<div class="row">' + "".join(_img(out / "unfold" / f"overview-{p.pattern}.png", f"pattern {p.pattern}")
+                                               for p in unfold.patterns) + "</div>")
+    plan = _read(out / "unfold" / "assembly.json").get("plan") if (out / "unfold" / "assembly.json").is_file() else None
+    if plan:
+        b = plan["bill"]
+        parts.append("<p>Bill of materials (the building order and every crease's angle are in "
+                     "<code>unfold/assembly.html</code>, printable on A3):</p>")
+        parts.append(_table([("parts", b["parts"]), (f"{b['fastener']} × {b['bolt_length_mm']} screws", b["bolts"]),
+                             (f"{b['fastener']} nuts", b["nuts"]), (f"{b['fastener']} washers", b["washers"]),
+                             ("seams left unbolted (too short)", b["unbolted_seams"])]))
     parts.append("<p>The parts folded back from <code>parts.json</code> (faces by part, tucks and flanges darker; "
                  "<code>unfold/folded.glb</code> turns in any viewer):</p>")
     parts.append('<div class="row">' + "".join(_img(out / "unfold" / f"folded-{k}.png", f"folded view {k}")

@@ -17,6 +17,8 @@ import numpy as np
 
 from ..errors import GeometryError
 from ..io import atomic_write, write_json
+from .assembly import Assembly, assembly_plan
+from .assembly_sheet import write_assembly_sheet
 from .foldback import TOLERANCE_MM, fold_back
 from .folded_files import write_folded_glb, write_folded_views
 from .parts import Part
@@ -61,12 +63,15 @@ def part_record(p: Part, hole: float) -> dict[str, Any]:
                     "angle": round(float(np.degrees(lb.angle)), 6)} for lb in p.labels],
         "faces": p.faces.tolist(),
         "neighbours": p.neighbours,
+        "seams": [{"id": sm.id, "with": sm.other, "edge": list(sm.edge), "bolts": sm.bolts} for sm in p.seams],
         "hole_diameter_hint": hole,
     }
 
 
 #: parts.json format: 2 adds placements, regions (faces with their surface vertices, tuck
-#: halves, flanges) and, per crease, the regions it joins, its angle and its surface edge
+#: halves, flanges) and, per crease, the regions it joins, its angle and its surface edge;
+#: per part its seams (id, the part across, surface edge, bolts) — an addition readers of 2
+#: may ignore
 PARTS_FORMAT = 2
 
 
@@ -138,8 +143,33 @@ def write_part_svg(path: str | Path, p: Part, hole: float) -> None:
         fh.write(svg)
 
 
+def _draw_pattern(ax: Any, mine: list[Part], k: int) -> None:
+    """One pattern's parts: shaded, creases by kind, holes, each part's name; with a legend."""
+    from matplotlib.lines import Line2D
+
+    shades = ["#f4c27a", "#e89fa3", "#c9b2d9", "#d9c89b", "#f2a477", "#b9b9b9", "#e6d370", "#d7a7c9"]
+    for i, p in enumerate(mine):  # hues that are not the creases' blue and green
+        ax.fill(*p.outline.T, color=shades[i % len(shades)], alpha=0.55, ec="#d00", lw=0.6)
+        for c in p.cutouts:
+            ax.fill(*c.T, color="white", ec="#d00", lw=0.4)
+        for f in p.folds:
+            ax.plot(*f.points.T, color="#1f4fd0" if f.kind == "valley" else "#16a016", lw=0.35)
+        if len(p.screws):
+            ax.plot(*p.screws.T, "o", ms=1.2, color="#b000b0")
+        ax.text(*p.labels[0].at, p.id, ha="center", va="center", fontsize=8, weight="bold")
+    ax.set_aspect("equal")
+    ax.set_title(f"pattern {k}: {len(mine)} parts", fontsize=9)
+    ax.tick_params(labelsize=7)
+    ax.legend(handles=[Line2D([], [], color="#d00", lw=1, label="cut"),
+                       Line2D([], [], color="#1f4fd0", lw=1, label="valley fold"),
+                       Line2D([], [], color="#16a016", lw=1, label="mountain fold"),
+                       Line2D([], [], color="#b000b0", marker="o", lw=0, ms=3, label="screw hole")],
+              fontsize=7, loc="best", framealpha=0.8)
+
+
 def write_overview(path: str | Path, u: Unfolding) -> None:
-    """All patterns side by side, parts shaded, creases coloured by kind, labels."""
+    """All patterns side by side (``path``), and each alone, larger, in ``overview-K.png`` next
+    to it: parts shaded, creases coloured by kind, holes, names."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,31 +177,26 @@ def write_overview(path: str | Path, u: Unfolding) -> None:
 
     patterns = sorted({p.pattern for p in u.parts})
     fig, axes = plt.subplots(1, len(patterns), figsize=(6 * len(patterns), 6.5), dpi=110, squeeze=False)
-    cmap = plt.get_cmap("tab10")
     for ax, k in zip(axes[0], patterns):
-        mine = [p for p in u.parts if p.pattern == k]
-        for i, p in enumerate(mine):
-            ax.fill(*p.outline.T, color=cmap(i % 10), alpha=0.35, ec="#d00", lw=0.6)
-            for c in p.cutouts:
-                ax.fill(*c.T, color="white", ec="#d00", lw=0.4)
-            for f in p.folds:
-                ax.plot(*f.points.T, color="#1f4fd0" if f.kind == "valley" else "#16a016", lw=0.35)
-            if len(p.screws):
-                ax.plot(*p.screws.T, "o", ms=1.2, color="#b000b0")
-            ax.text(*p.labels[0].at, p.id, ha="center", va="center", fontsize=8, weight="bold")
-        ax.set_aspect("equal")
-        ax.set_title(f"pattern {k}: {len(mine)} parts (valley blue, mountain green, cut red)", fontsize=9)
-        ax.tick_params(labelsize=7)
+        _draw_pattern(ax, [p for p in u.parts if p.pattern == k], k)
     fig.tight_layout()
     with atomic_write(path, "wb") as fh:
         fig.savefig(fh, format="png")
     plt.close(fig)
+    for k in patterns:
+        fig, ax = plt.subplots(figsize=(9, 8), dpi=110)
+        _draw_pattern(ax, [p for p in u.parts if p.pattern == k], k)
+        fig.tight_layout()
+        with atomic_write(Path(path).with_name(f"overview-{k}.png"), "wb") as fh:
+            fig.savefig(fh, format="png")
+        plt.close(fig)
 
 
-def write_assembly(path: str | Path, u: Unfolding) -> None:
-    """Which part joins which, with the number of bolted seam edges."""
+def write_assembly(path: str | Path, u: Unfolding, plan: Assembly) -> None:
+    """Which part joins which (with the number of seam edges), the building order and the
+    bill of materials."""
     write_json(path, {"parts": {p.id: {"pattern": p.pattern, "faces": len(p.faces), "joins": p.neighbours}
-                                for p in u.parts}})
+                                for p in u.parts}, "plan": plan.to_json()})
 
 
 def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: float = 0.5) -> UnfoldReport:
@@ -197,6 +222,9 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
         write_part_dxf(out / "dxf" / f"{part.id}.dxf", part, hole)
         write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)
     write_overview(out / "overview.png", u)
-    write_assembly(out / "assembly.json", u)
+    plan = assembly_plan(written["parts"], thickness, u.report.fastener)
+    write_assembly(out / "assembly.json", u, plan)
+    write_assembly_sheet(out / "assembly.html", written["parts"], u.surface.vertices, plan, hole,
+                         title=f"{len(u.parts)} parts in {len(u.patterns)} patterns")
     write_json(out / "report.json", report.to_json())
     return report

@@ -12,13 +12,14 @@ from ..io import atomic_write
 from ..preview import frame_view, save_figure
 from .foldback import folded_polygons
 
-__all__ = ["write_folded_glb", "write_folded_views", "FOLDED_VIEWS"]
+__all__ = ["write_folded_glb", "write_folded_views", "part_colour", "FOLDED_VIEWS"]
 
 #: (elevation, azimuth) of the folded views
 FOLDED_VIEWS = ((24, -58), (12, 30), (-35, -90))  # the last from below: the tucks behind
 
 
-def _colour(k: int) -> np.ndarray:
+def part_colour(k: int) -> np.ndarray:
+    """The colour of the k-th part in the folded pictures (RGB in [0, 1])."""
     import matplotlib
 
     return np.array(matplotlib.colormaps["tab20"](k % 20)[:3])
@@ -37,7 +38,7 @@ def write_folded_glb(path: str | Path, parts: list[dict[str, Any]], vertices: np
         pts: list[np.ndarray] = []
         tris: list[list[int]] = []
         cols: list[np.ndarray] = []
-        base = _colour(k)
+        base = part_colour(k)
         for kind, P in polys:
             tris += _fan(P, sum(len(p) for p in pts))
             pts.append(P)
@@ -67,7 +68,7 @@ def write_folded_views(folder: str | Path, parts: list[dict[str, Any]], vertices
         fig = plt.figure(figsize=(size, size), dpi=100)
         ax = fig.add_subplot(1, 1, 1, projection="3d")
         for k, ps in enumerate(polys.values()):
-            base = _colour(k)
+            base = part_colour(k)
             faces = [P for kind, P in ps if kind == "face"]
             flaps = [P for kind, P in ps if kind != "face"]
             ax.add_collection3d(Poly3DCollection(faces, facecolor=(*base, 0.75), edgecolor=(0.2, 0.2, 0.2, 0.4),

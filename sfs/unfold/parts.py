@@ -27,7 +27,7 @@ from .polymesh import PolyTopology
 from .tuck import PatternLayout
 from .tuck_planes import Flap, choose_planes, wedge_direction
 
-__all__ = ["Fold", "Label", "Region", "Part", "PartReport", "build_parts"]
+__all__ = ["Fold", "Label", "Region", "Seam", "Part", "PartReport", "build_parts"]
 
 @dataclass(frozen=True)
 class Fold:
@@ -73,6 +73,17 @@ class Label:
 
 
 @dataclass(frozen=True)
+class Seam:
+    """A cut between two parts along one surface edge: the id engraved on both sides
+    ("S17"), the part across it, the surface edge (u, v) and the bolts that close it."""
+
+    id: str
+    other: str
+    edge: tuple[int, int]
+    bolts: int
+
+
+@dataclass(frozen=True)
 class Part:
     """One flat part, in millimetres, in its pattern's frame.
 
@@ -91,6 +102,7 @@ class Part:
     faces: np.ndarray
     neighbours: dict[str, int] = field(default_factory=dict)
     regions: tuple[Region, ...] = ()
+    seams: tuple[Seam, ...] = ()
 
     @property
     def polygon(self) -> Polygon:
@@ -123,9 +135,14 @@ class _Pieces:
     screws: list[np.ndarray] = field(default_factory=list)
     marks: list[MarkRequest] = field(default_factory=list)
     neighbours: dict[str, int] = field(default_factory=dict)
+    seams: list[Seam] = field(default_factory=list)
 
-    def meet(self, other: str) -> None:
+    def join(self, sid: int, other: str, edge: tuple[int, int], bolts: int, a: np.ndarray, b: np.ndarray,
+             text_h: float) -> None:
+        """Record a seam along a → b to part ``other`` and ask for its id to be engraved."""
         self.neighbours[other] = self.neighbours.get(other, 0) + 1
+        self.seams.append(Seam(f"S{sid}", other, edge, bolts))
+        self.marks.append(_seam_mark(sid, other, a, b, text_h))
 
 
 def _flat_corners(s: Surface, layouts: list[PatternLayout]) -> tuple[np.ndarray, np.ndarray]:
@@ -210,11 +227,9 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             b.folds.append(mountain_g)
             a.screws += list(hole_f)
             b.screws += list(hole_g)
-            a.meet(names[pg])
-            b.meet(names[pf])
             sid = seam_ids.setdefault(e, len(seam_ids) + 1)
-            a.marks.append(_seam_mark(sid, names[pg], U_f, V_f, text_h))
-            b.marks.append(_seam_mark(sid, names[pf], V_g, U_g, text_h))
+            a.join(sid, names[pg], (u, v), len(hole_f), U_f, V_f, text_h)
+            b.join(sid, names[pf], (u, v), len(hole_g), V_g, U_g, text_h)
     return unbolted
 
 
@@ -243,10 +258,10 @@ def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, fla
             flap = (f"s{e}:{f}", flap_pose(a, b, fl.mean(axis=0), s.vertices[ua], s.vertices[ub], d))
             pp.regions.append(Region(flap[0], "flange", fl))
             pp.folds.append(_crease("mountain", a, b, (f"f{f}", poses[f]), flap, (ua, ub)))
-            pp.screws += list(flange_bolts(a, b, width, opts.bolt_clearance, opts.bolt_spacing))
-            pp.meet(names[part_of[other]])
+            bolts = flange_bolts(a, b, width, opts.bolt_clearance, opts.bolt_spacing)
+            pp.screws += list(bolts)
             sid = seam_ids.setdefault(e, len(seam_ids) + 1)
-            pp.marks.append(_seam_mark(sid, names[part_of[other]], a, b, text_h))
+            pp.join(sid, names[part_of[other]], (ua, ub), len(bolts), a, b, text_h)
 
 
 def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
@@ -280,8 +295,8 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
         sid = seam_ids.setdefault(e, len(seam_ids) + 1)
         for a, b in ((f, g), (g, f)):
             c = edge_corner(topo, fo, a, e)
-            pieces[part_of[a]].meet(names[part_of[b]])
-            pieces[part_of[a]].marks.append(_seam_mark(sid, names[part_of[b]], flat[c], flat[nxt[c]], text_h))
+            pieces[part_of[a]].join(sid, names[part_of[b]], (int(fv[c]), int(fv[nxt[c]])), 0, flat[c], flat[nxt[c]],
+                                    text_h)
         u, v = (int(x) for x in topo.edges[e])
         unbolted.append(f"seam on edge ({u}, {v}) of {names[part_of[f]]} / {names[part_of[g]]}: "
                         f"{np.linalg.norm(s.vertices[u] - s.vertices[v]):.1f} mm, {why}")
@@ -305,7 +320,7 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
             outline=np.asarray(geom.exterior.coords)[:-1],
             cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
             folds=tuple(pp.folds), screws=holes, labels=tuple(labels),
-            faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions)))
+            faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions), seams=tuple(pp.seams)))
     return parts, problems, marks_missing, unbolted
 
 

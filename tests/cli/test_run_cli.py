@@ -93,27 +93,24 @@ def test_run_report_is_self_contained(bridge):
     for heading in ("1. Design", "2. Patterns and parts", "3. Nested sheets", "4. Streaming"):
         assert heading in html
     assert "every line acknowledged" in html
+    # what a shop needs to know of the run: version, date, the command, the bill of materials,
+    # one picture per pattern
+    assert "<th>command</th><td>sfs-cam run --time 2" in html and "<th>made</th><td>20" in html
+    bill = json.loads((out / "unfold" / "assembly.json").read_text())["plan"]["bill"]
+    assert f"<th>M3 × 6 screws</th><td>{bill['bolts']}</td>" in html and bill["washers"] == 2 * bill["bolts"]
+    assert all(f'alt="pattern {k}"' in html for k in range(1, 5))
 
 
 def test_report_renders_in_headless_chromium(bridge, tmp_path):
-    import os
-    import shutil
+    from tests.browser import chromium, flags
 
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        if os.environ.get("CI"):
-            raise AssertionError("CI must install Debian's chromium (see .ci/run)")
-        pytest.skip("chromium is not installed here (apt-get install chromium)")
     out, _ = bridge
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={tmp_path / 'profile'}"]
     url = (out / "report.html").as_uri()
-    dom = subprocess.run([browser, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=120)
+    run = [chromium(), *flags(tmp_path / "profile")]
+    dom = subprocess.run([*run, "--dump-dom", url], capture_output=True, text=True, timeout=120)
     assert "4. Streaming" in dom.stdout and dom.stdout.count("<img") >= 6
     shot = tmp_path / "shot.png"
-    subprocess.run([browser, *flags, "--window-size=1200,1800", f"--screenshot={shot}", url],
-                   capture_output=True, timeout=120)
+    subprocess.run([*run, "--window-size=1200,1800", f"--screenshot={shot}", url], capture_output=True, timeout=120)
     import matplotlib.image as mpimg
 
     pixels = mpimg.imread(shot)

@@ -1,0 +1,109 @@
+"""The assembly plan and sheet, from the written parts: every seam bolted once, when its
+second part arrives; the bill counts what the holes need; the sheet prints with a picture
+and a table on every pattern's page and every crease's angle on the drawings."""
+
+import copy
+import json
+import math
+import re
+
+import pytest
+
+from sfs.unfold.assembly import assembly_plan, bolt_length
+from sfs.unfold.files import write_unfolding
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.unfolding import unfold
+from tests.browser import print_pdf
+from tests.surfaces import saddle
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    out = tmp_path_factory.mktemp("assembly")
+    u = unfold(saddle(8, 400.0), UnfoldOptions(patterns=2, parts=4))
+    write_unfolding(u, out, 3.4)
+    return out, json.loads((out / "parts.json").read_text())["parts"]
+
+
+def _plan_holds(plan, parts):
+    """Every seam between two parts of a pattern is bolted exactly once, in the step that
+    adds the second of its parts, to parts already built; every part is added once."""
+    pattern_of = {p["id"]: p["pattern"] for p in parts}
+    seam_parts = {}
+    for p in parts:
+        for sm in p["seams"]:
+            if sm["with"] != p["id"]:
+                seam_parts.setdefault(sm["id"], set()).update({p["id"], sm["with"]})
+    for pa in plan.patterns:
+        built, bolted = set(), []
+        for st in pa.steps:
+            if st.part in built or not set(st.joins) <= built or (built and not st.joins):
+                return False
+            for sid in st.seams:
+                if seam_parts[sid] != {st.part} | (seam_parts[sid] & built) or not seam_parts[sid] & built:
+                    return False
+            built.add(st.part)
+            bolted += st.seams
+        inside = {s for s, ps in seam_parts.items() if all(pattern_of[x] == pa.pattern for x in ps)}
+        if built != set(pa.parts) or sorted(bolted) != sorted(inside):
+            return False
+    return True
+
+
+def test_every_seam_is_bolted_once_when_its_second_part_arrives(written):
+    _, parts = written
+    plan = assembly_plan(parts)
+    assert _plan_holds(plan, parts)
+    holes = sum(len(p["screws"]) for p in parts)
+    assert plan.bill.bolts == holes // 2 == plan.bill.nuts and plan.bill.washers == holes
+    assert plan.bill.bolt_length_mm == 6 and bolt_length(1.5) == 8  # 2 sheets, 2 washers, a nut, a thread
+    assert {s.part for s in plan.joining} == {"pattern 1", "pattern 2"} and plan.joining[1].seams
+
+
+def test_the_plan_check_catches_a_seam_bolted_too_early(written):
+    """Mutation: two steps swapped, so a part is bolted to one not yet built."""
+    _, parts = written
+    plan = assembly_plan(parts)
+    bad = copy.deepcopy(plan)
+    steps = bad.patterns[0].steps
+    steps[0], steps[-1] = steps[-1], steps[0]
+    assert not _plan_holds(bad, parts)
+
+
+def _pages(pdf):
+    import pypdf
+
+    return [(p.extract_text(), len(p.images)) for p in pypdf.PdfReader(pdf).pages]
+
+
+def _sheet_holds(pages, parts):
+    """A cover with the bill; per pattern a page with its folded picture, parts table and
+    building order, then its parts' drawings, with a fold angle per crease."""
+    patterns = sorted({p["pattern"] for p in parts})
+    if len(pages) != 1 + sum(1 + math.ceil(sum(p["pattern"] == k for p in parts) / 4) for k in patterns):
+        return False
+    if "assembly sheet" not in pages[0][0] or "screws" not in pages[0][0]:
+        return False
+    i = 1
+    for k in patterns:
+        text, images = pages[i]
+        if f"Pattern {k}:" not in text or images < 1 or "Building order" not in text or "seams" not in text:
+            return False
+        mine = [p for p in parts if p["pattern"] == k]
+        angles = sum(pages[i + 1 + j][0].count("°") for j in range(math.ceil(len(mine) / 4)))  # one per crease
+        if angles != sum(len(p["folds"]) for p in mine):
+            return False
+        i += 1 + math.ceil(len(mine) / 4)
+    return True
+
+
+def test_the_assembly_sheet_prints_a_picture_and_a_table_per_pattern(written, tmp_path):
+    out, parts = written
+    print_pdf(out / "assembly.html", tmp_path / "sheet.pdf", tmp_path / "profile")
+    assert _sheet_holds(_pages(tmp_path / "sheet.pdf"), parts)
+    # mutation: a pattern page without its picture is caught
+    html = (out / "assembly.html").read_text()
+    broken = tmp_path / "broken.html"
+    broken.write_text(re.sub(r'<img class="view"[^>]*>', "", html, count=1))
+    print_pdf(broken, tmp_path / "broken.pdf", tmp_path / "profile")
+    assert not _sheet_holds(_pages(tmp_path / "broken.pdf"), parts)
