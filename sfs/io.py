@@ -21,7 +21,7 @@ from .errors import InputError
 from .force import ForceDiagram, build_force_diagram
 from .surface import Surface
 
-__all__ = ["read_force_diagram", "atomic_write", "write_json", "write_obj", "write_ply",
+__all__ = ["read_force_diagram", "atomic_write", "read_json", "write_json", "write_obj", "write_ply",
            "write_force_json", "read_obj_surface"]
 
 
@@ -221,6 +221,16 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, (np.bool_,)):
         return bool(obj)
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """A JSON file; an :class:`InputError` naming it when it is missing or not JSON."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("no such file", source=str(path)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read it as JSON ({exc})", source=str(path)) from None
 
 
 def write_json(path: str | os.PathLike[str], data: Any) -> None:

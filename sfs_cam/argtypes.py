@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["size", "positive", "unit"]
+__all__ = ["size", "positive", "unit", "tuck_width"]
 
 
 def size(text: str) -> tuple[float, float]:
@@ -37,3 +37,8 @@ def unit(text: str) -> float:
     if not 0 < v <= 1:
         raise argparse.ArgumentTypeError("must be in (0, 1]")
     return v
+
+
+def tuck_width(text: str) -> float | str:
+    """A tuck width in mm, or "force": widths from the member forces."""
+    return "force" if text == "force" else positive(text)

@@ -83,12 +83,13 @@ def run(args: argparse.Namespace) -> int:
     from drivers.grbl import describe_stop
     from drivers.worker import run_gcode
     from sfs.design import design
-    from sfs.design_files import write_design
+    from sfs.design_files import form_json, write_design
     from sfs.errors import InputError, StreamError
     from sfs.examples import example, example_design
     from sfs.io import read_force_diagram, write_json
     from sfs.preview import write_preview, write_views
     from sfs.unfold.files import part_record, write_unfolding
+    from sfs.unfold.member_forces import with_force_widths
     from sfs.unfold.unfolding import unfold
 
     from .report import SheetStream, StreamResult, write_run_report
@@ -107,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
     machine = load_machine(args.machine or material.machine)
     dopts = design_options(args, (args.labyrinth,))
     opts = unfold_options(args, material)
+    widths_from_forces = args.tuck_width == "force"
     _check_before_work(args, material, machine, step)
     d = design(force, dopts, step)
     step("writing design/")
@@ -116,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
         write_views(tmp, d)
         write_preview(tmp / "labyrinths.png", all_three)
     sol = d.solutions[0]
+    if widths_from_forces:
+        opts = with_force_widths(sol.surface, form_json(sol), opts, "design/form.json")
     u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
     step("writing unfold/")
     with staged_folder(out / "unfold") as tmp:

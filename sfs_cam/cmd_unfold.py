@@ -21,6 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("surface", metavar="SURFACE.obj", help="polygon surface in millimetres (see --scale)")
     add_unfold_options(p)
     p.add_argument("--scale", type=positive, default=1.0, help="multiply the surface coordinates first (default 1)")
+    p.add_argument("--form", metavar="FORM.json",
+                   help="the design's form diagram, for --tuck-width force (default: form.json next to the surface)")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs")
     p.set_defaults(run=run)
 
@@ -41,6 +43,14 @@ def run(args: argparse.Namespace) -> int:
     from cam.profiles import load_material
 
     opts = unfold_options(args, load_material(args.profile))
+    if args.tuck_width == "force":
+        from sfs.io import read_json
+        from sfs.unfold.member_forces import with_force_widths
+
+        if args.scale != 1.0:
+            raise InputError("--tuck-width force takes the surface as the design wrote it: drop --scale")
+        form = Path(args.form) if args.form else src.with_name("form.json")
+        opts = with_force_widths(surface, read_json(form), opts, str(form))
     step, close = progress_printer("unfold")
     u = unfold(surface, opts, source=str(src), progress=step)
     step("writing")
@@ -59,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     for pat in r.patterns:
         print(f"  pattern {pat.pattern}: {pat.faces} faces, {pat.tucks} tucks, {pat.slits} slits, "
               f"{pat.interior_vertices} VTMs, {pat.size_mm[0]:.0f} x {pat.size_mm[1]:.0f} mm")
+    if r.uniform_overhead is not None:
+        print(f"tuck widths from the member forces: overhead {r.material_overhead:.1%} against "
+              f"{r.uniform_overhead:.1%} with uniform widths ({r.material_overhead - r.uniform_overhead:+.1%})")
     print(f"material overhead (tucks / faces): {r.material_overhead:.1%}; "
           f"tuck-angle closure (the layout LP's equality) {r.closure_residual_max:.1e} rad; "
           f"Tachi's tuck-angle condition ({'imposed, --tuck-angles paper' if r.tuck_angles == 'paper' else 'measured; --tuck-angles paper imposes it'}): median {r.tuck_angle_residual_median_deg:.1f} deg, "

@@ -115,10 +115,11 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
                        help="material profile name or .toml: its thickness and [fastener] (default stainless-0.5)")
     p.add_argument("--thickness", type=argtypes.positive, default=None,
                    help="sheet thickness in mm (default the material's: 0.5 for stainless-0.5)")
-    p.add_argument("--tuck-width", type=argtypes.positive, metavar="MM",
+    p.add_argument("--tuck-width", type=argtypes.tuck_width, metavar="MM|force",
                    help="smallest tuck width in mm (default: each half takes a bolt with its washer, the washer "
                         f"a margin of two thicknesses from the creases: {default_tuck_width(0.5):.1f} mm for M3 "
-                        "at 0.5 mm)")
+                        "at 0.5 mm); 'force': each tuck that wide times its member's force over the least member "
+                        "force (the paper's constant-stress outlook; the forces from the design's form.json)")
     p.add_argument("--washer", type=argtypes.positive, default=None, metavar="MM",
                    help=f"widest hardware round a hole, washer, nut or head (default the profile's [fastener]: "
                         f"{M3_WASHER:g}, an ISO 7089 M3 washer): holes keep it clear of creases and edges")
@@ -139,7 +140,8 @@ def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> Unfol
         raise InputError("--patterns and --parts must be at least 1")
     fast = material.fastener
     return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
-                         thickness=args.thickness or material.thickness, tuck_width=args.tuck_width,
+                         thickness=args.thickness or material.thickness,
+                         tuck_width=None if args.tuck_width == "force" else args.tuck_width,
                          hole=args.hole or fast.hole, washer=args.washer or fast.widest,
                          hardware_margin=fast.margin, bolt_spacing=args.bolt_spacing or fast.spacing,
                          fastener=fast.name, tuck_angles=args.tuck_angles)

@@ -143,7 +143,8 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
     rounds = 0
     while True:
         try:
-            layout = flatten_pattern(s, topo, faces, tucked, opts.min_width, tuck_angles=opts.tuck_angles)
+            layout = flatten_pattern(s, topo, faces, tucked, opts.min_width, tuck_angles=opts.tuck_angles,
+                              widths=opts.widths)
             bad = overlapping_vertices(s, topo, layout)
             if not bad:
                 if len(faces) > 1 and not _layout_fits(s, layout, opts):

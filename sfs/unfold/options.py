@@ -4,6 +4,10 @@ the CLI reads these to build its help)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["M3_CLEARANCE", "M3_WASHER", "BOLT_SPACING", "UnfoldOptions", "default_tuck_width"]
 
@@ -38,6 +42,9 @@ class UnfoldOptions:
     hardware_margin: float = 1.0  # least steel between the hardware's rim and a crease or an edge
     bolt_spacing: float = BOLT_SPACING  # longest stretch of seam between bolts
     fastener: str = "M3"  # the hardware's name, for the reports
+    #: least ETM width per surface edge (in poly_topology's edge order), above the hardware's:
+    #: the member forces' widths of --tuck-width force (sfs.unfold.member_forces)
+    edge_widths: tuple[float, ...] | None = None
     max_cut_rounds: int = 200
     partition_tries: int = 4  # partitions seeded from other faces, tried when a region must be halved
     #: how the tucks turn: "compact" (narrow, even tucks) or "paper" (Tachi's tuck-angle
@@ -49,6 +56,12 @@ class UnfoldOptions:
         if self.tuck_width is not None:
             return self.tuck_width
         return default_tuck_width(self.thickness, self.hole, self.washer, self.hardware_margin)
+
+    @property
+    def widths(self) -> np.ndarray | None:
+        import numpy as np  # here: the CLI's help reads this module
+
+        return None if self.edge_widths is None else np.asarray(self.edge_widths, float)
 
     @property
     def margin(self) -> float:

@@ -94,9 +94,11 @@ def _edge_corners(topo: PolyTopology, s: Surface, tucks: np.ndarray) -> tuple[np
 
 def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np.ndarray,
                     min_width: float, max_turn: float = np.radians(60),
-                    fan_gap: float = np.radians(10), tuck_angles: str = "compact") -> PatternLayout:
+                    fan_gap: float = np.radians(10), tuck_angles: str = "compact",
+                    widths: np.ndarray | None = None) -> PatternLayout:
     """Lay a disk pattern flat with ETMs of at least ``min_width`` (see module docstring;
-    ``tuck_angles`` is the objective of :func:`.tuck_turns.tuck_turns`).
+    ``tuck_angles`` is the objective of :func:`.tuck_turns.tuck_turns`); ``widths`` (e,)
+    raises the least width of single edges (by surface edge id; ETM widths from forces).
 
     Raises :class:`NeedsCut` (naming the vertices) when a VTM comes out non-convex or a
     tuck would need to turn by ``max_turn`` or more: the pattern needs more cuts there.
@@ -189,7 +191,8 @@ def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np
     a_eq = Gm
     b_eq = -np.einsum("ij,ij->i", ru, mdir)
     a_ub = sp.vstack([-Gn, -Gn], format="csr")
-    b_ub = np.concatenate([cu - min_width, cv - min_width])
+    least = min_width if widths is None else np.maximum(min_width, np.asarray(widths, float)[tucks])
+    b_ub = np.concatenate([cu - least, cv - least])
     cost = np.asarray(Gn.T @ length).ravel()
     bounds = [(0.0, 0.0), (0.0, 0.0)] + [(None, None)] * (2 * F - 2)
     for method in ("highs-ds", "highs-ipm"):

@@ -7,7 +7,7 @@ the size limit, and splits every pattern into parts along face edges (:mod:`.par
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -61,6 +61,8 @@ class UnfoldReport(Record):
     parts_requested: int
     max_size_mm: list[float]
     fastener: str = "M3"
+    tuck_widths: str = "uniform"  # or "force": every ETM as wide as its member's force asks (member_forces)
+    uniform_overhead: float | None = None  # with --tuck-width force: the overhead the uniform widths give
     partitions_tried: int = 1  # partitions seeded from other faces when a region had to be halved
     bolts: int = 0  # screw holes cut, two per bolt
     bolt_spacing_mm: float = 0.0
@@ -179,8 +181,11 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
-        fastener=opts.fastener, partitions_tried=tried, bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
+        fastener=opts.fastener, partitions_tried=tried,
+        tuck_widths="uniform" if opts.edge_widths is None else "force", bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
         unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles,
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
         **_tuck_angle_summary(s, layouts))
+    if opts.edge_widths is not None:  # what the force widths cost against the uniform ones
+        report = replace(report, uniform_overhead=unfold(s, replace(opts, edge_widths=None), source).report.material_overhead)
     return Unfolding(s, tuple(layouts), tuple(parts), report)

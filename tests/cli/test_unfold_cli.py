@@ -77,3 +77,22 @@ def test_hardware_that_does_not_fit_is_refused(tmp_path):
     errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert len(errors) == 1 and "screw hole at" in errors[0] and "P1-" in errors[0] and "--tuck-width" in errors[0]
     assert not out.exists()
+
+
+def test_tuck_widths_from_the_forces(tmp_path):
+    """--tuck-width force reads the design's form.json next to the surface and reports what
+    the force widths cost against uniform ones; without a form.json it is one clear error."""
+    d = tmp_path / "d"
+    assert run("design", "--example", "piece", "--no-preview", "-o", str(d)).returncode == 0
+    r = run("unfold", str(d / "surface.obj"), "--tuck-width", "force", "-o", str(d / "u"))
+    assert r.returncode == 0, r.stderr
+    assert "tuck widths from the member forces: overhead" in r.stdout and "with uniform widths" in r.stdout
+    rep = json.loads((d / "u" / "report.json").read_text())
+    assert rep["tuck_widths"] == "force" and rep["uniform_overhead"] < rep["material_overhead"]
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    (lone / "surface.obj").write_bytes((d / "surface.obj").read_bytes())
+    r = run("unfold", str(lone / "surface.obj"), "--tuck-width", "force", "-o", str(lone / "u"))
+    errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
+    assert r.returncode == 1 and len(errors) == 1 and "form.json: no such file" in errors[0]
+    assert not (lone / "u").exists()
