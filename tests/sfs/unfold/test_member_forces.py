@@ -36,7 +36,7 @@ def _narrow_widths(parts):
             ring = np.asarray(r["polygon"], float)
             crease, valley = (ring[[0, 1]], ring[[3, 2]]) if r["id"].endswith("f") else (ring[[3, 2]], ring[[0, 1]])
             d = (valley[1] - valley[0]) / np.linalg.norm(valley[1] - valley[0])
-            gap = [abs(np.cross(d, c - valley[0])) for c in crease]
+            gap = [abs(d[0] * (c - valley[0])[1] - d[1] * (c - valley[0])[0]) for c in crease]
             out[int(r["id"][1:-1])] = 2 * min(gap)
     return out
 
