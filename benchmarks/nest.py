@@ -6,9 +6,10 @@
     same parts and budget when it is installed. Reference on this machine: OpenNest uses
     2 sheets with about 4,350 mm of sheet length in use; targets: never more sheets, and
     at least 8 % less length in use.
-(b) ESICUP strip-packing instances (``../shared/data/esicup``) through our nesting path
-    with one very long sheet, density next to plain spyrrow at the same budget (target:
-    ≥ 98 % of spyrrow's density).
+(b) ESICUP strip-packing instances (shipped in ``benchmarks/data/esicup``) through our
+    nesting path with one very long sheet, density next to plain spyrrow with the same
+    budget, seed, rotations (each instance's own) and worker threads (target: ≥ 98 % of
+    spyrrow's density).
 
 Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 sheets) and
 "blunt" (shallow notches; ~4,200 mm, 2 sheets), both 3.89 m² in all.
@@ -93,10 +94,17 @@ def opennest(shapes: dict[str, Polygon], seconds: float, python: str) -> dict | 
 def esicup(seconds: float) -> None:
     import spyrrow
 
-    data_dir = ROOT.parent / "shared" / "data" / "esicup"
-    print("\nESICUP strip packing: our nesting path (one very long sheet) vs plain spyrrow, same budget")
-    print(f"  {'instance':<10} {'ours':>8} {'spyrrow':>8} {'ratio':>7}")
-    for path in sorted(data_dir.glob("*.json")):
+    from cam.strip import WORKERS
+
+    data_dir = ROOT / "benchmarks" / "data" / "esicup"
+    paths = sorted(data_dir.glob("*.json"))
+    if not paths:
+        raise SystemExit(f"{data_dir}: no ESICUP instances (*.json) to nest; they ship with the benchmarks, "
+                         "so the checkout is incomplete (or pass --skip-esicup)")
+    print(f"\nESICUP strip packing: our nesting path (one very long sheet) vs plain spyrrow, same budget, seed, "
+          f"rotations and {WORKERS} worker threads")
+    print(f"  {'instance':<10} {'rotations':<12} {'ours':>8} {'spyrrow':>8} {'ratio':>7}")
+    for path in paths:
         inst = json.loads(path.read_text())
         h = float(inst["strip_height"])
         shapes, items = {}, []
@@ -109,12 +117,14 @@ def esicup(seconds: float) -> None:
                                       allowed_orientations=rots))
         area = sum(s.area for s in shapes.values())
         rots = inst["items"][0].get("allowed_orientations")
-        rot = "fixed" if rots in ([0], [0.0]) else ("90" if rots and len(rots) == 4 else "free")
+        if any(it.get("allowed_orientations") != rots for it in inst["items"]):
+            raise SystemExit(f"{path}: items with different rotations; our path takes one list for all")
+        rot = "free" if rots is None else ",".join(f"{float(a):g}" for a in rots)
         sheets = nest_sheets(shapes, (1e6, h), gap=0.0, margin=0.0, rotations=rot, seconds=seconds, seed=1)
         ours_d = area / (sheets[0].used_length * h)
-        cfg = spyrrow.StripPackingConfig(total_computation_time=int(seconds), seed=1, num_workers=1)
+        cfg = spyrrow.StripPackingConfig(total_computation_time=int(seconds), seed=1, num_workers=WORKERS)
         sol = spyrrow.StripPackingInstance(path.stem, h, items).solve(cfg)
-        print(f"  {path.stem:<10} {ours_d:8.1%} {sol.density:8.1%} {ours_d / sol.density:7.3f}")
+        print(f"  {path.stem:<10} {rot:<12} {ours_d:8.1%} {sol.density:8.1%} {ours_d / sol.density:7.3f}")
 
 
 def paper_job(kind: str, args: argparse.Namespace) -> None:

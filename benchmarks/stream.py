@@ -1,17 +1,20 @@
-"""Streaming throughput: character counting against send-response on a perforation-heavy job.
+"""Streaming throughput: character counting against send-response, over a link with latency.
 
-Streams a sheet-like job of many short perforation segments to the simulator at 115200
-baud with realistic feed and acceleration, through pyserial, and prints the job's wall
-time over its pure motion time (GRBL's planner model with full look-ahead) for our
-character-counting streamer and for a send-response streamer, with the planner's fill.
-Target: ≥ 0.98 of the motion-bound speed for ours, where send-response falls behind.
+Streams two jobs to the simulator at 115200 baud with a reply latency like a USB-serial
+adapter's (default 4 ms), through pyserial, and prints each job's wall time over its pure
+motion time (GRBL's planner model with full look-ahead) for our character-counting
+streamer and for a send-response one, with the planner's mean fill: the paper's dash-line
+perforation (segments of 17-34 ms: both keep up) and engraved glyphs (0.15 mm chords at
+3000 mm/min, 3 ms a segment: one round trip per line starves the planner). Target: ≥ 0.98
+of the motion-bound speed for ours on both.
 
-Run: python benchmarks/stream.py [--lines 3000] [--latency-ms 4]
+Run: python benchmarks/stream.py [--lines 1500] [--latency-ms 4]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import threading
 import time
@@ -19,27 +22,40 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cam.gcode import motion_time, parse_gcode  # noqa: E402
+from cam.gcode import motion_time  # noqa: E402
 from drivers.connection import open_port  # noqa: E402
-from drivers.grbl import GrblStreamer, prepare_lines  # noqa: E402
+from drivers.gcode_lines import moves, read_program  # noqa: E402
+from drivers.grbl import GrblStreamer  # noqa: E402
 
 
 def perforation_job(n: int, feed: float) -> list[str]:
+    """The paper's dash lines: 0.85 mm slots and 0.65 mm bridges (S0), rows of 400 mm."""
     out = ["G21 G90", "M4 S0", f"G1 F{feed:g}"]
     x, y, row = 0.0, 10.0, 0
     for k in range(n):
-        step = 0.9 if k % 2 == 0 else 0.6  # slot, then bridge with S0
+        step = 0.85 if k % 2 == 0 else 0.65  # slot, then bridge with S0
         x += step
         if x > 400:
             x, row = 0.0, row + 1
             y = 10.0 + 5 * row
-            out.append(f"G0 X0 Y{y:.3f}")
+            out.append(f"G0 X0 Y{y:.3f} S0")
         out.append(f"G1 X{x:.3f} Y{y:.3f} S{800 if k % 2 == 0 else 0}")
     return out + ["M5"]
 
 
+def engraving_job(n: int, feed: float, chord: float = 0.15) -> list[str]:
+    """Engraved glyphs: curves in ``chord`` mm chords, the beam on (loops of 3 mm radius)."""
+    out = ["G21 G90", "M4 S0", f"G1 F{feed:g}"]
+    r = 3.0
+    for k in range(n):
+        a = k * chord / r
+        cx = 10.0 + 8.0 * (k // int(2 * math.pi * r / chord))
+        out.append(f"G1 X{cx + r * math.cos(a):.3f} Y{20.0 + r * math.sin(a):.3f} S300")
+    return out + ["M5"]
+
+
 def run(url: str, lines: list[str], send_response: bool) -> tuple[float, float, float]:
-    send, contour = prepare_lines(lines)
+    program = read_program(lines)
     port = open_port(url)
     st = GrblStreamer(port)
     st.connect()
@@ -55,13 +71,13 @@ def run(url: str, lines: list[str], send_response: bool) -> tuple[float, float, 
     th = threading.Thread(target=sample, daemon=True)
     th.start()
     t0 = time.monotonic()
-    if send_response:
-        for ln in send:
-            st.command(ln, wait=10)
-        while st.query_status().state != "Idle":
+    if send_response:  # one line, wait for its ok, the next
+        for ln in program.commands:
+            st.link.command(ln, wait=10)
+        while st.link.query_status().state != "Idle":
             time.sleep(0.01)
     else:
-        st.stream(send, contour)
+        st.stream(program)
     wall = time.monotonic() - t0
     stop.set()
     th.join()
@@ -73,21 +89,22 @@ def run(url: str, lines: list[str], send_response: bool) -> tuple[float, float, 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--lines", type=int, default=3000)
-    ap.add_argument("--feed", type=float, default=3000.0, help="mm/min")
+    ap.add_argument("--lines", type=int, default=1500, help="segments per job")
     ap.add_argument("--accel", type=float, default=1000.0, help="mm/s²")
-    ap.add_argument("--latency-ms", type=float, default=4.0, help="per-response latency of the USB link")
+    ap.add_argument("--latency-ms", type=float, default=4.0,
+                    help="latency of every reply on the link (a USB-serial adapter: 1-16 ms)")
     args = ap.parse_args()
-    lines = perforation_job(args.lines, args.feed)
-    pure = motion_time(parse_gcode(lines), args.accel, 6000.0)
-    url = (f"sim://?baud=115200&accel={args.accel}&latency_ms={args.latency_ms}&status_mask=3"
-           f"&max_feed={max(args.feed, 6000.0)}")
-    print(f"{args.lines} short segments at {args.feed:g} mm/min, {args.accel:g} mm/s², 115200 baud, "
-          f"{args.latency_ms:g} ms link latency; pure motion time {pure:.1f} s")
-    for name, sr in (("character counting", False), ("send-response", True)):
-        wall, machine, fill = run(url, lines, sr)
-        print(f"  {name:<19} wall {wall:6.1f} s   motion-bound speed {pure / wall:5.3f}   "
-              f"mean planner fill {fill:4.1f} of 15")
+    jobs = {"perforation (1.5 mm dash period, 1500 mm/min)": perforation_job(args.lines, 1500.0),
+            "engraving (0.15 mm chords, 3000 mm/min)": engraving_job(2 * args.lines, 3000.0)}
+    url = f"sim://?baud=115200&accel={args.accel}&latency_ms={args.latency_ms}&status_mask=3&max_feed=6000"
+    print(f"115200 baud, {args.accel:g} mm/s², {args.latency_ms:g} ms link latency")
+    for title, lines in jobs.items():
+        pure = motion_time(moves(lines), args.accel, 6000.0)
+        print(f"{title}: {len(lines)} lines, pure motion time {pure:.1f} s")
+        for name, sr in (("character counting", False), ("send-response", True)):
+            wall, machine, fill = run(url, lines, sr)
+            print(f"  {name:<19} wall {wall:6.1f} s   motion-bound speed {pure / wall:5.3f}   "
+                  f"mean planner fill {fill:4.1f} of 15")
 
 
 if __name__ == "__main__":

@@ -136,7 +136,7 @@ def write_sheet_png(path: Path, sj: SheetJob, title: str = "") -> None:
     from matplotlib.collections import LineCollection
 
     w, h = sj.sheet.width, sj.sheet.height
-    fig, ax = plt.subplots(figsize=(12, 12 * h / w + 0.6), dpi=100)
+    fig, ax = plt.subplots(figsize=(12, 12 * h / w + 0.6), dpi=150)  # 1,800 px across: labels stay apart
     ax.add_patch(plt.Rectangle((0, 0), w, h, fill=False, ec="#888", lw=1))
     segs: dict[str, list[np.ndarray]] = {k: [] for k in SHEET_LAYERS}
     for c in sj.toolpath.contours:
@@ -154,6 +154,12 @@ def write_sheet_png(path: Path, sj: SheetJob, title: str = "") -> None:
     for k, c in enumerate(outlines):
         x, y = c.points.mean(axis=0)
         ax.text(x, y, f"{k + 1}\n{c.part}", ha="center", va="center", fontsize=7)
+    from matplotlib.lines import Line2D
+
+    used = [name for name, runs in segs.items() if runs]
+    ax.legend(handles=[Line2D([], [], color=SHEET_LAYERS[n][1], lw=1.5, label=n.lower().replace("_", " "))
+                       for n in used] + [Line2D([], [], color="#999999", lw=1, ls="dashed", label="travel (beam off)")],
+              fontsize=7, loc="upper right", framealpha=0.9)
     ax.set_xlim(-10, w + 10)
     ax.set_ylim(-10, h + 10)
     ax.set_aspect("equal")

@@ -8,6 +8,7 @@ Without ``--port`` the job goes to the built-in simulated laser, fast-forwarded.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import time
 from dataclasses import replace
@@ -54,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="speed of the built-in simulated laser: 0.001 runs an hour of cutting in 3.6 s")
     g.add_argument("--yes", action="store_true", help="stream to a real --port without asking")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the summary still prints)")
+    p.add_argument("--json", action="store_true",
+                   help="for scripts: no progress lines, and the summary as one JSON object on stdout")
     p.set_defaults(run=run)
 
 
@@ -97,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     if args.port and not args.yes:
         raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
     out = Path(args.output)
-    step, close = progress_printer("run", quiet=args.quiet)
+    step, close = progress_printer("run", quiet=args.quiet or args.json)
     t0 = time.monotonic()
     args.example = None if args.force_file else args.example or "piece"
     force = read_force_diagram(args.force_file) if args.force_file else example(args.example, args.seed)
@@ -155,6 +158,20 @@ def run(args: argparse.Namespace) -> int:
     srep = sol.report.surface
     rec = sol.report.reciprocal
     s = job.summary
+    if args.json:
+        fb = urep.fold_back
+        print(json.dumps({
+            "output": str(out), "seconds": round(time.monotonic() - t0, 1),
+            "design": {"tets": d.report.tets.count, "faces": srep.F, "chi": srep.chi, "manifold": srep.manifold,
+                       "max_angle_deg": rec.max_angle_deg},
+            "unfold": {"patterns": len(u.patterns), "patterns_requested": urep.patterns_requested,
+                       "parts": len(u.parts), "material_overhead": urep.material_overhead,
+                       "fold_back_mm": fb.worst_mm if fb else None, "collisions": fb.collision_count if fb else None,
+                       "bolts": urep.bolts // 2},
+            "nest": {"sheets": s.sheets, "utilisation": s.utilisation_overall, "estimated_seconds": s.estimated_seconds},
+            "stream": {"port": args.port or "built-in simulated laser", "lines": sum(r.lines for r in results),
+                       "ok": all(r.ok for r in results)}}))
+        return 0
     print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
     split = halving_note(urep)

@@ -130,3 +130,22 @@ def test_module_rules(name):
         prints = [n.lineno for n in ast.walk(tree)
                   if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "print"]
         assert not prints, f"{name} prints (lines {prints}): the library reports through return values"
+
+
+def _clashes(owners: dict[str, list[str]]) -> dict[str, list[str]]:
+    """Our top-level names that a distribution other than sfs-cam also claims."""
+    ours = ("sfs", "cam", "drivers", "profiles", "sfs_cam")
+    return {n: sorted(set(owners.get(n, [])) - {"sfs-cam"}) for n in ours if set(owners.get(n, [])) - {"sfs-cam"}}
+
+
+def test_no_installed_distribution_claims_our_top_level_names():
+    """The wheel installs the top-level packages the project card asks for (sfs, cam,
+    drivers, profiles) and sfs_cam. Next to every distribution installed with it (its
+    dependencies and the test tools), none of those names is claimed by another."""
+    import importlib.metadata as md
+
+    owners = md.packages_distributions()
+    assert all("sfs-cam" in owners.get(n, []) for n in ("sfs", "cam", "drivers", "profiles", "sfs_cam"))
+    assert _clashes(owners) == {}
+    # the check is not blind: a distribution that also ships a 'cam' package shows
+    assert _clashes({**owners, "cam": ["sfs-cam", "opencam"]}) == {"cam": ["opencam"]}

@@ -69,6 +69,18 @@ def test_quiet_run_prints_no_progress(tmp_path):
     assert "run: " not in r.stderr and "stream:" in r.stdout
 
 
+def test_json_run_prints_one_object_for_scripts(tmp_path):
+    """--json: no progress, and stdout is one JSON object whose numbers are the files' own."""
+    out = tmp_path / "j"
+    r = _run("--example", "lattice:1x1x1", "--patterns", "1", "--parts", "2", "--time", "1", "--json", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "run: " not in r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["output"] == str(out) and summary["stream"]["ok"] is True
+    assert summary["unfold"]["parts"] == len(json.loads((out / "unfold" / "parts.json").read_text())["parts"])
+    assert summary["nest"]["sheets"] == json.loads((out / "nest" / "summary.json").read_text())["sheets"]
+
+
 def test_design_alone_then_unfold_as_the_readme_shows(tmp_path):
     """'sfs-cam design --example bridge' designs at the size 'run' uses, so 'unfold' takes it."""
     d = tmp_path / "d"

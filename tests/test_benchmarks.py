@@ -1,0 +1,26 @@
+"""Every benchmark script still runs (small, untimed): a benchmark that no longer imports
+shows nothing. Their speed and quality targets are theirs to print, not the tests'."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = {"design.py": ["--quick"], "nest.py": ["--time", "1", "--stars", "blunt"], "stream.py": ["--lines", "20"],
+         "toolpath.py": [], "unfold.py": ["--faces", "100"]}
+
+
+def test_every_benchmark_is_listed():
+    scripts = {p.name for p in (ROOT / "benchmarks").glob("*.py") if not p.name.endswith("_runner.py")}
+    assert scripts == set(SMALL)
+
+
+@pytest.mark.parametrize("script", sorted(SMALL))
+def test_benchmark_runs(script):
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *SMALL[script]], capture_output=True,
+                       text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.strip(), "a benchmark that prints nothing"
