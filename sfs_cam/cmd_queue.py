@@ -8,7 +8,7 @@ from pathlib import Path
 
 from sfs.errors import InputError
 
-from .jobfile import job_machine, needs_of, read_job
+from .jobfile import check_bed, job_machine, needs_of, read_job
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,10 +37,14 @@ def run_queue_cmd(args: argparse.Namespace) -> int:
             path = Path(args.target)
             machine = job_machine(path, args.machine or None)
             lines, program = read_job(path, machine)
+            check_bed(program, machine, str(path))
             jid = q.add("\n".join(lines) + "\n", path.name, args.port, machine.name if machine else "",
                         args.profile, lines=len(program))
             print(f"job {jid} queued: {path.name} ({len(program)} commands) for {args.port}"
                   + (f" on {machine.name}" if machine else " (no machine profile: controller settings unchecked)"))
+            if "://" not in args.port and not Path(args.port).exists():  # a laser plugged in later is fine
+                print(f"  note: {args.port} is not there now; the job waits until 'sfs-cam queue run --port "
+                      f"{args.port}' finds it")
         elif args.action == "list":
             _recover(q)
             for r in q.list():

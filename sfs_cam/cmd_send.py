@@ -10,7 +10,7 @@ from pathlib import Path
 from sfs.errors import InputError
 
 from .argtypes import positive
-from .jobfile import cut_bounds, job_machine, needs_of, read_job
+from .jobfile import check_bed, cut_bounds, job_machine, needs_of, read_job
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,12 +59,7 @@ def run_send(args: argparse.Namespace) -> int:
     lines, program = read_job(path, machine)
     ms = moves(list(program.commands))
     box = cut_bounds(program)
-    if machine:
-        pts = [m.end for m in ms]
-        if pts and (min(min(p) for p in pts) < 0 or max(p[0] for p in pts) > machine.bed_width
-                    or max(p[1] for p in pts) > machine.bed_height):
-            raise InputError(f"the job leaves the {machine.bed_width:g} x {machine.bed_height:g} mm bed of "
-                             f"{machine.name}", source=str(path))
+    check_bed(program, machine, str(path))
     est = motion_time(ms, machine.acceleration if machine else 500.0, machine.rapid if machine else 6000.0)
     where = (f"parts X {box[0][0]:.1f}..{box[1][0]:.1f} Y {box[0][1]:.1f}..{box[1][1]:.1f} mm" if box
              else "no cuts")

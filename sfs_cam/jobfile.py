@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from drivers.gcode_lines import Program
     from drivers.worker import JobNeeds
 
-__all__ = ["job_machine", "read_job", "cut_bounds", "needs_of"]
+__all__ = ["job_machine", "read_job", "cut_bounds", "needs_of", "check_bed"]
 
 
 def job_machine(path: Path, name: str | None) -> MachineProfile | None:
@@ -61,3 +61,16 @@ def needs_of(program: Program, machine: MachineProfile | None) -> JobNeeds | Non
     from drivers.worker import job_needs
 
     return job_needs(program, machine.name, machine.max_s, machine.acceleration) if machine else None
+
+
+def check_bed(program: Program, machine: MachineProfile | None, source: str) -> None:
+    """Refuse a job whose moves leave the machine's bed (nothing to check without a machine)."""
+    from drivers.gcode_lines import moves
+
+    if machine is None:
+        return
+    pts = [m.end for m in moves(list(program.commands))]
+    if pts and (min(min(p) for p in pts) < 0 or max(p[0] for p in pts) > machine.bed_width
+                or max(p[1] for p in pts) > machine.bed_height):
+        raise InputError(f"the job leaves the {machine.bed_width:g} x {machine.bed_height:g} mm bed of "
+                         f"{machine.name}", source=source)

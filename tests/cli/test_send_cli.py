@@ -96,3 +96,23 @@ def test_sim_on_a_pseudo_terminal(tmp_path):
         proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=10)
     assert proc.returncode == 0 and "0 bytes dropped" in out
+
+
+def test_queue_add_checks_the_job_against_the_bed_before_queueing(tmp_path):
+    """A job that leaves its machine's bed is refused at 'queue add', not found at the laser
+    hours later; a port that is not plugged in yet is fine, and said."""
+    g = tmp_path / "sheet-01.gcode"
+    g.write_text("\n".join(job(3)) + "\n")
+    (tmp_path / "sheet-01.json").write_text('{"gcode": "sheet-01.gcode", "machine": "grbl-1.1-laser"}')
+    db = str(tmp_path / "q.db")
+    r = run("queue", "add", str(g), "--port", str(tmp_path / "ttyNOTYET"), "--db", db)
+    assert r.returncode == 0 and "is not there now" in r.stdout
+    from cam.profiles import load_machine
+
+    wide = load_machine("grbl-1.1-laser").bed_width + 10
+    far = tmp_path / "far.gcode"
+    far.write_text("\n".join(job(3) + [f"G0 X{wide:g} Y0 S0"]) + "\n")
+    (tmp_path / "far.json").write_text('{"gcode": "far.gcode", "machine": "grbl-1.1-laser"}')
+    r = run("queue", "add", str(far), "--port", "sim://", "--db", db)
+    assert r.returncode == 1 and "leaves the" in r.stderr and "far.gcode" in r.stderr
+    assert run("queue", "list", "--db", db).stdout.count("\n") == 1  # only the first job is queued
