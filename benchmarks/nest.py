@@ -138,14 +138,12 @@ def paper_job(kind: str, args: argparse.Namespace) -> None:
     print(f"  ours:     {r['sheets']} sheets (lower bound {lb}), {r['length_in_use_mm']:.0f} mm in use, "
           f"utilisation {r['utilisation']:.1%}, {r['seconds']:.1f} s")
     on = opennest(shapes, args.time, args.opennest_python) if args.opennest_python else None
-    if on:
-        print(f"  OpenNest: {on['sheets']} sheets, {on['length_in_use_mm']:.0f} mm in use, {on['placed']}/28 placed")
-        ref = on["length_in_use_mm"]
-    else:
-        print("  OpenNest: not run (--opennest-python); reference on the issue's parts: 2 sheets, ~4,350 mm")
-        ref = 4350.0
-    print(f"  length in use: {1 - r['length_in_use_mm'] / ref:+.1%} vs OpenNest (target: at least 8 % shorter, "
-          "never more sheets)")
+    if not on:  # a stored figure is no comparison: say so and stop there
+        print("  OpenNest: not run (give --opennest-python an interpreter with compas-nest installed)")
+        return
+    print(f"  OpenNest: {on['sheets']} sheets, {on['length_in_use_mm']:.0f} mm in use, {on['placed']}/28 placed")
+    print(f"  length in use: {1 - r['length_in_use_mm'] / on['length_in_use_mm']:+.1%} vs OpenNest, sheets "
+          f"{r['sheets']} vs {on['sheets']} (target: at least 8 % shorter, never more sheets)")
 
 
 def main() -> None:
