@@ -55,10 +55,16 @@ def test_run_interrupted_mid_stream_then_resumed(tmp_path):
     ("sim://?laser_mode=0", "laser mode is off"),
 ])
 def test_run_checks_the_laser_before_any_work(tmp_path, port, message):
-    """A laser that cannot take the job is found before the design starts: nothing is written."""
+    """A laser that cannot take the job is found before the design starts: no stage runs,
+    nothing is written (0.6 s here; the bound is loose for a loaded CI machine)."""
+    import time
+
     out = tmp_path / "b"
-    r = _run("--example", "bridge", "--port", port, "--yes", "-o", str(out))
+    t0 = time.monotonic()
+    r = _run("--port", port, "--yes", "-o", str(out))
+    assert time.monotonic() - t0 < 5.0
     assert r.returncode == 1 and message in r.stderr
+    assert "tetrahedralise" not in r.stderr and "unfold" not in r.stderr  # no stage started
     assert not out.exists()
 
 
