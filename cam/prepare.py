@@ -25,11 +25,14 @@ from sfs.errors import InputError
 from .parts import CamPart
 from .profiles import MaterialProfile, Perforation
 
-__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "with_tabs", "OPS", "KIND_ORDER"]
+__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "with_tabs", "OPS", "KIND_ORDER", "STAGE"]
 
 #: operations, in cutting order within a part
 OPS = ("engrave", "hole", "perforate", "cutout", "outline")
 KIND_ORDER = {k: i for i, k in enumerate(OPS)}
+#: the stages a part is cut in: engraving while nothing can move it yet, then every inner
+#: feature (holes, perforations, cut-outs) in one route, then the outline that frees it
+STAGE = {"engrave": 0, "hole": 1, "perforate": 1, "cutout": 1, "outline": 2}
 
 
 @dataclass(frozen=True)

@@ -1,11 +1,12 @@
 """Cut order on a sheet: precedence first, then as little travel as possible.
 
-Within a part the order is fixed by kind — engraving, holes, perforations, cut-outs, then
-the outline — so every inner contour is cut before the outline that holds it and one part
-is finished before the next; a part nested inside another's cut-out is finished before
-its host. Within each kind and across parts, travel is cut by nearest neighbour (closed
-contours may start at any vertex, open ones at either end) and then a 2-opt pass over the
-order of the parts. The result is never worse than the given order.
+Within a part the order follows the safety rule, not the kinds: engraving first, while no
+cut can have moved the part; then every inner feature — holes, perforations and cut-outs —
+in one route; then the outline that frees the part. One part is finished before the next,
+and a part nested inside another's cut-out before its host. Within each stage and across
+parts, travel is cut by nearest neighbour (closed contours may start at any vertex, open
+ones at either end) and then a 2-opt pass over the order of the parts. The result is never
+worse than the given order.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from shapely.geometry import MultiPoint
 
 from .nesting import NestedSheet
 from .placement import Placement, place_points
-from .prepare import KIND_ORDER, Contour, PreparedPart
+from .prepare import KIND_ORDER, STAGE, Contour, PreparedPart
 
 __all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "travel_lower_bound", "file_order",
            "with_lead_ins"]
@@ -71,8 +72,9 @@ def _exit_point(c: Contour) -> np.ndarray:
 def _order_part(contours: list[Contour], at: np.ndarray) -> tuple[list[Contour], np.ndarray, float]:
     out: list[Contour] = []
     travel = 0.0
-    for kind in sorted({c.kind for c in contours}, key=KIND_ORDER.__getitem__):
-        group = [c for c in contours if c.kind == kind]
+    for stage in sorted({STAGE[c.kind] for c in contours}):
+        group = [c for c in contours if STAGE[c.kind] == stage]
+        stage_start, route = at, []
         # nearest neighbour over a k-d tree of every vertex of the group
         verts = np.vstack([c.points for c in group])
         owner = np.concatenate([np.full(len(c.points), i) for i, c in enumerate(group)])
@@ -96,10 +98,50 @@ def _order_part(contours: list[Contour], at: np.ndarray) -> tuple[list[Contour],
             j = int(cand[0])
             done[j] = True
             c, end, d = _enter(group[j], at)
-            travel += d
-            out.append(c)
+            route.append(c)
             at = end if not c.closed else c.points[0]
+        route = _improved_route(route, stage_start)
+        travel += travel_length(route, stage_start)
+        out += route
+        at = _exit_point(route[-1])
     return out, at, travel
+
+
+def _reversed(c: Contour) -> Contour:
+    """An open contour run the other way (a closed one is entered and left at one point)."""
+    if c.closed:
+        return c
+    off = None if c.segments_off is None else c.segments_off[::-1].copy()
+    return replace(c, points=c.points[::-1].copy(), segments_off=off)
+
+
+def _improved_route(route: list[Contour], start: np.ndarray, max_rounds: int = 8) -> list[Contour]:
+    """2-opt on a route of contours from ``start``, its end free: reversing a stretch of the
+    route runs its open contours the other way. For each first cut every second cut is
+    weighed at once; the best gain is taken until none is left."""
+    n = len(route)
+    if n < 3:
+        return route
+    E = np.array([c.points[0] for c in route])  # where each is entered
+    X = np.array([_exit_point(c) for c in route])  # and left
+    order, flip = np.arange(n), np.zeros(n, dtype=bool)
+    for _ in range(max_rounds):
+        improved = False
+        for i in range(n - 1):
+            prev = start if i == 0 else X[i - 1]
+            j = np.arange(i + 1, n)
+            nxt = np.vstack([E[i + 2:], np.full((1, 2), np.nan)])  # E[j + 1], none after the last
+            old = np.linalg.norm(E[i] - prev) + np.nan_to_num(np.linalg.norm(X[j] - nxt, axis=1))
+            new = np.linalg.norm(X[j] - prev, axis=1) + np.nan_to_num(np.linalg.norm(E[i] - nxt, axis=1))
+            k = int(np.argmax(old - new))
+            if old[k] - new[k] > 1e-6:
+                b = j[k] + 1
+                E[i:b], X[i:b] = X[i:b][::-1].copy(), E[i:b][::-1].copy()
+                order[i:b], flip[i:b] = order[i:b][::-1].copy(), ~flip[i:b][::-1]
+                improved = True
+        if not improved:
+            break
+    return [_reversed(route[o]) if f else route[o] for o, f in zip(order.tolist(), flip.tolist())]
 
 
 def travel_length(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> float:

@@ -10,7 +10,7 @@ from shapely.geometry import Polygon, box
 from cam.gcode import gcode_lines, motion_time
 from cam.job import make_job
 from cam.placement import place
-from cam.prepare import KIND_ORDER
+from cam.prepare import STAGE
 from cam.profiles import load_machine, load_material
 from cam.sheet_files import SHEET_LAYERS, write_job
 from drivers.gcode_lines import Modal, Move, strip, words
@@ -54,8 +54,8 @@ def test_cut_order_precedence_and_travel(job):
         last_kind = {}
         for c in sj.toolpath.contours:
             assert c.part not in done, "a part is finished before the next starts"
-            if last_kind.get(c.part) is not None:
-                assert KIND_ORDER[c.kind] >= KIND_ORDER[last_kind[c.part]]
+            if last_kind.get(c.part) is not None:  # engraving, then inner features, then the outline
+                assert STAGE[c.kind] >= STAGE[last_kind[c.part]]
             last_kind[c.part] = c.kind
             if c.kind == "outline":
                 done.add(c.part)
@@ -225,3 +225,23 @@ def test_lead_ins_and_tabs(tmp_path):
     write_job(job, tmp_path)
     doc = ezdxf.readfile(tmp_path / "sheet-01.dxf")
     assert len(doc.modelspace().query("LWPOLYLINE[layer=='CUT']")) > 0
+
+
+def test_route_improvement_never_lengthens_and_keeps_every_contour():
+    """2-opt on a stage's route: the same contours (open ones possibly run the other way),
+    travel never longer than the greedy route, and on scattered dash lines clearly shorter."""
+    from cam.prepare import Contour
+    from cam.toolpath import _improved_route, travel_length
+
+    rng = np.random.default_rng(3)
+    for trial in range(5):
+        starts = rng.uniform(0, 300, (60, 2))
+        route = [Contour("perforate", np.vstack([p, p + rng.uniform(-15, 15, 2)]), False, "p")
+                 for p in starts]
+        route += [Contour("hole", p + 2 * np.c_[np.cos(t), np.sin(t)], True, "p")
+                  for p, t in zip(rng.uniform(0, 300, (20, 2)), [np.linspace(0, 6, 8)] * 20)]
+        better = _improved_route(list(route), np.zeros(2))
+        assert travel_length(better) <= travel_length(route) + 1e-9
+        key = lambda c: tuple(np.round(np.sort(c.points, axis=0).ravel(), 9))  # noqa: E731
+        assert sorted(map(key, better)) == sorted(map(key, route))
+    assert travel_length(better) < 0.7 * travel_length(route)  # a random order: 2-opt must gain a lot
