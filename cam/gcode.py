@@ -19,6 +19,7 @@ import numpy as np
 from drivers.gcode_lines import Move, bad_character, fmt, moves
 from sfs.errors import InputError
 
+from .prepare import Contour
 from .profiles import MachineProfile, MaterialProfile
 from .toolpath import Toolpath
 
@@ -53,6 +54,10 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
             out.append("M8" if want_air else "M9")
             air = want_air
         out.append(f"; contour {n} {c.kind} {c.part}"[:width])
+        if machine.arcs and c.circle is not None and c.segments_off is None:
+            for _ in range(op.passes):
+                feed_now = _circle_lines(out, c, s_val, feed, feed_now)
+            continue
         pts, off = c.path()
         for _ in range(op.passes):
             out.append(f"G0 X{fmt(pts[0, 0])} Y{fmt(pts[0, 1])} S0")
@@ -71,6 +76,35 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
         if why:
             raise InputError(f"G-code line {ln[:40]!r}: {why}")
     return out
+
+
+def _circle_lines(out: list[str], c: Contour, s_val: int, feed: float, feed_now: float | None) -> float:
+    """A hole as GRBL arcs: to its pierce point with the beam off, the lead-in, the full circle
+    (G2 if the ring runs clockwise) back to where it started, then the overcut along it.
+    Returns the feed in force."""
+    cx, cy, r = c.circle  # type: ignore[misc]
+    p = c.points
+    u = (p[0] - (cx, cy)) / np.linalg.norm(p[0] - (cx, cy))
+    x0, y0 = cx + r * u[0], cy + r * u[1]
+    area = float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+    g = "G2" if area < 0 else "G3"
+
+    def cut(text: str) -> None:
+        nonlocal feed_now
+        if feed_now != feed:
+            text += f" F{fmt(feed)}"
+            feed_now = feed
+        out.append(text)
+
+    start = c.lead_in if c.lead_in is not None else (x0, y0)
+    out.append(f"G0 X{fmt(start[0])} Y{fmt(start[1])} S0")
+    if c.lead_in is not None:
+        cut(f"G1 X{fmt(x0)} Y{fmt(y0)} S{s_val}")
+    cut(f"{g} X{fmt(x0)} Y{fmt(y0)} I{fmt(cx - x0)} J{fmt(cy - y0)} S{s_val}")
+    if c.overcut > 0:
+        a = np.arctan2(u[1], u[0]) + (-1 if g == "G2" else 1) * min(c.overcut / r, np.pi)
+        cut(f"{g} X{fmt(cx + r * np.cos(a))} Y{fmt(cy + r * np.sin(a))} I{fmt(cx - x0)} J{fmt(cy - y0)} S{s_val}")
+    return feed_now  # type: ignore[return-value]
 
 
 def motion_time(moves: list[Move], accel: float, rapid_feed: float,

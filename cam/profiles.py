@@ -142,6 +142,7 @@ class MachineProfile:
     baud: int = spec(300, 4000000)
     rx_buffer: int = spec(16, 65536)  # bytes
     line_length: int = spec(20, 256)  # characters a line may have after stripping
+    arcs: bool = spec(default=True)  # G2/G3: holes cut as true circles (GRBL and grblHAL have them)
     source: str = ""
 
 

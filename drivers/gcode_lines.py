@@ -14,12 +14,14 @@ program into straight moves with the laser power each one fires at.
 from __future__ import annotations
 
 import bisect
+import math
 import re
 from dataclasses import dataclass, replace
 
 from sfs.errors import InputError
 
-__all__ = ["GRBL_LINE", "GRBL_LETTERS", "Modal", "Move", "Program", "split_program", "strip", "words",
+__all__ = ["GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Modal", "Move", "Program", "arc_points", "split_program",
+           "strip", "words",
            "contour_marker", "bad_character", "fmt", "moves", "modal_at", "read_program"]
 
 #: characters GRBL 1.1 takes in a line after stripping (LINE_BUFFER_SIZE 80, minus the end)
@@ -163,8 +165,33 @@ class Move:
     power: float
 
 
+#: mm: the most an arc's chords stray from it (GRBL's own $12 arc tolerance)
+ARC_TOLERANCE = 0.002
+
+
+def arc_points(start: tuple[float, float], end: tuple[float, float], centre: tuple[float, float],
+               clockwise: bool) -> list[tuple[float, float]]:
+    """Points along the arc from ``start`` to ``end`` about ``centre`` (G2 clockwise, G3 not),
+    ``end`` last, chords within :data:`ARC_TOLERANCE`; a full circle when end is start."""
+    cx, cy = centre
+    r = math.hypot(start[0] - cx, start[1] - cy)
+    a0 = math.atan2(start[1] - cy, start[0] - cx)
+    a1 = math.atan2(end[1] - cy, end[0] - cx)
+    sweep = (a0 - a1) if clockwise else (a1 - a0)
+    sweep %= 2 * math.pi
+    if sweep < 1e-9:  # GRBL: an arc that ends where it starts is a full circle
+        sweep = 2 * math.pi
+    step = 2 * math.acos(max(-1.0, 1 - ARC_TOLERANCE / r)) if r > ARC_TOLERANCE else math.pi / 2
+    n = max(1, math.ceil(sweep / step))
+    sign = -1.0 if clockwise else 1.0
+    pts = [(cx + r * math.cos(a0 + sign * sweep * k / n), cy + r * math.sin(a0 + sign * sweep * k / n))
+           for k in range(1, n)]
+    return pts + [end]
+
+
 def moves(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Move]:
-    """The straight moves of a program (raw or stripped lines)."""
+    """The straight moves of a program (raw or stripped lines); arcs (G2/G3 with I, J) as
+    their chords."""
     st = Modal(x=start[0], y=start[1])
     out: list[Move] = []
     for raw in lines:
@@ -172,10 +199,17 @@ def moves(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Mov
         if not ws:
             continue
         nxt = st.apply(ws)
-        if (nxt.x, nxt.y) != (st.x, st.y):
-            rapid = nxt.motion == 0
-            fires = not rapid and nxt.laser in (3, 4)
-            out.append(Move((st.x, st.y), (nxt.x, nxt.y), rapid, nxt.feed, nxt.s if fires else 0.0))
+        rapid = nxt.motion == 0
+        power = nxt.s if not rapid and nxt.laser in (3, 4) else 0.0
+        ij = {k: v for k, v in ws if k in "IJ"}
+        if nxt.motion in (2, 3) and ij:
+            at = (st.x, st.y)
+            for p in arc_points(at, (nxt.x, nxt.y), (st.x + ij.get("I", 0.0), st.y + ij.get("J", 0.0)),
+                                nxt.motion == 2):
+                out.append(Move(at, p, False, nxt.feed, power))
+                at = p
+        elif (nxt.x, nxt.y) != (st.x, st.y):
+            out.append(Move((st.x, st.y), (nxt.x, nxt.y), rapid, nxt.feed, power))
         st = nxt
     return out
 

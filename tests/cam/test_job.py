@@ -245,3 +245,46 @@ def test_route_improvement_never_lengthens_and_keeps_every_contour():
         key = lambda c: tuple(np.round(np.sort(c.points, axis=0).ravel(), 9))  # noqa: E731
         assert sorted(map(key, better)) == sorted(map(key, route))
     assert travel_length(better) < 0.7 * travel_length(route)  # a random order: 2-opt must gain a lot
+
+
+def _arcs(lines):
+    """(centre, radius, clockwise) of every G2/G3 line, re-read from the G-code."""
+    from drivers.gcode_lines import Modal
+
+    st, out = Modal(), []
+    for ln in lines:
+        ws = words(strip(ln)) or []
+        nxt = st.apply(ws)
+        ij = dict((k, v) for k, v in ws if k in "IJ")
+        if nxt.motion in (2, 3) and ij:
+            c = (st.x + ij["I"], st.y + ij["J"])
+            out.append((c, float(np.hypot(st.x - c[0], st.y - c[1])), nxt.motion == 2, (st.x, st.y) == (nxt.x, nxt.y)))
+        st = nxt
+    return out
+
+
+def test_holes_are_true_arcs_in_the_gcode(job):
+    """Every screw hole is one full G2/G3 circle about its centre at the kerfed radius,
+    checked by re-reading the G-code; the chords the reader makes of it stay on the circle;
+    a machine without arcs gets the polygon instead."""
+    from dataclasses import replace as dc_replace
+
+    from cam.gcode import gcode_lines
+
+    sj = job.sheets[0]
+    holes = [c for c in sj.toolpath.contours if c.kind == "hole"]
+    arcs = [a for a in _arcs(sj.gcode) if a[3]]  # the full circles
+    assert len(arcs) == len(holes) * job.material.cut.passes > 0
+    centres = np.array([h.circle[:2] for h in holes])
+    matched = set()
+    for c, r, _, _ in arcs:  # each circle about a hole's centre, at its radius (G-code keeps 3 decimals)
+        k = int(np.argmin(np.linalg.norm(centres - c, axis=1)))
+        assert np.linalg.norm(centres[k] - c) < 0.002 and abs(holes[k].circle[2] - r) < 0.002
+        matched.add(k)
+    assert len(matched) == len(holes)
+    chords = [m for m in parse_gcode(sj.gcode) if m.power > 0]
+    for (cx, cy), r, _, _ in arcs[:5]:
+        near = [m for m in chords if abs(np.hypot(m.end[0] - cx, m.end[1] - cy) - r) < 0.01]
+        assert len(near) > 16  # the circle is cut in many short chords, not one line
+    flat = gcode_lines(sj.toolpath, job.material, dc_replace(job.machine, arcs=False), job.summary.sheet_mm)
+    assert not _arcs(flat) and len(flat) > len(sj.gcode)
