@@ -228,7 +228,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     if progress:
         progress(f"packing all {len(remaining)} parts in one strip")
     share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
-    first = deadline - now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: all the time
+    first = t_end - now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: the whole budget
     width, placed = solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
     if width <= w_use + 1e-6:
         add_sheet(placed)

@@ -71,8 +71,8 @@ def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: f
                                          min_items_separation=sep, seed=seed, num_workers=1)
         clock.virtual += seconds
     else:
-        # whole seconds, rounded down: sparrow overshoots its limit a little
-        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds)),
+        # whole seconds, the nearest: sparrow takes its limit to the second
+        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds + 0.5)),
                                          min_items_separation=sep, seed=seed, num_workers=WORKERS)
     sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
     return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))

@@ -288,3 +288,21 @@ def test_holes_are_true_arcs_in_the_gcode(job):
         assert len(near) > 16  # the circle is cut in many short chords, not one line
     flat = gcode_lines(sj.toolpath, job.material, dc_replace(job.machine, arcs=False), job.summary.sheet_mm)
     assert not _arcs(flat) and len(flat) > len(sj.gcode)
+
+
+def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
+    """A job that surely fits one sheet gets all the seconds the user gave to its one strip
+    (it used to get 85 % of them), measured on the reproducible clock."""
+    import cam.nesting as nesting
+
+    asked = []
+    real = nesting.solve
+
+    def spy(ids, shapes, height, gap, rot, seconds, seed):
+        asked.append(seconds)
+        return real(ids, shapes, height, gap, rot, seconds, seed)
+
+    monkeypatch.setattr(nesting, "solve", spy)
+    shapes = {f"s{i}": box(0, 0, 50, 30) for i in range(4)}
+    sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, seconds=7.0, reproducible=True)
+    assert len(sheets) == 1 and asked == [pytest.approx(7.0)]
