@@ -3,19 +3,22 @@
 1. The whole design step (tetrahedralise, colour, reciprocal, surface, Catmull–Clark ×2)
    on block lattices of 10³ and 20³ cubes (6,000 and 48,000 tets): time and peak memory
    per stage. Target: 20³ end to end under 15 s and 2 GiB.
-2. The exact reciprocal on 2³…6³ lattices, next to the iterative reciprocal of
-   compas_3gs measured on this machine (6³: 35.6 s to reach 0.1°, 50.7 s to 0.01°).
-   Target: ≤ 1e-6° and at least 100× faster at 6³.
-3. Three levels of Catmull–Clark on the closed 2,562-face dual of an icosphere
-   (compas 10.5 s, pymeshlab 0.79 s on this machine). Target: under 1 s.
+2. The exact reciprocal on 2³…6³ lattices: time and the largest angle between a member
+   and its face normal. Target: ≤ 1e-6°. (compas_3gs's iterative reciprocal is not run
+   here: it is not installable next to compas 2; it is not compared.)
+3. Three levels of Catmull–Clark on the closed 2,562-face dual of an icosphere, next to
+   compas's own (``Mesh.subdivided("catmullclark")``) when ``--compas-python`` names an
+   interpreter that has compas. Target: under 1 s.
 
-Run: python benchmarks/design.py [--quick]
+Run: python benchmarks/design.py [--quick] [--compas-python PYTHON]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import resource
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -68,7 +71,7 @@ def lattice_pipeline(n: int) -> None:
 
 
 def reciprocal_scaling(sizes: list[int]) -> None:
-    print("\nexact reciprocal vs compas_3gs volmesh_reciprocate (reference times measured on this machine)")
+    print("\nexact reciprocal (compas_3gs's volmesh_reciprocate is not run: see the docstring)")
     print("  n^3   tets   ours [s]  max angle [deg]   compas_3gs")
     for n in sizes:
         tc = tetrahedralise(examples.lattice(n, n, n))
@@ -77,9 +80,7 @@ def reciprocal_scaling(sizes: list[int]) -> None:
         form, _ = reciprocal(lab.complex)
         dt = time.perf_counter() - t0
         ang = form_checks(form, lab.complex).max_angle_deg
-        ref = "35.6 s to 0.1 deg, 50.7 s to 0.01 deg" if n == 6 else ""
-        speed = f"  ({35.6 / dt:,.0f}x faster than its 0.1 deg run)" if n == 6 else ""
-        print(f"  {n}^3 {tc.n_tets:6d}   {dt:8.4f}  {ang:14.2e}    {ref}{speed}")
+        print(f"  {n}^3 {tc.n_tets:6d}   {dt:8.4f}  {ang:14.2e}    not run")
 
 
 def icosphere_dual() -> Surface:
@@ -105,24 +106,37 @@ def icosphere_dual() -> Surface:
     return Surface(centres, np.concatenate(faces), fo, np.zeros((len(faces), 2), int), 0)
 
 
-def catmull_clark_sphere() -> None:
+def catmull_clark_sphere(compas_python: str | None) -> None:
     s = icosphere_dual()
     t0 = time.perf_counter()
     c, _ = catmull_clark(s, 3)
     dt = time.perf_counter() - t0
     r = surface_report(c)
     print(f"\nCatmull-Clark x3 on the {s.n_faces}-face icosphere dual: {dt:.3f} s -> {c.n_faces} quads, "
-          f"chi {r.chi} (compas 10.5 s, pymeshlab 0.79 s; target < 1 s)")
+          f"chi {r.chi} (target < 1 s)")
+    if not compas_python:
+        print("  compas: not run (give --compas-python an interpreter with compas installed)")
+        return
+    faces = [s.face_vertices[s.face_offsets[f]:s.face_offsets[f + 1]].tolist() for f in range(s.n_faces)]
+    job = {"vertices": s.vertices.tolist(), "faces": faces, "k": 3}
+    run = subprocess.run([compas_python, str(Path(__file__).with_name("compas_runner.py"))], input=json.dumps(job),
+                         capture_output=True, text=True, timeout=900)
+    if run.returncode != 0:
+        print(f"  compas failed: {run.stderr.strip().splitlines()[-1:]}")
+        return
+    v = json.loads(run.stdout.strip().splitlines()[-1])
+    print(f"  compas {v['version']}: {v['seconds']:.3f} s -> {v['faces']} quads ({v['seconds'] / dt:.0f}x ours)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="10^3 only")
+    ap.add_argument("--compas-python", metavar="PYTHON", help="an interpreter with compas installed")
     args = ap.parse_args()
     for n in ([10] if args.quick else [10, 20]):
         lattice_pipeline(n)
     reciprocal_scaling([2, 3, 4, 5, 6])
-    catmull_clark_sphere()
+    catmull_clark_sphere(args.compas_python)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 400 random closed and open paths over a 2500 × 1250 mm sheet, each its own part (so our
 precedence rules have nothing to constrain and the comparison is about travel alone).
-Reference on this machine: vpype's two-opt cuts travel from 383 m to 23.3 m. Target:
-shorter than vpype's two-opt, and under a second per sheet.
+vpype runs only when given an interpreter that has it (``--vpype-python``); without one the
+benchmark says so and compares nothing. Target: shorter than vpype's two-opt, and under a
+second per sheet.
 
 Run: python benchmarks/toolpath.py [--vpype-python PYTHON]
 """
@@ -70,7 +71,7 @@ def main() -> None:
         else:
             print(f"  vpype failed: {r.stderr.strip().splitlines()[-1:]}")
     else:
-        print("  vpype: not run (--vpype-python); reference: two-opt 23.3 m from 383 m")
+        print("  vpype: not run (give --vpype-python an interpreter with vpype installed)")
 
 
 if __name__ == "__main__":
