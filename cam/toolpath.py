@@ -141,7 +141,26 @@ def _improved_route(route: list[Contour], start: np.ndarray, max_rounds: int = 8
                 improved = True
         if not improved:
             break
-    return [_reversed(route[o]) if f else route[o] for o, f in zip(order.tolist(), flip.tolist())]
+    out = [_reversed(route[o]) if f else route[o] for o, f in zip(order.tolist(), flip.tolist())]
+    return _reentered(out, start)
+
+
+def _reentered(route: list[Contour], start: np.ndarray) -> list[Contour]:
+    """Each closed contour entered (and so left) at the vertex nearest the way from the one
+    before to the one after: d(previous exit, v) + d(v, next entry) least."""
+    at = start
+    for k, c in enumerate(route):
+        if c.closed and c.lead_in is None and len(c.points) > 1:
+            nxt = route[k + 1].points[0] if k + 1 < len(route) else None
+            cost = np.linalg.norm(c.points - at, axis=1)
+            if nxt is not None:
+                cost = cost + np.linalg.norm(c.points - nxt, axis=1)
+            j = int(np.argmin(cost))
+            if j:
+                off = None if c.segments_off is None else np.roll(c.segments_off, -j)
+                c = route[k] = replace(c, points=np.roll(c.points, -j, axis=0), segments_off=off)
+        at = _exit_point(c)
+    return route
 
 
 def travel_length(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> float:
