@@ -244,7 +244,7 @@ def write_obj(path: str | os.PathLike[str], surface: Surface, comment: str = "")
     with atomic_write(path) as fh:
         if comment:
             fh.write(f"# {comment}\n")
-        np.savetxt(fh, surface.vertices, fmt="v %.10g %.10g %.10g")
+        np.savetxt(fh, surface.vertices, fmt="v %.17g %.17g %.17g")  # every double back exactly
         for f in surface.faces():
             fh.write("f " + " ".join(str(i + 1) for i in f) + "\n")
 
@@ -256,7 +256,7 @@ def write_ply(path: str | os.PathLike[str], surface: Surface) -> None:
         fh.write("ply\nformat ascii 1.0\ncomment sfs-cam shellular surface\n")
         fh.write(f"element vertex {len(surface.vertices)}\nproperty double x\nproperty double y\nproperty double z\n")
         fh.write(f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
-        np.savetxt(fh, surface.vertices, fmt="%.10g")
+        np.savetxt(fh, surface.vertices, fmt="%.17g")
         for f in faces:
             fh.write(f"{len(f)} " + " ".join(map(str, f)) + "\n")
 
