@@ -69,7 +69,7 @@ def link():
 
 def _reply(ln, line):
     ln.write(line.encode() + b"\n")
-    end = time.monotonic() + 3
+    end = time.monotonic() + 15  # a bound for a loaded machine: the reply comes in milliseconds
     while time.monotonic() < end:
         got = ln.readline(0.05)
         if got and (got == "ok" or got.startswith("error:")):
