@@ -13,7 +13,8 @@ the copies together when folded. Two linear steps solve it exactly:
 2. **Widths.** With the rotations fixed, the mirror condition (U_g − U_f) · m = 0 (m the
    bisector of the copies) is linear in the translations, and so are the widths of the
    ETM at both ends. A sparse LP minimises the ETM area Σ L (w_u + w_v) / 2 subject to
-   both widths ≥ the minimum tuck width (room for the screw holes).
+   both widths ≥ the minimum tuck width (room for the screw holes), or ≥ the edge's own
+   least width where one is given (the member forces' widths, :mod:`.member_forces`).
 
 The polygon left at an interior vertex — the vertex-tucking molecule (VTM) — is closed by
 construction; it must be simple and convex, and nothing may overlap: both are checked.
