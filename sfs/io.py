@@ -125,11 +125,16 @@ def _from_compas(d: dict[str, Any], src: str) -> ForceDiagram:
 
 
 def _read_obj(text: str, src: str) -> ForceDiagram:
+    """Cells are objects (``o``) when the file has any, else groups (``g``): Rhino writes
+    ``o Cell_i`` then ``g Default`` for every cell, and its groups would merge them all."""
     verts: list[list[float]] = []
     groups: dict[str, list[list[int]]] = {}
     order: list[str] = []
     current = None
-    for ln, raw in enumerate(text.splitlines(), 1):
+    lines = text.splitlines()
+    cell_tag = "o" if any(ln.split("#", 1)[0].split()[:1] == ["o"] for ln in lines) else "g"
+    kind = "object" if cell_tag == "o" else "group"
+    for ln, raw in enumerate(lines, 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
@@ -141,8 +146,8 @@ def _read_obj(text: str, src: str) -> ForceDiagram:
                 raise InputError("bad vertex", source=src, obj=f"line {ln}") from None
             if len(verts[-1]) != 3:
                 raise InputError("a vertex needs x y z", source=src, obj=f"line {ln}")
-        elif tag in ("g", "o"):
-            current = " ".join(rest) or f"group{len(order)}"
+        elif tag == cell_tag:
+            current = " ".join(rest) or f"{kind}{len(order)}"
             if current not in groups:
                 groups[current] = []
                 order.append(current)
@@ -160,7 +165,7 @@ def _read_obj(text: str, src: str) -> ForceDiagram:
                 face.append(i - 1 if i > 0 else len(verts) + i)
             groups[current].append(face)
     cells = [groups[g] for g in order if groups[g]]
-    names = [f"group {g!r}" for g in order if groups[g]]
+    names = [f"{kind} {g!r}" for g in order if groups[g]]
     if not verts or not cells:
         raise InputError("no vertices or no faces in groups", source=src)
     return build_force_diagram(np.array(verts), cells, source=src, cell_names=names)

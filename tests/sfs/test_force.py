@@ -111,6 +111,23 @@ def test_json_and_obj_readers_agree(tmp_path):
         assert other.topology_counts() == f.topology_counts()
 
 
+def test_rhino_obj_with_objects_and_a_default_group(tmp_path):
+    """Rhino writes every cell as ``o Cell_i`` followed by ``g Default``: the cells are the
+    objects, and the one group name shared by all must not merge them."""
+    f = ex.bridge(3, 1, 1)
+    obj = tmp_path / "rhino.obj"
+    with open(obj, "w") as fh:
+        fh.write("# Rhino\n")
+        for x in f.vertices:
+            fh.write("v %.17g %.17g %.17g\n" % tuple(x))
+        for i, c in enumerate(f.cells):
+            fh.write(f"o Cell_{i}\ng Default\n")
+            for face in c:
+                fh.write("f " + " ".join(str(k + 1) for k in face) + "\n")
+    h = read_force_diagram(obj)
+    assert len(h.cells) == len(f.cells) and h.topology_counts() == f.topology_counts()
+
+
 def test_compas_volmesh_and_cellnetwork_json(tmp_path):
     f = ex.lattice(2, 1, 1)
     vertex = {str(i): {"x": x, "y": y, "z": z} for i, (x, y, z) in enumerate(f.vertices.tolist())}
