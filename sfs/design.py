@@ -59,6 +59,7 @@ class ForceReport(Record):
     repairs: list[str]
     loads: int
     supports: int
+    units: str = ""  # as the input said ("" when it did not)
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,7 @@ def design(force: ForceDiagram, options: DesignOptions = DesignOptions(),
     o = options
     report = DesignReport(
         force_diagram=ForceReport(**force.topology_counts(), diagonal=force.diagonal, repairs=list(force.repairs),
-                                  loads=len(force.loads), supports=len(force.supports)),
+                                  loads=len(force.loads), supports=len(force.supports), units=force.units),
         tets=TetReport(method=tc.method, count=tc.n_tets, **_flat(checks)),
         options={"method": o.method, "apex": o.apex if isinstance(o.apex, str) else "per cell",
                  "splits": list(o.splits), "patch": o.patch, "weights": o.weights,

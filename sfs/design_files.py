@@ -59,17 +59,21 @@ def write_design(d: Design, outdir: str | Path, preview: bool = True) -> list[Pa
     out = Path(outdir)
     written: list[Path] = []
     many = len(d.solutions) > 1
+    # --size scales the form to millimetres; else it keeps the force diagram's numbers
+    force_units = d.report.force_diagram.units or "unspecified"
+    form_units = "mm" if d.report.options.get("size") else force_units
     for sol in d.solutions:
         folder = out / f"labyrinth-{sol.split}" if many else out
         files: dict[str, Callable[[Path], None]] = {
-            "force.json": lambda p, s=sol: write_json(p, force_json(s)),
-            "form.json": lambda p, s=sol: write_json(p, form_json(s)),
-            "surface.obj": lambda p, s=sol: write_obj(p, s.surface, "sfs-cam shellular surface"),
-            "surface.ply": lambda p, s=sol: write_ply(p, s.surface),
+            "force.json": lambda p, s=sol: write_json(p, {"units": force_units, **force_json(s)}),
+            "form.json": lambda p, s=sol: write_json(p, {"units": form_units, **form_json(s)}),
+            "surface.obj": lambda p, s=sol: write_obj(p, s.surface, f"sfs-cam shellular surface, units: {form_units}"),
+            "surface.ply": lambda p, s=sol: write_ply(p, s.surface, form_units),
         }
         if sol.smooth is not None:
-            files["surface_smooth.obj"] = lambda p, s=sol: write_obj(p, s.smooth, "Catmull-Clark smoothed")
-            files["surface_smooth.ply"] = lambda p, s=sol: write_ply(p, s.smooth)
+            files["surface_smooth.obj"] = lambda p, s=sol: write_obj(p, s.smooth,
+                                                                   f"Catmull-Clark smoothed, units: {form_units}")
+            files["surface_smooth.ply"] = lambda p, s=sol: write_ply(p, s.smooth, form_units)
         for name, fn in files.items():
             fn(folder / name)
             written.append(folder / name)

@@ -14,7 +14,10 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area"]
+__all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area", "LENGTH_UNITS"]
+
+#: the length units a force diagram may give ("units"); the form keeps them unless --size sets mm
+LENGTH_UNITS = ("mm", "cm", "m", "in", "ft")
 
 Face = tuple[int, ...]
 Cell = tuple[Face, ...]
@@ -146,6 +149,9 @@ def build_force_diagram(
     out of range, a degenerate face, a non-planar face, an open cell, inconsistent
     orientation, a non-convex cell, or a face on more than two cells.
     """
+    if units not in ("", *LENGTH_UNITS):
+        raise InputError(f'"units": {units!r} is not a length unit this tool knows ({", ".join(LENGTH_UNITS)})',
+                         source=source)
     verts = np.asarray(vertices, dtype=float)
     if verts.ndim != 2 or verts.shape[1] != 3 or len(verts) < 4:
         raise InputError("needs at least 4 vertices given as [x, y, z]", source=source)

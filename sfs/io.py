@@ -254,11 +254,13 @@ def write_obj(path: str | os.PathLike[str], surface: Surface, comment: str = "")
             fh.write("f " + " ".join(str(i + 1) for i in f) + "\n")
 
 
-def write_ply(path: str | os.PathLike[str], surface: Surface) -> None:
-    """ASCII PLY with polygon faces."""
+def write_ply(path: str | os.PathLike[str], surface: Surface, units: str = "") -> None:
+    """ASCII PLY with polygon faces (``units`` in a comment)."""
     faces = surface.faces()
     with atomic_write(path) as fh:
         fh.write("ply\nformat ascii 1.0\ncomment sfs-cam shellular surface\n")
+        if units:
+            fh.write(f"comment units: {units}\n")
         fh.write(f"element vertex {len(surface.vertices)}\nproperty double x\nproperty double y\nproperty double z\n")
         fh.write(f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
         np.savetxt(fh, surface.vertices, fmt="%.17g")

@@ -109,3 +109,26 @@ def test_singular_example_reports_resolution(tmp_path):
     assert lab["all_tets_2_2"]
     if lab["singular_tets"]:
         assert lab["singular"][0]["monochrome_triangles"] and lab["resolution_added_vertices"] > 0
+
+
+def test_units_are_checked_and_recorded(tmp_path):
+    """A force diagram's "units" must be a length unit; the outputs say theirs: the force
+    diagram's, or mm where --size scaled the form."""
+    from sfs import examples as ex
+    from sfs.io import write_json
+
+    f = ex.lattice(1, 1, 1)
+    src = tmp_path / "cube.json"
+    write_json(src, {"vertices": f.vertices, "cells": [[list(face) for face in c] for c in f.cells], "units": "furlongs"})
+    r = run("design", str(src), "--no-preview", "-o", str(tmp_path / "never"))
+    assert r.returncode == 1 and "cube.json" in r.stderr and "'furlongs' is not a length unit" in r.stderr
+    assert not (tmp_path / "never").exists()
+    write_json(src, {"vertices": f.vertices, "cells": [[list(face) for face in c] for c in f.cells], "units": "m"})
+    for args, unit in (([], "m"), (["--size", "500"], "mm")):
+        out = tmp_path / unit
+        assert run("design", str(src), *args, "--no-preview", "-o", str(out)).returncode == 0
+        assert json.loads((out / "form.json").read_text())["units"] == unit
+        assert json.loads((out / "force.json").read_text())["units"] == "m"
+        assert f"units: {unit}" in (out / "surface.obj").read_text().splitlines()[0]
+        assert f"comment units: {unit}" in (out / "surface.ply").read_text()
+        assert json.loads((out / "report.json").read_text())["force_diagram"]["units"] == "m"
