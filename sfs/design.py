@@ -25,7 +25,7 @@ from .tet_checks import check_tet_complex
 from .tets import TetComplex, tetrahedralise
 
 __all__ = ["DesignOptions", "Solution", "Design", "design", "DesignReport", "SolutionReport", "ForceReport",
-           "TetReport", "LabyrinthReport", "ReciprocalReport", "SingularTet"]
+           "TetReport", "LabyrinthReport", "ReciprocalReport", "SingularTet", "form_problem"]
 
 Progress = Callable[[str], None]
 T = TypeVar("T")
@@ -109,6 +109,21 @@ class ReciprocalReport(FormChecks):
     weights_used: str
     evenness: float
     negative_member_faces: list[list[int]]  # the first 200
+
+
+def form_problem(rec: ReciprocalReport, split: int) -> str | None:
+    """Why a solution's form diagram is not a funicular form, or None: members of the other
+    sign (the form folds over itself, as the fan tetrahedralisation can do on irregular
+    cells), or nodes out of equilibrium."""
+    why = []
+    if rec.negative_members:
+        why.append(f"{rec.negative_members} of {rec.members} members have the other sign")
+    if rec.equilibrium > 1e-6:
+        why.append(f"its nodes are out of equilibrium by {rec.equilibrium:.2g}")
+    if not why:
+        return None
+    return (f"the form diagram of labyrinth {split} is not a funicular form: " + " and ".join(why) +
+            "; --tets barycentric (never folds) or another --apex usually mends it")
 
 
 @dataclass(frozen=True)

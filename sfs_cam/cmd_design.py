@@ -33,8 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sfs.design import design
+    from sfs.design import design, form_problem
     from sfs.design_files import write_design
+    from sfs.errors import InputError
     from sfs.examples import example, example_design
     from sfs.io import read_force_diagram
 
@@ -46,6 +47,11 @@ def run(args: argparse.Namespace) -> int:
     opts = design_options(args, args.labyrinth)
     step, close = progress_printer("design")
     d = design(force, opts, progress=step)
+    for sol in d.report.solutions:  # a folded form is not a result: nothing is written
+        why = form_problem(sol.reciprocal, sol.split)
+        if why:
+            close()
+            raise InputError(why, source=args.force_file or f"--example {args.example}")
     step("writing")
     with staged_folder(args.output) as tmp:
         write_design(d, tmp, preview=not args.no_preview)
