@@ -12,6 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .coplanar import merge_coplanar_faces
 from .errors import InputError
 
 __all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area", "LENGTH_UNITS"]
@@ -194,6 +195,17 @@ def build_force_diagram(
             faces.append(tuple(dedup))
         raw_cells.append(faces)
     out_cells = _check_cells(merged, raw_cells, diag, names, source, repairs, orient)
+    joined = 0
+    seen: dict[tuple[int, ...], int] = {}
+    for cell in out_cells:
+        for f in cell:
+            seen[tuple(sorted(f))] = seen.get(tuple(sorted(f)), 0) + 1
+    shared = frozenset(k for k, n in seen.items() if n > 1)
+    for ci, cell in enumerate(out_cells):
+        faces, n = merge_coplanar_faces(merged, list(cell), PLANAR_TOL * diag, shared)
+        out_cells[ci], joined = tuple(faces), joined + n
+    if joined:
+        repairs.append(f"merged {joined} coplanar faces into their neighbours")
 
     _check_shared_faces(out_cells, names, source)
     # keep only vertices some cell uses, in their original order

@@ -174,3 +174,59 @@ def test_unknown_format_and_missing_file(tmp_path):
     q.write_text("solid")
     with pytest.raises(InputError, match="unknown format"):
         read_force_diagram(q)
+
+
+def test_cells_as_triangles_split_differently_on_a_shared_face_read_as_polygons():
+    """Two boxes exported as triangles, their shared square split along one diagonal in one
+    cell and the other in the next: each cell's coplanar triangles are merged back, so the
+    cells share one face again and the diagram is the plain two-box lattice."""
+    f = ex.lattice(2, 1, 1)
+    cells = []
+    for ci, cell in enumerate(f.cells):
+        tris = []
+        for face in cell:
+            a, b, c, d = face
+            tris += [[a, b, c], [a, c, d]] if ci == 0 else [[b, c, d], [b, d, a]]
+        cells.append(tris)
+    g = build_force_diagram(f.vertices, cells)
+    assert g.topology_counts() == f.topology_counts()
+    assert all(len(face) == 4 for c in g.cells for face in c)
+    assert any("coplanar" in r for r in g.repairs)
+    from sfs.tets import tetrahedralise
+
+    assert tetrahedralise(g).n_tets == tetrahedralise(f).n_tets  # the tets then conform again
+
+
+def test_a_face_split_to_meet_two_neighbours_stays_split():
+    """A long box whose top is split in two coplanar squares, each shared with one of two
+    boxes above it: those squares are faces it shares, so they are not merged."""
+    import numpy as np
+
+    xs, ys, zs = np.arange(3.0), np.arange(2.0), np.arange(3.0)
+    V = np.array([[x, y, z] for z in zs for y in ys for x in xs])
+
+    def vid(i, j, k):
+        return i + 3 * (j + 2 * k)
+
+    def box(i0, i1, k):
+        c = {(a, b, d): vid(i, b, k + d) for a, i in ((0, i0), (1, i1)) for b in (0, 1) for d in (0, 1)}
+        return c
+
+    low = box(0, 2, 0)  # one cell two units long: its top split at x = 1
+    mid = [vid(1, 0, 1), vid(1, 1, 1)]
+    bottom = [[low[0, 0, 0], low[0, 1, 0], low[1, 1, 0], low[1, 0, 0]]]
+    top = [[low[0, 0, 1], vid(1, 0, 1), vid(1, 1, 1), low[0, 1, 1]],
+           [vid(1, 0, 1), low[1, 0, 1], low[1, 1, 1], vid(1, 1, 1)]]
+    sides = [[low[0, 0, 0], low[1, 0, 0], low[1, 0, 1], mid[0], low[0, 0, 1]],
+             [low[0, 1, 0], low[0, 1, 1], mid[1], low[1, 1, 1], low[1, 1, 0]],
+             [low[0, 0, 0], low[0, 0, 1], low[0, 1, 1], low[0, 1, 0]],
+             [low[1, 0, 0], low[1, 1, 0], low[1, 1, 1], low[1, 0, 1]]]
+    cells = [bottom + top + sides]
+    for i in (0, 1):
+        c = box(i, i + 1, 1)
+        cells.append([[c[0, 0, 0], c[0, 1, 0], c[1, 1, 0], c[1, 0, 0]], [c[0, 0, 1], c[1, 0, 1], c[1, 1, 1], c[0, 1, 1]],
+                      [c[0, 0, 0], c[1, 0, 0], c[1, 0, 1], c[0, 0, 1]], [c[0, 1, 0], c[0, 1, 1], c[1, 1, 1], c[1, 1, 0]],
+                      [c[0, 0, 0], c[0, 0, 1], c[0, 1, 1], c[0, 1, 0]], [c[1, 0, 0], c[1, 1, 0], c[1, 1, 1], c[1, 0, 1]]])
+    g = build_force_diagram(V, cells, orient=True)
+    tops = [f for f in g.cells[0] if len(f) == 4 and all(g.vertices[v][2] == 1.0 for v in f)]
+    assert len(tops) == 2 and not any("coplanar" in r for r in g.repairs)
