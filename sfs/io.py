@@ -109,14 +109,19 @@ def _from_compas(d: dict[str, Any], src: str) -> ForceDiagram:
                         seen.add(key)
                         faces.append(fl)
         elif isinstance(cell, list):
+            # COMPAS 2 lists every halfface once per edge of its cell: keep each face once
+            listed: set[tuple[int, ...]] = set()
             for f in cell:
                 if isinstance(f, list):
-                    faces.append(vids(f, ck))
+                    fl = vids(f, ck)
                 else:
                     fverts = faces_by_key.get(str(f))
                     if fverts is None:
                         raise InputError(f"unknown face {f}", source=src, obj=f"cell {ck}")
-                    faces.append(vids(fverts, ck))
+                    fl = vids(fverts, ck)
+                if tuple(sorted(fl)) not in listed:
+                    listed.add(tuple(sorted(fl)))
+                    faces.append(fl)
         else:
             raise InputError("cell must be a list of faces", source=src, obj=f"cell {ck}")
         cells_out.append(faces)

@@ -230,3 +230,13 @@ def test_a_face_split_to_meet_two_neighbours_stays_split():
     g = build_force_diagram(V, cells, orient=True)
     tops = [f for f in g.cells[0] if len(f) == 4 and all(g.vertices[v][2] == 1.0 for v in f)]
     assert len(tops) == 2 and not any("coplanar" in r for r in g.repairs)
+
+
+@pytest.mark.parametrize("name", ["volmesh_compas216.json", "cellnetwork_compas216.json"])
+def test_files_written_by_compas_2(name):
+    """What COMPAS 2.16 writes for two cubes side by side reads as that lattice (its VolMesh
+    lists every halfface once per edge of its cell: 24 entries for a cube's 6 faces)."""
+    from pathlib import Path
+
+    f = read_force_diagram(Path(__file__).with_name("data") / name)
+    assert f.topology_counts() == ex.lattice(2, 1, 1).topology_counts()
