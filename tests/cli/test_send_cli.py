@@ -116,3 +116,15 @@ def test_queue_add_checks_the_job_against_the_bed_before_queueing(tmp_path):
     r = run("queue", "add", str(far), "--port", "sim://", "--db", db)
     assert r.returncode == 1 and "leaves the" in r.stderr and "far.gcode" in r.stderr
     assert run("queue", "list", "--db", db).stdout.count("\n") == 1  # only the first job is queued
+
+
+def test_a_list_read_through_head_ends_quietly(tmp_path):
+    """'sfs-cam queue show 1 | head -1': the pipe closes early; no BrokenPipeError traceback."""
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(job(5)) + "\n")
+    db = str(tmp_path / "q.db")
+    assert run("queue", "add", str(g), "--port", "sim://", "--db", db).returncode == 0
+    cmd = f"{sys.executable} -m sfs_cam queue show 1 --db {db} | head -1"
+    r = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True)
+    assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr
+    assert r.stdout.count("\n") == 1
