@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
     step("writing unfold/")
     with staged_folder(out / "unfold") as tmp:
-        urep = write_unfolding(u, tmp, opts.hole, opts.thickness)
+        urep = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)
     parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
     job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
                    part_in_part=args.part_in_part, reproducible=args.reproducible)
@@ -180,7 +180,9 @@ def run(args: argparse.Namespace) -> int:
     split = halving_note(urep)
     print(f"unfold: {len(u.patterns)} patterns{split}, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
           f"folded back from parts.json within {urep.fold_back.worst_mm:.1e} mm, "
-          f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding")
+          f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding"
+          + (f" ({len(urep.reslit_edges)} tucks slit into seams: no plane behind their faces cleared them)"
+             if urep.reslit_edges else ""))
     print(f"nest: {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "
           f"{s.utilisation_overall:.0%} used, estimated cut time {s.estimated_seconds / 60:.0f} min"
           + (f", {len(s.part_in_part)} parts nested in cut-outs" if s.part_in_part else ""))

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     u = unfold(surface, opts, source=str(src), progress=step)
     step("writing")
     with staged_folder(args.output) as tmp:
-        r = write_unfolding(u, tmp, opts.hole, opts.thickness)
+        r = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)
     close()
     note = halving_note(r)
     print(f"{r.faces} faces -> {len(r.patterns)} patterns{note}, {len(r.parts)} parts; "
@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"  {r.bolts // 2} {r.fastener} bolts ({r.hardware_mm:g} mm hardware, at most {r.bolt_spacing_mm:g} mm apart "
           f"along a seam)" + (f"; {r.unbolted_count} short tucks and seams carry none (first: {r.unbolted[0]}; "
                               "see report.json)" if r.unbolted_count else ""))
+    if r.reslit_edges:
+        print(f"  {len(r.reslit_edges)} tucks slit into bolted seams: no plane behind their faces cleared the "
+              f"steel round them (edges {r.reslit_edges[:10]}{' ...' if len(r.reslit_edges) > 10 else ''})")
     if r.unplaced_mark_count:
         print(f"  warning: {r.unplaced_mark_count} engraved marks found no room clear of creases and holes "
               f"(first: {r.unplaced_marks[0]}; all of the first 100 in report.json)")
@@ -78,10 +81,11 @@ def run(args: argparse.Namespace) -> int:
           f"worst {r.tuck_angle_residual_max_deg:.1f} deg at vertex {r.tuck_angle_worst_vertex}")
     fb = r.fold_back
     print(f"folded back from parts.json: {fb.faces} faces within {fb.max_vertex_deviation_mm:.1e} mm of the surface, "
-          f"{fb.hole_pairs} bolted hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm")
-    if fb.collision_count:
-        worst = fb.collisions[0]
-        print(f"  warning: {fb.collision_count} of {fb.flaps} folded tucks/flanges run through another by more "
-              f"than {fb.clearance_mm:g} mm (deepest {worst.depth_mm:.1f} mm: {worst.a} and {worst.b}); see report.json")
+          f"{fb.hole_pairs} bolted hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm; "
+          + (f"{fb.flaps} tucks and flanges folded into their {r.flap_planes} planes clear each other and the faces "
+             f"by the sheet's {fb.clearance_mm:g} mm" if not fb.collision_count else
+             f"{fb.collision_count} of {fb.flaps} tucks and flanges run through another deeper than "
+             f"{fb.clearance_mm:g} mm (--allow-collisions; deepest {fb.collisions[0].depth_mm:.1f} mm: "
+             f"{fb.collisions[0].a} and {fb.collisions[0].b}; all in report.json)"))
     print(f"wrote {args.output}/ (parts.json, dxf/, svg/, assembly.html: the assembly sheet, print on A3)")
     return 0

@@ -131,6 +131,13 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
                         "tuck-angle condition first: a smaller residual, wider tucks, often more patterns)")
     p.add_argument("--hole", type=argtypes.positive, default=None, metavar="MM",
                    help="screw clearance hole diameter (default the profile's [fastener]: 3.4 for M3)")
+    p.add_argument("--flap-planes", choices=("chosen", "halfway"), default="chosen",
+                   help="where each folded tuck and flange goes, behind its two faces: chosen (the plane that "
+                        "clears every other flap and face; default) or halfway (between its two faces, where a "
+                        "folder would put it); parts.json and the assembly sheet give the fold angles")
+    p.add_argument("--allow-collisions", action="store_true",
+                   help="write the parts even when folded tucks, flanges or faces run through each other deeper "
+                        "than the sheet is thick (an error otherwise); report.json lists them")
 
 
 def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> UnfoldOptions:
@@ -144,7 +151,7 @@ def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> Unfol
                          tuck_width=None if args.tuck_width == "force" else args.tuck_width,
                          hole=args.hole or fast.hole, washer=args.washer or fast.widest,
                          hardware_margin=fast.margin, bolt_spacing=args.bolt_spacing or fast.spacing,
-                         fastener=fast.name, tuck_angles=args.tuck_angles)
+                         fastener=fast.name, tuck_angles=args.tuck_angles, flap_planes=args.flap_planes)
 
 
 def add_nest_options(p: Group) -> None:

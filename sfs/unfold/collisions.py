@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+from shapely.geometry import Polygon
+from shapely.ops import polylabel
 
 from ..record import Record
 
@@ -99,38 +101,65 @@ def _shared(a: Prepared, b: Prepared) -> tuple[list[tuple[float, float]], tuple[
     return both, x0, u
 
 
-def _to_boundary(x: tuple[float, float, float], pts: list[tuple[float, float, float]]) -> float:
-    """Distance from a point of a polygon to its boundary."""
-    best = float("inf")
-    for p, q in zip(pts, pts[1:] + pts[:1]):
-        d = (q[0] - p[0], q[1] - p[1], q[2] - p[2])
-        w = (x[0] - p[0], x[1] - p[1], x[2] - p[2])
-        dd = _dot(d, d)
-        t = 0.0 if dd == 0 else max(0.0, min(1.0, _dot(w, d) / dd))
-        r = (w[0] - t * d[0], w[1] - t * d[1], w[2] - t * d[2])
-        best = min(best, _dot(r, r))
-    return best ** 0.5
-
-
 def overlap_prepared(a: Prepared, b: Prepared) -> float:
     """:func:`overlap_length` on prepared polygons."""
     both, _, _ = _shared(a, b)
     return sum(t1 - t0 for t0, t1 in both)
 
 
-def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9) -> float:
+#: polygons whose corners all lie this close (mm) to the other's plane share that plane
+COPLANAR_MM = 1e-5
+#: how exactly the depth of two coplanar polygons is found (mm; far below a sheet's thickness)
+COPLANAR_TOLERANCE_MM = 0.01
+
+
+def _coplanar_depth(a: Prepared, b: Prepared) -> float:
+    """How deep two polygons lying in one plane overlap: the radius of the largest circle
+    inside both (0 if they only touch)."""
+    (pa, na, _), (pb, _, _) = a, b
+    helper = (1.0, 0.0, 0.0) if abs(na[0]) < 0.9 else (0.0, 1.0, 0.0)
+    e1 = np.cross(na, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(na, e1)
+    B = np.column_stack([e1, e2])
+    common = Polygon(np.asarray(pa) @ B).intersection(Polygon(np.asarray(pb) @ B))
+    pieces = getattr(common, "geoms", [common])
+    return max((p.exterior.distance(polylabel(p, COPLANAR_TOLERANCE_MM)) for p in pieces
+                if isinstance(p, Polygon) and p.area > 1e-9), default=0.0)
+
+
+def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9, above: float = 0.0) -> float:
     """How deep two polygons run into each other: along the stretch they share, the largest
     distance that stays inside both (a point's distance to the nearer of the two
     boundaries). Two flaps that only graze — a thin sliver where their ends cross at a
-    vertex — go in by next to nothing even when the stretch is long."""
+    vertex — go in by next to nothing even when the stretch is long. Two polygons in one
+    plane (a flap folded flat onto the back of a face, and another there too) overlap by
+    the largest circle inside both.
+
+    Depths up to ``above`` may be reported as 0: a stretch's ends lie on a boundary, so no
+    point of it is deeper than half its length, and shorter stretches are not sampled."""
+    (pa, na, da), (pb, nb, db) = a, b
+    if max(abs(_dot(p, nb) - db) for p in pa) < COPLANAR_MM and max(abs(_dot(p, na) - da) for p in pb) < COPLANAR_MM:
+        return _coplanar_depth(a, b)
     both, x0, u = _shared(a, b)
-    deepest = 0.0
-    for t0, t1 in both:
-        for k in range(samples):
-            t = t0 + (t1 - t0) * k / (samples - 1)
-            x = (x0[0] + t * u[0], x0[1] + t * u[1], x0[2] + t * u[2])
-            deepest = max(deepest, min(_to_boundary(x, a[0]), _to_boundary(x, b[0])))
-    return deepest
+    stretches = [(t0, t1) for t0, t1 in both if (t1 - t0) / 2 > above]
+    if not stretches:
+        return 0.0
+    inner = np.arange(1, samples - 1) / (samples - 1)  # the ends are on a boundary: depth 0
+    t = np.concatenate([t0 + (t1 - t0) * inner for t0, t1 in stretches])
+    X = np.asarray(x0) + t[:, None] * np.asarray(u)
+    return float(np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb)).max())
+
+
+def _to_boundaries(X: np.ndarray, pts: list[tuple[float, float, float]]) -> np.ndarray:
+    """(m,) distance from each point (m, 3) of a polygon to its boundary."""
+    P = np.asarray(pts)
+    E = np.roll(P, -1, axis=0) - P
+    W = X[:, None, :] - P[None]  # (m, k, 3)
+    ee = np.einsum("kj,kj->k", E, E)
+    s = np.clip(np.einsum("mkj,kj->mk", W, E) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+    R = W - s[..., None] * E
+    return np.sqrt(np.einsum("mkj,mkj->mk", R, R).min(axis=1))
 
 
 def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
@@ -166,7 +195,7 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
                 continue  # the faces of the flap's own edge
             if prep[i] is None or prep[j] is None:
                 continue
-            depth = penetration_prepared(prep[i], prep[j])
+            depth = penetration_prepared(prep[i], prep[j], above=clearance)
             if depth > clearance:
                 out.append(Collision(items[i][0], items[j][0], depth))
     return out

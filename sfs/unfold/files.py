@@ -199,12 +199,15 @@ def write_assembly(path: str | Path, u: Unfolding, plan: Assembly) -> None:
                                 for p in u.parts}, "plan": plan.to_json()})
 
 
-def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: float = 0.5) -> UnfoldReport:
+def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: float = 0.5,
+                    allow_collisions: bool = False) -> UnfoldReport:
     """Everything ``sfs-cam unfold`` writes: parts.json, DXF and SVG per part, overview,
     assembly map and report. The parts.json written is read back and folded onto the
     surface (:func:`~sfs.unfold.foldback.fold_back`); returns the report with that fold-back.
     Raises :class:`GeometryError` when the folded parts miss the surface by more than
-    :data:`~sfs.unfold.foldback.TOLERANCE_MM` (write into a staged folder: nothing is left)."""
+    :data:`~sfs.unfold.foldback.TOLERANCE_MM`, or — unless ``allow_collisions`` — when
+    folded tucks, flanges or faces run through each other deeper than the sheet is thick
+    (write into a staged folder: nothing is left)."""
     out = Path(folder)
     write_parts_json(out / "parts.json", u, hole)
     written = json.loads((out / "parts.json").read_text(encoding="utf-8"))
@@ -215,6 +218,13 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
     if fb.worst_mm > TOLERANCE_MM:
         raise GeometryError(f"the written parts fold back {fb.worst_mm:.3g} mm off the surface (part "
                             f"{fb.worst_part}; at most {TOLERANCE_MM} mm is allowed)")
+    if fb.collision_count and not allow_collisions:
+        c = fb.collisions[0]
+        raise GeometryError(f"folded back, {fb.collision_count} of the {fb.flaps} tucks and flanges run through "
+                            f"another tuck, flange or face deeper than the sheet's {thickness:g} mm (deepest "
+                            f"{c.depth_mm:.2f} mm: {c.a} and {c.b}): more patterns (--patterns) or parts "
+                            "(--parts) make smaller, shallower tucks; --allow-collisions writes the parts anyway "
+                            "and lists every collision in report.json")
     report = replace(u.report, fold_back=fb)
     write_folded_glb(out / "folded.glb", written["parts"], u.surface.vertices)
     write_folded_views(out, written["parts"], u.surface.vertices)

@@ -140,6 +140,10 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
     the region give separate patterns."""
     if tucked is None or slits is None:
         tucked, slits = disk_cut(topo, faces)
+        if opts.slit_edges:
+            cut = _slits_to_boundary(topo, s, faces, tucked, opts.slit_edges)
+            if cut:
+                return _cut_and_lay_out(s, topo, faces, tucked, slits, cut, opts)
     rounds = 0
     while True:
         try:
@@ -166,14 +170,40 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
             keep = ~np.isin(tucked, list(cut))
             slits = np.union1d(slits, tucked[~keep])
             tucked = tucked[keep]
-            pieces = _components(topo, faces, tucked)
-            if len(pieces) > 1:
-                out = []
-                for piece in pieces:
-                    inside = np.isin(topo.edge_faces[tucked], piece).all(axis=1)
-                    out += layout_with_cuts(s, topo, piece, opts, tucked[inside],
-                                             slits[np.isin(topo.edge_faces[slits], piece).any(axis=1)])
-                return out
+            if len(_components(topo, faces, tucked)) > 1:
+                return _cut_and_lay_out(s, topo, faces, tucked, slits, set(), opts)
+
+
+def _cut_and_lay_out(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, slits: np.ndarray,
+                     cut: set[int], opts: UnfoldOptions) -> list[LaidOut]:
+    """Slit the ``cut`` edges out of ``tucked`` and lay out each piece the region falls into."""
+    keep = ~np.isin(tucked, list(cut))
+    slits = np.union1d(slits, tucked[~keep])
+    tucked = tucked[keep]
+    out = []
+    for piece in _components(topo, faces, tucked):
+        inside = np.isin(topo.edge_faces[tucked], piece).all(axis=1)
+        out += layout_with_cuts(s, topo, piece, opts, tucked[inside],
+                                slits[np.isin(topo.edge_faces[slits], piece).any(axis=1)])
+    return out
+
+
+def _slits_to_boundary(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked: np.ndarray,
+                       edges: tuple[int, ...]) -> set[int]:
+    """The tucked ``edges`` to slit, each with a path of tucks from its end nearer the
+    boundary down to it: a slit that ends inside the pattern would leave a hole whose rim
+    the layout cannot close."""
+    wanted = set(edges) & set(tucked.tolist())
+    if not wanted:
+        return set()
+    dist, adj = _pattern_boundary_distance(topo, s, faces, tucked)
+    cut = set(wanted)
+    for e in sorted(wanted):
+        cur = min((int(w) for w in topo.edges[e]), key=lambda w: dist.get(w, 0))
+        while dist.get(cur, 0) > 0:
+            cur, step = min(adj[cur], key=lambda be: dist.get(be[0], 1 << 30))
+            cut.add(step)
+    return cut
 
 
 def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, opts: UnfoldOptions,

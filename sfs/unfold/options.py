@@ -50,6 +50,14 @@ class UnfoldOptions:
     #: how the tucks turn: "compact" (narrow, even tucks) or "paper" (Tachi's tuck-angle
     #: condition first; wider tucks, more patterns — see sfs.unfold.tuck_turns)
     tuck_angles: str = "compact"
+    #: where the folded tucks and flanges go: "chosen" (the plane behind their faces that
+    #: clears every other flap and face, sfs.unfold.tuck_planes) or "halfway" (the plane
+    #: halfway between their two faces, where a folder would put them)
+    flap_planes: str = "chosen"
+    #: surface edges never tucked (slit into a bolted seam instead), and how many times
+    #: ``unfold`` may slit the tucks whose folded planes still run into other steel
+    slit_edges: tuple[int, ...] = ()
+    reslit_rounds: int = 3
 
     @property
     def min_width(self) -> float:

@@ -9,6 +9,7 @@ holes of an ETM, are mirror images, so they meet when the seam is folded and bol
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -25,7 +26,7 @@ from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
-from .tuck_planes import Flap, choose_planes, wedge_direction
+from .tuck_planes import Flap, Planes, choose_planes, wedge_direction
 
 __all__ = ["Fold", "Label", "Region", "Seam", "Part", "PartReport", "build_parts"]
 
@@ -163,8 +164,10 @@ def _crease(kind: str, p0: np.ndarray, p1: np.ndarray, a: tuple[str, Pose], b: t
 
 
 def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
-                 flanged: list[int], width: float, clearance: float) -> dict[int, np.ndarray]:
-    """The direction every tuck and seam flange pair hangs in (:mod:`.tuck_planes`), by edge."""
+                 flanged: list[int], width: float, clearance: float, chosen: bool = True
+                 ) -> tuple[dict[int, np.ndarray], dict[int, float]]:
+    """The direction every tuck and seam flange pair hangs in (:mod:`.tuck_planes`), by
+    edge, and the flaps that still run into others (edge → mm)."""
     _, nxt, _ = face_corners(s.face_offsets)
     fo, fv = s.face_offsets, s.face_vertices
     flaps: list[Flap] = []
@@ -178,8 +181,8 @@ def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
         c = edge_corner(topo, fo, int(topo.edge_faces[e, 0]), e)
         fl = flange(flat[c], flat[nxt[c]], width)
         flaps.append((e, flat[c], flat[nxt[c]], int(fv[c]), int(fv[nxt[c]]), fl.mean(axis=0), fl))
-    frac = choose_planes(s, topo, flaps, clearance)
-    return {e: wedge_direction(s, topo, e, x) for e, x in frac.items()}
+    planes = choose_planes(s, topo, flaps, clearance) if chosen else Planes({fl[0]: 0.5 for fl in flaps}, {})
+    return {e: wedge_direction(s, topo, e, x) for e, x in planes.fractions.items()}, planes.crossing
 
 
 def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
@@ -264,13 +267,22 @@ def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, fla
             pp.join(sid, names[part_of[other]], (ua, ub), len(bolts), a, b, text_h)
 
 
-def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
-                names: list[str], opts: UnfoldOptions) -> tuple[list[Part], list[str], list[str], list[str]]:
-    """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part.
+class BuiltParts(NamedTuple):
+    """What :func:`build_parts` gives: the parts; one line per screw hole too close to an
+    edge or a crease, per mark that found no room, per tuck or seam too short to carry a
+    bolt; and the tucks (by edge) whose folded planes still run into other steel, with
+    their overlap in mm (those want slitting into flanges)."""
 
-    returns : (parts, one line per screw hole too close to an edge or a crease, one line per
-    mark that found no room, one line per tuck or seam too short to carry a bolt)
-    """
+    parts: list[Part]
+    hole_problems: list[str]
+    marks_missing: list[str]
+    unbolted: list[str]
+    crossing_tucks: dict[int, float]
+
+
+def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
+                names: list[str], opts: UnfoldOptions) -> BuiltParts:
+    """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part."""
     fo, fv = s.face_offsets, s.face_vertices
     pieces = [_Pieces() for _ in names]
     flat, pattern_of_face = _flat_corners(s, layouts)
@@ -285,7 +297,8 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
         tucked_edge[lay.tucks] = True
     text_h = max(3.0, min(6.0, opts.min_width / 2))
     flanged, bare = seam_flanges(s, topo, layouts, flat, tucked_edge, part_of, opts)
-    dirs = _flap_planes(s, topo, layouts, flat, flanged, opts.min_width / 2, opts.thickness)
+    dirs, crossing = _flap_planes(s, topo, layouts, flat, flanged, opts.min_width / 2, opts.thickness,
+                        chosen=opts.flap_planes == "chosen")
     seam_ids: dict[int, int] = {}  # surface edge → the id engraved on both sides of its seam
     unbolted = _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids, opts)
     _add_seam_flanges(pieces, s, topo, flat, flanged, part_of, names, poses, dirs, text_h, seam_ids, opts)
@@ -321,7 +334,8 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
             cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
             folds=tuple(pp.folds), screws=holes, labels=tuple(labels),
             faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions), seams=tuple(pp.seams)))
-    return parts, problems, marks_missing, unbolted
+    return BuiltParts(parts, problems, marks_missing, unbolted,
+                      {e: mm for e, mm in crossing.items() if tucked_edge[e]})
 
 
 def _seam_mark(sid: int, other: str, a: np.ndarray, b: np.ndarray, text_h: float) -> MarkRequest:

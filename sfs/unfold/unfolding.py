@@ -72,6 +72,9 @@ class UnfoldReport(Record):
     unplaced_marks: list[str] = field(default_factory=list)  # engraved marks that found no room (first 100)
     unplaced_mark_count: int = 0
     tuck_angles: str = "compact"  # the objective the turns were chosen by (options.UnfoldOptions)
+    flap_planes: str = "chosen"  # where the folded tucks and flanges go (options.UnfoldOptions)
+    reslit_edges: list[int] = field(default_factory=list)  # tucks slit into seams because no plane cleared them
+    crossing_tucks: int = 0  # tucks still running into other steel after the re-slits
     tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured at every VTM
     tuck_angle_residual_max_deg: float = 0.0
     tuck_angle_worst_vertex: int = -1
@@ -157,14 +160,22 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
            progress: Callable[[str], None] | None = None) -> Unfolding:
     """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
     topo = _check_surface(s, opts, source)
-    if progress:
-        progress("patterns")
-    pieces, tried = laid_out_patterns(s, topo, opts, progress)
-    if progress:
-        progress("parts")
-    part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
-    layouts = [piece[0] for piece in pieces]
-    parts, hole_problems, marks_missing, unbolted = build_parts(s, topo, layouts, part_of, names, opts)
+    asked = set(opts.slit_edges)
+    for round_ in range(opts.reslit_rounds + 1):
+        if progress:
+            progress("patterns" if not round_ else f"patterns (re-slit {len(opts.slit_edges) - len(asked)} tucks)")
+        pieces, tried = laid_out_patterns(s, topo, opts, progress)
+        if progress:
+            progress("parts")
+        part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
+        layouts = [piece[0] for piece in pieces]
+        parts, hole_problems, marks_missing, unbolted, crossing = build_parts(s, topo, layouts, part_of, names, opts)
+        # a tuck whose every plane runs into other steel is slit: its two faces then meet at
+        # a bolted seam, whose flanges reach only half a tuck width behind the faces
+        new = set(crossing) - set(opts.slit_edges)
+        if not new or round_ == opts.reslit_rounds:
+            break
+        opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *new})))
     if hole_problems:
         raise GeometryError(
             f"{len(hole_problems)} screw holes leave their hardware no room (first: {hole_problems[0]}): "
@@ -183,7 +194,8 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
         fastener=opts.fastener, partitions_tried=tried,
         tuck_widths="uniform" if opts.edge_widths is None else "force", bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
-        unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles,
+        unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles, flap_planes=opts.flap_planes,
+        reslit_edges=sorted(set(opts.slit_edges) - asked), crossing_tucks=len(crossing),
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
         **_tuck_angle_summary(s, layouts))
     if opts.edge_widths is not None:  # what the force widths cost against the uniform ones

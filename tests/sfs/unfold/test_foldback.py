@@ -101,26 +101,88 @@ def test_overlap_length_measures_how_far_polygons_run_through_each_other():
     assert overlap_length(square, half_in) == pytest.approx(5.0)
 
 
-def test_flap_planes_are_chosen_to_clear_each_other():
-    """On the bridge the halfway planes make three tucks collide; the chosen planes leave fewer
-    (all are reported: how many remain, and how deep, is in report.json)."""
+@pytest.fixture(scope="module")
+def bridge():
     from sfs.design import DesignOptions, design
     from sfs.examples import example
-    from sfs.unfold import tuck_planes
 
-    surf = design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
+    return design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
+
+
+def test_flap_planes_are_chosen_to_clear_each_other(bridge):
+    """On the bridge, tucks folded halfway between their faces run through each other (three
+    of them, up to 5.6 mm); in the chosen planes none does, and the fold-back sees it from
+    the written files alone."""
     counts = {}
-    for name, fractions in (("halfway", (0.5,)), ("chosen", tuck_planes.FRACTIONS)):
-        old = tuck_planes.FRACTIONS
-        tuck_planes.FRACTIONS = fractions
-        try:
-            u = unfold(surf, UnfoldOptions(patterns=4, parts=7))
-        finally:
-            tuck_planes.FRACTIONS = old
-        fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), surf.vertices)
+    for planes in ("halfway", "chosen"):
+        u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes=planes))
+        fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), bridge.vertices)
         assert fb.worst_mm < 1e-4
-        counts[name] = fb.collision_count
-    assert counts["halfway"] >= 3 and counts["chosen"] < counts["halfway"]
+        counts[planes] = (fb.collision_count, max((c.depth_mm for c in fb.collisions), default=0.0))
+    assert counts["halfway"][0] >= 2 and counts["halfway"][1] > 2.0
+    assert counts["chosen"] == (0, 0.0)
+
+
+def test_collisions_are_refused_unless_allowed(bridge, tmp_path):
+    u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes="halfway"))
+    with pytest.raises(GeometryError, match="run through"):
+        write_unfolding(u, tmp_path / "refused", 3.4)
+    r = write_unfolding(u, tmp_path / "allowed", 3.4, allow_collisions=True)
+    written = json.loads((tmp_path / "allowed" / "report.json").read_text())["fold_back"]
+    assert written["collision_count"] == r.fold_back.collision_count >= 2
+
+
+@pytest.fixture(scope="module")
+def random_cells():
+    """Random Voronoi cells at 560 mm: one deep tuck behind a 141° edge runs into a face in
+    every plane behind its faces."""
+    from sfs.design import DesignOptions, design
+    from sfs.examples import voronoi
+
+    return design(voronoi(3, seed=3), DesignOptions(size=560.0)).solutions[0].surface
+
+
+def test_a_tuck_no_plane_clears_is_slit_into_a_seam(random_cells):
+    s = random_cells
+    kept = unfold(s, UnfoldOptions(reslit_rounds=0))  # the mutation: no re-slitting
+    assert kept.report.crossing_tucks >= 1 and not kept.report.reslit_edges
+    fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in kept.parts])), s.vertices)
+    assert fb.collision_count >= 1
+    u = unfold(s, UnfoldOptions())
+    assert u.report.reslit_edges and u.report.crossing_tucks == 0
+    fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), s.vertices)
+    assert fb.collision_count == 0 and fb.worst_mm < 1e-4
+    for e in u.report.reslit_edges:  # each is a seam now: a flange on either side, no tuck
+        regions = {r["id"] for p in u.parts for r in part_record(p, 3.4)["regions"]}
+        assert f"t{e}f" not in regions and any(r.startswith(f"s{e}:") for r in regions)
+
+
+def test_the_wedge_fraction_inverts_the_wedge_direction(bridge):
+    from sfs.unfold.polymesh import poly_topology
+    from sfs.unfold.tuck_planes import wedge_direction, wedge_fraction
+
+    topo = poly_topology(bridge)
+    rng = np.random.default_rng(3)
+    inner = np.flatnonzero(topo.edge_faces[:, 1] >= 0)
+    for e in rng.choice(inner, 20):
+        x = float(rng.uniform(0, 1))
+        assert wedge_fraction(bridge, topo, int(e), wedge_direction(bridge, topo, int(e), x)) == pytest.approx(x)
+        # in front of the faces (along both normals) is no plane behind them
+        front = topo.normals[topo.edge_faces[e, 0]] + topo.normals[topo.edge_faces[e, 1]]
+        assert wedge_fraction(bridge, topo, int(e), front) is None
+
+
+def test_flaps_lying_flat_on_each_other_collide():
+    """Two flaps folded flat into one plane overlap however the line-crossing test sees
+    them: the depth is the largest circle inside both; a sheet's thickness apart they
+    do not touch."""
+    from sfs.unfold.collisions import penetration_prepared, prepare
+
+    a = np.array([[0, 0, 0], [20, 0, 0], [20, 10, 0], [0, 10, 0]], float)
+    b = a + [10, 4, 0]  # overlap 10 x 6: the circle inside has radius 3
+    assert penetration_prepared(prepare(a), prepare(b)) == pytest.approx(3.0, abs=0.01)
+    assert penetration_prepared(prepare(a), prepare(b + [0, 0, 0.6])) == 0.0
+    assert penetration_prepared(prepare(a), prepare(b + [25, 0, 0])) == 0.0
 
 
 def test_the_tuck_angle_residual_is_zero_where_the_condition_can_hold():
