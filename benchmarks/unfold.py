@@ -43,6 +43,8 @@ def sfs_with_faces(target: int, size_mm: float):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--faces", type=int, default=3000)
+    ap.add_argument("--reslit-rounds", type=int, default=UnfoldOptions.reslit_rounds,
+                    help="rounds of slitting tucks no plane clears (0: leave them, and count them)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     s = sfs_with_faces(args.faces, size_mm=6000.0)
@@ -54,17 +56,19 @@ def main() -> None:
         now = time.perf_counter()
         if last[1] is not None:
             stages[last[1]] = stages.get(last[1], 0.0) + now - last[0]
-        last[0], last[1] = now, name.split(" pattern")[0]
+        last[0], last[1] = now, name.split(" pattern")[0].split(" (")[0]
 
     t1 = time.perf_counter()
-    u = unfold(s, UnfoldOptions(patterns=4, parts=7, max_size=(1e6, 1e6)), progress=progress)
+    u = unfold(s, UnfoldOptions(patterns=4, parts=7, max_size=(1e6, 1e6), reslit_rounds=args.reslit_rounds),
+               progress=progress)
     progress("end")
     total = time.perf_counter() - t1
     for name, dt in stages.items():
         print(f"  {name:<10} {dt:7.2f} s")
     r = u.report
     print(f"unfold total {total:.2f} s (target < 60 s): {len(r.patterns)} patterns "
-          f"(4 asked), {len(r.parts)} parts")
+          f"(4 asked), {len(r.parts)} parts; {len(r.reslit_edges)} tucks slit into seams because no plane cleared "
+          f"them, {r.crossing_tucks} still crossing")
     # the fold-back, as unfold runs it: on the parts.json records, through JSON
     records = json.loads(json.dumps([part_record(p, 3.4) for p in u.parts]))
     t2 = time.perf_counter()

@@ -89,7 +89,8 @@ def _components(topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray) -> li
 
 
 def laid_out_patterns(s: Surface, topo: PolyTopology, opts: UnfoldOptions,
-                      progress: Callable[[str], None] | None = None) -> tuple[list[LaidOut], int]:
+                      progress: Callable[[str], None] | None = None, cache: dict | None = None
+                      ) -> tuple[list[LaidOut], int]:
     """The surface partitioned into ``opts.patterns`` regions, each laid out flat.
 
     Faces first move between regions until each lies flat within ``max_size``
@@ -98,24 +99,32 @@ def laid_out_patterns(s: Surface, topo: PolyTopology, opts: UnfoldOptions,
     giving the fewest patterns is kept: where the region borders fall decides both. A first
     partition that needs more than twice the patterns asked for is kept as it is (the count
     is beyond what reseeding mends). Returns (pieces, partitions tried).
+
+    ``cache`` keeps partitions and laid-out regions between calls that differ only in
+    ``opts.slit_edges``: a region no new slit touches is not laid out again.
     """
+    cache = {} if cache is None else cache
     rng = np.random.default_rng(0)
     best: list[LaidOut] | None = None
     error: GeometryError | None = None
     tried = 0
     for trial in range(max(1, opts.partition_tries)):
         tried += 1
-        labels = partition_faces(topo, opts.patterns, first=None if trial == 0 else int(rng.integers(len(topo.areas))))
-        if opts.patterns > 1:
-            if progress:
-                progress("fit patterns" + (f" (partition {trial + 1})" if trial else ""))
-            labels = fitted_partition(s, topo, labels, opts)
+        first = None if trial == 0 else int(rng.integers(len(topo.areas)))
+        if ("labels", trial) not in cache:
+            labels = partition_faces(topo, opts.patterns, first=first)
+            if opts.patterns > 1:
+                if progress:
+                    progress("fit patterns" + (f" (partition {trial + 1})" if trial else ""))
+                labels = fitted_partition(s, topo, labels, opts)
+            cache["labels", trial] = labels
+        labels = cache["labels", trial]
         pieces: list[LaidOut] = []
         try:
             for k in range(opts.patterns):
                 if progress:
                     progress(f"flatten pattern {k + 1}" + (f" (partition {trial + 1})" if trial else ""))
-                pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts)
+                pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts, cache=cache)
                 if best is not None and len(pieces) >= len(best):
                     break  # this partition cannot beat the best one
         except GeometryError as exc:
@@ -132,18 +141,35 @@ def laid_out_patterns(s: Surface, topo: PolyTopology, opts: UnfoldOptions,
 
 
 def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions,
-                      tucked: np.ndarray | None = None, slits: np.ndarray | None = None
-                      ) -> list[LaidOut]:
+                      tucked: np.ndarray | None = None, slits: np.ndarray | None = None,
+                      cache: dict | None = None) -> list[LaidOut]:
     """Flatten one region, cutting where it cannot lie flat, until every piece lies flat
     without overlap. A vertex whose fan of faces cannot close is slit to the boundary; a
     boundary vertex whose fan spans too much gets one of its tucks cut. Cuts that split
-    the region give separate patterns."""
+    the region give separate patterns. A whole region (no ``tucked`` given) is looked up in
+    ``cache`` by its faces and the ``opts.slit_edges`` inside it."""
+    if (tucked is None or slits is None) and cache is not None:
+        inside = np.isin(topo.edge_faces[list(opts.slit_edges)], faces).all(axis=1) if opts.slit_edges else []
+        key = (faces.tobytes(), tuple(e for e, i in zip(opts.slit_edges, inside) if i))
+        if key not in cache:
+            try:
+                cache[key] = _laid_out(s, topo, faces, opts, cache)
+            except GeometryError as exc:
+                cache[key] = exc
+        if isinstance(cache[key], GeometryError):
+            raise cache[key]
+        return cache[key]
+    return _laid_out(s, topo, faces, opts, cache, tucked, slits)
+
+
+def _laid_out(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions, cache: dict | None,
+              tucked: np.ndarray | None = None, slits: np.ndarray | None = None) -> list[LaidOut]:
     if tucked is None or slits is None:
         tucked, slits = disk_cut(topo, faces)
         if opts.slit_edges:
             cut = _slits_to_boundary(topo, s, faces, tucked, opts.slit_edges)
             if cut:
-                return _cut_and_lay_out(s, topo, faces, tucked, slits, cut, opts)
+                return _cut_and_lay_out(s, topo, faces, tucked, slits, cut, opts, cache)
     rounds = 0
     while True:
         try:
@@ -152,7 +178,7 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
             bad = overlapping_vertices(s, topo, layout)
             if not bad:
                 if len(faces) > 1 and not _layout_fits(s, layout, opts):
-                    return _halves(s, topo, faces, tucked, opts, "size")
+                    return _halves(s, topo, faces, tucked, opts, "size", cache)
                 return [LaidOut(layout, tucked, slits, rounds)]
             raise NeedsCut("the flattened pattern overlaps itself", bad)
         except NeedsCut as exc:
@@ -163,7 +189,7 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
             if len(faces) > 1 and not any(dist.get(int(w), 0) > 0 for w in exc.vertices):
                 # only boundary vertices fail: the region is too curved to lie flat in one
                 # piece, so halve it (balanced, compact) rather than peel faces off
-                return _halves(s, topo, faces, tucked, opts, "curvature")
+                return _halves(s, topo, faces, tucked, opts, "curvature", cache)
             cut = _cuts_for(topo, s, faces, tucked, exc.vertices)
             if not cut:
                 raise GeometryError(f"{exc}; no tucked edge left to cut (faces {faces[:12].tolist()})") from None
@@ -171,11 +197,11 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
             slits = np.union1d(slits, tucked[~keep])
             tucked = tucked[keep]
             if len(_components(topo, faces, tucked)) > 1:
-                return _cut_and_lay_out(s, topo, faces, tucked, slits, set(), opts)
+                return _cut_and_lay_out(s, topo, faces, tucked, slits, set(), opts, cache)
 
 
 def _cut_and_lay_out(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, slits: np.ndarray,
-                     cut: set[int], opts: UnfoldOptions) -> list[LaidOut]:
+                     cut: set[int], opts: UnfoldOptions, cache: dict | None) -> list[LaidOut]:
     """Slit the ``cut`` edges out of ``tucked`` and lay out each piece the region falls into."""
     keep = ~np.isin(tucked, list(cut))
     slits = np.union1d(slits, tucked[~keep])
@@ -184,7 +210,7 @@ def _cut_and_lay_out(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: 
     for piece in _components(topo, faces, tucked):
         inside = np.isin(topo.edge_faces[tucked], piece).all(axis=1)
         out += layout_with_cuts(s, topo, piece, opts, tucked[inside],
-                                slits[np.isin(topo.edge_faces[slits], piece).any(axis=1)])
+                                slits[np.isin(topo.edge_faces[slits], piece).any(axis=1)], cache)
     return out
 
 
@@ -207,7 +233,7 @@ def _slits_to_boundary(topo: PolyTopology, s: Surface, faces: np.ndarray, tucked
 
 
 def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray, opts: UnfoldOptions,
-            why: str) -> list[LaidOut]:
+            why: str, cache: dict | None = None) -> list[LaidOut]:
     """Split a region into two balanced, compact halves along its tucked edges and lay out
     each; every piece records ``why`` (and what halved it further)."""
     allowed = np.zeros(len(topo.edges), dtype=bool)
@@ -215,7 +241,7 @@ def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarra
     halves = partition_faces(topo, 2, faces=faces, allowed_edges=allowed)
     out = []
     for h in range(2):
-        for piece in layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts):
+        for piece in layout_with_cuts(s, topo, np.flatnonzero(halves == h), opts, cache=cache):
             reasons = [why] + [r for r in piece.halved.split(", ") if r and r != why]
             out.append(piece._replace(halved=", ".join(reasons)))
     return out

@@ -22,11 +22,12 @@ from ..surface import Surface, face_corners
 from .bolts import etm_bolts, flange, flange_bolts
 from .creases import Pose, crease_angle, face_pose, flap_pose
 from .flanges import edge_corner, seam_flanges
+from .flaps import flap_planes, flat_corners, tucked_edges
 from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
-from .tuck_planes import Flap, Planes, choose_planes, wedge_direction
+from .tuck_planes import Planes, wedge_direction
 
 __all__ = ["Fold", "Label", "Region", "Seam", "Part", "PartReport", "build_parts"]
 
@@ -146,43 +147,9 @@ class _Pieces:
         self.marks.append(_seam_mark(sid, other, a, b, text_h))
 
 
-def _flat_corners(s: Surface, layouts: list[PatternLayout]) -> tuple[np.ndarray, np.ndarray]:
-    """(Σ k, 2) every corner where its pattern put it; (f,) the pattern of every face."""
-    face, _, _ = face_corners(s.face_offsets)
-    flat = np.zeros((len(s.face_vertices), 2))
-    pattern_of_face = np.full(s.n_faces, -1)
-    for k, lay in enumerate(layouts):
-        pattern_of_face[lay.faces] = k
-        rows = np.flatnonzero(np.isin(face, lay.faces))
-        flat[rows] = lay.flat[rows]
-    return flat, pattern_of_face
-
-
 def _crease(kind: str, p0: np.ndarray, p1: np.ndarray, a: tuple[str, Pose], b: tuple[str, Pose],
             edge: tuple[int, int]) -> Fold:
     return Fold(kind, np.array([p0, p1]), (a[0], b[0]), crease_angle(a[1], b[1], p0, p1), edge)
-
-
-def _flap_planes(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
-                 flanged: list[int], width: float, clearance: float, chosen: bool = True
-                 ) -> tuple[dict[int, np.ndarray], dict[int, float]]:
-    """The direction every tuck and seam flange pair hangs in (:mod:`.tuck_planes`), by
-    edge, and the flaps that still run into others (edge → mm)."""
-    _, nxt, _ = face_corners(s.face_offsets)
-    fo, fv = s.face_offsets, s.face_vertices
-    flaps: list[Flap] = []
-    for lay in layouts:
-        for k in range(len(lay.tucks)):
-            U_f, V_f, V_g, U_g = lay.etm[k]
-            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
-            u, v = (int(x) for x in lay.tuck_uv[k])
-            flaps.append((int(lay.tucks[k]), U_f, V_f, u, v, (Um + Vm) / 2, np.array([U_f, V_f, Vm, Um])))
-    for e in flanged:
-        c = edge_corner(topo, fo, int(topo.edge_faces[e, 0]), e)
-        fl = flange(flat[c], flat[nxt[c]], width)
-        flaps.append((e, flat[c], flat[nxt[c]], int(fv[c]), int(fv[nxt[c]]), fl.mean(axis=0), fl))
-    planes = choose_planes(s, topo, flaps, clearance) if chosen else Planes({fl[0]: 0.5 for fl in flaps}, {})
-    return {e: wedge_direction(s, topo, e, x) for e, x in planes.fractions.items()}, planes.crossing
 
 
 def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
@@ -270,35 +237,33 @@ def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, fla
 class BuiltParts(NamedTuple):
     """What :func:`build_parts` gives: the parts; one line per screw hole too close to an
     edge or a crease, per mark that found no room, per tuck or seam too short to carry a
-    bolt; and the tucks (by edge) whose folded planes still run into other steel, with
-    their overlap in mm (those want slitting into flanges)."""
+    bolt."""
 
     parts: list[Part]
     hole_problems: list[str]
     marks_missing: list[str]
     unbolted: list[str]
-    crossing_tucks: dict[int, float]
 
 
 def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
-                names: list[str], opts: UnfoldOptions) -> BuiltParts:
-    """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part."""
+                names: list[str], opts: UnfoldOptions, planes: Planes | None = None) -> BuiltParts:
+    """Parts from laid-out patterns; ``part_of`` (f,) int gives every face's part; the
+    tucks and flanges fold into ``planes`` (:func:`flap_planes` when not given)."""
     fo, fv = s.face_offsets, s.face_vertices
     pieces = [_Pieces() for _ in names]
-    flat, pattern_of_face = _flat_corners(s, layouts)
+    flat, pattern_of_face = flat_corners(s, layouts)
     poses: dict[int, Pose] = {}
     for f in range(s.n_faces):
         corners = flat[fo[f]:fo[f + 1]]
         pieces[part_of[f]].polygons.append(Polygon(corners))
         pieces[part_of[f]].regions.append(Region(f"f{f}", "face", corners, f, tuple(fv[fo[f]:fo[f + 1]].tolist())))
         poses[f] = face_pose(corners, s.vertices[fv[fo[f]:fo[f + 1]]])
-    tucked_edge = np.zeros(len(topo.edges), dtype=bool)
-    for lay in layouts:
-        tucked_edge[lay.tucks] = True
+    tucked_edge = tucked_edges(topo, layouts)
     text_h = max(3.0, min(6.0, opts.min_width / 2))
     flanged, bare = seam_flanges(s, topo, layouts, flat, tucked_edge, part_of, opts)
-    dirs, crossing = _flap_planes(s, topo, layouts, flat, flanged, opts.min_width / 2, opts.thickness,
-                        chosen=opts.flap_planes == "chosen")
+    if planes is None:
+        planes = flap_planes(s, topo, layouts, part_of, opts)
+    dirs = {e: wedge_direction(s, topo, e, x) for e, x in planes.fractions.items()}
     seam_ids: dict[int, int] = {}  # surface edge → the id engraved on both sides of its seam
     unbolted = _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids, opts)
     _add_seam_flanges(pieces, s, topo, flat, flanged, part_of, names, poses, dirs, text_h, seam_ids, opts)
@@ -334,8 +299,7 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
             cutouts=tuple(np.asarray(r.coords)[:-1] for r in geom.interiors),
             folds=tuple(pp.folds), screws=holes, labels=tuple(labels),
             faces=faces_p, neighbours=pp.neighbours, regions=tuple(pp.regions), seams=tuple(pp.seams)))
-    return BuiltParts(parts, problems, marks_missing, unbolted,
-                      {e: mm for e, mm in crossing.items() if tucked_edge[e]})
+    return BuiltParts(parts, problems, marks_missing, unbolted)
 
 
 def _seam_mark(sid: int, other: str, a: np.ndarray, b: np.ndarray, text_h: float) -> MarkRequest:

@@ -40,11 +40,13 @@ Flap = tuple[int, np.ndarray, np.ndarray, int, int, np.ndarray, np.ndarray]
 
 
 class Planes(NamedTuple):
-    """The back-wedge fraction of every flap's edge, and the flaps (by edge) that still run
-    into others deeper than the clearance, with their summed overlap in mm."""
+    """The back-wedge fraction of every flap's edge; the flaps (by edge) that still run
+    into others deeper than the clearance, with their summed overlap in mm; and which two
+    flaps (by edge) run into each other (the rest of the crossing ones meet faces)."""
 
     fractions: dict[int, float]
     crossing: dict[int, float]
+    pairs: list[tuple[int, int]] = []
 
 
 def _wedge(s: Surface, topo: PolyTopology, edge: int) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -181,16 +183,18 @@ def _boxes(P: list[np.ndarray]) -> np.ndarray:
     return np.stack([np.array([q.min(axis=0) for q in P]), np.array([q.max(axis=0) for q in P])], axis=1)
 
 
-def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: float, sweeps: int = 3
-                  ) -> Planes:
-    """The plane of every flap (see module docstring).
+def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: float, sweeps: int = 3,
+                  start: dict[int, float] | None = None) -> Planes:
+    """The plane of every flap (see module docstring), searched from ``start`` (edge →
+    fraction; halfway for the flaps it does not name).
 
     A flap is weighed against every flap and face it could reach in any of its planes — not
     only those at its own two vertices: a deep tuck behind a small face of a curved surface
     runs into tucks two or three edges away."""
     fo, fv = s.face_offsets, s.face_vertices
     fractions = _fractions()
-    frac = {fl[0]: 0.5 for fl in flaps}
+    start = start or {}
+    frac = {fl[0]: start.get(fl[0], 0.5) for fl in flaps}
     if not flaps:
         return Planes(frac, {})
     swings = [_swing(s, topo, fl) for fl in flaps]
@@ -206,7 +210,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
     for k, fl in enumerate(flaps):
         for w in (fl[3], fl[4]):
             flaps_at.setdefault(w, []).append(k)
-    cur3 = [sw.polygon(0.5) for sw in swings]
+    cur3 = [sw.polygon(frac[fl[0]]) for sw, fl in zip(swings, flaps)]
     cur = [prepare(P) for P in cur3]
     face_prep = [prepare(P) for P in faces3]
     edge_of = np.array([fl[0] for fl in flaps])
@@ -316,9 +320,14 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
         if not changed:
             break
         todo = changed  # only flaps whose neighbourhood moved are looked at again
-    crossing = {}
+    crossing: dict[int, float] = {}
+    pairs: set[tuple[int, int]] = set()
     for k, fl in enumerate(flaps):
         P = cur[k]
         if P is not None and (cost := cost_at(k)(cur3[k], P)) > 0.0:
             crossing[fl[0]] = cost
-    return Planes(frac, crossing)
+            for j in neighbours[k].tolist():
+                Q = cur[j]
+                if Q is not None and penetration_prepared(P, Q, above=clearance) > clearance:
+                    pairs.add((min(fl[0], flaps[j][0]), max(fl[0], flaps[j][0])))
+    return Planes(frac, crossing, sorted(pairs))

@@ -17,6 +17,7 @@ from shapely.ops import unary_union
 from ..errors import GeometryError, InputError
 from ..record import Record
 from ..surface import Surface
+from .flaps import flap_planes
 from .foldback import FoldBackReport
 from .layout import LaidOut, fit, laid_out_patterns
 from .options import UnfoldOptions
@@ -25,6 +26,7 @@ from .patterns import partition_faces
 from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout
 from .tuck_angles import tuck_angle_residuals
+from .tuck_planes import Planes
 
 __all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold"]
 
@@ -156,26 +158,62 @@ def _tuck_angle_summary(s: Surface, layouts: list[PatternLayout]) -> dict[str, f
             "tuck_angle_residual_max_deg": res[worst], "tuck_angle_worst_vertex": int(worst)}
 
 
+#: the largest share of a surface's tucks that unfold slits because no plane clears them
+RESLIT_AT_MOST = 0.05
+
+
+def _tucks_to_slit(planes: Planes, tucked: set[int]) -> set[int]:
+    """The tucks to slit so that every collision the planes left loses one side: a tuck
+    that meets a face, and of two flaps that meet, the tuck that overlaps more (a flange
+    cannot be slit). Slit, a tuck's two faces meet at a bolted seam whose flanges reach only
+    half a tuck width behind the faces."""
+    cost = planes.crossing
+    paired = {e for pair in planes.pairs for e in pair}
+    cut = {e for e in cost if e in tucked and e not in paired}  # it runs into a face
+    for a, b in sorted(planes.pairs, key=lambda p: -max(cost.get(p[0], 0.0), cost.get(p[1], 0.0))):
+        if a in cut or b in cut:
+            continue
+        options = [e for e in (a, b) if e in tucked]
+        if options:
+            cut.add(max(options, key=lambda e: cost.get(e, 0.0)))
+    return cut
+
+
 def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None = None,
            progress: Callable[[str], None] | None = None) -> Unfolding:
     """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
     topo = _check_surface(s, opts, source)
     asked = set(opts.slit_edges)
+    cache: dict = {}  # regions no re-slit touches are laid out once
+    planes: Planes | None = None  # each round's flaps start where the last round put them
+    best: tuple | None = None
     for round_ in range(opts.reslit_rounds + 1):
         if progress:
             progress("patterns" if not round_ else f"patterns (re-slit {len(opts.slit_edges) - len(asked)} tucks)")
-        pieces, tried = laid_out_patterns(s, topo, opts, progress)
+        pieces, tried = laid_out_patterns(s, topo, opts, progress, cache)
         if progress:
-            progress("parts")
+            progress("planes")
         part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
         layouts = [piece[0] for piece in pieces]
-        parts, hole_problems, marks_missing, unbolted, crossing = build_parts(s, topo, layouts, part_of, names, opts)
-        # a tuck whose every plane runs into other steel is slit: its two faces then meet at
-        # a bolted seam, whose flanges reach only half a tuck width behind the faces
-        new = set(crossing) - set(opts.slit_edges)
-        if not new or round_ == opts.reslit_rounds:
+        planes = flap_planes(s, topo, layouts, part_of, opts, planes.fractions if planes else None)
+        tucked = set().union(*(lay.tucks.tolist() for lay in layouts))
+        crossing = [e for e in planes.crossing if e in tucked]
+        if best is not None and len(crossing) >= len(best[-1]):
+            break  # slitting moved the collisions rather than removed them: keep the round before
+        best = (opts, pieces, tried, part_of, names, layouts, planes, crossing)
+        # a local repair: where more than a few tucks cross, the surface is too curved for
+        # its tucks (more patterns or parts, or a larger design, make them shallower)
+        if not crossing or round_ == opts.reslit_rounds or len(crossing) > RESLIT_AT_MOST * len(tucked):
             break
-        opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *new})))
+        # the last round slits every crossing tuck, not one of each pair: no round is left to
+        # see whether the other cleared
+        cut = set(crossing) if round_ == opts.reslit_rounds - 1 else _tucks_to_slit(planes, tucked)
+        opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *cut})))
+    assert best is not None
+    opts, pieces, tried, part_of, names, layouts, planes, crossing = best
+    if progress:
+        progress("parts")
+    parts, hole_problems, marks_missing, unbolted = build_parts(s, topo, layouts, part_of, names, opts, planes)
     if hole_problems:
         raise GeometryError(
             f"{len(hole_problems)} screw holes leave their hardware no room (first: {hole_problems[0]}): "

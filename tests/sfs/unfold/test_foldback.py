@@ -115,7 +115,7 @@ def test_flap_planes_are_chosen_to_clear_each_other(bridge):
     the written files alone."""
     counts = {}
     for planes in ("halfway", "chosen"):
-        u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes=planes))
+        u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes=planes, reslit_rounds=0))
         fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), bridge.vertices)
         assert fb.worst_mm < 1e-4
         counts[planes] = (fb.collision_count, max((c.depth_mm for c in fb.collisions), default=0.0))
@@ -124,7 +124,7 @@ def test_flap_planes_are_chosen_to_clear_each_other(bridge):
 
 
 def test_collisions_are_refused_unless_allowed(bridge, tmp_path):
-    u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes="halfway"))
+    u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes="halfway", reslit_rounds=0))
     with pytest.raises(GeometryError, match="run through"):
         write_unfolding(u, tmp_path / "refused", 3.4)
     r = write_unfolding(u, tmp_path / "allowed", 3.4, allow_collisions=True)
