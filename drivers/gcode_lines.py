@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 from sfs.errors import InputError
 
-__all__ = ["GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Modal", "Move", "Program", "arc_points", "split_program",
+__all__ = ["other_format", "GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Modal", "Move", "Program", "arc_points", "split_program",
            "strip", "words",
            "contour_marker", "bad_character", "fmt", "moves", "modal_at", "read_program"]
 
@@ -259,6 +259,28 @@ class Program:
         return self.marker_line[c] if c is not None else self.file_line[index]
 
 
+def other_format(lines: list[str]) -> str | None:
+    """The kind of file these lines are when they are plainly not G-code (SVG, DXF, JSON,
+    OBJ, PDF, ...), judged by how it starts; None otherwise."""
+    head = [ln.strip() for ln in lines[:4] if ln.strip()]
+    if not head:
+        return None
+    first = head[0]
+    if first.startswith("<"):
+        return "SVG" if any("<svg" in ln for ln in lines[:40]) else "XML or HTML"
+    if first == "0" and len(head) > 1 and head[1] == "SECTION":
+        return "DXF"
+    if first.startswith("%PDF"):
+        return "PDF"
+    if first.startswith(("{", "[")):
+        return "JSON"
+    if first.split()[0] in ("v", "vn", "vt", "mtllib", "o", "g") or first.startswith("# OBJ"):
+        return "an OBJ mesh"
+    if first == "ply":
+        return "a PLY mesh"
+    return None
+
+
 def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int = 128,
                  source: str = "job") -> Program:
     """Read and check a job's lines (from :func:`split_program`) before anything is sent.
@@ -269,6 +291,9 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     commands longer than ``line_length`` after stripping or than the receive buffer, and
     anything that is not G-code words GRBL accepts.
     """
+    kind = other_format(lines)
+    if kind:
+        raise InputError(f"not G-code: it looks like {kind}; send the .gcode files sfs-cam nest writes", source=source)
     commands: list[str] = []
     where: list[int] = []
     contour: list[int | None] = []

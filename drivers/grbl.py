@@ -25,7 +25,7 @@ from typing import Callable, Iterator, Sequence
 
 import serial
 
-from sfs.errors import ControllerError, StreamError
+from sfs.errors import ConnectionFailed, ControllerError, StreamError
 
 from .codes import ALARMS_LOSING_POSITION, alarm_text, error_text
 from .gcode_lines import Program, words
@@ -147,7 +147,9 @@ class GrblStreamer:
             link.write(b"\x18")
             welcome = link.wait_welcome(3.0)
             if welcome is None:
-                raise ConnectionError("no GRBL welcome message, even after a soft reset")
+                raise ConnectionFailed(f"{getattr(link.port, 'port', None) or 'the port'}: nothing answers like GRBL "
+                                       "(no welcome message and no status report, even after a soft reset): is "
+                                       "it a GRBL controller, switched on, at the right baud rate?")
         time.sleep(0.05)
         link.drain()
         st = link.query_status()

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import serial
 from serial.serialutil import SerialException
 
-from sfs.errors import ControllerError
+from sfs.errors import ConnectionFailed, ControllerError
 
 from .codes import alarm_text, error_text
 
@@ -98,7 +98,7 @@ class GrblLink:
         try:
             self.port.write(data)
         except (SerialException, OSError) as exc:
-            raise ConnectionError(f"write failed: {exc}") from None
+            raise ConnectionFailed(f"write failed: {exc}") from None
 
     def readline(self, wait: float) -> str | None:
         """The next non-empty line within ``wait`` seconds, or None."""
@@ -113,7 +113,7 @@ class GrblLink:
             try:
                 chunk = self.port.read(max(1, getattr(self.port, "in_waiting", 0) or 1))
             except (SerialException, OSError) as exc:
-                raise ConnectionError(f"read failed: {exc}") from None
+                raise ConnectionFailed(f"read failed: {exc}") from None
             if chunk:
                 self._buf += chunk
                 continue
@@ -164,7 +164,7 @@ class GrblLink:
                 self.take_async(ln)
                 continue
             lines.append(ln)
-        raise ConnectionError(f"no answer to {text!r} within {wait:g} s")
+        raise ConnectionFailed(f"no answer to {text!r} within {wait:g} s")
 
     def wait_welcome(self, seconds: float) -> str | None:
         end = time.monotonic() + seconds
@@ -189,4 +189,4 @@ class GrblLink:
                 self.take_async(ln)
                 return self.status
             self.take_async(ln)
-        raise ConnectionError("no status report")
+        raise ConnectionFailed("no status report")

@@ -126,6 +126,18 @@ def form_problem(rec: ReciprocalReport, split: int) -> str | None:
             "; --tets barycentric (never folds) or another --apex usually mends it")
 
 
+def solution_problem(sol: "SolutionReport") -> str | None:
+    """Why a solution is no result, or None: its form is not funicular (:func:`form_problem`)
+    or its surface is not a 2-manifold (cells meeting at a T-junction do that)."""
+    why = form_problem(sol.reciprocal, sol.split)
+    if why or sol.surface.manifold:
+        return why
+    srf = sol.surface
+    return (f"the surface of labyrinth {sol.split} is not a 2-manifold ({srf.nonmanifold_edges} edges on more "
+            f"than two faces, {srf.nonmanifold_vertices} vertices where faces meet at a point): do cells of the "
+            "force diagram meet at a T-junction, a face of one against part of a face of another?")
+
+
 @dataclass(frozen=True)
 class SolutionReport(Record):
     """Everything measured on one labyrinth solution, stage by stage."""

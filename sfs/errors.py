@@ -67,8 +67,9 @@ class ProfileError(SfsCamError, ValueError):
     """A profile file is missing, malformed, or has a key out of range."""
 
 
-class ConnectionFailed(SfsCamError, OSError):
-    """A port could not be opened, or the link was lost."""
+class ConnectionFailed(SfsCamError, ConnectionError):
+    """A port could not be opened, the link was lost, or nothing on it answers like GRBL
+    (a :class:`ConnectionError`, so a caller that catches that catches this too)."""
 
 
 class ControllerError(SfsCamError, RuntimeError):

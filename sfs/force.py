@@ -12,6 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .cell_checks import check_overlaps, check_shared_faces
 from .coplanar import merge_coplanar_faces
 from .errors import InputError
 
@@ -207,7 +208,8 @@ def build_force_diagram(
     if joined:
         repairs.append(f"merged {joined} coplanar faces into their neighbours")
 
-    _check_shared_faces(out_cells, names, source)
+    check_shared_faces(out_cells, names, source)
+    check_overlaps(merged, out_cells, names, diag, source)
     # keep only vertices some cell uses, in their original order
     used = np.zeros(len(merged), dtype=bool)
     used[[v for c in out_cells for f in c for v in f]] = True
@@ -216,11 +218,31 @@ def build_force_diagram(
     compact = np.cumsum(used) - 1
     out_cells = [tuple(tuple(int(compact[v]) for v in f) for f in c) for c in out_cells]
 
-    def faces_of(raw: Sequence[Sequence[int]]) -> tuple[Face, ...]:
-        return tuple(tuple(sorted(int(compact[remap[int(v)]]) for v in f)) for f in raw)
+    def faces_of(raw: Sequence[Sequence[int]], what: str) -> tuple[Face, ...]:
+        """Loaded or supported faces, each given by its vertex indices: boundary faces only."""
+        if isinstance(raw, (str, bytes, dict)) or not isinstance(raw, Sequence):
+            raise InputError(f'"{what}" must be a list of faces, each a list of vertex indices', source=source)
+        out = []
+        for k, f in enumerate(raw):
+            try:
+                if isinstance(f, (str, bytes, dict)):
+                    raise TypeError
+                idx = [int(v) for v in f]
+            except (TypeError, ValueError):
+                raise InputError("a face must be a list of vertex indices", source=source,
+                                 obj=f"{what} {k}") from None
+            if len(idx) < 3 or any(v < 0 or v >= len(verts) for v in idx):
+                raise InputError(f"a face needs at least 3 vertex indices in 0..{len(verts) - 1}, got {idx}",
+                                 source=source, obj=f"{what} {k}")
+            key = tuple(sorted({int(remap[v]) for v in idx}))
+            if seen.get(key) != 1:
+                raise InputError(f"{idx} is {'a face between two cells' if key in seen else 'no face of any cell'}; "
+                                 "loads and supports go on the boundary faces", source=source, obj=f"{what} {k}")
+            out.append(tuple(sorted(int(compact[v]) for v in key)))
+        return tuple(out)
 
-    return ForceDiagram(merged[used], tuple(out_cells), faces_of(loads), faces_of(supports), units,
-                        tuple(repairs))
+    return ForceDiagram(merged[used], tuple(out_cells), faces_of(loads, "loads"), faces_of(supports, "supports"),
+                        units, tuple(repairs))
 
 
 @dataclass(frozen=True)
@@ -368,18 +390,3 @@ def _check_cells(verts: np.ndarray, cells: list[list[Face]], diag: float, names:
             repairs.append(f"{names[ci]}: faces pointed inward; flipped")
         out.append(tuple(faces))
     return out
-
-
-def _check_shared_faces(cells: list[Cell], names: list[str], source: str | None) -> None:
-    owners: dict[tuple[int, ...], list[int]] = {}
-    for ci, cell in enumerate(cells):
-        for f in cell:
-            owners.setdefault(tuple(sorted(f)), []).append(ci)
-    for key, cs in owners.items():
-        if len(cs) > 2:
-            raise InputError(f"face {list(key)} is on {len(cs)} cells "
-                             f"({', '.join(names[c] for c in cs)}); at most two may share a face",
-                             source=source, obj=names[cs[2]])
-        if len(cs) == 2 and cs[0] == cs[1]:
-            raise InputError(f"face {list(key)} appears twice in the same cell",
-                             source=source, obj=names[cs[0]])

@@ -177,20 +177,54 @@ def _read_obj(text: str, src: str) -> ForceDiagram:
 
 
 def read_obj_surface(path: str | os.PathLike[str]) -> Surface:
-    """Read an OBJ polygon surface (all faces, groups ignored)."""
+    """Read an OBJ polygon surface (all faces, groups ignored). Raises :class:`InputError`
+    naming the file and line for a missing or unreadable file, a bad vertex, a face of fewer
+    than three corners, a corner index that is no vertex, or a corner repeated in a face."""
     src = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("no such file", source=src)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", source=src) from None
     verts: list[list[float]] = []
     faces: list[list[int]] = []
-    for line in Path(path).read_text(encoding="utf-8").splitlines():
-        parts = line.split("#", 1)[0].split()
+    where: list[int] = []  # the line of every face
+    for ln, raw in enumerate(text.splitlines(), 1):
+        parts = raw.split("#", 1)[0].split()
         if not parts:
             continue
         if parts[0] == "v":
-            verts.append([float(x) for x in parts[1:4]])
+            try:
+                xyz = [float(x) for x in parts[1:4]]
+            except ValueError:
+                raise InputError("bad vertex", source=src, obj=f"line {ln}") from None
+            if len(xyz) != 3 or not np.isfinite(xyz).all():
+                raise InputError("a vertex needs three finite numbers x y z", source=src, obj=f"line {ln}")
+            verts.append(xyz)
         elif parts[0] == "f":
-            faces.append([int(t.split("/")[0]) - 1 for t in parts[1:]])
+            face = []
+            for tok in parts[1:]:
+                try:
+                    i = int(tok.split("/")[0])
+                except ValueError:
+                    raise InputError(f"bad face index {tok!r}", source=src, obj=f"line {ln}") from None
+                if i == 0 or len(verts) + i < 0:
+                    raise InputError(f"face corner {i} is no vertex", source=src, obj=f"line {ln}")
+                face.append(i - 1 if i > 0 else len(verts) + i)  # OBJ counts from 1; negative: back from here
+            if len(face) < 3:
+                raise InputError("a face needs at least three corners", source=src, obj=f"line {ln}")
+            if len(set(face)) < len(face):
+                raise InputError("a face repeats a corner", source=src, obj=f"line {ln}")
+            faces.append(face)
+            where.append(ln)
     if not faces:
         raise InputError("no faces", source=src)
+    for face, ln in zip(faces, where):
+        if max(face) >= len(verts):
+            raise InputError(f"face corner {max(face) + 1} is not one of the file's {len(verts)} vertices",
+                             source=src, obj=f"line {ln}")
     fo = np.concatenate(([0], np.cumsum([len(f) for f in faces])))
     return Surface(np.array(verts), np.concatenate([np.array(f) for f in faces]), fo,
                    np.full((len(faces), 2), -1), 0)

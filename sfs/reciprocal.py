@@ -224,6 +224,9 @@ def reciprocal(tc: TetComplex, patch: float = 1.0, size: float | None = None,
     if adj is None:
         adj = tet_adjacency(tets)
     fint = adj.interior_faces
+    if len(fint) == 0:
+        raise TopologyError("no two tetrahedra share a face, so the form diagram would have no members: a force "
+                            "diagram of one tetrahedral cell has no structure (give it more cells)")
     normals, areas = _normals(x, tets, adj, fint)
     scale = np.sqrt(areas)
     same_cell = tc.tet_cell[adj.face_tets[fint, 0]] == tc.tet_cell[adj.face_tets[fint, 1]]

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import difflib
+import re
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from sfs import __version__
 from sfs.errors import SfsCamError
@@ -14,8 +16,30 @@ from . import cmd_design, cmd_nest, cmd_queue, cmd_run, cmd_send, cmd_sim, cmd_u
 COMMANDS = (cmd_run, cmd_design, cmd_unfold, cmd_nest, cmd_send, cmd_sim, cmd_queue)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line — the usage of a command with forty options buries the
+    reason — with the nearest command or option when the word looks like a typo."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}{_did_you_mean(self, message)} (see {self.prog} --help)\n")
+
+
+def _did_you_mean(parser: argparse.ArgumentParser, message: str) -> str:
+    """"; did you mean ...?" for an unknown command or option close to a known one."""
+    m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+    if m:
+        word, known = m.group(1), re.findall(r"'([^']*)'", m.group(2))
+    else:
+        m = re.search(r"unrecognized arguments: (\S+)", message)
+        if not m:
+            return ""
+        word, known = m.group(1).split("=")[0], list(parser._option_string_actions)
+    close = difflib.get_close_matches(word, known, n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="sfs-cam",
         description="Design shellular funicular structures with 3D graphic statics and make them from flat sheet.",
     )
@@ -29,7 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # reported by the command's own parser, which knows the options it has
+        commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+        commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     args.argv = list(sys.argv[1:] if argv is None else argv)  # the reports record the command line
     try:
         return int(args.run(args) or 0)

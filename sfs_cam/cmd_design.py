@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sfs.design import design, form_problem
+    from sfs.design import design, solution_problem
     from sfs.design_files import write_design
     from sfs.errors import InputError
     from sfs.examples import example, example_design
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     step, close = progress_printer("design")
     d = design(force, opts, progress=step)
     for sol in d.report.solutions:  # a folded form is not a result: nothing is written
-        why = form_problem(sol.reciprocal, sol.split)
+        why = solution_problem(sol)
         if why:
             close()
             raise InputError(why, source=args.force_file or f"--example {args.example}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from cam.profile_toml import profile_toml
 from cam.profiles import MaterialProfile, list_profiles, load_machine, load_profile, user_profile_dir
 
 from .options import add_nest_options, material_from
@@ -75,6 +76,5 @@ def run_profiles(args: argparse.Namespace) -> int:
         kind = "material" if isinstance(prof, MaterialProfile) else "machine"
         print(f"{prof.source}: valid {kind} profile {prof.name!r}")
         return 0
-    for key, value in vars(prof).items():
-        print(f"{key:<14} {value}")
+    print(profile_toml(prof), end="")
     return 0

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from cam.sheet_files import write_job
     from drivers.grbl import describe_stop
     from drivers.worker import run_gcode
-    from sfs.design import design, form_problem
+    from sfs.design import design, solution_problem
     from sfs.design_files import form_json, write_design
     from sfs.errors import InputError, StreamError
     from sfs.examples import example, example_design
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     widths_from_forces = args.tuck_width == "force"
     _check_before_work(args, material, machine, step)
     d = design(force, dopts, step)
-    why = form_problem(d.report.solutions[0].reciprocal, d.report.solutions[0].split)
+    why = solution_problem(d.report.solutions[0])
     if why:  # a folded form is not a result: nothing is written
         raise InputError(why, source=args.force_file or f"--example {args.example}")
     step("writing design/")

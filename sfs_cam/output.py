@@ -58,19 +58,42 @@ def progress_printer(prefix: str, quiet: bool = False) -> tuple[Callable[[str], 
     return step, close
 
 
+#: the list of files a command wrote into its output folder, so the next run into that
+#: folder can take away what it no longer writes (and nothing else)
+MANIFEST = ".sfs-cam-files"
+
+
 @contextmanager
 def staged_folder(outdir: str | os.PathLike[str]) -> Iterator[Path]:
-    """Write into a temporary sibling folder; move the files into ``outdir`` only on success."""
+    """Write into a temporary sibling folder; move the files into ``outdir`` only on success.
+
+    Files an earlier run wrote there (its manifest lists them) that this run does not write
+    are removed, so a re-run leaves no stale results beside the new ones; files the user
+    put there are never touched."""
     out = Path(outdir)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         yield tmp
+        written = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+        (tmp / MANIFEST).write_text("".join(f"{w}\n" for w in written), encoding="utf-8")
+        try:
+            before = (out / MANIFEST).read_text(encoding="utf-8").splitlines()
+        except OSError:
+            before = []
         out.mkdir(parents=True, exist_ok=True)
         for path in sorted(tmp.rglob("*")):
             if path.is_file():
                 dest = out / path.relative_to(tmp)
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 os.replace(path, dest)
+        for rel in sorted(set(before) - set(written) - {MANIFEST}):
+            stale = out / rel
+            if ".." not in Path(rel).parts and stale.is_file():
+                stale.unlink()
+                for parent in stale.parents:  # and the folders that leaves empty
+                    if parent == out or any(parent.iterdir()):
+                        break
+                    parent.rmdir()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -182,12 +182,22 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     hi = np.array([P.max(axis=0) for _, P, _, _ in items]) + clearance
     centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
     tree = cKDTree(centre)
+    # corners (padded by repeating the last) and planes, to drop pairs whose planes one of
+    # them does not reach before the exact test
+    width = max(len(P) for _, P, _, _ in items)
+    C = np.stack([np.vstack([P, np.repeat(P[-1:], width - len(P), axis=0)]) for _, P, _, _ in items])
+    N = np.array([p[1] if p is not None else (0.0, 0.0, 0.0) for p in prep], float)
+    D = np.array([p[2] if p is not None else 0.0 for p in prep], float)
     out: list[Collision] = []
     for i in range(len(items)):
         if not items[i][3]:
             continue  # pairs start at a flap
         near = np.array(tree.query_ball_point(centre[i], radius[i] + radius.max()), dtype=np.int64)
         touch = near[np.all(lo[near] <= hi[i], axis=1) & np.all(hi[near] >= lo[i], axis=1)]
+        sj = np.einsum("mkj,j->mk", C[touch], N[i]) - D[i]  # their corners against i's plane
+        si = C[i] @ N[touch].T - D[touch]  # i's corners against theirs
+        touch = touch[(sj.max(axis=1) > -COPLANAR_MM) & (sj.min(axis=1) < COPLANAR_MM)
+                      & (si.max(axis=0) > -COPLANAR_MM) & (si.min(axis=0) < COPLANAR_MM)]
         for j in touch.tolist():
             if j == i or (items[j][3] and j < i):
                 continue

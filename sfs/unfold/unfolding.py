@@ -95,6 +95,9 @@ def _check_surface(s: Surface, opts: UnfoldOptions, source: str | None) -> PolyT
     """The surface's topology, or one clear error for what cannot be unfolded."""
     if opts.patterns < 1 or opts.parts < 1:
         raise InputError("patterns and parts must be at least 1")
+    if opts.patterns > s.n_faces:
+        raise InputError(f"the surface has {s.n_faces} face{'s' * (s.n_faces != 1)}, fewer than the "
+                         f"{opts.patterns} patterns asked for (--patterns)", source=source)
     try:
         topo = poly_topology(s)
     except InputError as exc:
