@@ -1,8 +1,9 @@
 """Speed and exactness of the design step.
 
 1. The whole design step (tetrahedralise, colour, reciprocal, surface, Catmull–Clark ×2)
-   on block lattices of 10³ and 20³ cubes (6,000 and 48,000 tets): time and peak memory
-   per stage. Target: 20³ end to end under 15 s and 2 GiB.
+   on block lattices of 10³, 20³ and 30³ cubes (6,000, 48,000 and 162,000 tets): time and
+   peak memory per stage, and the time per 1,000 tets. Targets: 20³ end to end under 15 s
+   and 2 GiB, 30³ under 20 s, growth linear.
 2. The exact reciprocal on 2³…6³ lattices: time and the largest angle between a member
    and its face normal. Target: ≤ 1e-6°. (compas_3gs's iterative reciprocal is not run
    here: it is not installable next to compas 2; it is not compared.)
@@ -50,7 +51,7 @@ def stage(name: str, fn, rows: list):
     return out
 
 
-def lattice_pipeline(n: int) -> None:
+def lattice_pipeline(n: int) -> tuple[int, float]:
     force = examples.lattice(n, n, n)
     rows: list = []
     tc = stage("tetrahedralise", lambda: tetrahedralise(force), rows)
@@ -68,6 +69,7 @@ def lattice_pipeline(n: int) -> None:
           "   (target 20^3 < 15 s, < 2048 MiB)")
     print(f"  reciprocal: margin {form.margin:.4f}, max angle {chk.max_angle_deg:.2e} deg, "
           f"equilibrium {chk.equilibrium:.1e}, weights by {info.weights_used}")
+    return tc.n_tets, total
 
 
 def reciprocal_scaling(sizes: list[int]) -> None:
@@ -131,10 +133,13 @@ def catmull_clark_sphere(compas_python: str | None) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="10^3 only")
+    ap.add_argument("--sizes", default="10,20,30", help="lattice sizes n of the n^3 pipeline runs (default 10,20,30)")
     ap.add_argument("--compas-python", metavar="PYTHON", help="an interpreter with compas installed")
     args = ap.parse_args()
-    for n in ([10] if args.quick else [10, 20]):
-        lattice_pipeline(n)
+    totals = [(n, *lattice_pipeline(n)) for n in ([10] if args.quick else [int(x) for x in args.sizes.split(",")])]
+    print("\ngrowth (linear when the time per 1,000 tets stays flat; target 30^3 under 20 s):")
+    for n, tets, total in totals:
+        print(f"  {n}^3: {tets} tets, {total:.2f} s, {1000 * total / tets:.3f} s per 1,000 tets")
     reciprocal_scaling([2, 3, 4, 5, 6])
     catmull_clark_sphere(args.compas_python)
 

@@ -8,6 +8,7 @@ disk is :mod:`sfs.design_files`.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Mapping, TypeVar
@@ -206,7 +207,8 @@ def design(force: ForceDiagram, options: DesignOptions = DesignOptions(),
     timings: dict[str, float] = {}
     tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, options.method, options.apex))
     checks = check_tet_complex(tc, force)
-    solutions = [_solution(force, tc, split, options, progress) for split in options.splits]
+    forms: dict[bytes, tuple] = {}  # splits that give the same complex share its reciprocal
+    solutions = [_solution(force, tc, split, options, progress, forms) for split in options.splits]
     o = options
     report = DesignReport(
         force_diagram=ForceReport(**force.topology_counts(), diagonal=force.diagonal, repairs=list(force.repairs),
@@ -233,7 +235,7 @@ def _labyrinth_report(lab: Labyrinths, cx: TetComplex, cols: np.ndarray) -> Laby
 
 
 def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
-              progress: Progress | None) -> Solution:
+              progress: Progress | None, forms: dict[bytes, tuple] | None = None) -> Solution:
     t: dict[str, float] = {}
     lab = _timed(progress, t, f"labyrinths {split}", lambda: labyrinths(tc, split=split, seed_tet=o.seed_tet))
     cx, cols = lab.complex, lab.colours
@@ -243,7 +245,15 @@ def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
         n, m = o.subdivide
         cx, cols = _timed(progress, t, "anticlastic subdivision", lambda: anticlastic_subdivision(cx, cols, n, m))
     adj = tet_adjacency(cx.tets)
-    form, weights = _timed(progress, t, "reciprocal", lambda: reciprocal(cx, o.patch, o.size, o.weights, adj))
+    # the reciprocal depends on the complex alone, not on the colours: the barycentric
+    # complex is the same for all three splits, and its weights are solved once
+    key = hashlib.sha1(b"".join(np.ascontiguousarray(x).tobytes() for x in (cx.vertices, cx.tets, cx.tet_cell))).digest()
+    if forms is not None and key in forms:
+        form, weights = forms[key]
+    else:
+        form, weights = _timed(progress, t, "reciprocal", lambda: reciprocal(cx, o.patch, o.size, o.weights, adj))
+        if forms is not None:
+            forms[key] = form, weights
     checks = form_checks(form, cx)
     surf = _timed(progress, t, "surface", lambda: shellular_surface(cx, cols, form, o.boundary_length, adj))
     smooth = None
