@@ -124,18 +124,26 @@ def voronoi(cells: int = 20, seed: int = 0, size: float = 1.0, relax: int = 2) -
     Clipping mirrors the seeds in the six box faces: the cell of an original seed is then
     exactly its Voronoi cell intersected with the box, and shared faces are identical.
     ``relax`` Lloyd steps (seeds moved to their cell centroids) remove most of the tiny
-    faces and slivers that raw random seeds produce; 0 keeps the raw seeds.
+    faces and slivers that raw random seeds produce; 0 keeps the raw seeds. Where the
+    result still has a face too small to check, up to 7 more steps are taken.
     """
 
     if cells < 2:
         raise InputError("a Voronoi complex needs at least 2 cells")
     rng = np.random.default_rng(seed)
     pts = rng.uniform(0.05, 0.95, size=(cells, 3))
-    for _ in range(max(relax, 0)):
+    for step in range(max(relax, 0) + 8):
         verts, faces_of = _clipped_voronoi(pts)
+        if step >= max(relax, 0):
+            try:
+                return build_force_diagram(verts * size, faces_of, orient=True)
+            except InputError:
+                # five seeds nearly on one sphere give a face a millionth across, which the
+                # checks rightly refuse: one more Lloyd step moves them off it
+                if step == max(relax, 0) + 7:
+                    raise
         pts = np.array([verts[sorted({v for f in fs for v in f})].mean(axis=0) for fs in faces_of])
-    verts, faces_of = _clipped_voronoi(pts)
-    return build_force_diagram(verts * size, faces_of, orient=True)
+    raise AssertionError("unreachable")
 
 
 def _clipped_voronoi(pts: np.ndarray) -> tuple[np.ndarray, list[list[list[int]]]]:

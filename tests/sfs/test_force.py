@@ -240,3 +240,23 @@ def test_files_written_by_compas_2(name):
 
     f = read_force_diagram(Path(__file__).with_name("data") / name)
     assert f.topology_counts() == ex.lattice(2, 1, 1).topology_counts()
+
+
+def test_the_voronoi_example_passes_its_own_checks_where_scipy_gives_a_tiny_face():
+    """voronoi:200 --seed 0 has, after the two Lloyd steps, a face 7e-7 across (five seeds
+    nearly on one sphere) that the checks refuse as zero-area; the example then relaxes
+    once more instead of failing its own validation."""
+    import numpy as np
+
+    from sfs import examples
+    from sfs.errors import InputError
+    from sfs.force import build_force_diagram
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0.05, 0.95, size=(200, 3))
+    for _ in range(2):
+        verts, faces_of = examples._clipped_voronoi(pts)
+        pts = np.array([verts[sorted({v for f in fs for v in f})].mean(axis=0) for fs in faces_of])
+    with pytest.raises(InputError, match="zero-area"):  # what the example used to hand on
+        build_force_diagram(*examples._clipped_voronoi(pts), orient=True)
+    assert len(examples.voronoi(200, seed=0).cells) == 200
