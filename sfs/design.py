@@ -206,7 +206,7 @@ def design(force: ForceDiagram, options: DesignOptions = DesignOptions(),
     """Run the design step on a validated force diagram."""
     timings: dict[str, float] = {}
     tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, options.method, options.apex))
-    checks = check_tet_complex(tc, force)
+    checks = _timed(progress, timings, "tet checks", lambda: check_tet_complex(tc, force))
     forms: dict[bytes, tuple] = {}  # splits that give the same complex share its reciprocal
     solutions = [_solution(force, tc, split, options, progress, forms) for split in options.splits]
     o = options
@@ -240,7 +240,7 @@ def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
     lab = _timed(progress, t, f"labyrinths {split}", lambda: labyrinths(tc, split=split, seed_tet=o.seed_tet))
     cx, cols = lab.complex, lab.colours
     if lab.singular:
-        check_tet_complex(cx, force)
+        _timed(progress, t, "tet checks", lambda: check_tet_complex(cx, force))
     if o.subdivide:
         n, m = o.subdivide
         cx, cols = _timed(progress, t, "anticlastic subdivision", lambda: anticlastic_subdivision(cx, cols, n, m))
@@ -254,7 +254,7 @@ def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
         form, weights = _timed(progress, t, "reciprocal", lambda: reciprocal(cx, o.patch, o.size, o.weights, adj))
         if forms is not None:
             forms[key] = form, weights
-    checks = form_checks(form, cx)
+    checks = _timed(progress, t, "form checks", lambda: form_checks(form, cx))
     surf = _timed(progress, t, "surface", lambda: shellular_surface(cx, cols, form, o.boundary_length, adj))
     smooth = None
     if o.smooth > 0:
@@ -264,6 +264,7 @@ def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
         complex={"tets": cx.n_tets, "vertices": int(len(cx.vertices)), "method": cx.method},
         reciprocal=ReciprocalReport(margin=form.margin, patch=form.patch, **_flat(checks), **_flat(weights),
                                     negative_member_faces=form.edge_faces[form.negative_members[:200]].tolist()),
-        surface=surface_report(surf), smooth=surface_report(smooth) if smooth is not None else None,
+        surface=_timed(progress, t, "surface checks", lambda: surface_report(surf)),
+        smooth=_timed(progress, t, "smooth surface checks", lambda: surface_report(smooth)) if smooth is not None else None,
         timings_s=t)
     return Solution(split, lab, cx, cols, form, surf, smooth, report)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from sfs.examples import EXAMPLES
@@ -39,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
     from sfs.examples import example, example_design
     from sfs.io import read_force_diagram
 
+    t0 = time.perf_counter()
     force = example(args.example, seed=args.seed) if args.example else read_force_diagram(args.force_file)
+    read_s = round(time.perf_counter() - t0, 4)
     if args.example:  # the example's own size and subdivision, as 'run' designs it
         size, sub = example_design(args.example)
         args.size = args.size or size
@@ -52,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
         if why:
             close()
             raise InputError(why, source=args.force_file or f"--example {args.example}")
+    # the report's timings cover the whole command but the start-up and the writing
+    stages = d.report.timings_s
+    stages.update({"read force diagram": read_s, **{k: stages.pop(k) for k in list(stages)}})
     step("writing")
     with staged_folder(args.output) as tmp:
         write_design(d, tmp, preview=not args.no_preview)

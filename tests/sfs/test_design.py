@@ -22,3 +22,12 @@ def test_splits_with_one_complex_solve_its_reciprocal_once(monkeypatch):
     assert all(s.form is d.solutions[0].form for s in d.solutions)
     assert len({s.colours.tobytes() for s in d.solutions}) == 3  # yet each split has its own labyrinths
     assert [s.report.split for s in d.solutions] == [0, 1, 2]
+
+
+def test_the_report_times_every_stage_it_runs():
+    """The checks are stages too (on a 20³ lattice they took 2.4 s the report did not show)."""
+    d = design(voronoi(6, seed=2), DesignOptions(smooth=1))
+    assert {"tetrahedralise", "tet checks"} <= set(d.report.timings_s)
+    for s in d.report.solutions:
+        assert {"reciprocal", "form checks", "surface", "surface checks", "catmull-clark",
+                "smooth surface checks"} <= set(s.timings_s)
