@@ -7,6 +7,8 @@ from pathlib import Path
 
 from cam.profile_toml import profile_toml
 from cam.profiles import MaterialProfile, list_profiles, load_machine, load_profile, user_profile_dir
+from sfs.errors import InputError
+from sfs.io import read_json
 
 from .options import add_nest_options, material_from
 from .output import progress_printer, staged_folder
@@ -20,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("parts", metavar="PARTS.json", help="parts from 'sfs-cam unfold' (or written by hand)")
     add_nest_options(p)
     p.add_argument("-o", "--output", required=True, metavar="JOBDIR", help="folder for the job")
+    p.add_argument("--accept-profile", action="store_true",
+                   help="nest parts unfolded for another sheet thickness or hole than the profile's (an error "
+                        "otherwise), with a warning")
     p.set_defaults(run=run)
 
     q = sub.add_parser("profiles", help="list, show or check material and machine profiles",
@@ -30,6 +35,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(run=run_profiles)
 
 
+def profile_mismatch(made_for: dict | None, material: MaterialProfile) -> str:
+    """How the parts' own record (parts.json "made_for") disagrees with the material
+    profile they are about to be cut from, or "" (also for files without the record)."""
+    if not isinstance(made_for, dict):
+        return ""
+    want = {"sheet": (made_for.get("thickness_mm"), material.thickness),
+            "screw holes": (made_for.get("hole_mm"), material.fastener.hole)}
+    bad = [f"{what} {a:g} mm, the profile's {b:g} mm" for what, (a, b) in want.items()
+           if isinstance(a, (int, float)) and abs(a - b) > 1e-9]
+    return f"the parts were unfolded for other material ({'; '.join(bad)}; profile {material.name})" if bad else ""
+
+
 def run(args: argparse.Namespace) -> int:
     from cam.job import make_job
     from cam.parts import read_parts
@@ -37,6 +54,10 @@ def run(args: argparse.Namespace) -> int:
 
     parts = read_parts(args.parts)
     material = material_from(args)
+    mismatch = profile_mismatch(read_json(args.parts).get("made_for"), material)
+    if mismatch and not args.accept_profile:
+        raise InputError(f"{mismatch}: unfold them again with --profile {material.name}, or pass --accept-profile "
+                         "to nest them anyway", source=args.parts)
     machine = load_machine(args.machine or material.machine)
     step, close = progress_printer("nest")
     job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
@@ -59,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
               f"at least {ps.travel_lower_bound_mm / 1000:.1f} m), "
               f"~{ps.estimated_seconds / 60:.0f} min")
     print(f"{material.name} on {machine.name}: estimated {mins:.0f} min in all")
+    if mismatch:
+        print(f"  warning (--accept-profile): {mismatch}")
     print(f"wrote {args.output}/")
     return 0
 

@@ -70,13 +70,17 @@ def part_record(p: Part, hole: float) -> dict[str, Any]:
 
 #: parts.json format: 2 adds placements, regions (faces with their surface vertices, tuck
 #: halves, flanges) and, per crease, the regions it joins, its angle and its surface edge;
-#: per part its seams (id, the part across, surface edge, bolts) — an addition readers of 2
-#: may ignore
+#: per part its seams (id, the part across, surface edge, bolts), and at the top what the
+#: parts were made for (sheet thickness, tuck width, fastener and hole) — additions readers
+#: of 2 may ignore
 PARTS_FORMAT = 2
 
 
 def write_parts_json(path: str | Path, u: Unfolding, hole: float) -> None:
-    write_json(path, {"format": PARTS_FORMAT, "units": "mm", "parts": [part_record(p, hole) for p in u.parts]})
+    r = u.report
+    made_for = {"thickness_mm": r.thickness_mm, "tuck_width_mm": r.tuck_width_mm, "fastener": r.fastener, "hole_mm": hole}
+    write_json(path, {"format": PARTS_FORMAT, "units": "mm", "made_for": made_for,
+                      "parts": [part_record(p, hole) for p in u.parts]})
 
 
 def write_part_dxf(path: str | Path, p: Part, hole: float) -> None:

@@ -55,6 +55,7 @@ class UnfoldReport(Record):
     parts: list[PartReport]
     tuck_width_mm: float
     hole_mm: float
+    thickness_mm: float
     material_overhead: float
     sheet_area_mm2: float
     face_area_mm2: float
@@ -229,7 +230,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         faces=int(s.n_faces), patterns=patterns,
         parts=[PartReport(p.id, p.pattern, int(len(p.faces)), [round(v, 1) for v in fit(p.polygon, opts.max_size)[:2]],
                           int(len(p.screws)), len(p.cutouts), p.neighbours) for p in parts],
-        tuck_width_mm=opts.min_width, hole_mm=opts.hole,
+        tuck_width_mm=opts.min_width, hole_mm=opts.hole, thickness_mm=opts.thickness,
         material_overhead=(part_area - face_area) / face_area, sheet_area_mm2=part_area, face_area_mm2=face_area,
         closure_residual_max=max((r.closure_residual for r in patterns), default=0.0),
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),

@@ -57,6 +57,11 @@ CASES = [
      1, ["x.svg", "not G-code", "SVG"]),
     ("send to no GRBL", "x.gcode", "G0 X1\n", ["send", "{src}", "--port", "loop://", "--yes"], 1,
      ["loop://", "nothing answers like GRBL"]),
+    ("parts for another sheet", "parts.json",
+     '{"format": 2, "made_for": {"thickness_mm": 0.5, "hole_mm": 3.4}, "parts": [{"id": "A", '
+     '"outline": [[0, 0], [100, 0], [100, 100], [0, 100]]}]}',
+     ["nest", "{src}", "--profile", "cardstock-0.3", "--time", "1"], 1,
+     ["parts.json", "sheet 0.5 mm, the profile's 0.3 mm", "--accept-profile"]),
     ("a zero sheet", None, "", ["nest", "parts.json", "--sheet", "0x0"], 2, ["--sheet", "positive"]),
     ("an option's typo", None, "", ["run", "--exmaple", "piece"], 2, ["--exmaple", "did you mean --example?"]),
     ("a command's typo", None, "", ["rn"], 2, ["'rn'", "did you mean run?"]),

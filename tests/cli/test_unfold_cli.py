@@ -26,6 +26,7 @@ def test_unfold_writes_parts(tmp_path):
     assert r.returncode == 0, r.stderr
     data = json.loads((out / "parts.json").read_text())
     assert len(data["parts"]) == 8
+    assert data["made_for"] == {"thickness_mm": 0.5, "tuck_width_mm": 18.0, "fastener": "M3", "hole_mm": 3.4}
     for p in data["parts"]:
         assert (out / "dxf" / f"{p['id']}.dxf").is_file() and (out / "svg" / f"{p['id']}.svg").is_file()
     assert (out / "overview.png").read_bytes()[:4] == b"\x89PNG"
