@@ -51,6 +51,12 @@ CASES = [
      ["design", "{src}"], 1, ["loads 0", "between two cells"]),
     ("overlapping cells", "f.json", _force([(0, 1, 0, 1, 0, 1), (0.5, 1.5, 0.5, 1.5, 0.5, 1.5)]),
      ["design", "{src}"], 1, ["cell 0 and cell 1 overlap"]),
+    ("two cells on one side of their face", "f.json",
+     json.dumps({"vertices": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1],
+                              [0.5, 0.5, 0.5]],  # a pyramid on the cube's top face, its apex inside the cube
+                 "cells": [[[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]],
+                           [[4, 7, 6, 5], [4, 5, 8], [5, 6, 8], [6, 7, 8], [7, 4, 8]]]}),
+     ["design", "{src}"], 1, ["lie on the same side of the face they share"]),
     ("cells at a T-junction", "f.json", _force([(0, 2, 0, 1, 0, 1), (0, 1, 0, 1, 1, 2), (1, 2, 0, 1, 1, 2)]),
      ["design", "{src}", "--no-preview"], 1, ["not a 2-manifold", "T-junction"]),
     ("send an SVG", "x.svg", "<svg xmlns='http://www.w3.org/2000/svg'/>\n", ["send", "{src}", "--port", "loop://", "--yes"],
