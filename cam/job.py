@@ -18,7 +18,16 @@ from .parts import CamPart
 from .placement import compose, place
 from .prepare import PreparedPart, prepare_part, with_tabs
 from .profiles import MachineProfile, MaterialProfile
-from .toolpath import Toolpath, file_order, order_cuts, sheet_contours, travel_length, travel_lower_bound, with_lead_ins
+from .toolpath import (
+    Toolpath,
+    file_order,
+    order_cuts,
+    power_passes,
+    sheet_contours,
+    travel_length,
+    travel_lower_bound,
+    with_lead_ins,
+)
 
 __all__ = ["SheetJob", "Job", "JobSummary", "SheetSummary", "Inlaid", "make_job"]
 
@@ -142,6 +151,8 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
         if material.lead_in > 0:
             solid = [place(prepared[pl.part].material, pl) for pl in sh.placements]
             tp = with_lead_ins(tp, material.lead_in, solid, outside=0.4 * material.sheet.gap)
+        if not machine.power_control:  # one pass per panel setting
+            tp = power_passes(tp, {op: getattr(material, op).power for op in ("cut", "perforate", "engrave")})
         lines = gcode_lines(tp, material, machine, size, title=f"sheet {sh.index + 1} of {len(sheets)}")
         area = sum(prepared[p.part].area for p in sh.placements)
         jobs.append(SheetJob(sh, tp, lines, estimate_gcode_time(lines, machine), area / (size[0] * size[1]),

@@ -130,7 +130,7 @@ class MachineProfile:
 
     name: str = spec()
     description: str = spec()
-    dialect: str = spec(choices=("grbl-1.1", "grblhal"))
+    dialect: str = spec(choices=("grbl-1.1", "grblhal", "lihuiyu-m2"))  # lihuiyu-m2: a K40's M2-Nano over USB
     bed_width: float = spec(10.0, 20000.0)  # mm
     bed_height: float = spec(10.0, 20000.0)
     max_s: int = spec(1, 100000)  # $30
@@ -143,6 +143,7 @@ class MachineProfile:
     rx_buffer: int = spec(16, 65536)  # bytes
     line_length: int = spec(20, 256)  # characters a line may have after stripping
     arcs: bool = spec(default=True)  # G2/G3: holes cut as true circles (GRBL and grblHAL have them)
+    power_control: bool = spec(default=True)  # False: power is set on the panel (the M2-Nano), one per pass
     source: str = ""
 
 

@@ -23,7 +23,7 @@ from .placement import Placement, place_points
 from .prepare import KIND_ORDER, STAGE, Contour, PreparedPart
 
 __all__ = ["Toolpath", "sheet_contours", "order_cuts", "travel_length", "travel_lower_bound", "file_order",
-           "with_lead_ins"]
+           "with_lead_ins", "power_passes"]
 
 
 @dataclass(frozen=True)
@@ -284,6 +284,18 @@ def order_cuts(parts: list[list[Contour]], start: np.ndarray = np.zeros(2),
             seq, total = given, given_travel
     cut = sum(c.length() for c in seq)
     return Toolpath(tuple(seq), total, cut)
+
+
+def power_passes(tp: Toolpath, power: Mapping[str, float], start: np.ndarray = np.zeros(2)) -> Toolpath:
+    """The same cuts in one pass per power, for a laser whose power is set on its panel:
+    engraving first, then perforations, then cuts, operations of equal power in one pass,
+    each pass in the given order. Precedence holds: only engraving and perforations move
+    earlier, and neither frees a part. ``power`` : operation → %."""
+    first: dict[float, int] = {}
+    for k, op in enumerate(("engrave", "perforate", "cut")):
+        first.setdefault(power[op], k)
+    seq = sorted(tp.contours, key=lambda c: first[power[c.op]])  # stable: each pass keeps its order
+    return Toolpath(tuple(seq), travel_length(seq, start), tp.cut_length)
 
 
 def with_lead_ins(tp: Toolpath, length: float, material: list, outside: float,

@@ -13,9 +13,12 @@ from .connection import open_port
 from .gcode_lines import GRBL_LINE, Program, modal_at, moves, read_program, split_program, words
 from .grbl import ControllerInfo, GrblStreamer, Progress
 from .jobqueue import JobQueue
+from .lhy_encode import PanelStep, encode_job
+from .lhy_stream import BoardStreamer
+from .usb_link import LhyLink, is_usb_url
 
 __all__ = ["JobNeeds", "JobResult", "job_needs", "check_controller", "probe_controller", "executed_through",
-           "run_gcode", "run_queue"]
+           "run_gcode", "run_board", "run_queue"]
 
 
 @dataclass(frozen=True)
@@ -24,7 +27,8 @@ class JobNeeds:
 
     machine : profile name; max_s : the ``$30`` the job's powers are scaled to;
     feed : the fastest feed it asks for (mm/min); bounds : ((x0, y0), (x1, y1)) mm;
-    acceleration : the profile's (mm/s²), for the estimate
+    acceleration : the profile's (mm/s²), for the estimate; bed : (width, height) mm of the
+    machine's bed and rapid : its travel speed (mm/min), which a USB laser's commands need
     """
 
     machine: str
@@ -32,14 +36,18 @@ class JobNeeds:
     feed: float
     bounds: tuple[tuple[float, float], tuple[float, float]]
     acceleration: float
+    bed: tuple[float, float] | None = None
+    rapid: float = 6000.0
 
 
-def job_needs(program: Program, machine: str, max_s: int, acceleration: float) -> JobNeeds:
+def job_needs(program: Program, machine: str, max_s: int, acceleration: float,
+              bed: tuple[float, float] | None = None, rapid: float = 6000.0) -> JobNeeds:
     ms = moves(list(program.commands))
     pts = [m.end for m in ms] or [(0.0, 0.0)]
     feed = max((m.feed for m in ms if not m.rapid), default=0.0)
     return JobNeeds(machine, max_s, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),
-                                           (max(p[0] for p in pts), max(p[1] for p in pts))), acceleration)
+                                           (max(p[0] for p in pts), max(p[1] for p in pts))), acceleration,
+                    bed, rapid)
 
 
 def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
@@ -111,13 +119,20 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
               on_progress: Callable[[Progress], None] | None = None, baud: int = 115200, source: str = "job",
               should_stop: Callable[[], bool] | None = None, needs: JobNeeds | None = None,
               line_length: int = GRBL_LINE, rx_buffer: int = 128, wait_busy: float = 0.0,
-              after_restart: int | None = None, stall: float = 30.0) -> JobResult:
+              after_restart: int | None = None, stall: float = 30.0,
+              on_panel: Callable[[PanelStep], bool] | None = None, backend: object | None = None) -> JobResult:
     """Stream a job from file line ``start_line`` (1-based; the modal state and a travel to
     the entry, beam off, are sent first when resuming). Bad lines are refused before the
     port is opened; the controller's settings are checked against ``needs`` before any
     motion. ``after_restart``: the acknowledged count a dead worker recorded — the start is
-    then taken from where the controller says it is (see :func:`executed_through`)."""
+    then taken from where the controller says it is (see :func:`executed_through`).
+    A ``usb://`` port is a Lihuiyu board (:func:`run_board`); ``on_panel`` is then asked at
+    each change of panel power, and ``backend`` is the pyusb backend (None: the default)."""
     program = read_program(text_lines, line_length, rx_buffer, source)
+    if is_usb_url(port_url):
+        return run_board(port_url, text_lines, program, start_line=start_line, on_progress=on_progress,
+                         should_stop=should_stop, needs=needs, buffer=rx_buffer, source=source,
+                         after_restart=after_restart, stall=stall, on_panel=on_panel, backend=backend)
     port = open_port(port_url, baud=baud)
     try:
         st = GrblStreamer(port, stall=stall)
@@ -153,6 +168,31 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
         return JobResult(prog, time.monotonic() - t0, info, tuple(warnings), note)
     finally:
         port.close()
+
+
+def run_board(port_url: str, text_lines: list[str], program: Program, *, start_line: int = 1,
+              on_progress: Callable[[Progress], None] | None = None, should_stop: Callable[[], bool] | None = None,
+              needs: JobNeeds | None = None, buffer: int = 512, source: str = "job", after_restart: int | None = None,
+              stall: float = 30.0, on_panel: Callable[[PanelStep], bool] | None = None,
+              backend: object | None = None) -> JobResult:
+    """Stream a job to a Lihuiyu board over USB from file line ``start_line`` (the board
+    homes first). The job's machine profile (``needs``) gives the bed and travel speed;
+    ``buffer`` bounds what the board holds. A restart after a crash resumes at the
+    recorded line: the board cannot say where it stopped."""
+    if needs is None or needs.bed is None:
+        raise ControllerError(f"{port_url} is a USB laser: its machine profile is needed to place the job on its "
+                              "bed (pass --machine lihuiyu-m2nano)")
+    start = program.index_at_line(start_line) if start_line > 1 else 0
+    job = encode_job(program, text_lines, needs.bed[1], needs.max_s, needs.rapid, start, source)
+    note = ("the board cannot say where it stopped: resuming at the recorded line " f"{start_line}"
+            if after_restart is not None else "")
+    with LhyLink.open(port_url, backend) as link:
+        st = BoardStreamer(link, buffer=buffer, stall=stall)
+        t0 = time.monotonic()
+        prog = st.stream(job, program, on_progress=on_progress, should_stop=should_stop, on_panel=on_panel)
+        info = ControllerInfo(f"Lihuiyu M2-Nano on {port_url}", buffer, 0, {})
+        warn = (f"{st.crc_resends} packet(s) resent after a CRC error",) if st.crc_resends else ()
+        return JobResult(prog, time.monotonic() - t0, info, warn, note)
 
 
 def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable[[str], None] | None = None,

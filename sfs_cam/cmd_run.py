@@ -65,12 +65,24 @@ def _check_before_work(args: argparse.Namespace, material: MaterialProfile, mach
     """What would stop the run at its end, checked before its first stage: the sheet against
     the bed, and a real laser's port, controller state, laser mode and settings."""
     from drivers.worker import JobNeeds, probe_controller
-    from sfs.errors import InputError
+    from sfs.errors import ConnectionFailed, InputError
 
     w, h = args.sheet or (material.sheet.width, material.sheet.height)
     if w > machine.bed_width + 1e-9 or h > machine.bed_height + 1e-9:
         raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "
                          f"{machine.bed_height:g} mm bed of {machine.name}")
+    if machine.dialect == "lihuiyu-m2":
+        from drivers.usb_link import LhyLink
+
+        from .board import refuse_unattended_panel_changes
+
+        refuse_unattended_panel_changes(material, machine)
+        if args.port:
+            step(f"checking the laser on {args.port}")
+            with LhyLink.open(args.port) as link:
+                if not link.status():
+                    raise ConnectionFailed(f"{args.port}: the board does not answer")
+        return
     if args.port:
         step(f"checking the laser on {args.port}")
         feed = min(max(op.speed for op in (material.cut, material.perforate, material.engrave)), machine.max_feed)
@@ -83,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from cam.parts import parts_from_data
     from cam.profiles import load_machine
     from cam.sheet_files import write_job
+    from drivers.gcode_lines import read_program
     from drivers.grbl import describe_stop
     from drivers.worker import run_gcode
     from sfs.design import design, solution_problem
@@ -95,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from sfs.unfold.member_forces import with_force_widths
     from sfs.unfold.unfolding import unfold
 
+    from .jobfile import needs_of
     from .report import SheetStream, StreamResult, write_run_report
 
     if args.port and not args.yes:
@@ -136,14 +150,23 @@ def run(args: argparse.Namespace) -> int:
     step("writing nest/")
     with staged_folder(out / "nest") as tmp:
         write_job(job, tmp)
-    url = args.port or (f"sim://?time_scale={args.time_scale}&baud=8000000&status_mask=3&rx_size={machine.rx_buffer}"
+    backend = None
+    if machine.dialect == "lihuiyu-m2" and not args.port:  # the built-in emulated K40 board
+        from drivers.lhy_machine import BoardConfig
+        from drivers.usb_emulator import EmulatedBackend
+
+        backend = EmulatedBackend(board=BoardConfig(time_scale=args.time_scale, bed_height=machine.bed_height))
+    url = "usb://lihuiyu" if backend else args.port or (f"sim://?time_scale={args.time_scale}&baud=8000000&status_mask=3&rx_size={machine.rx_buffer}"
                         f"&accel={machine.acceleration}&max_feed={machine.max_feed}&rapid={machine.rapid}")
     results = []
     for sj in job.sheets:
         step(f"streaming sheet {sj.sheet.index + 1} to {'the simulated laser' if not args.port else args.port}")
         name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
         try:
-            res = run_gcode(url, sj.gcode, source=name)
+            usb = machine.dialect == "lihuiyu-m2"  # the board's commands need the bed and travel speed
+            needs = needs_of(read_program(sj.gcode, machine.line_length, machine.rx_buffer), machine) if usb else None
+            res = run_gcode(url, sj.gcode, source=name, needs=needs, rx_buffer=machine.rx_buffer if usb else 128,
+                            backend=backend)
         except StreamError as exc:
             close()
             raise StreamError(describe_stop(exc, str(out / name)) + "; then stream the later sheets with "

@@ -14,10 +14,11 @@ from .jobfile import check_bed, cut_bounds, job_machine, needs_of, read_job
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("send", help="stream a G-code job to a laser over a serial link",
+    p = sub.add_parser("send", help="stream a G-code job to a laser (serial, or a K40's M2-Nano over USB)",
                        description="Stream a job to a GRBL-family controller with character counting. The port is "
                                    "a URL: /dev/ttyUSB0, COM3, socket://host:port, rfc2217://host:port, loop:// or "
-                                   "sim:// (the built-in simulated laser, e.g. sim://?time_scale=0.01). The job's "
+                                   "sim:// (the built-in simulated laser, e.g. sim://?time_scale=0.01), or usb://lihuiyu[?index=N] for a "
+                                   "K40 with a Lihuiyu M2-Nano board (the job's moves in the board's own commands). The job's "
                                    "machine comes from --machine or the job's sidecar JSON (written by 'sfs-cam "
                                    "nest'); the controller's settings are compared with it before anything moves.")
     p.add_argument("job", metavar="JOB.gcode")
@@ -51,10 +52,13 @@ def run_send(args: argparse.Namespace) -> int:
     from cam.gcode import motion_time
     from drivers.gcode_lines import moves
     from drivers.grbl import describe_stop
+    from drivers.usb_link import is_usb_url as port_is_usb
     from drivers.worker import run_gcode
     from sfs.errors import StreamError
 
     path = Path(args.job)
+    if args.check and port_is_usb(args.port):
+        raise InputError("--check is GRBL's check mode ($C); the M2-Nano has none", source=str(path))
     machine = job_machine(path, args.machine)
     lines, program = read_job(path, machine)
     ms = moves(list(program.commands))
@@ -74,12 +78,26 @@ def run_send(args: argparse.Namespace) -> int:
         (x0, y0), (x1, y1) = box
         frame = ["G21G90", "M5S0"] + [f"G0X{x:.3f}Y{y:.3f}" for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1),
                                                                        (x0, y0))]
-        run_gcode(args.port, frame, baud=baud, source="frame")
+        run_gcode(args.port, frame, baud=baud, source="frame", needs=needs_of(program, machine))
         print(f"framed the parts with the laser off: X {x0:.1f}..{x1:.1f} Y {y0:.1f}..{y1:.1f} mm")
         if not args.yes and not _ask("cut the job now?"):
             print("not sent")
             return 1
     needs = needs_of(program, machine)
+    on_panel = None
+    if port_is_usb(args.port):
+        from drivers.lhy_encode import encode_job
+        from drivers.lhy_stream import panel_text
+
+        from .board import panel_asker
+
+        if needs is None:
+            raise InputError(f"{args.port} is a USB laser: pass --machine (e.g. lihuiyu-m2nano)", source=str(path))
+        steps = encode_job(program, lines, needs.bed[1], needs.max_s, needs.rapid, 0, str(path)).panel
+        if steps:
+            print(f"set the laser's panel to {panel_text(steps)}" + (" (sfs-cam stops and asks at each change)"
+                                                                    if len(steps) > 1 else ""))
+        on_panel = None if args.yes else panel_asker()
     tty = sys.stderr.isatty()
     t0 = time.monotonic()
     last = [0.0]
@@ -99,7 +117,7 @@ def run_send(args: argparse.Namespace) -> int:
         res = run_gcode(args.port, lines, check=args.check, start_line=args.resume_line, on_progress=progress,
                         baud=baud, source=str(path), needs=needs,
                         line_length=machine.line_length if machine else 79,
-                        rx_buffer=machine.rx_buffer if machine else 128, stall=args.stall_timeout)
+                        rx_buffer=machine.rx_buffer if machine else 128, stall=args.stall_timeout, on_panel=on_panel)
     except StreamError as exc:
         raise StreamError(describe_stop(exc), exc.progress, exc.kind) from None
     finally:

@@ -60,7 +60,10 @@ def needs_of(program: Program, machine: MachineProfile | None) -> JobNeeds | Non
     """What the job asks of the controller, when its machine is known."""
     from drivers.worker import job_needs
 
-    return job_needs(program, machine.name, machine.max_s, machine.acceleration) if machine else None
+    if machine is None:
+        return None
+    return job_needs(program, machine.name, machine.max_s, machine.acceleration,
+                     (machine.bed_width, machine.bed_height), machine.rapid)
 
 
 def check_bed(program: Program, machine: MachineProfile | None, source: str) -> None:

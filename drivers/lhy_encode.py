@@ -1,0 +1,256 @@
+"""A G-code job as Lihuiyu M2-Nano commands: the same moves, in the board's own language.
+
+The job's commands are followed exactly (the cut order, perforation dashes and holes
+the G-code has), in board steps: each feed move becomes runs of straight and diagonal
+steps within half a step of the line (the board steps one axis or both at once); ``G1``
+with power fires the beam (``D``), ``G1 S0`` moves at the cutting speed with it off
+(``U``, perforation bridges), ``G0`` leaves the cutting mode for the board's own rapid
+move. Every job starts by homing (the board knows no position but its home) and ends
+with the board's finish. The board has no power control: the distinct powers the job
+asks for are handed to the operator to set on the panel (:class:`PanelStep`), each one
+at a packet boundary so that the sender can stop there and ask.
+
+Board frame: X as the job's, Y from the top edge of the bed down (home is top left).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from sfs.errors import InputError
+
+from .gcode_lines import Modal, Program, arc_points, words
+from .lhy_codes import PACKET, PAD, STEP_MM, distance, speed_code
+
+__all__ = ["PanelStep", "LhyJob", "encode_job", "step_runs", "board_point", "job_point"]
+
+_KIND = re.compile(r";\s*contour\s+\d+\s+(\S+)")
+
+
+@dataclass(frozen=True)
+class PanelStep:
+    """A power the operator sets on the panel before command ``command`` runs.
+
+    power : % of the machine's maximum (from the job's S over ``max_s``); kinds : the
+    contour kinds cut at it; offset : byte offset in the job where it starts (a packet
+    boundary)
+    """
+
+    command: int
+    power: float
+    kinds: tuple[str, ...]
+    offset: int
+
+
+@dataclass(frozen=True)
+class LhyJob:
+    """A job encoded for the board.
+
+    data : the command bytes, a whole number of 30-byte packets
+    command_end : (n,) byte offset at which each command's bytes end (commands before
+        ``start`` end at 0)
+    seconds : (n,) the board's motion time of each command, s
+    panel : the panel powers in order (the first before the job starts)
+    start : the first command encoded
+    """
+
+    data: bytes
+    command_end: np.ndarray
+    seconds: np.ndarray
+    panel: tuple[PanelStep, ...]
+    start: int
+
+    @property
+    def packets(self) -> int:
+        return len(self.data) // PACKET
+
+    def acked_through(self, sent_bytes: int) -> int:
+        """How many commands are wholly in the first ``sent_bytes`` bytes."""
+        return int(np.searchsorted(self.command_end, sent_bytes, side="right"))
+
+
+def board_point(x: float, y: float, bed_height: float) -> tuple[int, int]:
+    """Board steps of a job point (mm)."""
+    return int(round(x / STEP_MM)), int(round((bed_height - y) / STEP_MM))
+
+
+def job_point(bx: float, by: float, bed_height: float) -> tuple[float, float]:
+    """A job point (mm) of board steps."""
+    return bx * STEP_MM, bed_height - by * STEP_MM
+
+
+def step_runs(dx: int, dy: int) -> list[tuple[bool, int]]:
+    """The board's steps from (0, 0) to (dx, dy): runs of (diagonal?, count), along the major
+    axis when not diagonal, every point within half a step of the line."""
+    major, minor = max(abs(dx), abs(dy)), min(abs(dx), abs(dy))
+    if major == 0:
+        return []
+    if minor == 0 or minor == major:
+        return [(minor == major, major)]
+    k = np.arange(major + 1, dtype=np.int64)
+    m = (k * minor + major // 2) // major  # the minor coordinate after k steps, rounded to the line
+    diag = np.diff(m) == 1
+    cut = np.flatnonzero(diag[1:] != diag[:-1]) + 1
+    starts = np.concatenate(([0], cut))
+    lengths = np.diff(np.concatenate((starts, [major])))
+    return [(bool(d), int(n)) for d, n in zip(diag[starts], lengths)]
+
+
+class _Writer:
+    """The board's mode and the bytes written so far."""
+
+    def __init__(self) -> None:
+        self.out = bytearray()
+        self.speed: str | None = None  # the speed code of the cutting mode, None in the default mode
+        self.left = False
+        self.top = False
+        self.laser = False
+        self.pos = (0, 0)
+
+    def flush(self) -> None:
+        """Pad to a packet boundary (only ever in the default mode, where F does nothing)."""
+        self.out += bytes([PAD]) * (-len(self.out) % PACKET)
+
+    def default_mode(self) -> None:
+        if self.speed is not None:
+            self.out += b"@NSE"
+            self.speed = None
+            self.laser = False
+
+    def home(self) -> None:
+        self.default_mode()
+        self.flush()  # both P in one packet: that is what makes it a home
+        self.out += b"IPP"
+        self.flush()
+        self.pos = (0, 0)
+
+    def rapid(self, to: tuple[int, int]) -> None:
+        dx, dy = to[0] - self.pos[0], to[1] - self.pos[1]
+        if dx == 0 and dy == 0:
+            return
+        self.default_mode()
+        self.out += b"I"
+        if dx:
+            self.out += (b"T" if dx < 0 else b"B") + distance(abs(dx))
+        if dy:
+            self.out += (b"L" if dy < 0 else b"R") + distance(abs(dy))
+        self.out += b"S1P"
+        self.pos = to
+
+    def cutting_mode(self, code: str) -> None:
+        if self.speed == code:
+            return
+        self.default_mode()
+        self.out += b"I" + code.encode() + b"N" + (b"L" if self.top else b"R") + (b"T" if self.left else b"B") + b"S1E"
+        self.speed = code
+        self.laser = False
+
+    def beam(self, on: bool) -> None:
+        if on != self.laser:
+            self.out += b"D" if on else b"U"
+            self.laser = on
+
+    def line(self, to: tuple[int, int]) -> None:
+        dx, dy = to[0] - self.pos[0], to[1] - self.pos[1]
+        want_left, want_top = dx < 0, dy < 0
+        x_major = abs(dx) >= abs(dy)
+        for diag, n in step_runs(dx, dy):
+            if diag:
+                if self.left != want_left:
+                    self.out += b"T" if want_left else b"B"
+                    self.left = want_left
+                if self.top != want_top:
+                    self.out += b"L" if want_top else b"R"
+                    self.top = want_top
+                self.out += b"M"
+            elif x_major:
+                self.out += b"T" if want_left else b"B"
+                self.left = want_left
+            else:
+                self.out += b"L" if want_top else b"R"
+                self.top = want_top
+            self.out += distance(n)
+        self.pos = to
+
+    def finish(self) -> None:
+        self.default_mode()
+        self.out += b"FNSE"
+        self.flush()
+
+
+def encode_job(program: Program, lines: list[str], bed_height: float, max_s: float, rapid: float,
+               start: int = 0, source: str = "job") -> LhyJob:
+    """The board's bytes for ``program`` from command ``start`` (homing first, then a travel
+    to where the job is at ``start``, beam off). ``lines`` are the job file's lines (the
+    contour kinds for the panel steps); ``rapid`` mm/min is the board's travel speed, for
+    the time per command. Refuses feeds the board cannot run and points off the bed's
+    near edges."""
+    kinds: dict[int, str] = {}
+    for c, ln in program.marker_line.items():
+        m = _KIND.match(lines[ln - 1]) if 0 < ln <= len(lines) else None
+        kinds[c] = m.group(1) if m else "contour"
+    w = _Writer()
+    w.home()
+    n = len(program)
+    ends = np.zeros(n, dtype=np.int64)
+    secs = np.zeros(n, dtype=np.float64)
+    panel: list[PanelStep] = []
+    panel_kinds: list[set[str]] = []
+    st = Modal()
+    for i, cmd in enumerate(program.commands):
+        ws = words(cmd) or []
+        nxt = st.apply(ws)
+        obj = f"line {program.file_line[i]}"
+        if i < start:
+            st = nxt
+            continue
+        if i == start and start > 0:
+            w.rapid(_steps(st.x, st.y, bed_height, source, obj))
+        fire = nxt.motion in (1, 2, 3) and nxt.laser in (3, 4) and nxt.s > 0
+        if fire:
+            power = 100.0 * nxt.s / max_s
+            if not panel or abs(panel[-1].power - power) > 1e-9:
+                if panel:  # the operator changes the panel here: a packet boundary, the beam off
+                    w.default_mode()
+                    w.flush()
+                panel.append(PanelStep(i, power, (), len(w.out)))
+                panel_kinds.append(set())
+            c = program.contour[i]
+            panel_kinds[-1].add(kinds.get(c, "contour") if c is not None else "contour")
+        ij = {k: v for k, v in ws if k in "IJ"}
+        if nxt.motion in (2, 3) and ij:
+            pts = arc_points((st.x, st.y), (nxt.x, nxt.y), (st.x + ij.get("I", 0.0), st.y + ij.get("J", 0.0)),
+                             nxt.motion == 2)
+        else:
+            pts = [(nxt.x, nxt.y)] if (nxt.x, nxt.y) != (st.x, st.y) else []
+        if pts:
+            length = float(np.hypot(*np.diff(np.array([(st.x, st.y)] + pts), axis=0).T).sum())
+            if nxt.motion == 0:
+                w.rapid(_steps(pts[-1][0], pts[-1][1], bed_height, source, obj))
+                secs[i] = 60.0 * length / rapid
+            else:
+                if nxt.feed <= 0:
+                    raise InputError("a feed move before any F word", source=source, obj=obj)
+                w.cutting_mode(speed_code(nxt.feed, source))
+                w.beam(fire)
+                for p in pts:
+                    w.line(_steps(p[0], p[1], bed_height, source, obj))
+                secs[i] = 60.0 * length / nxt.feed
+        ends[i] = len(w.out)
+        st = nxt
+    w.finish()
+    if len(ends):
+        ends[-1] = len(w.out)  # the last command is done when the board has finished
+    steps = tuple(PanelStep(p.command, p.power, tuple(sorted(k)), p.offset) for p, k in zip(panel, panel_kinds))
+    return LhyJob(bytes(w.out), ends, secs, steps, start)
+
+
+def _steps(x: float, y: float, bed_height: float, source: str, obj: str) -> tuple[int, int]:
+    bx, by = board_point(x, y, bed_height)
+    if bx < 0 or by < 0:
+        raise InputError(f"X{x:g} Y{y:g} is off the bed (left of its home edge or above its top)", source=source,
+                         obj=obj)
+    return bx, by

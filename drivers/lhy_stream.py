@@ -1,0 +1,188 @@
+"""Streaming a job to a Lihuiyu M2-Nano, and stopping it safely.
+
+Each packet goes out when the board reports ``ok`` (or ``finished``); ``busy`` means its
+buffer is full, so the sender waits, for at most the motion the board holds plus
+``stall`` s; a ``CRC error`` resends the packet (5 times at most); no answer for
+``timeout`` s loses the link. A packet counts as acknowledged when the board took it.
+The board reports no position, so the resume point is the contour of the first command
+that may not have run: everything but the last ``buffer`` bytes it took (an upper bound
+of what it holds) is surely done.
+
+Stopping (the operator, the queue, an error): nothing more is sent but an abort packet
+— ``I`` (out of the cutting mode), ``U`` (beam off), ``FNSE`` (finish) — which the board
+runs after what it holds; the stop waits for its ``finished`` and then confirms the beam
+off. Where the powers change, the board finishes, the beam is off, and ``on_panel``
+asks the operator to set the panel before the job goes on.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from sfs.errors import ConnectionFailed, ControllerError, StreamError
+
+from .gcode_lines import Program
+from .grbl import Progress
+from .lhy_codes import BUSY, CRC_ERROR, FINISHED, OK, PACKET, PAD, status_name
+from .lhy_encode import LhyJob, PanelStep
+from .usb_link import LhyLink
+
+__all__ = ["ABORT", "StopResult", "BoardStreamer", "panel_text"]
+
+ABORT = (b"IUFNSE" + bytes([PAD]) * PACKET)[:PACKET]
+
+
+def panel_text(steps: tuple[PanelStep, ...]) -> str:
+    """What the operator sets on the panel, in order."""
+    return "; then ".join(f"{s.power:.0f} % for {', '.join(s.kinds)}" for s in steps)
+
+
+@dataclass(frozen=True)
+class StopResult:
+    """What a stop could do: the abort packet taken, the board finished with the beam off."""
+
+    sent: bool
+    laser_off: bool
+    note: str = ""
+
+    def text(self) -> str:
+        if self.laser_off:
+            return "board stopped, beam off confirmed"
+        return "the beam is NOT confirmed off: check the machine" + (f" ({self.note})" if self.note else "")
+
+
+class BoardStreamer:
+    """Streams encoded jobs over one open :class:`LhyLink`.
+
+    buffer : bytes the board may hold (an upper bound), for the resume point
+    timeout : s without a status answer before the link counts as lost
+    stall : s of ``busy`` beyond the motion the board holds before the job counts as stalled
+    """
+
+    def __init__(self, link: LhyLink, buffer: int = 512, timeout: float = 5.0, stall: float = 30.0,
+                 poll: float = 0.002):
+        self.link, self.buffer, self.timeout, self.stall, self.poll = link, buffer, timeout, stall, poll
+        self.crc_resends = 0
+        self.busy_polls = 0
+
+    def _status(self) -> int:
+        """A status byte; only ``timeout`` s of silence raises."""
+        end = time.monotonic() + self.timeout
+        while True:
+            st = self.link.status()
+            if st:
+                return st
+            if time.monotonic() > end:
+                raise ConnectionFailed(f"{self.link.url}: the board has not answered for {self.timeout:g} s")
+
+    def _ready(self, hold_s: float) -> None:
+        """Wait until the board takes data: busy for at most ``hold_s`` + stall seconds."""
+        end = time.monotonic() + hold_s + self.stall
+        while True:
+            st = self._status()
+            if st in (OK, FINISHED, CRC_ERROR):
+                return
+            if st != BUSY:
+                raise ConnectionFailed(f"{self.link.url}: the board reports {status_name(st)}")
+            self.busy_polls += 1
+            if time.monotonic() > end:
+                raise TimeoutError(f"the board has been busy for {hold_s + self.stall:.0f} s without taking data")
+            time.sleep(self.poll)
+
+    def send_packet(self, payload: bytes, hold_s: float = 0.0) -> None:
+        """One packet, resent on a CRC error; returns once the board took it."""
+        for _attempt in range(6):
+            self._ready(hold_s)
+            self.link.send(payload)
+            while True:
+                st = self._status()
+                if st != BUSY:
+                    break
+                self.busy_polls += 1
+                time.sleep(self.poll)
+            if st != CRC_ERROR:
+                return
+            self.crc_resends += 1
+        raise ConnectionFailed(f"{self.link.url}: the board refused a packet's CRC 6 times: check the USB cable")
+
+    def wait_finished(self, hold_s: float) -> None:
+        end = time.monotonic() + hold_s + self.stall
+        while self._status() != FINISHED:
+            if time.monotonic() > end:
+                raise TimeoutError(f"the board has not finished {hold_s + self.stall:.0f} s after the last packet")
+            time.sleep(max(self.poll, 0.01))
+
+    def stop(self, hold_s: float) -> StopResult:
+        """Abort: beam off and out of the cutting mode once the board has run what it holds."""
+        try:
+            self.send_packet(ABORT, hold_s)
+        except (ConnectionFailed, TimeoutError) as exc:
+            return StopResult(False, False, f"the abort could not be sent: {exc}")
+        try:
+            self.wait_finished(hold_s)
+        except (ConnectionFailed, TimeoutError) as exc:
+            return StopResult(True, False, str(exc))
+        return StopResult(True, True)
+
+    def stream(self, job: LhyJob, program: Program, *, on_progress: Callable[[Progress], None] | None = None,
+               should_stop: Callable[[], bool] | None = None,
+               on_panel: Callable[[PanelStep], bool] | None = None) -> Progress:
+        """Send ``job`` (encoded from ``program``); raise :class:`StreamError` when it stops early."""
+        if len(job.panel) > 1 and on_panel is None:
+            raise ControllerError(f"the job needs the panel at {panel_text(job.panel)}: the M2-Nano cannot set its "
+                                  "power itself; send it from a terminal to be asked at each change, or give "
+                                  "every operation one power")
+        n = len(program)
+        p = Progress(total=n, resume_line=program.resume_line(job.start) if n else 1,
+                     resume_contour=program.contour[job.start] if job.start < n else None, state="Run")
+        breaks = {s.offset: s for s in job.panel[1:]}
+        cum = job.seconds.cumsum()
+
+        def held(sent: int) -> float:
+            """Motion time of what the board may still hold after ``sent`` bytes."""
+            a, b = job.acked_through(max(0, sent - self.buffer)), job.acked_through(sent)
+            return float(cum[b - 1] - (cum[a - 1] if a else 0.0)) if b else 0.0
+
+        def fail(message: str, kind: str, sent: int, stop: bool = True) -> StreamError:
+            note = ""
+            if stop:
+                res = self.stop(held(sent))
+                note = f"; {res.text()}"
+            p.state = "Stopped"
+            return StreamError(message + note, p, kind)
+
+        sent = 0
+        try:
+            for off in range(0, len(job.data), PACKET):
+                if off in breaks:
+                    self.wait_finished(held(sent))
+                    if not on_panel(breaks[off]):  # type: ignore[misc]
+                        raise fail("stopped: the panel power was not set", "aborted", sent, stop=False)
+                if should_stop is not None and should_stop():
+                    raise fail("stopped on request", "aborted", sent)
+                self.send_packet(job.data[off:off + PACKET], held(sent))
+                sent = off + PACKET
+                p.acked = p.sent = job.acked_through(sent)
+                done = job.acked_through(max(0, sent - self.buffer))
+                p.executing = done
+                if done < n:
+                    p.resume_line, p.resume_contour = program.resume_line(done), program.contour[done]
+                if on_progress is not None:
+                    on_progress(p)
+            self.wait_finished(held(sent))
+        except KeyboardInterrupt:
+            raise fail("stopped by the operator (Ctrl-C)", "aborted", sent) from None
+        except TimeoutError as exc:
+            raise fail(str(exc), "stalled", sent) from None
+        except ConnectionFailed as exc:
+            gone = "gone from USB" in str(exc)
+            msg = (f"{exc}: the board runs what it holds (about {held(sent):.0f} s of motion) and stops; check that "
+                   "the beam is off" if gone else str(exc))
+            raise fail(msg, "disconnect" if gone else "timeout", sent, stop=not gone) from None
+        p.acked = p.sent = p.executing = n
+        p.resume_line, p.resume_contour, p.state = program.resume_line(n), None, "Idle"
+        if on_progress is not None:
+            on_progress(p)
+        return p
