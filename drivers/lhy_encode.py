@@ -82,16 +82,31 @@ def job_point(bx: float, by: float, bed_height: float) -> tuple[float, float]:
     return bx * STEP_MM, bed_height - by * STEP_MM
 
 
-def step_runs(dx: int, dy: int) -> list[tuple[bool, int]]:
+def step_runs(dx: int, dy: int, start: tuple[float, float] = (0.0, 0.0),
+              end: tuple[float, float] | None = None) -> list[tuple[bool, int]]:
     """The board's steps from (0, 0) to (dx, dy): runs of (diagonal?, count), along the major
-    axis when not diagonal, every point within half a step of the line."""
+    axis when not diagonal. ``start``, ``end`` : the ends of the true line relative to the
+    first step point (default: the step points); every step point is the one nearest the
+    true line (within half a step of it across the major axis) where the step grid allows."""
     major, minor = max(abs(dx), abs(dy)), min(abs(dx), abs(dy))
     if major == 0:
         return []
     if minor == 0 or minor == major:
         return [(minor == major, major)]
+    end = (float(dx), float(dy)) if end is None else end
+    x_major = abs(dx) >= abs(dy)
+    su, sv = (1 if dx >= 0 else -1, 1 if dy >= 0 else -1) if x_major else (1 if dy >= 0 else -1, 1 if dx >= 0 else -1)
+    a, b = (0, 1) if x_major else (1, 0)
+    u0, v0, u1, v1 = start[a] * su, start[b] * sv, end[a] * su, end[b] * sv
     k = np.arange(major + 1, dtype=np.int64)
-    m = (k * minor + major // 2) // major  # the minor coordinate after k steps, rounded to the line
+    m = None
+    if abs(u1 - u0) > 1e-9:
+        near = np.floor(v0 + (k - u0) * (v1 - v0) / (u1 - u0) + 0.5).astype(np.int64)
+        m = np.clip(near, np.maximum(0, minor - major + k), np.minimum(k, minor))
+        if np.any(np.diff(m) < 0) or np.any(np.diff(m) > 1):
+            m = None
+    if m is None:  # the line between the step points, rounded
+        m = (k * minor + major // 2) // major
     diag = np.diff(m) == 1
     cut = np.flatnonzero(diag[1:] != diag[:-1]) + 1
     starts = np.concatenate(([0], cut))
@@ -109,6 +124,7 @@ class _Writer:
         self.top = False
         self.laser = False
         self.pos = (0, 0)
+        self.true = (0.0, 0.0)  # the job's point the head stands for, in steps
 
     def flush(self) -> None:
         """Pad to a packet boundary (only ever in the default mode, where F does nothing)."""
@@ -125,9 +141,11 @@ class _Writer:
         self.flush()  # both P in one packet: that is what makes it a home
         self.out += b"IPP"
         self.flush()
-        self.pos = (0, 0)
+        self.pos, self.true = (0, 0), (0.0, 0.0)
 
-    def rapid(self, to: tuple[int, int]) -> None:
+    def rapid(self, true: tuple[float, float]) -> None:
+        to = (int(round(true[0])), int(round(true[1])))
+        self.true = true
         dx, dy = to[0] - self.pos[0], to[1] - self.pos[1]
         if dx == 0 and dy == 0:
             return
@@ -153,11 +171,15 @@ class _Writer:
             self.out += b"D" if on else b"U"
             self.laser = on
 
-    def line(self, to: tuple[int, int]) -> None:
+    def line(self, true: tuple[float, float]) -> None:
+        to = (int(round(true[0])), int(round(true[1])))
         dx, dy = to[0] - self.pos[0], to[1] - self.pos[1]
         want_left, want_top = dx < 0, dy < 0
         x_major = abs(dx) >= abs(dy)
-        for diag, n in step_runs(dx, dy):
+        rel = ((self.true[0] - self.pos[0], self.true[1] - self.pos[1]),
+               (true[0] - self.pos[0], true[1] - self.pos[1]))
+        self.true = true
+        for diag, n in step_runs(dx, dy, *rel):
             if diag:
                 if self.left != want_left:
                     self.out += b"T" if want_left else b"B"
@@ -184,7 +206,7 @@ class _Writer:
 def encode_job(program: Program, lines: list[str], bed_height: float, max_s: float, rapid: float,
                start: int = 0, source: str = "job") -> LhyJob:
     """The board's bytes for ``program`` from command ``start`` (homing first, then a travel
-    to where the job is at ``start``, beam off). ``lines`` are the job file's lines (the
+    to where the job is at ``start``, beam off: the board's home is the job's (0, bed height)). ``lines`` are the job file's lines (the
     contour kinds for the panel steps); ``rapid`` mm/min is the board's travel speed, for
     the time per command. Refuses feeds the board cannot run and points off the bed's
     near edges."""
@@ -207,8 +229,9 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
         if i < start:
             st = nxt
             continue
-        if i == start and start > 0:
-            w.rapid(_steps(st.x, st.y, bed_height, source, obj))
+        here = _steps(st.x, st.y, bed_height, source, obj)
+        if w.true != here:  # the head is elsewhere (at home, at the start, on resuming): travel there
+            w.rapid(here)
         fire = nxt.motion in (1, 2, 3) and nxt.laser in (3, 4) and nxt.s > 0
         if fire:
             power = 100.0 * nxt.s / max_s
@@ -248,9 +271,10 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
     return LhyJob(bytes(w.out), ends, secs, steps, start)
 
 
-def _steps(x: float, y: float, bed_height: float, source: str, obj: str) -> tuple[int, int]:
-    bx, by = board_point(x, y, bed_height)
-    if bx < 0 or by < 0:
+def _steps(x: float, y: float, bed_height: float, source: str, obj: str) -> tuple[float, float]:
+    """The job point in board steps, unrounded (the writer rounds to the step it goes to)."""
+    bx, by = x / STEP_MM, (bed_height - y) / STEP_MM
+    if bx < -0.5 or by < -0.5:
         raise InputError(f"X{x:g} Y{y:g} is off the bed (left of its home edge or above its top)", source=source,
                          obj=obj)
     return bx, by

@@ -76,3 +76,54 @@ class Worker:
         if self.error is not None:
             raise self.error
         return self.result
+
+
+def lit_moves(lines):
+    """(n, 2, 2) start and end (mm) of every move the job fires the laser on."""
+    import numpy as np
+
+    ms = [m for m in moves(lines) if m.power > 0]
+    return np.array([(m.start, m.end) for m in ms], dtype=float).reshape(-1, 2, 2)
+
+
+def record_against_job(lines, record, sample=0.5):
+    """How far a laser record strays from the job's lit moves and how much of them it misses
+    (both mm, the largest over points sampled every ``sample`` mm): computed from the record
+    alone, so a beam on during travel or a skipped cut both show."""
+    import numpy as np
+    import shapely
+
+    lit = lit_moves(lines)
+    rec = np.array([(s.start, s.end) for s in record], dtype=float).reshape(-1, 2, 2)
+
+    def points(segs):
+        out = [segs[:, 0], segs[:, 1]]
+        for s in segs[np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1) > sample]:
+            n = int(np.linalg.norm(s[1] - s[0]) / sample)
+            t = np.arange(1, n + 1)[:, None] / (n + 1)
+            out.append(s[0] + t * (s[1] - s[0]))
+        return np.vstack(out)
+
+    def worst(pts, segs):
+        geoms = shapely.linestrings(segs)
+        tree = shapely.STRtree(geoms)
+        p = shapely.points(pts)
+        return float(shapely.distance(p, geoms[tree.nearest(p)]).max())
+
+    return worst(points(rec), lit), worst(points(lit), rec)
+
+
+def lit_runs(segments):
+    """From first to last point (mm) of every stretch cut without a break, from segments in
+    order: the length of a straight dash, however many steps it was cut in."""
+    import numpy as np
+
+    runs, first, end = [], None, None
+    for a, b in segments:
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        if end is not None and np.linalg.norm(a - end) > 1e-6:
+            runs.append(float(np.linalg.norm(end - first)))
+            first = None
+        first = a if first is None else first
+        end = b
+    return runs + ([float(np.linalg.norm(end - first))] if end is not None else [])
