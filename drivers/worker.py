@@ -28,7 +28,8 @@ class JobNeeds:
     machine : profile name; max_s : the ``$30`` the job's powers are scaled to;
     feed : the fastest feed it asks for (mm/min); bounds : ((x0, y0), (x1, y1)) mm;
     acceleration : the profile's (mm/s²), for the estimate; bed : (width, height) mm of the
-    machine's bed and rapid : its travel speed (mm/min), which a USB laser's commands need
+    machine's bed and rapid : its travel speed (mm/min), which a USB laser's commands need;
+    rx_buffer : the bytes its controller holds (for a USB laser, the bound of the resume point)
     """
 
     machine: str
@@ -38,16 +39,17 @@ class JobNeeds:
     acceleration: float
     bed: tuple[float, float] | None = None
     rapid: float = 6000.0
+    rx_buffer: int = 128
 
 
 def job_needs(program: Program, machine: str, max_s: int, acceleration: float,
-              bed: tuple[float, float] | None = None, rapid: float = 6000.0) -> JobNeeds:
+              bed: tuple[float, float] | None = None, rapid: float = 6000.0, rx_buffer: int = 128) -> JobNeeds:
     ms = moves(list(program.commands))
     pts = [m.end for m in ms] or [(0.0, 0.0)]
     feed = max((m.feed for m in ms if not m.rapid), default=0.0)
     return JobNeeds(machine, max_s, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),
                                            (max(p[0] for p in pts), max(p[1] for p in pts))), acceleration,
-                    bed, rapid)
+                    bed, rapid, rx_buffer)
 
 
 def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
@@ -131,7 +133,7 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
     program = read_program(text_lines, line_length, rx_buffer, source)
     if is_usb_url(port_url):
         return run_board(port_url, text_lines, program, start_line=start_line, on_progress=on_progress,
-                         should_stop=should_stop, needs=needs, buffer=rx_buffer, source=source,
+                         should_stop=should_stop, needs=needs, source=source,
                          after_restart=after_restart, stall=stall, on_panel=on_panel, backend=backend)
     port = open_port(port_url, baud=baud)
     try:
@@ -172,12 +174,12 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
 
 def run_board(port_url: str, text_lines: list[str], program: Program, *, start_line: int = 1,
               on_progress: Callable[[Progress], None] | None = None, should_stop: Callable[[], bool] | None = None,
-              needs: JobNeeds | None = None, buffer: int = 512, source: str = "job", after_restart: int | None = None,
+              needs: JobNeeds | None = None, source: str = "job", after_restart: int | None = None,
               stall: float = 30.0, on_panel: Callable[[PanelStep], bool] | None = None,
               backend: object | None = None) -> JobResult:
     """Stream a job to a Lihuiyu board over USB from file line ``start_line`` (the board
-    homes first). The job's machine profile (``needs``) gives the bed and travel speed;
-    ``buffer`` bounds what the board holds. A restart after a crash resumes at the
+    homes first). The job's machine profile (``needs``) gives the bed, the travel speed and
+    the bound of what the board holds. A restart after a crash resumes at the
     recorded line: the board cannot say where it stopped."""
     if needs is None or needs.bed is None:
         raise ControllerError(f"{port_url} is a USB laser: its machine profile is needed to place the job on its "
@@ -187,10 +189,10 @@ def run_board(port_url: str, text_lines: list[str], program: Program, *, start_l
     note = ("the board cannot say where it stopped: resuming at the recorded line " f"{start_line}"
             if after_restart is not None else "")
     with LhyLink.open(port_url, backend) as link:
-        st = BoardStreamer(link, buffer=buffer, stall=stall)
+        st = BoardStreamer(link, buffer=needs.rx_buffer, stall=stall)
         t0 = time.monotonic()
         prog = st.stream(job, program, on_progress=on_progress, should_stop=should_stop, on_panel=on_panel)
-        info = ControllerInfo(f"Lihuiyu M2-Nano on {port_url}", buffer, 0, {})
+        info = ControllerInfo(f"Lihuiyu M2-Nano on {port_url}", needs.rx_buffer, 0, {})
         warn = (f"{st.crc_resends} packet(s) resent after a CRC error",) if st.crc_resends else ()
         return JobResult(prog, time.monotonic() - t0, info, warn, note)
 

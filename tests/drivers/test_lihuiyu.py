@@ -24,8 +24,8 @@ def stream(lines, board=None, **kw):
     """Stream ``lines`` to one emulated board through pyusb; the backend, its board and the result."""
     be = EmulatedBackend(board=board or BoardConfig(time_scale=1e-4))
     prog = read_program(lines, 79, 512)
-    res = run_board("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0),
-                    buffer=512, backend=be, **kw)
+    res = run_board("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512),
+                    backend=be, **kw)
     be.boards[0].run_out()
     return be, be.boards[0], res
 

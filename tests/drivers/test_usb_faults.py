@@ -1,0 +1,163 @@
+"""The USB laser's faults, stops and resumes, and the queue driving it: each way out leaves
+the beam off, a clear message and a resume point, and the device released."""
+
+import numpy as np
+import pytest
+
+from drivers.gcode_lines import moves, read_program
+from drivers.jobqueue import JobQueue
+from drivers.lhy_codes import FINISHED, STEP_MM
+from drivers.lhy_encode import encode_job
+from drivers.lhy_machine import BoardConfig
+from drivers.lhy_stream import BoardStreamer
+from drivers.usb_emulator import EmulatedBackend, EmulatorConfig
+from drivers.usb_link import UDEV_RULE, LhyLink, list_usb_lasers
+from drivers.worker import job_needs, run_board, run_queue
+from sfs.errors import ConnectionFailed, ControllerError, StreamError
+from tests.drivers.jobs import job, record_against_job
+
+BED = (300.0, 200.0)
+LINES = job(n_contours=20, seg=6)
+PROG = read_program(LINES, 79, 512)
+NEEDS = job_needs(PROG, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512)
+
+
+def backend(**board):
+    return EmulatedBackend(board=BoardConfig(**{"time_scale": 1e-4, **board}))
+
+
+def cut_before(lines, line):
+    """The lit moves of the commands before file line ``line``: what a stop says is done."""
+    prog = read_program(lines, 79, 512)
+    k = prog.index_at_line(line)
+    return [ln for ln in lines[:prog.file_line[k - 1]]] if k else []
+
+
+def test_a_crc_error_is_resent_and_the_job_completes():
+    be = backend(crc_error_at=4)
+    res = run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+    b = be.boards[0]
+    b.run_out()
+    assert b.crc_errors == 1 and res.warnings == ("1 packet(s) resent after a CRC error",)
+    assert max(record_against_job(LINES, b.laser)) <= STEP_MM
+    # mutation: without the resend the packet is lost and the record misses cuts
+    be2 = backend(crc_error_at=4)
+    st = BoardStreamer(LhyLink.open("usb://lihuiyu", be2))
+    enc = encode_job(PROG, LINES, BED[1], 1000, 6000.0)
+    for off in range(0, len(enc.data), 30):
+        st._ready(1.0)
+        st.link.send(enc.data[off:off + 30])
+    st.link.close()
+    be2.boards[0].run_out()
+    assert record_against_job(LINES, be2.boards[0].laser)[1] > 1.0
+
+
+def test_a_busy_board_is_waited_for():
+    be = backend(busy_at=3, busy_polls=60, buffer_packets=2)
+    res = run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+    b = be.boards[0]
+    b.run_out()
+    assert res.progress.acked == len(PROG) and b.overruns == 0
+    assert max(record_against_job(LINES, b.laser)) <= STEP_MM
+
+
+def test_a_stop_turns_the_beam_off_and_the_resume_finishes_the_job():
+    be = backend(time_scale=2e-3)
+    calls = [0]
+
+    def stop_soon():
+        calls[0] += 1
+        return calls[0] > 40
+
+    with pytest.raises(StreamError) as err:
+        run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be, should_stop=stop_soon)
+    b = be.boards[0]
+    assert err.value.kind == "aborted" and "beam off confirmed" in str(err.value)
+    assert not b.decoder.beam and not b.decoder.cutting and b.status() == FINISHED
+    p = err.value.progress
+    assert p.resume_line in PROG.marker_line.values() and p.resume_contour is not None
+    first = list(b.laser)
+    # everything before the resume point was cut: the resume skips nothing
+    done = cut_before(LINES, p.resume_line)
+    if any(m.power > 0 for m in moves(done)):
+        assert record_against_job(done, first)[1] <= STEP_MM
+    run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be, start_line=p.resume_line)
+    b.run_out()
+    assert b.homed == 2  # the resume homes before it goes on
+    assert max(record_against_job(LINES, b.laser)) <= STEP_MM
+    # mutation: the resumed run alone misses what only the first run cut
+    assert p.resume_contour > 0
+    assert record_against_job(LINES, b.laser[len(first):])[1] > 1.0
+
+
+def test_an_unplugged_laser_is_reported_with_its_resume_point():
+    be = backend(unplug_at=12)
+    with pytest.raises(StreamError) as err:
+        run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+    b = be.boards[0]
+    assert err.value.kind == "disconnect" and "gone from USB" in str(err.value) and "check that the beam is off" \
+        in str(err.value)
+    b.run_out()
+    assert b.idle and b.accepted == 12
+    done = cut_before(LINES, err.value.progress.resume_line)
+    if any(m.power > 0 for m in moves(done)):
+        assert record_against_job(done, b.laser)[1] <= STEP_MM
+    assert list_usb_lasers(be) == []  # gone from the bus
+
+
+def test_a_silent_board_times_out():
+    be = backend(mute=True)
+    with LhyLink.open("usb://lihuiyu", be) as link:
+        st = BoardStreamer(link, timeout=0.2)
+        with pytest.raises(StreamError) as err:
+            st.stream(encode_job(PROG, LINES, BED[1], 1000, 6000.0), PROG)
+    assert err.value.kind == "timeout" and "has not answered for 0.2 s" in str(err.value)
+
+
+def test_opening_names_what_is_wrong_and_always_releases():
+    denied = EmulatedBackend(EmulatorConfig(access_denied=True))
+    with pytest.raises(ConnectionFailed, match="permission denied") as err:
+        LhyLink.open("usb://lihuiyu", denied)
+    assert UDEV_RULE in str(err.value)
+    two = EmulatedBackend(EmulatorConfig(devices=2, serials="K40A,K40B"))
+    assert [d["serial"] for d in list_usb_lasers(two)] == ["K40A", "K40B"]
+    with pytest.raises(ConnectionFailed, match="index 2, but 2 board"):
+        LhyLink.open("usb://lihuiyu?index=2", two)
+    with pytest.raises(ConnectionFailed, match="no board with serial 'K40C'"):
+        LhyLink.open("usb://lihuiyu?serial=K40C", two)
+    with pytest.raises(ConnectionFailed, match="no Lihuiyu laser"):
+        LhyLink.open("usb://lihuiyu", EmulatedBackend(EmulatorConfig(devices=0)))
+    with LhyLink.open("usb://lihuiyu?serial=K40B", two):
+        with pytest.raises(ConnectionFailed, match="another program"):
+            LhyLink.open("usb://lihuiyu?index=1", two)
+        LhyLink.open("usb://lihuiyu?index=0", two).close()  # the other laser is free
+    be = backend(unplug_at=3)
+    with pytest.raises(StreamError):
+        run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+    assert all(d.claimed_by is None for d in be._devices)  # released on the way out
+    LhyLink.open("usb://lihuiyu?index=1", two).close()  # and after the with block
+
+
+def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
+    monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.0001&serials=queue-test")
+    from drivers.usb_link import usb_backend
+
+    q = JobQueue(tmp_path / "q.db")
+    text = "\n".join(LINES) + "\n"
+    a = q.add(text, "a.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(PROG))
+    b = q.add(text, "b.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(PROG))
+    events = []
+    assert run_queue(q, "usb://lihuiyu", on_event=events.append, needs_for=lambda m, lines: NEEDS) == 2
+    assert [q.get(j).state for j in (a, b)] == ["done", "done"] and q.get(a).acked == len(PROG)
+    board = usb_backend().boards[0]
+    board.run_out()
+    assert board.homed == 2 and len(board.laser) > 0
+    one = len(board.laser) // 2
+    assert max(record_against_job(LINES, board.laser[:one])) <= STEP_MM
+    # a queued USB job without its machine profile fails with the reason, nothing sent
+    c = q.add(text, "c.gcode", "usb://lihuiyu", "", lines=len(PROG))
+    with pytest.raises(ControllerError, match="machine profile is needed"):
+        run_queue(q, "usb://lihuiyu")
+    assert q.get(c).state == "failed" and "machine profile is needed" in q.get(c).message
+    assert board.accepted == 2 * encode_job(PROG, LINES, BED[1], 1000, 6000.0).packets
+    np.testing.assert_equal(board.crc_errors, 0)
