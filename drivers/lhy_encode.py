@@ -55,6 +55,7 @@ class LhyJob:
     seconds : (n,) the board's motion time of each command, s
     panel : the panel powers in order (the first before the job starts)
     start : the first command encoded
+    at : (n, 2) where the head is (job frame, mm) once each command has run
     """
 
     data: bytes
@@ -62,6 +63,7 @@ class LhyJob:
     seconds: np.ndarray
     panel: tuple[PanelStep, ...]
     start: int
+    at: np.ndarray
 
     @property
     def packets(self) -> int:
@@ -219,6 +221,7 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
     n = len(program)
     ends = np.zeros(n, dtype=np.int64)
     secs = np.zeros(n, dtype=np.float64)
+    at = np.zeros((n, 2), dtype=np.float64)
     panel: list[PanelStep] = []
     panel_kinds: list[set[str]] = []
     st = Modal()
@@ -227,6 +230,7 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
         nxt = st.apply(ws)
         obj = f"line {program.file_line[i]}"
         if i < start:
+            at[i] = (nxt.x, nxt.y)
             st = nxt
             continue
         here = _steps(st.x, st.y, bed_height, source, obj)
@@ -236,9 +240,8 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
         if fire:
             power = 100.0 * nxt.s / max_s
             if not panel or abs(panel[-1].power - power) > 1e-9:
-                if panel:  # the operator changes the panel here: a packet boundary, the beam off
-                    w.default_mode()
-                    w.flush()
+                if panel:  # the operator changes the panel here: the board finishes, the beam off
+                    w.finish()
                 panel.append(PanelStep(i, power, (), len(w.out)))
                 panel_kinds.append(set())
             c = program.contour[i]
@@ -263,12 +266,13 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
                     w.line(_steps(p[0], p[1], bed_height, source, obj))
                 secs[i] = 60.0 * length / nxt.feed
         ends[i] = len(w.out)
+        at[i] = (nxt.x, nxt.y)
         st = nxt
     w.finish()
     if len(ends):
         ends[-1] = len(w.out)  # the last command is done when the board has finished
     steps = tuple(PanelStep(p.command, p.power, tuple(sorted(k)), p.offset) for p, k in zip(panel, panel_kinds))
-    return LhyJob(bytes(w.out), ends, secs, steps, start)
+    return LhyJob(bytes(w.out), ends, secs, steps, start, at)
 
 
 def _steps(x: float, y: float, bed_height: float, source: str, obj: str) -> tuple[float, float]:

@@ -66,6 +66,7 @@ class BoardStreamer:
         self.link, self.buffer, self.timeout, self.stall, self.poll = link, buffer, timeout, stall, poll
         self.crc_resends = 0
         self.busy_polls = 0
+        self._ok = False  # the board said ok after the last packet: it takes the next one
 
     def _status(self) -> int:
         """A status byte; only ``timeout`` s of silence raises."""
@@ -94,7 +95,9 @@ class BoardStreamer:
     def send_packet(self, payload: bytes, hold_s: float = 0.0) -> None:
         """One packet, resent on a CRC error; returns once the board took it."""
         for _attempt in range(6):
-            self._ready(hold_s)
+            if not self._ok:
+                self._ready(hold_s)
+            self._ok = False
             self.link.send(payload)
             while True:
                 st = self._status()
@@ -103,6 +106,7 @@ class BoardStreamer:
                 self.busy_polls += 1
                 time.sleep(self.poll)
             if st != CRC_ERROR:
+                self._ok = st in (OK, FINISHED)
                 return
             self.crc_resends += 1
         raise ConnectionFailed(f"{self.link.url}: the board refused a packet's CRC 6 times: check the USB cable")
@@ -167,6 +171,8 @@ class BoardStreamer:
                 p.acked = p.sent = job.acked_through(sent)
                 done = job.acked_through(max(0, sent - self.buffer))
                 p.executing = done
+                if done:
+                    p.pos = (float(job.at[done - 1, 0]), float(job.at[done - 1, 1]))
                 if done < n:
                     p.resume_line, p.resume_contour = program.resume_line(done), program.contour[done]
                 if on_progress is not None:
@@ -182,6 +188,8 @@ class BoardStreamer:
                    "the beam is off" if gone else str(exc))
             raise fail(msg, "disconnect" if gone else "timeout", sent, stop=not gone) from None
         p.acked = p.sent = p.executing = n
+        if n:
+            p.pos = (float(job.at[-1, 0]), float(job.at[-1, 1]))
         p.resume_line, p.resume_contour, p.state = program.resume_line(n), None, "Idle"
         if on_progress is not None:
             on_progress(p)

@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="any simulator option (rx_size, planner, error_line, alarm_after, door_after, latency_ms, ...)")
     s.set_defaults(run=run_sim)
 
-    o = sub.add_parser("ports", help="list serial ports with their USB vendor/product ids")
+    o = sub.add_parser("ports", help="list serial ports and USB lasers (Lihuiyu M2-Nano) found")
     o.set_defaults(run=run_ports)
 
 
@@ -54,10 +54,23 @@ def run_sim(args: argparse.Namespace) -> int:
 def run_ports(args: argparse.Namespace) -> int:
     from drivers.connection import list_serial_ports
 
+    from drivers.usb_link import list_usb_lasers
+    from sfs.errors import ConnectionFailed
+
     ports = list_serial_ports()
     if not ports:
         print("no serial ports found (the simulator is always there: --port sim://)")
     for p in ports:
         ids = f"{p['vid']}:{p['pid']}" if p["vid"] else "-"
         print(f"{p['device']:<20} {ids:<10} {p['description']}")
+    try:
+        lasers = list_usb_lasers()
+    except ConnectionFailed as exc:
+        print(f"USB lasers cannot be listed: {exc}")
+        return 0
+    if not lasers:
+        print("no USB lasers (Lihuiyu M2-Nano, 1a86:5512) found")
+    for u in lasers:
+        print(f"{u['url']:<28} 1a86:5512  Lihuiyu M2-Nano (CH341), bus {u['bus']} address {u['address']}"
+              + (f", serial {u['serial']}" if u["serial"] else ""))
     return 0

@@ -152,8 +152,7 @@ def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
     board = usb_backend().boards[0]
     board.run_out()
     assert board.homed == 2 and len(board.laser) > 0
-    one = len(board.laser) // 2
-    assert max(record_against_job(LINES, board.laser[:one])) <= STEP_MM
+    assert max(record_against_job(LINES, board.laser)) <= STEP_MM  # both runs, on the same lines
     # a queued USB job without its machine profile fails with the reason, nothing sent
     c = q.add(text, "c.gcode", "usb://lihuiyu", "", lines=len(PROG))
     with pytest.raises(ControllerError, match="machine profile is needed"):

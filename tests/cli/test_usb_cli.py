@@ -1,0 +1,105 @@
+"""The USB laser through the real entry point: ports, send (with the panel asked on a
+terminal), run's checks and the whole pipeline onto the emulated K40 (below pyusb)."""
+
+import json
+import os
+import pty
+import subprocess
+import sys
+import time
+
+from tests.drivers.jobs import job
+
+
+def run(*args, emulator="time_scale=0.0001", **kw):
+    env = {**os.environ, "SFS_CAM_USB_EMULATOR": emulator}
+    return subprocess.run([sys.executable, "-m", "sfs_cam", *args], capture_output=True, text=True, env=env, **kw)
+
+
+def test_ports_lists_the_usb_lasers():
+    r = run("ports", emulator="devices=2&serials=K40A")
+    assert r.returncode == 0, r.stderr
+    assert "usb://lihuiyu?index=0        1a86:5512  Lihuiyu M2-Nano (CH341), bus 1 address 2, serial K40A" in r.stdout
+    assert "usb://lihuiyu?index=1" in r.stdout
+    assert "no USB lasers" in run("ports", emulator="devices=0").stdout
+
+
+def test_send_streams_to_the_board(tmp_path):
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(job(10)) + "\n")
+    r = run("send", str(g), "--port", "usb://lihuiyu", "--machine", "lihuiyu-m2nano", "--yes", "--frame")
+    assert r.returncode == 0, r.stderr
+    assert "set the laser's panel to 80 % for outline" in r.stdout
+    assert "framed the parts with the laser off" in r.stdout and "done:" in r.stdout
+    assert "controller Lihuiyu M2-Nano on usb://lihuiyu" in r.stdout
+    r = run("send", str(g), "--port", "usb://lihuiyu", "--yes")  # no machine: nothing to place the job with
+    assert r.returncode == 1 and "pass --machine" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = run("send", str(g), "--port", "usb://lihuiyu", "--machine", "lihuiyu-m2nano", "--yes", emulator="devices=0")
+    assert r.returncode == 1 and "no Lihuiyu laser (USB 1a86:5512) found" in r.stderr
+
+
+def _two_powers(tmp_path):
+    lines = job(6)
+    g = tmp_path / "two.gcode"
+    g.write_text("\n".join(lines[:30] + [ln.replace("S800", "S150") for ln in lines[30:]]) + "\n")
+    return g
+
+
+def test_a_second_panel_power_is_refused_unattended(tmp_path):
+    r = run("send", str(_two_powers(tmp_path)), "--port", "usb://lihuiyu", "--machine", "lihuiyu-m2nano", "--yes")
+    assert r.returncode == 1
+    assert "the job needs the panel at 80 % for outline; then 15 % for outline" in r.stderr
+
+
+def test_the_operator_is_asked_at_each_panel_power(tmp_path):
+    """On a terminal the job stops with the beam off where the power changes, and goes on
+    when the operator says so."""
+    master, slave = pty.openpty()
+    env = {**os.environ, "SFS_CAM_USB_EMULATOR": "time_scale=0.0001"}
+    p = subprocess.Popen([sys.executable, "-m", "sfs_cam", "send", str(_two_powers(tmp_path)), "--port",
+                          "usb://lihuiyu", "--machine", "lihuiyu-m2nano"], stdin=slave, stdout=slave, stderr=slave,
+                         env=env, close_fds=True)
+    os.close(slave)
+    seen = b""
+
+    def until(text, timeout=60.0):
+        nonlocal seen
+        end = time.monotonic() + timeout
+        while text.encode() not in seen:
+            assert time.monotonic() < end, seen.decode(errors="replace")[-2000:]
+            try:
+                seen += os.read(master, 4096)
+            except OSError:
+                break
+        assert text.encode() in seen, seen.decode(errors="replace")[-2000:]
+
+    until("send to usb://lihuiyu? [y/N]")
+    os.write(master, b"y\n")
+    until("the beam is off: set the panel to 15 % for outline")
+    until("continue? [y/N]")
+    os.write(master, b"y\n")
+    until("done:")
+    assert p.wait(30) == 0
+    os.close(master)
+
+
+def test_run_refuses_a_material_needing_panel_changes_before_any_work(tmp_path):
+    t0 = time.monotonic()
+    r = run("run", "--profile", "cardstock-0.3", "--machine", "lihuiyu-m2nano", "--sheet", "300x200", "-o",
+            str(tmp_path / "out"))
+    assert r.returncode == 1 and time.monotonic() - t0 < 20
+    assert ("lihuiyu-m2nano has no power control and cardstock-0.3 needs 15 % (engrave), then 60 % (perforate, cut)"
+            in r.stderr)
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_cuts_the_bridge_on_the_k40(tmp_path):
+    """The whole pipeline onto the emulated M2-Nano over usb://: every sheet acknowledged."""
+    out = tmp_path / "k40"
+    r = run("run", "--example", "bridge", "--size", "300", "--profile", "cardstock-0.3-k40", "--port",
+            "usb://lihuiyu", "--yes", "--time", "1", "--json", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["stream"]["ok"] and s["stream"]["port"] == "usb://lihuiyu" and s["nest"]["sheets"] >= 1
+    res = json.loads((out / "stream" / "result.json").read_text())
+    assert all(sh["ok"] for sh in res["sheets"]) and len(res["sheets"]) == s["nest"]["sheets"]
