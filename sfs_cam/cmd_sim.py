@@ -53,7 +53,6 @@ def run_sim(args: argparse.Namespace) -> int:
 
 def run_ports(args: argparse.Namespace) -> int:
     from drivers.connection import list_serial_ports
-
     from drivers.usb_link import list_usb_lasers
     from sfs.errors import ConnectionFailed
 
