@@ -8,7 +8,12 @@ perforation (segments of 17-34 ms: both keep up) and engraved glyphs (0.15 mm ch
 3000 mm/min, 3 ms a segment: one round trip per line starves the planner). Target: ≥ 0.98
 of the motion-bound speed for ours on both.
 
-Run: python benchmarks/stream.py [--lines 1500] [--latency-ms 4]
+The USB path: the same jobs encoded for a K40's Lihuiyu M2-Nano and streamed through pyusb
+to the emulated board in real time, with a round trip per status read like full-speed
+USB's (default 1 ms): wall time against the board's own motion time, and how often its
+buffer ran dry with the beam on (where a real board would burn a spot).
+
+Run: python benchmarks/stream.py [--lines 1500] [--latency-ms 4] [--usb-latency-ms 1]
 """
 
 from __future__ import annotations
@@ -87,12 +92,28 @@ def run(url: str, lines: list[str], send_response: bool) -> tuple[float, float, 
     return wall, machine, (sum(busy) / len(busy)) if busy else 0.0
 
 
+def run_usb(lines: list[str], latency_ms: float) -> tuple[float, float, int, int]:
+    """Wall and board motion time (s), dry buffers with the beam on, packets."""
+    from drivers.lhy_machine import BoardConfig
+    from drivers.usb_emulator import EmulatedBackend, EmulatorConfig
+    from drivers.worker import job_needs, run_board
+
+    be = EmulatedBackend(EmulatorConfig(latency_ms=latency_ms), BoardConfig(time_scale=1.0))
+    program = read_program(lines, 79, 512)
+    needs = job_needs(program, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0), 6000.0, 512)
+    res = run_board("usb://lihuiyu", lines, program, needs=needs, backend=be)  # returns once the board has finished
+    wall = res.seconds  # from the first packet (after encoding, as the serial figures are after reading)
+    board = be.boards[0]
+    return wall, board.machine_time, board.starved_lit, board.accepted
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--lines", type=int, default=1500, help="segments per job")
     ap.add_argument("--accel", type=float, default=1000.0, help="mm/s²")
     ap.add_argument("--latency-ms", type=float, default=4.0,
                     help="latency of every reply on the link (a USB-serial adapter: 1-16 ms)")
+    ap.add_argument("--usb-latency-ms", type=float, default=1.0, help="round trip of a USB status read")
     args = ap.parse_args()
     jobs = {"perforation (1.5 mm dash period, 1500 mm/min)": perforation_job(args.lines, 1500.0),
             "engraving (0.15 mm chords, 3000 mm/min)": engraving_job(2 * args.lines, 3000.0)}
@@ -105,6 +126,9 @@ def main() -> None:
             wall, machine, fill = run(url, lines, sr)
             print(f"  {name:<19} wall {wall:6.1f} s   motion-bound speed {pure / wall:5.3f}   "
                   f"mean planner fill {fill:4.1f} of 15")
+        wall, board, dry, packets = run_usb(lines, args.usb_latency_ms)
+        print(f"  {'USB, M2-Nano':<19} wall {wall:6.1f} s   motion-bound speed {board / wall:5.3f}   "
+              f"{packets} packets, buffer dry with the beam on {dry} times ({args.usb_latency_ms:g} ms round trip)")
 
 
 if __name__ == "__main__":

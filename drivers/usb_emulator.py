@@ -17,6 +17,7 @@ emulator per process: ``1`` or a query of :class:`EmulatorConfig` and
 from __future__ import annotations
 
 import errno
+import time
 import urllib.parse
 from dataclasses import dataclass, fields
 from types import SimpleNamespace
@@ -36,6 +37,7 @@ class EmulatorConfig:
     devices: int = 1
     serials: str = ""  # comma-separated serial strings (a real CH341 usually has none)
     access_denied: bool = False  # as when no udev rule gives this user the device
+    latency_ms: float = 0.0  # added to every read: a USB round trip (full speed: about 1 ms)
 
 
 def config_from_query(query: str) -> tuple[EmulatorConfig, BoardConfig]:
@@ -203,6 +205,8 @@ class EmulatedBackend(usb.backend.IBackend):
         dev = self._mine(handle)
         if ep != 0x82:
             raise _err("Pipe error", -9, errno.EPIPE)
+        if self.cfg.latency_ms:
+            time.sleep(self.cfg.latency_ms / 1000.0)
         if not dev.answers:
             raise USBTimeoutError("Operation timed out", -7, errno.ETIMEDOUT)
         answer = dev.answers.pop(0)
