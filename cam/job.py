@@ -29,7 +29,7 @@ from .toolpath import (
     with_lead_ins,
 )
 
-__all__ = ["SheetJob", "Job", "JobSummary", "SheetSummary", "Inlaid", "make_job"]
+__all__ = ["SheetJob", "Job", "JobSummary", "SheetSummary", "Inlaid", "check_feeds", "make_job"]
 
 
 @dataclass(frozen=True)
@@ -104,12 +104,27 @@ class Job:
     summary: JobSummary
 
 
+def check_feeds(material: MaterialProfile, machine: MachineProfile) -> None:
+    """Refuse an operation's speed the machine's controller cannot run (the M2-Nano's speed
+    codes span 24–14,400 mm/min; GRBL caps a feed at its ``$110`` itself)."""
+    if machine.dialect != "lihuiyu-m2":
+        return
+    from drivers.lhy_codes import MAX_FEED, MIN_FEED
+
+    for op in ("cut", "perforate", "engrave"):
+        speed = getattr(material, op).speed
+        if not MIN_FEED <= speed <= MAX_FEED:
+            raise InputError(f"[{op}] speed = {speed:g} mm/min, but the board of {machine.name} runs "
+                             f"{MIN_FEED:g}–{MAX_FEED:g} mm/min", source=material.source or material.name)
+
+
 def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,
              sheet: tuple[float, float] | None = None, seconds: float = 20.0, seed: int = 0,
              rotations: str | None = None, progress: Callable[[str], None] | None = None,
              part_in_part: bool | None = None, reproducible: bool = False) -> Job:
     """Prepare, nest (part-in-part first, unless turned off here or in the profile), order and
     write G-code for every sheet; ``summary`` holds the job's numbers."""
+    check_feeds(material, machine)
     size = sheet or (material.sheet.width, material.sheet.height)
     if size[0] > machine.bed_width + 1e-9 or size[1] > machine.bed_height + 1e-9:
         raise InputError(f"a {size[0]:g} x {size[1]:g} mm sheet does not fit the {machine.bed_width:g} x "

@@ -15,6 +15,7 @@ Board frame: X as the job's, Y from the top edge of the bed down (home is top le
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -100,6 +101,8 @@ def step_runs(dx: int, dy: int, start: tuple[float, float] = (0.0, 0.0),
     su, sv = (1 if dx >= 0 else -1, 1 if dy >= 0 else -1) if x_major else (1 if dy >= 0 else -1, 1 if dx >= 0 else -1)
     a, b = (0, 1) if x_major else (1, 0)
     u0, v0, u1, v1 = start[a] * su, start[b] * sv, end[a] * su, end[b] * sv
+    if major < 48:  # short moves, most of a job: plain Python beats numpy's call overhead
+        return _short_runs(major, minor, u0, v0, u1, v1)
     k = np.arange(major + 1, dtype=np.int64)
     m = None
     if abs(u1 - u0) > 1e-9:
@@ -114,6 +117,27 @@ def step_runs(dx: int, dy: int, start: tuple[float, float] = (0.0, 0.0),
     starts = np.concatenate(([0], cut))
     lengths = np.diff(np.concatenate((starts, [major])))
     return [(bool(d), int(n)) for d, n in zip(diag[starts], lengths)]
+
+
+def _short_runs(major: int, minor: int, u0: float, v0: float, u1: float, v1: float) -> list[tuple[bool, int]]:
+    """:func:`step_runs` for a short move, step by step (the same choice of points)."""
+    m = None
+    if abs(u1 - u0) > 1e-9:
+        slope = (v1 - v0) / (u1 - u0)
+        m = [min(max(math.floor(v0 + (k - u0) * slope + 0.5), max(0, minor - major + k)), min(k, minor))
+             for k in range(major + 1)]
+        if any(not 0 <= b - a <= 1 for a, b in zip(m, m[1:])):
+            m = None
+    if m is None:
+        m = [(k * minor + major // 2) // major for k in range(major + 1)]
+    runs: list[tuple[bool, int]] = []
+    for a, b in zip(m, m[1:]):
+        d = b - a == 1
+        if runs and runs[-1][0] == d:
+            runs[-1] = (d, runs[-1][1] + 1)
+        else:
+            runs.append((d, 1))
+    return runs
 
 
 class _Writer:

@@ -13,7 +13,7 @@ from .connection import open_port
 from .gcode_lines import GRBL_LINE, Program, modal_at, moves, read_program, split_program, words
 from .grbl import ControllerInfo, GrblStreamer, Progress
 from .jobqueue import JobQueue
-from .lhy_encode import PanelStep, encode_job
+from .lhy_encode import LhyJob, PanelStep, encode_job
 from .lhy_stream import BoardStreamer
 from .usb_link import LhyLink, is_usb_url
 
@@ -122,7 +122,8 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
               should_stop: Callable[[], bool] | None = None, needs: JobNeeds | None = None,
               line_length: int = GRBL_LINE, rx_buffer: int = 128, wait_busy: float = 0.0,
               after_restart: int | None = None, stall: float = 30.0,
-              on_panel: Callable[[PanelStep], bool] | None = None, backend: object | None = None) -> JobResult:
+              on_panel: Callable[[PanelStep], bool] | None = None, backend: object | None = None,
+              encoded: LhyJob | None = None) -> JobResult:
     """Stream a job from file line ``start_line`` (1-based; the modal state and a travel to
     the entry, beam off, are sent first when resuming). Bad lines are refused before the
     port is opened; the controller's settings are checked against ``needs`` before any
@@ -134,7 +135,8 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
     if is_usb_url(port_url):
         return run_board(port_url, text_lines, program, start_line=start_line, on_progress=on_progress,
                          should_stop=should_stop, needs=needs, source=source,
-                         after_restart=after_restart, stall=stall, on_panel=on_panel, backend=backend)
+                         after_restart=after_restart, stall=stall, on_panel=on_panel, backend=backend,
+                         encoded=encoded)
     port = open_port(port_url, baud=baud)
     try:
         st = GrblStreamer(port, stall=stall)
@@ -176,16 +178,18 @@ def run_board(port_url: str, text_lines: list[str], program: Program, *, start_l
               on_progress: Callable[[Progress], None] | None = None, should_stop: Callable[[], bool] | None = None,
               needs: JobNeeds | None = None, source: str = "job", after_restart: int | None = None,
               stall: float = 30.0, on_panel: Callable[[PanelStep], bool] | None = None,
-              backend: object | None = None) -> JobResult:
+              backend: object | None = None, encoded: LhyJob | None = None) -> JobResult:
     """Stream a job to a Lihuiyu board over USB from file line ``start_line`` (the board
     homes first). The job's machine profile (``needs``) gives the bed, the travel speed and
     the bound of what the board holds. A restart after a crash resumes at the
-    recorded line: the board cannot say where it stopped."""
+    recorded line: the board cannot say where it stopped. ``encoded``: the job already
+    encoded from ``start_line`` (the caller showed its panel powers), not encoded again."""
     if needs is None or needs.bed is None:
         raise ControllerError(f"{port_url} is a USB laser: its machine profile is needed to place the job on its "
                               "bed (pass --machine lihuiyu-m2nano)")
     start = program.index_at_line(start_line) if start_line > 1 else 0
-    job = encode_job(program, text_lines, needs.bed[1], needs.max_s, needs.rapid, start, source)
+    job = encoded if encoded is not None and encoded.start == start else \
+        encode_job(program, text_lines, needs.bed[1], needs.max_s, needs.rapid, start, source)
     note = ("the board cannot say where it stopped: resuming at the recorded line " f"{start_line}"
             if after_restart is not None else "")
     with LhyLink.open(port_url, backend) as link:

@@ -211,8 +211,15 @@ def run(args: argparse.Namespace) -> int:
           + (f", {len(s.part_in_part)} parts nested in cut-outs" if s.part_in_part else ""))
     sent = sum(r.lines for r in results)
     wall = sum(r.wall_s for r in results)
-    where = args.port or f"the built-in simulated laser at {1 / args.time_scale:g}x speed"
+    where = args.port or (f"the built-in emulated K40 (M2-Nano) at {1 / args.time_scale:g}x speed" if backend else
+                          f"the built-in simulated laser at {1 / args.time_scale:g}x speed")
+    panel = ""
+    if not machine.power_control:
+        from .board import panel_powers
+
+        panel = "; the panel at " + ", then ".join(f"{p:g} % ({', '.join(ops)})"
+                                                   for p, ops in panel_powers(material).items())
     print(f"stream: {sent} lines to {where}, all acknowledged: {all(r.ok for r in results)}, "
-          f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s")
+          f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s{panel}")
     print(f"wrote {out}/ (design/, unfold/, nest/, stream/, report.html; the assembly sheet: unfold/assembly.html)")
     return 0

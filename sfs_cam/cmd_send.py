@@ -84,7 +84,7 @@ def run_send(args: argparse.Namespace) -> int:
             print("not sent")
             return 1
     needs = needs_of(program, machine)
-    on_panel = None
+    on_panel, encoded = None, None
     if port_is_usb(args.port):
         from drivers.lhy_encode import encode_job
         from drivers.lhy_stream import panel_text
@@ -93,7 +93,9 @@ def run_send(args: argparse.Namespace) -> int:
 
         if needs is None:
             raise InputError(f"{args.port} is a USB laser: pass --machine (e.g. lihuiyu-m2nano)", source=str(path))
-        steps = encode_job(program, lines, needs.bed[1], needs.max_s, needs.rapid, 0, str(path)).panel
+        start = program.index_at_line(args.resume_line) if args.resume_line > 1 else 0
+        encoded = encode_job(program, lines, needs.bed[1], needs.max_s, needs.rapid, start, str(path))
+        steps = encoded.panel
         if steps:
             print(f"set the laser's panel to {panel_text(steps)}" + (" (sfs-cam stops and asks at each change)"
                                                                     if len(steps) > 1 else ""))
@@ -117,7 +119,8 @@ def run_send(args: argparse.Namespace) -> int:
         res = run_gcode(args.port, lines, check=args.check, start_line=args.resume_line, on_progress=progress,
                         baud=baud, source=str(path), needs=needs,
                         line_length=machine.line_length if machine else 79,
-                        rx_buffer=machine.rx_buffer if machine else 128, stall=args.stall_timeout, on_panel=on_panel)
+                        rx_buffer=machine.rx_buffer if machine else 128, stall=args.stall_timeout, on_panel=on_panel,
+                        encoded=encoded)
     except StreamError as exc:
         raise StreamError(describe_stop(exc), exc.progress, exc.kind) from None
     finally:

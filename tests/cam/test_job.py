@@ -306,3 +306,37 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     shapes = {f"s{i}": box(0, 0, 50, 30) for i in range(4)}
     sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, seconds=7.0, reproducible=True)
     assert len(sheets) == 1 and asked == [pytest.approx(7.0)]
+
+
+def test_one_pass_per_panel_power(job):
+    """A laser whose power is set on its panel cuts a sheet in one pass per power: all the
+    engraving first, then the rest in the order the precedence rule gave it."""
+    from cam.toolpath import power_passes
+
+    sj = job.sheets[0]
+    powers = {"engrave": 15.0, "perforate": 60.0, "cut": 60.0}
+    tp = power_passes(sj.toolpath, powers)
+    ops = [c.op for c in tp.contours]
+    k = ops.count("engrave")
+    assert 0 < k < len(ops) and set(ops[:k]) == {"engrave"} and "engrave" not in ops[k:]
+    rest = [c for c in sj.toolpath.contours if c.op != "engrave"]
+    assert [id(c) for c in tp.contours[k:]] == [id(c) for c in rest]  # the order the rule gave
+    changes = sum(1 for a, b in zip(tp.contours, tp.contours[1:]) if powers[a.op] != powers[b.op])
+    before = sum(1 for a, b in zip(sj.toolpath.contours, sj.toolpath.contours[1:]) if powers[a.op] != powers[b.op])
+    assert changes == 1 < before
+    assert power_passes(sj.toolpath, {"engrave": 30.0, "perforate": 30.0, "cut": 30.0}).contours == \
+        sj.toolpath.contours  # one power: nothing moves
+
+
+def test_feeds_the_usb_board_cannot_run_are_refused_by_name():
+    from dataclasses import replace
+
+    from cam.job import check_feeds
+
+    m = load_material("cardstock-0.3-k40")
+    board = load_machine("lihuiyu-m2nano")
+    check_feeds(m, board)
+    fast = replace(m, engrave=replace(m.engrave, speed=20000.0))
+    with pytest.raises(InputError, match=r"\[engrave\] speed = 20000 mm/min, but the board of lihuiyu-m2nano runs"):
+        check_feeds(fast, board)
+    check_feeds(fast, load_machine("grbl-1.1-laser"))  # GRBL caps the feed itself

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from tests.drivers.jobs import job
 
 
@@ -93,13 +95,41 @@ def test_run_refuses_a_material_needing_panel_changes_before_any_work(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_run_cuts_the_bridge_on_the_k40(tmp_path):
-    """The whole pipeline onto the emulated M2-Nano over usb://: every sheet acknowledged."""
-    out = tmp_path / "k40"
+@pytest.fixture(scope="module")
+def k40_run(tmp_path_factory):
+    """The whole pipeline onto the emulated M2-Nano over usb:// (the issue's own command)."""
+    out = tmp_path_factory.mktemp("k40") / "card"
     r = run("run", "--example", "bridge", "--size", "300", "--profile", "cardstock-0.3-k40", "--port",
             "usb://lihuiyu", "--yes", "--time", "1", "--json", "-o", str(out))
     assert r.returncode == 0, r.stderr
-    s = json.loads(r.stdout)
+    return out, json.loads(r.stdout)
+
+
+def test_run_cuts_the_bridge_on_the_k40(k40_run):
+    out, s = k40_run
     assert s["stream"]["ok"] and s["stream"]["port"] == "usb://lihuiyu" and s["nest"]["sheets"] >= 1
     res = json.loads((out / "stream" / "result.json").read_text())
     assert all(sh["ok"] for sh in res["sheets"]) and len(res["sheets"]) == s["nest"]["sheets"]
+
+
+def test_a_written_sheet_cuts_as_its_toolpath(k40_run, monkeypatch):
+    """A sheet nest wrote for the K40, sent to the emulated board in this process: its laser
+    record is the G-code's lit moves within one step, every packet's CRC good."""
+    from drivers.gcode_lines import read_program, split_program
+    from drivers.lhy_codes import STEP_MM
+    from drivers.lhy_encode import encode_job
+    from drivers.usb_link import usb_backend
+    from sfs_cam.cli import main
+    from tests.drivers.jobs import record_against_job
+
+    out, _ = k40_run
+    monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.0001&serials=written-sheet")
+    sheet = out / "nest" / "sheet-01.gcode"
+    assert main(["send", str(sheet), "--port", "usb://lihuiyu", "--yes"]) == 0  # the machine from the sidecar
+    board = usb_backend().boards[0]
+    board.run_out()
+    lines = split_program(sheet.read_text())
+    stray, missed = record_against_job(lines, board.laser)
+    assert stray <= STEP_MM and missed <= STEP_MM, (stray, missed)
+    packets = encode_job(read_program(lines, 79, 512), lines, 200.0, 1000, 6000.0).packets
+    assert board.accepted == packets and board.crc_errors == 0 and board.decoder.unknown == 0
