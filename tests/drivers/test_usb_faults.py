@@ -112,6 +112,7 @@ def test_a_silent_board_times_out():
         with pytest.raises(StreamError) as err:
             st.stream(encode_job(PROG, LINES, BED[1], 1000, 6000.0), PROG)
     assert err.value.kind == "timeout" and "has not answered for 0.2 s" in str(err.value)
+    assert "the beam is NOT confirmed off: check the machine" in str(err.value)  # said, not assumed
 
 
 def test_opening_names_what_is_wrong_and_always_releases():
@@ -160,3 +161,29 @@ def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
     assert q.get(c).state == "failed" and "machine profile is needed" in q.get(c).message
     assert board.accepted == 2 * encode_job(PROG, LINES, BED[1], 1000, 6000.0).packets
     np.testing.assert_equal(board.crc_errors, 0)
+
+
+def test_the_queue_pauses_and_resumes_a_usb_job(tmp_path, monkeypatch):
+    from tests.drivers.jobs import Worker, eventually
+
+    monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.01&serials=queue-pause")
+    from drivers.usb_link import usb_backend
+
+    lines = job(n_contours=40, seg=6)
+    prog = read_program(lines, 79, 512)
+    needs = job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512)
+    q = JobQueue(tmp_path / "q.db")
+    jid = q.add("\n".join(lines) + "\n", "p.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(prog))
+    w = Worker(lambda: run_queue(JobQueue(tmp_path / "q.db"), "usb://lihuiyu", needs_for=lambda m, ls: needs))
+    eventually(lambda: q.get(jid).acked > len(prog) // 3, what="a third of the job acknowledged")
+    q.pause(jid)
+    w.join()
+    rec = q.get(jid)
+    board = usb_backend().boards[0]
+    assert rec.state == "paused" and rec.resume_line in prog.marker_line.values()
+    assert not board.decoder.beam and board.status() == FINISHED  # stopped, beam off
+    q.resume(jid)
+    assert run_queue(q, "usb://lihuiyu", needs_for=lambda m, ls: needs) == 1
+    assert q.get(jid).state == "done" and board.homed == 2
+    board.run_out()
+    assert max(record_against_job(lines, board.laser)) <= STEP_MM
