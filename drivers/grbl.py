@@ -133,10 +133,12 @@ class GrblStreamer:
         return self.link.status
 
     # -- session ----------------------------------------------------------------------
-    def connect(self, require_laser_mode: bool = True, wait_busy: float = 0.0) -> ControllerInfo:
+    def connect(self, require_laser_mode: bool = True, wait_busy: float = 0.0, operator: bool = False) -> ControllerInfo:
         """Handshake. A controller that answers ``?`` is never reset; one that says
         nothing gets a soft reset (boards that reset on open send their welcome anyway).
-        Refused: Alarm, motion still running after ``wait_busy`` s, laser mode off."""
+        Refused: Alarm, motion still running after ``wait_busy`` s, laser mode off — except
+        for the ``operator``'s own commands (status, home, unlock, console), which take the
+        machine as it is (settings are read when it is not moving)."""
         link = self.link
         welcome = link.wait_welcome(0.6)
         try:
@@ -157,25 +159,33 @@ class GrblStreamer:
         while not st.stopped and not st.state.startswith("Alarm") and time.monotonic() < end:
             time.sleep(self.poll)
             st = link.query_status()
+        if operator:
+            if st.state in ("Idle", "Check", "Sleep") or st.state.startswith(("Alarm", "Door")):
+                self._read_settings()
+            return ControllerInfo(welcome or "", self.rx_size, self.planner_size, dict(self.settings))
         if st.state.startswith("Alarm"):
             raise ControllerError("the controller is in Alarm: check the machine, then home it ($H) or, if the "
                                   "position is known to be good, unlock it ($X) at its console")
         if st.state not in ("Idle", "Check"):
             raise ControllerError(f"the controller is busy ({st.state}): wait for it to stop or stop it at the "
                                   "machine")
-        self.settings = {}
-        for ln in link.command("$$"):
-            m = re.match(r"\$(\d+)=(-?[\d.]+)", ln)
-            if m:
-                self.settings[int(m.group(1))] = float(m.group(2))
-        for ln in link.command("$I"):
-            m = re.match(r"\[OPT:[^,]*,(\d+),(\d+)", ln)
-            if m:
-                self.planner_size, self.rx_size = int(m.group(1)), int(m.group(2))
+        self._read_settings()
         if require_laser_mode and self.settings.get(32, 0) != 1:
             raise ControllerError("laser mode is off ($32=0): GRBL would keep the beam on at every stop and "
                                   "fire on travel; set $32=1 at the controller's console first")
         return ControllerInfo(welcome or "", self.rx_size, self.planner_size, dict(self.settings))
+
+    def _read_settings(self) -> None:
+        """``$$`` and ``$I``: the settings, the planner's and the receive buffer's sizes."""
+        self.settings = {}
+        for ln in self.link.command("$$"):
+            m = re.match(r"\$(\d+)=(-?[\d.]+)", ln)
+            if m:
+                self.settings[int(m.group(1))] = float(m.group(2))
+        for ln in self.link.command("$I"):
+            m = re.match(r"\[OPT:[^,]*,(\d+),(\d+)", ln)
+            if m:
+                self.planner_size, self.rx_size = int(m.group(1)), int(m.group(2))
 
     def check_mode(self, on: bool) -> None:
         """Enter or leave GRBL's check mode (``$C``: parse, do not move)."""

@@ -1,0 +1,236 @@
+"""The operator's commands to a GRBL laser: status, home, unlock, jog, one console line.
+
+The terminal (``sfs-cam machine``) and the web console call these. Every motion is
+checked first as ``sfs-cam send`` checks a job: not in Alarm, not while a job or a jog
+runs, laser mode on (``$32=1``) before anything that could fire, and — with the machine's
+bed given — a target on the bed. ``$X`` is sent only when asked, and its explanation
+names the alarm it clears; a reset (Ctrl-X) first holds and waits for rest, so the
+position is kept.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from sfs.errors import ControllerError
+
+from .codes import ALARMS_LOSING_POSITION, alarm_text
+from .connection import open_port
+from .gcode_lines import strip, words
+from .grbl import GrblStreamer, StopReport
+from .grbl_link import Status
+
+__all__ = ["STATES", "PINS", "ACCESSORIES", "describe_report", "Bed", "Machine"]
+
+STATES = {"Idle": "ready", "Run": "moving through queued motion", "Hold:0": "feed hold, at rest (~ resumes)",
+          "Hold:1": "feed hold, slowing down", "Jog": "jogging", "Alarm": "alarm: motion locked until $H or $X",
+          "Door:0": "door open, at rest", "Door:1": "door closed, about to resume", "Door:2": "door open, stopping",
+          "Door:3": "door closed, restoring", "Check": "check mode ($C): parses, does not move",
+          "Home": "homing", "Sleep": "asleep ($SLP): reset to wake"}
+PINS = {"X": "X limit switch", "Y": "Y limit switch", "Z": "Z limit switch", "P": "probe", "D": "door open",
+        "H": "hold button", "R": "reset button", "S": "cycle start button"}
+ACCESSORIES = {"S": "laser on (M3)", "C": "laser on, dynamic (M4)", "F": "air assist (M8)", "M": "mist (M7)"}
+_FIELDS = {"MPos": "machine position", "WPos": "work position", "WCO": "work offset", "Ln": "line number",
+           "F": "feed", "FS": "feed, power"}
+
+
+def describe_report(line: str) -> list[tuple[str, str]]:
+    """Every field of a ``<…>`` status report as (name, meaning), in the report's order."""
+    body = line.strip()
+    if not (body.startswith("<") and body.endswith(">")):
+        raise ValueError(f"not a status report: {line!r}")
+    state, *fields = body[1:-1].split("|")
+    out = [("state", f"{state}: {STATES.get(state, STATES.get(state.split(':')[0], 'unknown state'))}")]
+    for f in fields:
+        key, _, value = f.partition(":")
+        v = value.split(",")
+        if key in ("MPos", "WPos", "WCO"):
+            out.append((_FIELDS[key], " ".join(f"{a} {x} mm" for a, x in zip("XYZ", v))))
+        elif key == "Bf":
+            out.append(("buffers free", f"{v[0]} planner blocks, {v[1]} bytes of receive buffer"))
+        elif key == "Ln":
+            out.append((_FIELDS[key], value))
+        elif key == "F":
+            out.append(("feed", f"{v[0]} mm/min"))
+        elif key == "FS":
+            out.append(("feed, power", f"{v[0]} mm/min, S{v[1]}"))
+        elif key == "Pn":
+            out.append(("inputs", ", ".join(PINS.get(c, f"pin {c}") for c in value) or "none"))
+        elif key == "Ov":
+            out.append(("overrides", f"feed {v[0]} %, rapid {v[1]} %, power {v[2]} %"))
+        elif key == "A":
+            out.append(("accessories", ", ".join(ACCESSORIES.get(c, c) for c in value)))
+        else:
+            out.append((key, value))
+    return out
+
+
+@dataclass(frozen=True)
+class Bed:
+    """The machine's bed (mm), from its profile: where a motion may go."""
+
+    name: str
+    width: float
+    height: float
+
+    def check(self, x: float, y: float, what: str) -> None:
+        if not (-1e-9 <= x <= self.width + 1e-9 and -1e-9 <= y <= self.height + 1e-9):
+            raise ControllerError(f"{what} would go to X{x:g} Y{y:g}, off the {self.width:g} x {self.height:g} mm "
+                                  f"bed of {self.name}")
+
+
+class Machine:
+    """One controller, open for the operator. Use as a context manager."""
+
+    def __init__(self, url: str, baud: int = 115200, bed: Bed | None = None):
+        self.url, self.bed = url, bed
+        self.port = open_port(url, baud=baud)
+        try:
+            self.grbl = GrblStreamer(self.port)
+            self.info = self.grbl.connect(require_laser_mode=False, operator=True)
+        except BaseException:
+            self.port.close()
+            raise
+        self.link = self.grbl.link
+
+    def close(self) -> None:
+        self.port.close()
+
+    def __enter__(self) -> Machine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def status(self) -> tuple[Status, str]:
+        """The current report, parsed and as it came (for :func:`describe_report`)."""
+        self.link.write(b"?")
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ln = self.link.readline(0.05)
+            if ln is not None and self.link.take_async(ln) and ln.startswith("<"):
+                return self.link.status, ln
+        st = self.link.query_status()
+        return st, ""
+
+    def _ready_for_motion(self, what: str) -> Status:
+        st, _ = self.status()
+        if st.state.startswith("Alarm"):
+            raise ControllerError(f"{what}: the controller is in Alarm; home it (sfs-cam machine home) or, if the "
+                                  "position is known to be good, unlock it (sfs-cam machine unlock)")
+        if st.state not in ("Idle", "Jog"):
+            raise ControllerError(f"{what}: the controller is {st.state} ({STATES.get(st.state, '')}): wait for it "
+                                  "to come to rest")
+        return st
+
+    def home(self, wait: float = 120.0) -> Status:
+        """``$H``; returns once the cycle is done."""
+        st, _ = self.status()
+        if st.state not in ("Idle", "Alarm"):
+            raise ControllerError(f"home: the controller is {st.state}: home only from Idle or Alarm")
+        self.link.command("$H", wait=wait)
+        return self.status()[0]
+
+    def unlock(self) -> str:
+        """``$X``, only in Alarm; what it cleared and what to check."""
+        st, _ = self.status()
+        if not st.state.startswith("Alarm"):
+            raise ControllerError(f"unlock: the controller is {st.state}, not in Alarm: there is nothing to unlock")
+        code = self.link.alarms[-1] if self.link.alarms else None
+        self.link.command("$X")
+        if code is None:
+            why = "an alarm raised before this connection (homing required at power-on, or a reset while moving)"
+        else:
+            why = alarm_text(code)
+        text = f"unlocked ($X): cleared {why}"
+        if code is None or code in ALARMS_LOSING_POSITION:
+            text += "; the position may be wrong: home ($H) before cutting"
+        return text
+
+    def jog(self, dx: float, dy: float, feed: float) -> Status:
+        """A relative jog (``$J=G91 G21``), checked against the bed; returns at once (the
+        jog runs; :meth:`jog_cancel` stops it)."""
+        if feed <= 0:
+            raise ControllerError(f"jog: feed {feed:g} mm/min must be positive")
+        st = self._ready_for_motion("jog")
+        x, y = st.pos[0] + dx, st.pos[1] + dy
+        if self.bed is not None:
+            self.bed.check(x, y, "the jog")
+        self.link.command(f"$J=G91G21X{dx:.3f}Y{dy:.3f}F{feed:g}")
+        return self.status()[0]
+
+    def jog_cancel(self) -> None:
+        self.link.write(b"\x85")
+
+    def wait_idle(self, wait: float = 60.0) -> Status:
+        end = time.monotonic() + wait
+        while True:
+            st = self.link.query_status()
+            if st.state in ("Idle", "Alarm") or st.state.startswith(("Door", "Hold:0")) or time.monotonic() > end:
+                return st
+            time.sleep(0.05)
+
+    def realtime(self, key: str) -> str:
+        """The console's keys: ``?`` status, ``!`` hold, ``~`` resume, Ctrl-X reset (held
+        and at rest first)."""
+        if key == "?":
+            return "\n".join(f"{k}: {v}" for k, v in describe_report(self.status()[1] or "<Unknown>"))
+        if key == "!":
+            self.link.write(b"!")
+            return "feed hold sent"
+        if key == "~":
+            self.link.write(b"~")
+            return "cycle start (resume) sent"
+        if key == "\x18":
+            rep: StopReport = self.grbl.stop()
+            return rep.text()
+        raise ValueError(f"not a console key: {key!r}")
+
+    def _parser_state(self) -> dict[str, float]:
+        """``$G``: the parser's modal words (distance mode, motion, laser, S) as letter → value,
+        the G words keyed by their group (``G_dist``, ``G_motion``)."""
+        out: dict[str, float] = {}
+        for ln in self.link.command("$G"):
+            if ln.startswith("[GC:"):
+                for tok in ln[4:-1].split():
+                    letter, value = tok[0], float(tok[1:])
+                    if letter == "G":
+                        out["G_dist" if value in (90, 91) else "G_motion" if value in (0, 1, 2, 3) else f"G{value:g}"] \
+                            = value
+                    else:
+                        out[letter] = value
+        return out
+
+    def console_line(self, text: str) -> list[str]:
+        """One line as the operator typed it; the controller's answers. A line that moves is
+        checked first (state, bed, laser mode); settings and ``$`` commands pass as typed:
+        they are the operator's."""
+        s = strip(text)
+        if not s:
+            return []
+        if any(c in s for c in "?!~\x18"):
+            raise ControllerError("real-time characters go alone on a line: ?, !, ~ or Ctrl-X")
+        if s == "$H":
+            self.home()
+            return ["ok (homed)"]
+        jog = s.startswith("$J=")
+        ws = words(s[3:] if jog else s) if jog or not s.startswith("$") else None
+        if ws and any(k in "XY" for k, _ in ws):
+            self.wait_idle()  # the port is this console's alone: what runs is its own last line
+            st = self._ready_for_motion(s)
+            modal = self._parser_state()
+            given = dict(ws)
+            gs = {v for k, v in ws if k == "G"}
+            relative = 91 in gs or (90 not in gs and modal.get("G_dist") == 91)
+            x = st.pos[0] + given.get("X", 0.0) if relative else given.get("X", st.pos[0])
+            y = st.pos[1] + given.get("Y", 0.0) if relative else given.get("Y", st.pos[1])
+            if self.bed is not None:
+                self.bed.check(x, y, s)
+            motion = next((v for v in gs if v in (0, 1, 2, 3)), modal.get("G_motion", 0))
+            laser = next((v for k, v in ws if k == "M" and v in (3, 4, 5)), modal.get("M", 5))
+            power = given.get("S", modal.get("S", 0.0))
+            if not jog and motion != 0 and laser in (3, 4) and power > 0 and self.info.settings.get(32) != 1:
+                raise ControllerError(f"{s}: laser mode is off ($32=0): GRBL would keep the beam on where the move "
+                                      "stops; set $32=1 first")
+        return self.link.command(s, wait=10.0) + ["ok"]
