@@ -48,6 +48,8 @@ class Progress:
     state: str = ""
     pos: tuple[float, float] = (0.0, 0.0)
     started: float = field(default_factory=time.monotonic)
+    feed: float | None = None  # mm/min, from the last status report
+    planner_free: int | None = None  # blocks free in the planner, from the last status report
 
 
 @dataclass(frozen=True)
@@ -225,6 +227,7 @@ class GrblStreamer:
             prog.resume_line = program.resume_line(prog.executing)
             prog.resume_contour = program.contour[prog.executing] if prog.executing < len(program) else None
             prog.state, prog.pos = link.status.state, link.status.pos
+            prog.feed, prog.planner_free = link.status.feed, link.status.planner_free
 
         def fail(kind: str, message: str) -> None:
             estimate()

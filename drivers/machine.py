@@ -13,6 +13,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import serial
+
 from sfs.errors import ControllerError
 
 from .codes import ALARMS_LOSING_POSITION, alarm_text
@@ -83,19 +85,22 @@ class Bed:
 class Machine:
     """One controller, open for the operator. Use as a context manager."""
 
-    def __init__(self, url: str, baud: int = 115200, bed: Bed | None = None):
+    def __init__(self, url: str, baud: int = 115200, bed: Bed | None = None, port: serial.SerialBase | None = None):
+        """Open ``url``, or use ``port`` already open (then left open on :meth:`close`)."""
         self.url, self.bed = url, bed
-        self.port = open_port(url, baud=baud)
+        self._own = port is None
+        self.port = open_port(url, baud=baud) if port is None else port
         try:
             self.grbl = GrblStreamer(self.port)
             self.info = self.grbl.connect(require_laser_mode=False, operator=True)
         except BaseException:
-            self.port.close()
+            self.close()
             raise
         self.link = self.grbl.link
 
     def close(self) -> None:
-        self.port.close()
+        if self._own:
+            self.port.close()
 
     def __enter__(self) -> Machine:
         return self

@@ -7,6 +7,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import serial
+
 from sfs.errors import ControllerError, QueueError, StreamError
 
 from .connection import open_port
@@ -123,21 +125,23 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
               line_length: int = GRBL_LINE, rx_buffer: int = 128, wait_busy: float = 0.0,
               after_restart: int | None = None, stall: float = 30.0,
               on_panel: Callable[[PanelStep], bool] | None = None, backend: object | None = None,
-              encoded: LhyJob | None = None) -> JobResult:
+              encoded: LhyJob | None = None, port: serial.SerialBase | None = None) -> JobResult:
     """Stream a job from file line ``start_line`` (1-based; the modal state and a travel to
     the entry, beam off, are sent first when resuming). Bad lines are refused before the
     port is opened; the controller's settings are checked against ``needs`` before any
     motion. ``after_restart``: the acknowledged count a dead worker recorded — the start is
     then taken from where the controller says it is (see :func:`executed_through`).
     A ``usb://`` port is a Lihuiyu board (:func:`run_board`); ``on_panel`` is then asked at
-    each change of panel power, and ``backend`` is the pyusb backend (None: the default)."""
+    each change of panel power, and ``backend`` is the pyusb backend (None: the default).
+    ``port``: a serial port already open (a server that keeps it open), used and left open."""
     program = read_program(text_lines, line_length, rx_buffer, source)
     if is_usb_url(port_url):
         return run_board(port_url, text_lines, program, start_line=start_line, on_progress=on_progress,
                          should_stop=should_stop, needs=needs, source=source,
                          after_restart=after_restart, stall=stall, on_panel=on_panel, backend=backend,
                          encoded=encoded)
-    port = open_port(port_url, baud=baud)
+    own = port is None
+    port = open_port(port_url, baud=baud) if port is None else port
     try:
         st = GrblStreamer(port, stall=stall)
         info = st.connect(wait_busy=wait_busy)
@@ -171,7 +175,8 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
             st.check_mode(False)
         return JobResult(prog, time.monotonic() - t0, info, tuple(warnings), note)
     finally:
-        port.close()
+        if own:
+            port.close()
 
 
 def run_board(port_url: str, text_lines: list[str], program: Program, *, start_line: int = 1,
@@ -202,11 +207,15 @@ def run_board(port_url: str, text_lines: list[str], program: Program, *, start_l
 
 
 def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable[[str], None] | None = None,
-              baud: int = 115200, needs_for: Callable[[str, list[str]], JobNeeds | None] | None = None) -> int:
+              baud: int = 115200, needs_for: Callable[[str, list[str]], JobNeeds | None] | None = None,
+              port: serial.SerialBase | None = None, stop_now: Callable[[], bool] | None = None,
+              on_progress: Callable[[int, Progress], None] | None = None) -> int:
     """Stream the port's queued jobs in order; returns how many ran. Holds the device lock.
 
     needs_for : (machine name, job lines) → what the job asks of the controller (checked
-    before it moves), or None
+    before it moves), or None; port : the port already open (kept open); stop_now : the
+    operator's STOP (checked with the queue's pause and cancel): the job stops at once and
+    is marked interrupted with its resume line; on_progress : (job id, progress), live
     """
     ran = 0
     with q.port_lock(port_url):
@@ -230,12 +239,16 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
             asked: list[str] = []
 
             def progress(p: Progress, jid: int = rec.id) -> None:
+                if on_progress is not None:
+                    on_progress(jid, p)
                 now = time.monotonic()
                 if now - last[0] >= 0.2:
                     q.progress(jid, p.acked, p.resume_line, p.resume_contour)
                     last[0] = now
 
             def should_stop(jid: int = rec.id) -> bool:
+                if stop_now is not None and stop_now() and not asked:
+                    asked.append("interrupted")
                 now = time.monotonic()
                 if now - seen[0] >= 0.2:  # the operator may pause or cancel from another shell
                     seen[0] = now
@@ -248,7 +261,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 needs = needs_for(rec.machine, text) if needs_for else None
                 res = run_gcode(port_url, text, start_line=rec.resume_line, on_progress=progress, baud=baud,
                                 source=rec.name, should_stop=should_stop, wait_busy=600.0, needs=needs,
-                                after_restart=rec.acked if after_crash else None)
+                                after_restart=rec.acked if after_crash else None, port=port)
                 if res.note:
                     q.note(rec.id, res.note)
                     if on_event:
@@ -257,8 +270,8 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 p = exc.progress
                 q.progress(rec.id, p.acked, p.resume_line, p.resume_contour)
                 if asked:
-                    q.set_state(rec.id, asked[0], f"{asked[0]} while running ({exc}); resume from line "
-                                                  f"{p.resume_line}")
+                    why = "stopped by the operator (STOP)" if asked[0] == "interrupted" else f"{asked[0]} while running"
+                    q.set_state(rec.id, asked[0], f"{why} ({exc}); resume from line {p.resume_line}")
                 else:
                     lost = exc.kind in ("disconnect", "timeout")  # no stop could run: it may have gone on
                     q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",

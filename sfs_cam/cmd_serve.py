@@ -1,0 +1,81 @@
+"""``sfs-cam serve``: the shop console, a web page and JSON API over the queue and the lasers."""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import secrets
+
+from sfs.errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="the shop console in the browser: lasers, queue, STOP",
+                       description="One process that owns the queue workers (one per laser) and serves a page and a "
+                                   "small JSON API. It binds to 127.0.0.1; another interface needs a token (--token, "
+                                   "or one is made and printed), checked on every API call and the event stream.")
+    p.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8765, help="TCP port (default 8765)")
+    p.add_argument("--machine", action="append", default=[], metavar="NAME=URL",
+                   help="a laser and its port (sim:// for a simulated one); repeat for each laser")
+    p.add_argument("--profile", action="append", default=[], metavar="NAME=PROFILE",
+                   help="the machine profile of laser NAME (default grbl-1.1-laser)")
+    p.add_argument("--token", help="require this token (default: none on 127.0.0.1, a new one elsewhere)")
+    p.add_argument("--db", help="queue database (default: the queue's, as 'sfs-cam queue')")
+    p.set_defaults(run=run_serve)
+
+
+def _pairs(items: list[str], what: str) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        if not eq or not name or not value:
+            raise InputError(f"{what} {item!r}: expected NAME=VALUE")
+        if name in out:
+            raise InputError(f"{what} {name!r} given twice")
+        out[name] = value
+    return out
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import uvicorn
+
+    from drivers.jobqueue import default_db
+
+    from .console_app import console_app
+    from .lasers import Laser
+
+    machines = _pairs(args.machine, "--machine")
+    if not machines:
+        raise InputError("no lasers: give at least one --machine NAME=URL (e.g. --machine a=sim://)")
+    profiles = _pairs(args.profile, "--profile")
+    unknown = set(profiles) - set(machines)
+    if unknown:
+        raise InputError(f"--profile for {sorted(unknown)[0]!r}, which no --machine names")
+    for name, url in machines.items():
+        if url.startswith("usb://"):
+            raise InputError(f"--machine {name}={url}: the console drives GRBL lasers; stream a USB laser's jobs "
+                             "with 'sfs-cam queue run --port usb://…'")
+    token = args.token
+    try:
+        loopback = ipaddress.ip_address(args.host).is_loopback
+    except ValueError:
+        loopback = args.host == "localhost"
+    if not loopback and not token:
+        token = secrets.token_urlsafe(18)
+    db = Path(args.db) if args.db else default_db()
+    lasers = {}
+    try:
+        for name, url in machines.items():
+            lasers[name] = Laser(name, url, db, profiles.get(name, "grbl-1.1-laser"))
+        app = console_app(lasers, db, token)
+        where = f"http://{args.host}:{args.port}/" + (f"?token={token}" if token else "")
+        print(f"sfs-cam console on {where} ({len(lasers)} laser(s): "
+              + ", ".join(f"{n}={u}" for n, u in machines.items()) + "); Ctrl-C stops it", flush=True)
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    finally:
+        for lz in lasers.values():
+            lz.close()
+    return 0

@@ -1,0 +1,109 @@
+"""``sfs-cam serve``'s API over real HTTP: uploads checked before they are stored, jobs run by
+the server's own workers, STOP, confirmations, the token."""
+
+import time
+
+import httpx
+import pytest
+
+from tests.cli.console_server import ConsoleServer
+from tests.drivers.jobs import eventually, job
+
+SLOW = "sim://?time_scale=0.3&baud=2000000&status_mask=3"
+FAST = "sim://?time_scale=0.001&baud=2000000&status_mask=3"
+
+
+@pytest.fixture
+def server(tmp_path):
+    s = ConsoleServer(tmp_path / "q.db", {"a": SLOW, "b": FAST})
+    yield s
+    s.close()
+
+
+def gcode(n=10):
+    return ("\n".join(job(n)) + "\n").encode()
+
+
+def upload(s, laser, files, **kw):
+    return httpx.post(f"{s.base}/api/jobs", data={"laser": laser}, files=[("files", f) for f in files],
+                      headers=s.headers(), timeout=30, **kw)
+
+
+def state(s):
+    return httpx.get(f"{s.base}/api/state", headers=s.headers(), timeout=10).json()
+
+
+def job_state(s, jid):
+    return httpx.get(f"{s.base}/api/jobs/{jid}", headers=s.headers(), timeout=10).json()["job"]
+
+
+def test_an_uploaded_job_runs_to_the_end(server):
+    r = upload(server, "b", [("../../etc/sheet-01.gcode", gcode(), "text/plain")])
+    assert r.status_code == 200, r.text
+    (jid,) = r.json()["added"]
+    eventually(lambda: job_state(server, jid)["state"] == "done", what="the job done")
+    j = job_state(server, jid)
+    assert j["name"] == "sheet-01.gcode" and j["acked"] == j["lines"]  # the name only, no path
+    assert len(server.lasers["b"].sim.sim.laser) > 0
+    assert [h["id"] for h in state(server)["history"]] == [jid]
+
+
+def test_uploads_are_checked_before_they_are_stored(server):
+    r = upload(server, "b", [("drawing.gcode", b"<svg xmlns='http://www.w3.org/2000/svg'></svg>\n", "text/plain")])
+    assert r.status_code == 400 and "not G-code: it looks like SVG" in r.json()["error"]
+    far = b"G21 G90\nM4 S0\nG0 X900 Y10\n"
+    r = upload(server, "b", [("far.gcode", far, "text/plain")])
+    assert r.status_code == 400 and "leaves the 600 x 400 mm bed" in r.json()["error"]
+    r = upload(server, "b", [("notes.txt", b"hello", "text/plain")])
+    assert r.status_code == 400 and "no G-code among the files" in r.json()["error"]
+    r = upload(server, "z", [("a.gcode", gcode(), "text/plain")])
+    assert r.status_code == 404 and "no laser named 'z'" in r.json()["error"]
+    assert state(server)["queue"] == [] and state(server)["history"] == []  # nothing stored
+
+
+def test_stop_interrupts_the_job_with_its_resume_line(server):
+    sim = server.lasers["a"].sim.sim
+    (jid,) = upload(server, "a", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
+    eventually(lambda: len(sim.laser) > 5, what="the laser cutting")
+    # the page's motion buttons are refused while the job runs
+    r = httpx.post(f"{server.base}/api/machines/a/jog", json={"confirm": True, "dx": 5}, timeout=10)
+    assert r.status_code == 409 and "running a job" in r.json()["error"]
+    r = httpx.post(f"{server.base}/api/machines/a/stop", timeout=10)
+    assert r.status_code == 200
+    eventually(lambda: job_state(server, jid)["state"] == "interrupted", what="the job interrupted")
+    j = job_state(server, jid)
+    assert "stopped by the operator (STOP)" in j["message"] and f"resume from line {j['resume_line']}" in j["message"]
+    n = len(sim.laser)
+    time.sleep(0.5)
+    assert len(sim.laser) == n and not sim.laser_on  # the beam stopped, and stays off
+    assert j["resume_line"] > 1
+
+
+def test_motion_needs_confirmation(server):
+    r = httpx.post(f"{server.base}/api/machines/b/jog", json={"dx": 5}, timeout=10)
+    assert r.status_code == 400 and "needs confirm: true" in r.json()["error"]
+    r = httpx.post(f"{server.base}/api/machines/b/jog", json={"dx": 5, "dy": 2, "feed": 3000, "confirm": True},
+                   timeout=10)
+    assert r.status_code == 200, r.text
+    eventually(lambda: server.lasers["b"].sim.sim.position() == pytest.approx((5.0, 2.0)), what="the jog")
+    r = httpx.post(f"{server.base}/api/machines/b/jog", json={"dx": -50, "confirm": True}, timeout=10)
+    assert r.status_code == 409 and "off the 600 x 400 mm bed" in r.json()["error"]
+    r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "?"}, timeout=10)
+    assert r.status_code == 200 and "state: Idle" in r.json()["result"]
+
+
+def test_the_token_guards_every_call_and_the_event_stream(tmp_path):
+    s = ConsoleServer(tmp_path / "q.db", {"a": FAST}, token="s3cret")
+    try:
+        assert httpx.get(f"{s.base}/api/state", timeout=10).status_code == 401
+        assert httpx.get(f"{s.base}/api/state", headers={"Authorization": "Bearer wrong"}, timeout=10).status_code == 401
+        assert httpx.get(f"{s.base}/api/events", timeout=10).status_code == 401
+        assert httpx.post(f"{s.base}/api/machines/a/stop", timeout=10).status_code == 401
+        assert httpx.get(f"{s.base}/api/state", headers=s.headers(), timeout=10).status_code == 200
+        with httpx.stream("GET", f"{s.base}/api/events?token=s3cret", timeout=10) as r:
+            assert r.status_code == 200
+            first = next(r.iter_lines())
+            assert first.startswith("data: {") and '"machines"' in first
+        assert httpx.get(f"{s.base}/", timeout=10).status_code == 200  # the page itself holds no data
+    finally:
+        s.close()
