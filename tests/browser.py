@@ -29,3 +29,22 @@ def print_pdf(html, pdf, profile) -> None:
     r = subprocess.run([chromium(), *flags(profile), "--no-pdf-header-footer", f"--print-to-pdf={pdf}",
                         html.as_uri()], capture_output=True, text=True, timeout=180)
     assert pdf.is_file() and pdf.stat().st_size > 0, r.stderr[-2000:]
+
+
+def webdriver(profile):
+    """Selenium driving Debian's headless Chromium through its chromium-driver (CI installs
+    both); skips where they are missing, except on CI."""
+    from selenium import webdriver as wd
+    from selenium.webdriver.chrome.service import Service
+
+    browser = chromium()
+    driver = shutil.which("chromedriver")
+    if driver is None:
+        if os.environ.get("CI"):
+            raise AssertionError("CI must install Debian's chromium-driver (see .ci/run)")
+        pytest.skip("chromedriver is not installed here (apt-get install chromium-driver)")
+    opts = wd.ChromeOptions()
+    opts.binary_location = browser
+    for f in flags(profile) + ["--window-size=1400,1100"]:
+        opts.add_argument(f.replace("--headless", "--headless=new"))
+    return wd.Chrome(options=opts, service=Service(executable_path=driver))

@@ -74,6 +74,8 @@ function machineCard(m) {
          el("button", { class: "motion", text: "↓", onclick: jog(0, -1) })),
       el("div", { class: "console" }, cons), reply);
     document.getElementById("machines").append(card);
+    document.getElementById("stops").append(el("button", { class: "stop-all", id: "top-stop-" + m.name,
+      text: "STOP " + m.name, onclick: () => say(post(`/api/machines/${m.name}/stop`)) }));
     const opt = el("option", { value: m.name, text: m.name });
     document.getElementById("upload-laser").append(opt);
   }
@@ -165,7 +167,10 @@ document.getElementById("upload").addEventListener("submit", (ev) => {
   for (const f of document.getElementById("upload-files").files) form.append("files", f);
   const out = document.getElementById("upload-result");
   api("/api/jobs", { method: "POST", body: form })
-    .then((r) => { out.textContent = "queued: job " + r.added.join(", "); out.className = "note"; })
+    .then((r) => {
+      out.textContent = "queued: job " + r.added.join(", "); out.className = "note";
+      document.getElementById("upload-files").value = "";
+    })
     .catch((e) => { out.textContent = e.message; out.className = "error"; });
 });
 

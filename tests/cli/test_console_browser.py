@@ -1,0 +1,116 @@
+"""The shop console in a real browser (Debian's headless Chromium through Selenium): a job
+uploaded from the page runs to the end, another is paused, resumed and stopped with STOP,
+a jog is confirmed in the browser's own dialog, and a request without the token fails."""
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.browser import webdriver
+from tests.cli.console_server import ConsoleServer
+from tests.drivers.jobs import eventually, job
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def page(tmp_path):
+    server = ConsoleServer(tmp_path / "q.db", {"a": "sim://?time_scale=0.3&baud=2000000&status_mask=3",
+                                              "b": "sim://?time_scale=0.002&baud=2000000&status_mask=3"},
+                           token="shop-floor")
+    driver = webdriver(tmp_path / "profile")
+    driver.implicitly_wait(0)
+    try:
+        yield server, driver
+    finally:
+        driver.quit()
+        server.close()
+
+
+def wait_for(driver, css, check=lambda e: True, timeout=30.0, what=None):
+    from selenium.webdriver.common.by import By
+
+    def found():
+        try:
+            els = driver.find_elements(By.CSS_SELECTOR, css)
+            return els and check(els[0]) and els[0]
+        except Exception:  # noqa: BLE001 - the page re-renders rows as events arrive
+            return False
+
+    eventually(found, timeout, what or css)
+    return driver.find_elements(By.CSS_SELECTOR, css)[0]
+
+
+def click(driver, css):
+    wait_for(driver, css).click()
+
+
+def test_the_console_in_chromium(page, tmp_path):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    server, driver = page
+    driver.get(f"{server.base}/?token=shop-floor")
+    wait_for(driver, "#link", lambda e: e.text == "live", what="the event stream live")
+    wait_for(driver, "#state-a", lambda e: e.text == "Idle")
+    wait_for(driver, "#state-b", lambda e: e.text == "Idle")
+
+    # upload a job for b from the page: it runs to the end
+    short = tmp_path / "short.gcode"
+    short.write_text("\n".join(job(8)) + "\n")
+    Select(driver.find_element(By.ID, "upload-laser")).select_by_value("b")
+    driver.find_element(By.ID, "upload-files").send_keys(str(short))
+    click(driver, "#upload-button")
+    wait_for(driver, "#upload-result", lambda e: e.text == "queued: job 1")
+    wait_for(driver, "#history .job-state", lambda e: e.text == "done", what="job 1 done in the history")
+    assert len(server.lasers["b"].sim.sim.laser) > 0
+
+    # a long job for a: pause and resume it from the page, then STOP it
+    long = tmp_path / "long.gcode"
+    long.write_text("\n".join(job(60)) + "\n")
+    Select(driver.find_element(By.ID, "upload-laser")).select_by_value("a")
+    driver.find_element(By.ID, "upload-files").send_keys(str(long))
+    click(driver, "#upload-button")
+    wait_for(driver, "#upload-result", lambda e: e.text == "queued: job 2")  # the form was cleared after job 1
+    sim = server.lasers["a"].sim.sim
+    wait_for(driver, "#job-a", lambda e: "lines" in e.text and "(0.0 %)" not in e.text, what="job 2 under way")
+    assert driver.find_element(By.CSS_SELECTOR, "#m-a button.motion").get_attribute("disabled")  # while it runs
+    click(driver, "#job-row-2 .job-pause")
+    wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "paused")
+    wait_for(driver, "#job-a", lambda e: e.text == "no job running", what="the worker done stopping")
+    paused = len(sim.laser)
+    time.sleep(0.5)
+    assert len(sim.laser) == paused and not sim.laser_on
+    click(driver, "#job-row-2 .job-resume")
+    wait_for(driver, "#job-a", lambda e: "job 2" in e.text, what="job 2 running again")
+    eventually(lambda: len(sim.laser) > paused, what="cutting again")
+    driver.execute_script("window.scrollTo(0, 0)")
+    driver.save_screenshot(str(tmp_path / "console.png"))
+    driver.execute_script("window.scrollTo(0, document.body.scrollHeight)")
+    click(driver, "#top-stop-a")  # the header's STOP, in view wherever the page is scrolled
+    wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "interrupted", what="job 2 interrupted")
+    wait_for(driver, "#job-a", lambda e: e.text == "no job running", what="the worker done stopping")
+    stopped = len(sim.laser)
+    time.sleep(0.5)
+    assert len(sim.laser) == stopped and not sim.laser_on  # the beam is off and stays off
+    resume = int(driver.find_element(By.CSS_SELECTOR, "#job-row-2 .resume").text)
+    assert resume > 1
+
+    # a jog, confirmed in the browser's dialog, once the job is no longer running
+    wait_for(driver, "#m-a button.motion", lambda e: e.get_attribute("disabled") is None, what="buttons enabled")
+    before = sim.position()
+    buttons = [b for b in driver.find_elements(By.CSS_SELECTOR, "#m-a button.motion") if b.text == "→"]
+    buttons[0].click()
+    driver.switch_to.alert.accept()
+    eventually(lambda: sim.position()[0] == pytest.approx(before[0] + 10.0), what="the jog made")
+
+    # without the token the API refuses the page's own calls
+    assert httpx.get(f"{server.base}/api/state", timeout=10).status_code == 401
+    shot = tmp_path / "console.png"
+    assert shot.stat().st_size > 10_000
+    if os.environ.get("SFS_CAM_UPDATE_SCREENSHOT"):
+        shutil.copy(shot, ROOT / "docs" / "console.png")
