@@ -54,6 +54,7 @@ class JobRecord:
     created: float
     updated: float
     after_crash: int = 0  # 1: the worker died or lost the link; the controller may have run on
+    position: float = 0.0  # the order its port's jobs run in (ascending)
 
 
 def default_db() -> Path:
@@ -76,7 +77,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     port TEXT NOT NULL, machine TEXT NOT NULL, profile TEXT NOT NULL, state TEXT NOT NULL,
     lines INTEGER NOT NULL DEFAULT 0, acked INTEGER NOT NULL DEFAULT 0, resume_line INTEGER NOT NULL DEFAULT 1,
     resume_contour INTEGER, message TEXT NOT NULL DEFAULT '', worker_pid INTEGER,
-    created REAL NOT NULL, updated REAL NOT NULL, after_crash INTEGER NOT NULL DEFAULT 0);
+    created REAL NOT NULL, updated REAL NOT NULL, after_crash INTEGER NOT NULL DEFAULT 0,
+    position REAL NOT NULL DEFAULT 0);
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT, job INTEGER NOT NULL REFERENCES jobs(id), time REAL NOT NULL,
     kind TEXT NOT NULL, detail TEXT NOT NULL DEFAULT '');
@@ -135,6 +137,9 @@ class JobQueue:
         cols = {r[1] for r in self.db.execute("PRAGMA table_info(jobs)")}
         if "after_crash" not in cols:  # a database from before this column
             self.db.execute("ALTER TABLE jobs ADD COLUMN after_crash INTEGER NOT NULL DEFAULT 0")
+        if "position" not in cols:  # before jobs could be reordered: the order they were added in
+            self.db.execute("ALTER TABLE jobs ADD COLUMN position REAL NOT NULL DEFAULT 0")
+            self.db.execute("UPDATE jobs SET position = id")
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:
@@ -164,6 +169,7 @@ class JobQueue:
                              "VALUES (?, ?, ?, ?, ?, 'queued', ?, ?, ?)",
                              (name, digest, port, machine, profile, lines, now, now))
             job = int(cur.lastrowid)
+            db.execute("UPDATE jobs SET position = ? WHERE id = ?", (job, job))
             self._event(job, "queued", name)
         return job
 
@@ -178,7 +184,31 @@ class JobQueue:
         return self.db.execute("SELECT gcode FROM blobs WHERE hash = ?", (rec.hash,)).fetchone()[0]
 
     def list(self) -> list[JobRecord]:
-        return [JobRecord(**dict(r)) for r in self.db.execute("SELECT * FROM jobs ORDER BY id")]
+        """Every job, in the order each port runs them."""
+        return [JobRecord(**dict(r)) for r in self.db.execute("SELECT * FROM jobs ORDER BY position, id")]
+
+    def _move(self, job: int, step: int) -> None:
+        """Swap a waiting job with the waiting job of its port before (-1) or after (+1) it."""
+        waiting = ("queued", "paused", "interrupted")
+        with self._tx() as db:
+            rec = self.get(job)
+            if rec.state not in waiting:
+                raise QueueError(f"job {job} is {rec.state}: only a waiting job moves in the queue")
+            rows = db.execute(f"SELECT id, position FROM jobs WHERE port = ? AND state IN {waiting} "
+                              "ORDER BY position, id", (rec.port,)).fetchall()
+            k = [r[0] for r in rows].index(job)
+            if not 0 <= k + step < len(rows):
+                return
+            other = rows[k + step]
+            db.execute("UPDATE jobs SET position = ? WHERE id = ?", (other[1], job))
+            db.execute("UPDATE jobs SET position = ? WHERE id = ?", (rows[k][1], other[0]))
+            self._event(job, "moved", "earlier" if step < 0 else "later")
+
+    def up(self, job: int) -> None:
+        self._move(job, -1)
+
+    def down(self, job: int) -> None:
+        self._move(job, +1)
 
     def events(self, job: int) -> list[tuple[float, str, str]]:
         return [(r["time"], r["kind"], r["detail"])
@@ -235,7 +265,7 @@ class JobQueue:
         return found
 
     def next_for(self, port: str) -> JobRecord | None:
-        row = self.db.execute("SELECT * FROM jobs WHERE state = 'queued' AND port = ? ORDER BY id LIMIT 1",
+        row = self.db.execute("SELECT * FROM jobs WHERE state = 'queued' AND port = ? ORDER BY position, id LIMIT 1",
                               (port,)).fetchone()
         return JobRecord(**dict(row)) if row else None
 

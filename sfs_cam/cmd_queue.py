@@ -15,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("queue", help="the job queue on the shop PC",
                        description="Jobs are kept (with a copy of their G-code) in a SQLite database in the user data "
                                    "folder ($SFS_CAM_DATA overrides). One worker per port.")
-    q.add_argument("action", choices=("add", "list", "show", "run", "pause", "resume", "cancel", "retry"))
+    q.add_argument("action", choices=("add", "list", "show", "run", "pause", "resume", "cancel", "retry", "up", "down"))
     q.add_argument("target", nargs="?", help="a .gcode file (add) or a job id")
     q.add_argument("--port", metavar="URL", help="port of the job (add) or of the worker (run)")
     q.add_argument("--machine", default="", help="machine profile name (add)")

@@ -148,7 +148,7 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
 
     async def job_action(request: Request) -> Response:
         jid, action = int(request.path_params["jid"]), request.path_params["action"]
-        if action not in ("pause", "resume", "cancel", "retry"):
+        if action not in ("pause", "resume", "cancel", "retry", "up", "down"):
             raise _Refused(404, f"no job action {action!r}")
 
         def act() -> str:
@@ -180,6 +180,8 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
             fn = lambda m: _frame(m, box)
         elif action == "console":
             line = str(body.get("line", ""))[:100]
+            if _moves(line) and body.get("confirm") is not True:
+                raise _Refused(400, f"{line!r} moves the machine: it needs confirm: true")
             fn = lambda m: m.realtime(line) if line in ("?", "!", "~") else "\n".join(m.console_line(line))
         else:
             raise _Refused(404, f"no machine action {action!r}")
@@ -218,6 +220,14 @@ class _Guard(BaseHTTPMiddleware):
             return JSONResponse({"error": str(exc)}, status_code=409)
         except (ValueError, KeyError) as exc:
             return JSONResponse({"error": f"bad request: {exc}"}, status_code=400)
+
+
+def _moves(line: str) -> bool:
+    """Whether a console line moves the machine: axis words, homing or a jog."""
+    from drivers.gcode_lines import strip
+
+    s = strip(line)
+    return s.startswith(("$H", "$J")) or (not s.startswith("$") and re.search(r"[XYZ][-+.\d]", s) is not None)
 
 
 def _safe_name(name: str) -> str:

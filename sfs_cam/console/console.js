@@ -46,7 +46,12 @@ function machineCard(m) {
                                     dy: dy * step.value, feed: 1500 });
     const cons = el("input", { id: "console-" + m.name, placeholder: "GRBL command (one line), ? ! ~" });
     cons.addEventListener("keydown", (ev) => {
-      if (ev.key === "Enter") { say(post(`/api/machines/${m.name}/console`, { line: cons.value })); cons.value = ""; }
+      if (ev.key !== "Enter") return;
+      const line = cons.value;
+      const moves = /^\s*\$[HJ]/i.test(line) || (!/^\s*\$/.test(line) && /[XYZ]\s*[-+.\d]/i.test(line));
+      if (moves && !confirm(`${line} moves ${m.name}. Send it?`)) return;
+      say(post(`/api/machines/${m.name}/console`, { line, confirm: moves }));
+      cons.value = "";
     });
     card.append(
       el("h2", {}, el("span", { text: m.name + " · " + m.machine }), el("span", { class: "state", id: "state-" + m.name })),
@@ -128,6 +133,7 @@ function jobRow(j, actions) {
   const act = (a) => el("button", { class: "job-" + a, text: a, onclick: () => post(`/api/jobs/${j.id}/${a}`)
     .catch((e) => alert(e.message)) });
   if (actions) {
+    if (j.state !== "running") td.append(act("up"), act("down"));
     if (j.state === "queued" || j.state === "running") td.append(act("pause"));
     if (j.state === "paused" || j.state === "interrupted") td.append(act("resume"));
     if (j.state !== "cancelled") td.append(act("cancel"));

@@ -90,6 +90,26 @@ def test_motion_needs_confirmation(server):
     assert r.status_code == 409 and "off the 600 x 400 mm bed" in r.json()["error"]
     r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "?"}, timeout=10)
     assert r.status_code == 200 and "state: Idle" in r.json()["result"]
+    r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "G0 X20"}, timeout=10)
+    assert r.status_code == 400 and "moves the machine" in r.json()["error"]
+    r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "G0 X20", "confirm": True}, timeout=10)
+    assert r.status_code == 200, r.text
+    eventually(lambda: server.lasers["b"].sim.sim.position() == pytest.approx((20.0, 2.0)), what="the move")
+
+
+def test_waiting_jobs_are_reordered_from_the_api(server):
+    sim = server.lasers["a"].sim.sim
+    (long,) = upload(server, "a", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
+    eventually(lambda: len(sim.laser) > 0, what="the long job cutting")
+    x, y = (upload(server, "a", [(f"{n}.gcode", gcode(2), "text/plain")]).json()["added"][0] for n in "xy")
+    assert [j["id"] for j in state(server)["queue"]] == [long, x, y]
+    assert httpx.post(f"{server.base}/api/jobs/{y}/up", timeout=10).status_code == 200
+    assert [j["id"] for j in state(server)["queue"]] == [long, y, x]
+    r = httpx.post(f"{server.base}/api/jobs/{long}/down", timeout=10)
+    assert r.status_code == 409 and "only a waiting job moves" in r.json()["error"]
+    httpx.post(f"{server.base}/api/machines/a/stop", timeout=10)
+    eventually(lambda: job_state(server, x)["state"] == "done", what="the rest run in the new order")
+    assert job_state(server, y)["updated"] < job_state(server, x)["updated"]
 
 
 def test_the_token_guards_every_call_and_the_event_stream(tmp_path):

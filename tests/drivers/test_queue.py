@@ -177,3 +177,47 @@ def test_the_database_is_the_owners_only(tmp_path):
     q.add(gcode(2), "a.gcode", "sim://")
     assert (tmp_path / "new" / "q.db").stat().st_mode & 0o077 == 0
     assert (tmp_path / "new").stat().st_mode & 0o077 == 0
+
+
+def test_waiting_jobs_can_be_reordered(tmp_path):
+    q = JobQueue(tmp_path / "q.db")
+    a, b, c = (q.add(gcode(2), f"{n}.gcode", "sim://x") for n in "abc")
+    other = q.add(gcode(2), "o.gcode", "sim://y")
+    q.down(a)
+    assert q.next_for("sim://x").id == b and [r.id for r in q.list() if r.port == "sim://x"] == [b, a, c]
+    q.up(c)
+    assert [r.id for r in q.list() if r.port == "sim://x"] == [b, c, a]
+    q.up(b)  # already first: nothing moves
+    assert q.next_for("sim://x").id == b and q.next_for("sim://y").id == other
+    assert [e[1] for e in q.events(a)] == ["queued", "moved"]
+    q.claim(b)
+    with pytest.raises(QueueError, match="only a waiting job moves"):
+        q.down(b)
+    q.close()
+
+
+def test_a_queue_from_before_reordering_keeps_its_order(tmp_path):
+    import sqlite3
+
+    db = tmp_path / "old.db"
+    con = sqlite3.connect(db)
+    con.executescript("""
+        CREATE TABLE blobs (hash TEXT PRIMARY KEY, gcode TEXT NOT NULL);
+        CREATE TABLE jobs (id INTEGER PRIMARY KEY AUTOINCREMENT, name TEXT NOT NULL, hash TEXT NOT NULL,
+            port TEXT NOT NULL, machine TEXT NOT NULL, profile TEXT NOT NULL, state TEXT NOT NULL,
+            lines INTEGER NOT NULL DEFAULT 0, acked INTEGER NOT NULL DEFAULT 0, resume_line INTEGER NOT NULL DEFAULT 1,
+            resume_contour INTEGER, message TEXT NOT NULL DEFAULT '', worker_pid INTEGER,
+            created REAL NOT NULL, updated REAL NOT NULL);
+        CREATE TABLE events (id INTEGER PRIMARY KEY AUTOINCREMENT, job INTEGER NOT NULL, time REAL NOT NULL,
+            kind TEXT NOT NULL, detail TEXT NOT NULL DEFAULT '');
+        INSERT INTO blobs VALUES ('h', 'G0 X1');
+        INSERT INTO jobs (name, hash, port, machine, profile, state, created, updated)
+            VALUES ('first', 'h', 'p', '', '', 'queued', 0, 0), ('second', 'h', 'p', '', '', 'queued', 0, 0);
+    """)
+    con.close()
+    q = JobQueue(db)
+    assert [r.name for r in q.list()] == ["first", "second"] and q.next_for("p").name == "first"
+    new = q.add("G0 X2\n", "third", "p")
+    q.up(new)
+    assert [r.name for r in q.list()] == ["first", "third", "second"]
+    q.close()
