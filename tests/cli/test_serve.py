@@ -97,6 +97,22 @@ def test_motion_needs_confirmation(server):
     eventually(lambda: server.lasers["b"].sim.sim.position() == pytest.approx((20.0, 2.0)), what="the move")
 
 
+def test_frame_traces_the_parts_box_with_the_laser_off(server):
+    sim = server.lasers["a"].sim.sim
+    (long,) = upload(server, "a", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
+    eventually(lambda: len(sim.laser) > 0, what="the long job cutting")
+    (jid,) = upload(server, "a", [("next.gcode", gcode(3), "text/plain")]).json()["added"]
+    httpx.post(f"{server.base}/api/machines/a/stop", timeout=10)
+    eventually(lambda: job_state(server, long)["state"] == "interrupted", what="the long job stopped")
+    httpx.post(f"{server.base}/api/jobs/{jid}/pause", timeout=10)
+    eventually(lambda: not server.lasers["a"].running, what="the worker idle")
+    cut = len(sim.laser)
+    r = httpx.post(f"{server.base}/api/machines/a/frame", json={"job": jid, "confirm": True}, timeout=60)
+    assert r.status_code == 200 and r.json()["result"] == "framed X 0.0..80.0 Y 0.0..17.5 mm with the laser off"
+    eventually(lambda: sim.position() == pytest.approx((0.0, 0.0)) and sim.state == "Idle", what="the frame done")
+    assert len(sim.laser) == cut  # nothing fired
+
+
 def test_waiting_jobs_are_reordered_from_the_api(server):
     sim = server.lasers["a"].sim.sim
     (long,) = upload(server, "a", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
