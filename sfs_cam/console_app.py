@@ -130,8 +130,17 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
         gcode = {n: t for n, t in texts.items() if n.lower().endswith((".gcode", ".nc", ".gc"))}
         if not gcode:
             raise _Refused(400, "no G-code among the files (.gcode, .nc or .gc)")
+        sidecars = {n: t for n, t in texts.items() if n.lower().endswith(".json")}
         checked = []
         for name, data in sorted(gcode.items()):
+            side = sidecars.get(name.rsplit(".", 1)[0] + ".json")
+            if side is not None:  # nest's sidecar names the machine the job was made for
+                try:
+                    made_for = json.loads(side.decode("utf-8")).get("machine")
+                except (ValueError, AttributeError):
+                    raise _Refused(400, f"{name}: its .json sidecar cannot be read") from None
+                if isinstance(made_for, str) and made_for != lz.profile.name:
+                    raise _Refused(400, f"{name} was made for {made_for}; laser {lz.name} is {lz.profile.name}")
             try:
                 lines = split_program(data.decode("latin-1"))
                 program = read_program(lines, lz.profile.line_length, lz.profile.rx_buffer, name)

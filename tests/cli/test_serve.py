@@ -54,6 +54,10 @@ def test_uploads_are_checked_before_they_are_stored(server):
     far = b"G21 G90\nM4 S0\nG0 X900 Y10\n"
     r = upload(server, "b", [("far.gcode", far, "text/plain")])
     assert r.status_code == 400 and "leaves the 600 x 400 mm bed" in r.json()["error"]
+    side = b'{"gcode": "sheet-01.gcode", "machine": "grblhal-fibre"}'
+    r = upload(server, "b", [("sheet-01.gcode", gcode(), "text/plain"), ("sheet-01.json", side, "application/json")])
+    assert r.status_code == 400 and "sheet-01.gcode was made for grblhal-fibre; laser b is grbl-1.1-laser" in \
+        r.json()["error"]
     r = upload(server, "b", [("notes.txt", b"hello", "text/plain")])
     assert r.status_code == 400 and "no G-code among the files" in r.json()["error"]
     r = upload(server, "z", [("a.gcode", gcode(), "text/plain")])
