@@ -62,6 +62,7 @@ class EmulatedBoard:
         self.overruns = 0  # good packets sent while busy: dropped
         self.starved_lit = 0
         self.homed = 0
+        self.homes: list[int] = []  # len(laser) at each homing: where each job's record starts
         self.gone = False
         self.machine_time = 0.0
         self._wall = clock()
@@ -154,7 +155,9 @@ class EmulatedBoard:
             self._record(m, self._done, 1.0, left)
             budget -= left
             self._done = 0.0
-            self.homed += int(m.home)
+            if m.home:
+                self.homed += 1
+                self.homes.append(len(self.laser))
             moves.pop(0)
 
     def _record(self, m: BoardMove, f0: float, f1: float, dt: float) -> None:

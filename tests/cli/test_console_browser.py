@@ -88,6 +88,13 @@ def test_the_console_in_chromium(page, tmp_path):
     click(driver, "#job-row-2 .job-resume")
     wait_for(driver, "#job-a", lambda e: "job 2" in e.text, what="job 2 running again")
     eventually(lambda: len(sim.laser) > paused, what="cutting again")
+    # the page closes: the job goes on; the page opened again picks it up where it is
+    driver.get("about:blank")
+    away = len(sim.laser)
+    eventually(lambda: len(sim.laser) > away + 3, what="the job going on with no page open")
+    driver.get(f"{server.base}/?token=shop-floor")
+    wait_for(driver, "#link", lambda e: e.text == "live", what="the page live again")
+    wait_for(driver, "#job-a", lambda e: e.text.startswith("job 2:"), what="the page showing job 2 again")
     driver.execute_script("window.scrollTo(0, 0)")
     driver.save_screenshot(str(tmp_path / "console.png"))
     driver.execute_script("window.scrollTo(0, document.body.scrollHeight)")

@@ -97,39 +97,47 @@ def test_run_refuses_a_material_needing_panel_changes_before_any_work(tmp_path):
 
 @pytest.fixture(scope="module")
 def k40_run(tmp_path_factory):
-    """The whole pipeline onto the emulated M2-Nano over usb:// (the issue's own command)."""
+    """The whole pipeline onto the emulated M2-Nano over usb:// (the issue's own command), in
+    this process so that the board's record can be read: one record per sheet, split where
+    the board homed for it."""
+    from drivers.usb_link import usb_backend
+    from sfs_cam.cli import main
+
     out = tmp_path_factory.mktemp("k40") / "card"
-    r = run("run", "--example", "bridge", "--size", "300", "--profile", "cardstock-0.3-k40", "--port",
-            "usb://lihuiyu", "--yes", "--time", "1", "--json", "-o", str(out))
-    assert r.returncode == 0, r.stderr
-    return out, json.loads(r.stdout)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.0001&serials=k40-run")
+        assert main(["run", "--example", "bridge", "--size", "300", "--profile", "cardstock-0.3-k40", "--port",
+                     "usb://lihuiyu", "--yes", "--time", "1", "--quiet", "-o", str(out)]) == 0
+        board = usb_backend().boards[0]
+    board.run_out()
+    return out, board
 
 
 def test_run_cuts_the_bridge_on_the_k40(k40_run):
-    out, s = k40_run
-    assert s["stream"]["ok"] and s["stream"]["port"] == "usb://lihuiyu" and s["nest"]["sheets"] >= 1
+    out, board = k40_run
     res = json.loads((out / "stream" / "result.json").read_text())
-    assert all(sh["ok"] for sh in res["sheets"]) and len(res["sheets"]) == s["nest"]["sheets"]
+    assert res["port"] == "usb://lihuiyu" and all(sh["ok"] for sh in res["sheets"])
+    assert len(res["sheets"]) == len(list((out / "nest").glob("sheet-*.gcode"))) == board.homed
 
 
-def test_a_written_sheet_cuts_as_its_toolpath(k40_run, monkeypatch):
-    """A sheet nest wrote for the K40, sent to the emulated board in this process: its laser
-    record is the G-code's lit moves within one step, every packet's CRC good."""
+def test_every_written_sheet_cuts_as_its_toolpath(k40_run):
+    """Each sheet's stretch of the board's record is its G-code's lit moves within one step,
+    every packet's CRC good, no byte the board does not know."""
     from drivers.gcode_lines import read_program, split_program
     from drivers.lhy_codes import STEP_MM
     from drivers.lhy_encode import encode_job
-    from drivers.usb_link import usb_backend
-    from sfs_cam.cli import main
     from tests.drivers.jobs import record_against_job
 
-    out, _ = k40_run
-    monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.0001&serials=written-sheet")
-    sheet = out / "nest" / "sheet-01.gcode"
-    assert main(["send", str(sheet), "--port", "usb://lihuiyu", "--yes"]) == 0  # the machine from the sidecar
-    board = usb_backend().boards[0]
-    board.run_out()
-    lines = split_program(sheet.read_text())
-    stray, missed = record_against_job(lines, board.laser)
-    assert stray <= STEP_MM and missed <= STEP_MM, (stray, missed)
-    packets = encode_job(read_program(lines, 79, 512), lines, 200.0, 1000, 6000.0).packets
+    out, board = k40_run
+    sheets = sorted((out / "nest").glob("sheet-*.gcode"))
+    bounds = board.homes + [len(board.laser)]
+    packets = 0
+    for k, sheet in enumerate(sheets):
+        lines = split_program(sheet.read_text())
+        stray, missed = record_against_job(lines, board.laser[bounds[k]:bounds[k + 1]])
+        assert stray <= STEP_MM and missed <= STEP_MM, (sheet.name, stray, missed)
+        packets += encode_job(read_program(lines, 79, 512), lines, 200.0, 1000, 6000.0).packets
     assert board.accepted == packets and board.crc_errors == 0 and board.decoder.unknown == 0
+    # mutation: the first sheet's record against the second sheet's G-code does not match
+    if len(sheets) > 1:
+        assert max(record_against_job(split_program(sheets[1].read_text()), board.laser[bounds[0]:bounds[1]])) > 1.0
