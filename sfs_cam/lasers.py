@@ -39,6 +39,7 @@ class LaserState:
     planner_free: int | None = None
     job: int | None = None
     acked: int = 0
+    executing: int = 0  # commands the controller has run, from its planner (what the drawing shows cut)
     total: int = 0
     elapsed: float = 0.0
     left: float | None = None  # s, from the planner estimate
@@ -136,11 +137,12 @@ class Laser:
             est = 0.0
         self._live = _Live(time.monotonic(), est, lines)
         v = self.view
-        v.job, v.acked, v.total, v.elapsed, v.left, v.error = jid, 0, 0, 0.0, est, ""
+        v.job, v.acked, v.executing, v.total, v.elapsed, v.left, v.error = jid, 0, 0, 0, 0.0, est, ""
 
     def _progress(self, jid: int, p: object) -> None:
         v = self.view
         v.job, v.acked, v.total = jid, p.acked, p.total  # type: ignore[attr-defined]
+        v.executing = p.executing  # type: ignore[attr-defined]
         v.state, v.pos = p.state or v.state, p.pos  # type: ignore[attr-defined]
         v.feed, v.planner_free = p.feed, p.planner_free  # type: ignore[attr-defined]
         v.elapsed = time.monotonic() - self._live.started

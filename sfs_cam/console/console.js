@@ -109,7 +109,7 @@ function draw(m) {
   const jid = m.job ?? (last && last.history.length ? null : null);
   if (jid !== null && jid !== undefined) {
     if (!paths[jid]) { paths[jid] = []; api(`/api/jobs/${jid}`).then((d) => { paths[jid] = d.path; }); }
-    const done = m.acked;
+    const done = m.executing;  // run by the controller, not only acknowledged
     for (const [x0, y0, x1, y1, lit, k] of paths[jid]) {
       if (!lit) continue;
       g.strokeStyle = k < done ? "#d50000" : "#bbb";
