@@ -16,7 +16,10 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
+
+if TYPE_CHECKING:
+    from drivers.grbl import Progress
 
 __all__ = ["LaserState", "Laser", "queue_key"]
 
@@ -139,16 +142,14 @@ class Laser:
         v = self.view
         v.job, v.acked, v.executing, v.total, v.elapsed, v.left, v.error = jid, 0, 0, 0, 0.0, est, ""
 
-    def _progress(self, jid: int, p: object) -> None:
+    def _progress(self, jid: int, p: Progress) -> None:
         v = self.view
-        v.job, v.acked, v.total = jid, p.acked, p.total  # type: ignore[attr-defined]
-        v.executing = p.executing  # type: ignore[attr-defined]
-        v.state, v.pos = p.state or v.state, p.pos  # type: ignore[attr-defined]
-        v.feed, v.planner_free = p.feed, p.planner_free  # type: ignore[attr-defined]
+        v.job, v.acked, v.executing, v.total = jid, p.acked, p.executing, p.total
+        v.state, v.pos = p.state or v.state, p.pos
+        v.feed, v.planner_free = p.feed, p.planner_free
         v.elapsed = time.monotonic() - self._live.started
-        if p.total:  # type: ignore[attr-defined]
-            done = p.acked / p.total  # type: ignore[attr-defined]
-            v.left = max(0.0, self._live.estimate * (1 - done))
+        if p.total:
+            v.left = max(0.0, self._live.estimate * (1 - p.acked / p.total))
 
     def _poll(self) -> None:
         from drivers.grbl_link import GrblLink
