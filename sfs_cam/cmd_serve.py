@@ -54,10 +54,9 @@ def run_serve(args: argparse.Namespace) -> int:
     unknown = set(profiles) - set(machines)
     if unknown:
         raise InputError(f"--profile for {sorted(unknown)[0]!r}, which no --machine names")
-    for name, url in machines.items():
+    for name, url in machines.items():  # a USB laser is the M2-Nano unless told otherwise
         if url.startswith("usb://"):
-            raise InputError(f"--machine {name}={url}: the console drives GRBL lasers; stream a USB laser's jobs "
-                             "with 'sfs-cam queue run --port usb://…'")
+            profiles.setdefault(name, "lihuiyu-m2nano")
     token = args.token
     try:
         loopback = ipaddress.ip_address(args.host).is_loopback

@@ -81,7 +81,8 @@ class Laser:
             cfg.accel = self.profile.acceleration
             self.sim = PtySim(cfg)
             device = self.sim.device
-        self.port = open_port(device, baud=self.profile.baud)
+        self.usb = url.startswith("usb://")  # a Lihuiyu board: opened per job by its streamer, no console
+        self.port = None if self.usb else open_port(device, baud=self.profile.baud)
         self.lock = threading.Lock()  # the port: one user at a time
         self.stop_requested = threading.Event()
         self.running = False
@@ -157,6 +158,9 @@ class Laser:
         if not self.lock.acquire(blocking=False):
             return
         try:
+            if self.usb:
+                self._poll_board()
+                return
             st = GrblLink(self.port).query_status(0.5)
             v = self.view
             v.state, v.pos, v.feed, v.planner_free, v.error = st.state, st.pos, st.feed, st.planner_free, ""
@@ -165,13 +169,30 @@ class Laser:
         finally:
             self.lock.release()
 
+    def _poll_board(self) -> None:
+        """A USB board between jobs: open, ask its status, release (it keeps no state to lose)."""
+        from drivers.lhy_codes import BUSY, FINISHED, OK, status_name
+        from drivers.usb_link import LhyLink
+        from sfs.errors import ConnectionFailed
+
+        try:
+            with LhyLink.open(self.url) as link:
+                code = link.status()
+            self.view.state = "Idle" if code in (OK, FINISHED) else "Run" if code == BUSY else status_name(code)
+            self.view.error = ""
+        except ConnectionFailed as exc:
+            self.view.state, self.view.error = "Disconnected", str(exc)
+
     # the operator -----------------------------------------------------------------------------------
     def stop(self) -> str:
-        """STOP: a running job stops at once (hold, rest, reset, beam off confirmed); an idle
-        machine gets the same stop on its own."""
+        """STOP: a running job stops at once (GRBL: hold, rest, reset, beam off confirmed; the
+        M2-Nano: its abort, beam off once it has finished); an idle machine gets the same stop."""
         if self.running:
             self.stop_requested.set()
-            return "stopping the job: feed hold, then a reset once at rest"
+            return "stopping the job: feed hold, then a reset once at rest" if not self.usb else \
+                "stopping the job: the board's abort, beam off"
+        if self.usb:
+            return "no job running on the board"
         return self.command(lambda m: m.realtime("\x18"))
 
     def command(self, fn: Callable[[Any], Any]) -> Any:
@@ -179,6 +200,8 @@ class Laser:
         from drivers.machine import Bed, Machine
         from sfs.errors import ControllerError
 
+        if self.usb:
+            raise ControllerError(f"{self.name} is a Lihuiyu M2-Nano: it takes jobs and STOP, no console commands")
         if self.running or not self.lock.acquire(timeout=2.0):
             raise ControllerError(f"{self.name} is running a job: STOP it first")
         try:
@@ -192,6 +215,7 @@ class Laser:
         self._closing.set()
         self.stop_requested.set()
         self.thread.join(10)
-        self.port.close()
+        if self.port is not None:
+            self.port.close()
         if self.sim is not None:
             self.sim.close()

@@ -11,10 +11,12 @@ from sfs_cam.lasers import Laser
 
 
 class ConsoleServer:
-    """``lasers`` : name → sim:// URL. ``url`` is the page; ``lasers[name].sim.sim`` the simulator."""
+    """``lasers`` : name → sim:// URL, or (URL, machine profile). ``base`` is the page's address;
+    ``lasers[name].sim.sim`` the simulator."""
 
     def __init__(self, db, lasers, token=None):
-        self.lasers = {n: Laser(n, u, db) for n, u in lasers.items()}
+        self.lasers = {n: Laser(n, u, db) if isinstance(u, str) else Laser(n, u[0], db, u[1])
+                       for n, u in lasers.items()}
         self.token = token
         self.server = uvicorn.Server(uvicorn.Config(console_app(self.lasers, db, token), host="127.0.0.1", port=0,
                                                     log_level="warning"))

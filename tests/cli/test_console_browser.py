@@ -121,3 +121,32 @@ def test_the_console_in_chromium(page, tmp_path):
     assert shot.stat().st_size > 10_000
     if os.environ.get("SFS_CAM_UPDATE_SCREENSHOT"):
         shutil.copy(shot, ROOT / "docs" / "console.png")
+
+
+def test_unlock_and_home_from_the_page(tmp_path):
+    """A laser that starts in Alarm (homing on): its card says so, unlock asks first and
+    says what it cleared, home asks first and homes."""
+    from selenium.webdriver.common.by import By
+
+    server = ConsoleServer(tmp_path / "q.db", {"c": "sim://?homing=1&time_scale=0.01&status_mask=3"})
+    driver = webdriver(tmp_path / "profile")
+    try:
+        sim = server.lasers["c"].sim.sim
+        driver.get(server.base + "/")
+        wait_for(driver, "#state-c", lambda e: e.text == "Alarm")
+        buttons = {b.text: b for b in driver.find_elements(By.CSS_SELECTOR, "#m-c button.motion")}
+        buttons["unlock"].click()
+        driver.switch_to.alert.dismiss()  # not confirmed: nothing is sent
+        time.sleep(0.5)
+        assert sim.state == "Alarm"
+        buttons["unlock"].click()
+        driver.switch_to.alert.accept()
+        wait_for(driver, "#reply-c", lambda e: "the position may be wrong: home ($H) before cutting" in e.text)
+        wait_for(driver, "#state-c", lambda e: e.text == "Idle")
+        buttons["home"].click()
+        driver.switch_to.alert.accept()
+        wait_for(driver, "#reply-c", lambda e: e.text == "homed: Idle", what="the homing reply")
+        assert sim.position() == pytest.approx((0.0, 0.0))
+    finally:
+        driver.quit()
+        server.close()

@@ -134,6 +134,34 @@ def test_waiting_jobs_are_reordered_from_the_api(server):
     assert job_state(server, y)["updated"] < job_state(server, x)["updated"]
 
 
+def test_a_usb_laser_in_the_console(tmp_path, monkeypatch):
+    """The M2-Nano as one of the console's lasers: its jobs run through the emulated board,
+    STOP aborts it with the beam off, and console commands are refused by name."""
+    from drivers.lhy_codes import STEP_MM
+    from drivers.usb_link import usb_backend
+    from tests.drivers.jobs import record_against_job
+
+    monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.05&serials=console-k40")
+    s = ConsoleServer(tmp_path / "q.db", {"k": ("usb://lihuiyu", "lihuiyu-m2nano")})
+    try:
+        eventually(lambda: state(s)["machines"][0]["state"] == "Idle", what="the board polled")
+        (jid,) = upload(s, "k", [("card.gcode", gcode(4), "text/plain")]).json()["added"]
+        eventually(lambda: job_state(s, jid)["state"] == "done", what="the card job done")
+        board = usb_backend().boards[0]
+        board.run_out()
+        assert max(record_against_job(job(4), board.laser)) <= STEP_MM and board.crc_errors == 0
+        r = httpx.post(f"{s.base}/api/machines/k/jog", json={"dx": 5, "confirm": True}, timeout=10)
+        assert r.status_code == 409 and "no console commands" in r.json()["error"]
+        (long,) = upload(s, "k", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
+        eventually(lambda: job_state(s, long)["acked"] > 0, what="the long job under way")
+        httpx.post(f"{s.base}/api/machines/k/stop", timeout=10)
+        eventually(lambda: job_state(s, long)["state"] == "interrupted", what="the long job stopped")
+        assert "board stopped, beam off confirmed" in job_state(s, long)["message"]
+        assert not board.decoder.beam and not board.decoder.cutting
+    finally:
+        s.close()
+
+
 def test_the_token_guards_every_call_and_the_event_stream(tmp_path):
     s = ConsoleServer(tmp_path / "q.db", {"a": FAST}, token="s3cret")
     try:
