@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--machine", action="append", default=[], metavar="NAME=URL",
                    help="a laser and its port (sim:// for a simulated one); repeat for each laser")
     p.add_argument("--profile", action="append", default=[], metavar="NAME=PROFILE",
-                   help="the machine profile of laser NAME (default grbl-1.1-laser)")
+                   help="the machine profile of laser NAME (default: the one the default material is cut on, "
+                        "grblhal-fibre, as 'sfs-cam run' makes its jobs for; lihuiyu-m2nano for usb://)")
     p.add_argument("--token", help="require this token (default: none on 127.0.0.1, a new one elsewhere)")
     p.add_argument("--db", help="queue database (default: the queue's, as 'sfs-cam queue')")
     p.set_defaults(run=run_serve)
@@ -54,9 +55,11 @@ def run_serve(args: argparse.Namespace) -> int:
     unknown = set(profiles) - set(machines)
     if unknown:
         raise InputError(f"--profile for {sorted(unknown)[0]!r}, which no --machine names")
+    from cam.profiles import load_material
+
+    default = load_material("stainless-0.5").machine  # what 'sfs-cam run' and 'nest' make jobs for by default
     for name, url in machines.items():  # a USB laser is the M2-Nano unless told otherwise
-        if url.startswith("usb://"):
-            profiles.setdefault(name, "lihuiyu-m2nano")
+        profiles.setdefault(name, "lihuiyu-m2nano" if url.startswith("usb://") else default)
     token = args.token
     try:
         loopback = ipaddress.ip_address(args.host).is_loopback
@@ -68,7 +71,7 @@ def run_serve(args: argparse.Namespace) -> int:
     lasers = {}
     try:
         for name, url in machines.items():
-            lasers[name] = Laser(name, url, db, profiles.get(name, "grbl-1.1-laser"))
+            lasers[name] = Laser(name, url, db, profiles[name])
         app = console_app(lasers, db, token)
         where = f"http://{args.host}:{args.port}/" + (f"?token={token}" if token else "")
         print(f"sfs-cam console on {where} ({len(lasers)} laser(s): "
