@@ -44,6 +44,8 @@ class LaserState:
     acked: int = 0
     executing: int = 0  # commands the controller has run, from its planner (what the drawing shows cut)
     total: int = 0
+    contour: int | None = None  # the contour in progress (its resume point)
+    contours: int = 0  # in the job
     elapsed: float = 0.0
     left: float | None = None  # s, from the planner estimate
     error: str = ""
@@ -132,9 +134,10 @@ class Laser:
 
     def _start(self, jid: int, text: str) -> None:
         from cam.gcode import estimate_gcode_time
-        from drivers.gcode_lines import split_program
+        from drivers.gcode_lines import contour_marker, split_program
 
         lines = split_program(text)
+        contours = sum(1 for ln in lines if contour_marker(ln) is not None)
         try:
             est = estimate_gcode_time(lines, self.profile)
         except Exception:  # noqa: BLE001 - an estimate only
@@ -142,10 +145,12 @@ class Laser:
         self._live = _Live(time.monotonic(), est, lines)
         v = self.view
         v.job, v.acked, v.executing, v.total, v.elapsed, v.left, v.error = jid, 0, 0, 0, 0.0, est, ""
+        v.contour, v.contours = None, contours
 
     def _progress(self, jid: int, p: Progress) -> None:
         v = self.view
         v.job, v.acked, v.executing, v.total = jid, p.acked, p.executing, p.total
+        v.contour = p.resume_contour
         v.state, v.pos = p.state or v.state, p.pos
         v.feed, v.planner_free = p.feed, p.planner_free
         v.elapsed = time.monotonic() - self._live.started

@@ -92,7 +92,8 @@ function machineCard(m) {
     `${m.planner_free ?? "–"}` + (m.error ? ` · ${m.error}` : "");
   const pct = m.total ? (100 * m.acked / m.total) : 0;
   document.getElementById("job-" + m.name).textContent = busy ?
-    `job ${m.job}: ${m.acked}/${m.total} lines (${pct.toFixed(1)} %), ${m.elapsed.toFixed(0)} s, ` +
+    `job ${m.job}: ${m.acked}/${m.total} lines (${pct.toFixed(1)} %), contour ` +
+    `${m.contour === null ? "–" : m.contour + 1}/${m.contours}, ${m.elapsed.toFixed(0)} s, ` +
     `${m.left === null ? "?" : m.left.toFixed(0)} s left` : "no job running";
   document.getElementById("bar-" + m.name).style.width = (busy ? pct : 0) + "%";
   card.querySelectorAll("button.motion, .console input").forEach((b) => { b.disabled = busy; });

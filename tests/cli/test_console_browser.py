@@ -78,6 +78,7 @@ def test_the_console_in_chromium(page, tmp_path):
     wait_for(driver, "#upload-result", lambda e: e.text == "queued: job 2")  # the form was cleared after job 1
     sim = server.lasers["a"].sim.sim
     wait_for(driver, "#job-a", lambda e: "lines" in e.text and "(0.0 %)" not in e.text, what="job 2 under way")
+    assert "/60, " in driver.find_element(By.ID, "job-a").text  # the contour of 60 in progress
     assert driver.find_element(By.CSS_SELECTOR, "#m-a button.motion").get_attribute("disabled")  # while it runs
     click(driver, "#job-row-2 .job-pause")
     wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "paused")

@@ -71,6 +71,7 @@ def test_stop_interrupts_the_job_with_its_resume_line(server):
     eventually(lambda: len(sim.laser) > 5, what="the laser cutting")
     live = next(m for m in state(server)["machines"] if m["name"] == "a")
     assert live["job"] == jid and 0 < live["executing"] <= live["acked"] < live["total"]  # run, not only sent
+    assert live["contours"] == 60 and 0 <= live["contour"] < 60
     # the page's motion buttons are refused while the job runs
     r = httpx.post(f"{server.base}/api/machines/a/jog", json={"confirm": True, "dx": 5}, timeout=10)
     assert r.status_code == 409 and "running a job" in r.json()["error"]
