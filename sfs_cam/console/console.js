@@ -150,13 +150,32 @@ function jobRow(j, actions) {
   return tr;
 }
 
+function renderRows(tbody, jobs, actions) {
+  // a row is rebuilt only when its job changed; its buttons stay put while the operator aims
+  const keep = new Map([...tbody.children].map((tr) => [tr.id, tr]));
+  const rows = jobs.map((j) => {
+    const sig = JSON.stringify([j.state, j.acked, j.resume_line, j.message, actions]);
+    const old = keep.get("job-row-" + j.id);
+    if (old && old.dataset.sig === sig) return old;
+    const tr = jobRow(j, actions);
+    tr.dataset.sig = sig;
+    if (old && old.dataset.state === j.state) {  // same state: the same buttons, only the numbers change
+      old.replaceChildren(...[...tr.children].slice(0, -1), old.lastElementChild);
+      old.dataset.sig = sig;
+      return old;
+    }
+    tr.dataset.state = j.state;
+    return tr;
+  });
+  const same = rows.length === tbody.children.length && rows.every((tr, k) => tbody.children[k] === tr);
+  if (!same) tbody.replaceChildren(...rows);
+}
+
 function render(s) {
   last = s;
   s.machines.forEach(machineCard);
-  const q = document.querySelector("#queue tbody");
-  q.replaceChildren(...s.queue.map((j) => jobRow(j, true)));
-  const h = document.querySelector("#history tbody");
-  h.replaceChildren(...s.history.slice().reverse().map((j) => jobRow(j, false)));
+  renderRows(document.querySelector("#queue tbody"), s.queue, true);
+  renderRows(document.querySelector("#history tbody"), s.history.slice().reverse(), false);
 }
 
 function listen() {

@@ -46,7 +46,17 @@ def wait_for(driver, css, check=lambda e: True, timeout=30.0, what=None):
 
 
 def click(driver, css):
-    wait_for(driver, css).click()
+    """Click what ``css`` finds; found again if the page re-rendered it in between."""
+    from selenium.common.exceptions import StaleElementReferenceException
+
+    def clicked():
+        try:
+            wait_for(driver, css).click()
+            return True
+        except StaleElementReferenceException:
+            return False
+
+    eventually(clicked, 30.0, f"a click on {css}")
 
 
 def test_the_console_in_chromium(page, tmp_path):
