@@ -1,9 +1,9 @@
-"""Speed and material of the unfolding: a ~2,000-face SFS into 4 patterns × 7 parts.
+"""Speed and material of the unfolding: a 3,000-face SFS into 4 patterns × 7 parts.
 
-The SFS is the design core's surface of a 6×5×3 block lattice after one Catmull–Clark
-level is *not* used (its faces are not planar); instead the anticlastic subdivision keeps
-every face planar. The size limit is relaxed: this measures time per stage and the
-material overhead (ETM area / face area), the target being under 60 s on this machine.
+The SFS is the design core's surface of a block lattice (9 × 8 × 8 blocks: 3,308 faces),
+6 m across, its faces planar as designed. The size limit is relaxed: this measures time
+per stage and the material overhead (ETM area / face area), the target being under 60 s
+on this machine; then the fold-back from the parts.json records (target under 10 s).
 
 Run: python benchmarks/unfold.py [--faces N]
 """
@@ -30,14 +30,16 @@ from sfs.unfold.unfolding import unfold  # noqa: E402
 
 
 def sfs_with_faces(target: int, size_mm: float):
-    n = 2
+    """The smallest block lattice's SFS with at least ``target`` faces, lattices growing a
+    layer at a time (9 × 8 × 7 blocks give 2,914 faces, 9 × 8 × 8 give 3,308)."""
+    n, extra = 2, 0
     while True:
-        lab = labyrinths(tetrahedralise(examples.lattice(n + 2, n + 1, n)), split=0)
+        lab = labyrinths(tetrahedralise(examples.lattice(n + 2, n + 1, n + extra)), split=0)
         form, _ = reciprocal(lab.complex, size=size_mm)
         s = shellular_surface(lab.complex, lab.colours, form)
         if s.n_faces >= target or n > 12:
             return s
-        n += 1
+        n, extra = (n, 1) if extra == 0 else (n + 1, 0)
 
 
 def main() -> None:

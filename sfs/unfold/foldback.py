@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from shapely import contains_xy
+from shapely import STRtree, points
 from shapely.geometry import Polygon
 
 from ..errors import InputError
@@ -70,8 +70,8 @@ def _compose(a: Pose, p0: np.ndarray, p1: np.ndarray, angle_deg: float) -> Pose:
 
 
 def _apply(pose: Pose, pts: np.ndarray) -> np.ndarray:
-    P = np.column_stack([pts, np.zeros(len(pts))])
-    return P @ pose[0].T + pose[1]
+    """Flat points (k, 2) of the sheet's plane z = 0 moved by ``pose``: (k, 3)."""
+    return pts @ pose[0][:, :2].T + pose[1]
 
 
 def folded_regions(part: dict[str, Any], vertices: np.ndarray, source: str = "parts.json"
@@ -139,6 +139,22 @@ def _seam_side(region: str) -> tuple[str, str]:
     return seam, face
 
 
+def _holes_on_flaps(part: dict[str, Any]) -> list[tuple[dict[str, Any], np.ndarray]]:
+    """(flap region, hole centre (2,)) for every screw hole of a part that lies on a tuck
+    half or a flange (its edge included), the first such region in the record's order."""
+    flaps = [r for r in part["regions"] if r["kind"] in ("tuck", "flange")]
+    H = np.asarray(part.get("screws", []), float).reshape(-1, 2)
+    if not flaps or not len(H):
+        return []
+    tree = STRtree([Polygon(r["polygon"]) for r in flaps])
+    hole, flap = tree.query(points(H), predicate="intersects")
+    order = np.lexsort((flap, hole))  # per hole, the first flap in the record's order
+    hole, flap = hole[order], flap[order]
+    first = np.ones(len(hole), dtype=bool)
+    first[1:] = hole[1:] != hole[:-1]
+    return [(flaps[j], H[i]) for i, j in zip(hole[first].tolist(), flap[first].tolist())]
+
+
 def _hole_pairs(holes: dict[str, dict[str, list[np.ndarray]]]) -> tuple[int, float, int]:
     """(bolted pairs, the widest gap between partners, holes without a partner): every hole
     on one side of a seam is paired with the nearest on the other; a seam whose sides hold
@@ -184,8 +200,7 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
             if r["kind"] != "face":
                 continue
             n_faces += 1
-            d = np.linalg.norm(_apply(poses[r["id"]], np.asarray(r["polygon"], float))
-                               - vertices[np.asarray(r["vertices"], int)], axis=1)
+            d = np.linalg.norm(P3 - vertices[np.asarray(r["vertices"], int)], axis=1)
             devs.append(d)
             part_worst = max(part_worst, float(d.max()))
         shift = np.asarray(part.get("placement", {}).get("translation", (0.0, 0.0)), float)
@@ -194,14 +209,9 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
                 poly = np.asarray(r["polygon"], float)
                 valley = poly[[3, 2]] if r["id"].endswith("f") else poly[[0, 1]]
                 cuts.setdefault((part.get("pattern", 0), r["id"][:-1]), []).append(valley + shift)
-        flaps = [r for r in part["regions"] if r["kind"] in ("tuck", "flange")]
-        polys = [Polygon(r["polygon"]).buffer(1e-6) for r in flaps]
-        for h in np.asarray(part.get("screws", []), float).reshape(-1, 2):
-            for r, poly in zip(flaps, polys):
-                if contains_xy(poly, h[0], h[1]):
-                    key, side = _seam_side(r["id"])
-                    holes.setdefault(key, {}).setdefault(side, []).append(_apply(poses[r["id"]], h[None])[0])
-                    break
+        for r, h in _holes_on_flaps(part):
+            key, side = _seam_side(r["id"])
+            holes.setdefault(key, {}).setdefault(side, []).append(_apply(poses[r["id"]], h[None])[0])
         if part_worst > worst:
             worst, worst_part = part_worst, part.get("id", "?")
     pairs, pair_gap, lone = _hole_pairs(holes)
