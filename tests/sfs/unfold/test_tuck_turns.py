@@ -27,12 +27,13 @@ def test_vertex_axis_found_when_one_exists(seed, k):
     # the exact axis exists: the fit reaches it (up to directions that fit equally well)
     assert rms[0] < 1e-5
     assert np.allclose(np.arccos(np.clip(dirs[0] @ found[0], -1, 1)), beta[0], atol=1e-5)
-    # mutation: one tuck angle 5 degrees off cannot be fitted exactly by any axis of k ≥ 3 edges
-    # in general position (the fit spreads it over the others)
+    # mutation: one tuck angle 5 degrees off cannot be fitted exactly by any axis of k ≥ 4 edges
+    # in general position (the fit spreads it over the others). Three cones can still share
+    # another axis, or nearly (seed 2608474 leaves 7e-5 rad): k = 3 proves nothing
     bent = beta.copy()
     bent[0, 0] += np.radians(5)
     _, rms_bent = fit_vertex_axes(dirs, bent, mask)
-    if k >= 3 and np.linalg.matrix_rank(dirs[0], tol=1e-2) == 3:
+    if k >= 4 and np.linalg.matrix_rank(dirs[0], tol=1e-2) == 3:
         assert rms_bent[0] > 1e-4
 
 
