@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 from shapely.ops import polylabel
 
@@ -168,6 +167,37 @@ def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
     return 0.0 if a is None or b is None else overlap_prepared(a, b)
 
 
+def _candidate_pairs(lo: np.ndarray, hi: np.ndarray, is_flap: np.ndarray, C: np.ndarray, N: np.ndarray,
+                     D: np.ndarray, chunk: int = 200_000) -> np.ndarray:
+    """(p, 2) pairs (i, j), i a flap, j a face or a later flap, whose boxes (n, 3) overlap and
+    whose corners C (n, k, 3) each reach the other's plane N · x = D; sorted.
+
+    Boxes are swept along x: sorted by their low end, every box meets those starting
+    within its own x range, found by one search."""
+    order = np.argsort(lo[:, 0], kind="stable")
+    start = lo[order, 0]
+    first = np.arange(len(order)) + 1
+    last = np.searchsorted(start, hi[order, 0], side="right")
+    counts = np.maximum(last - first, 0)
+    a = np.repeat(np.arange(len(order)), counts)
+    b = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + np.repeat(first, counts)
+    i, j = order[a], order[b]
+    keep = np.all(lo[j] <= hi[i], axis=1) & np.all(hi[j] >= lo[i], axis=1) & (is_flap[i] | is_flap[j])
+    i, j = i[keep], j[keep]
+    swap = ~is_flap[i] | (is_flap[j] & (j < i))  # the flap first; of two flaps the lower first
+    i, j = np.where(swap, j, i), np.where(swap, i, j)
+    pairs = []
+    for s0 in range(0, len(i), chunk):
+        ii, jj = i[s0:s0 + chunk], j[s0:s0 + chunk]
+        sj = np.einsum("pkj,pj->pk", C[jj], N[ii]) - D[ii][:, None]  # j's corners against i's plane
+        si = np.einsum("pkj,pj->pk", C[ii], N[jj]) - D[jj][:, None]
+        ok = ((sj.max(axis=1) > -COPLANAR_MM) & (sj.min(axis=1) < COPLANAR_MM)
+              & (si.max(axis=1) > -COPLANAR_MM) & (si.min(axis=1) < COPLANAR_MM))
+        pairs.append(np.stack([ii[ok], jj[ok]], axis=1))
+    out = np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
+    return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
 def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict[str, tuple[np.ndarray, tuple[int, ...]]],
                clearance: float) -> list[Collision]:
     """Every pair of flaps, and of a flap and a face not on its edge, that run into each
@@ -180,32 +210,20 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     prep = [prepare(P) for _, P, _, _ in items]
     lo = np.array([P.min(axis=0) for _, P, _, _ in items]) - clearance
     hi = np.array([P.max(axis=0) for _, P, _, _ in items]) + clearance
-    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
-    tree = cKDTree(centre)
     # corners (padded by repeating the last) and planes, to drop pairs whose planes one of
     # them does not reach before the exact test
     width = max(len(P) for _, P, _, _ in items)
     C = np.stack([np.vstack([P, np.repeat(P[-1:], width - len(P), axis=0)]) for _, P, _, _ in items])
     N = np.array([p[1] if p is not None else (0.0, 0.0, 0.0) for p in prep], float)
     D = np.array([p[2] if p is not None else 0.0 for p in prep], float)
+    is_flap = np.array([it[3] for it in items])
     out: list[Collision] = []
-    for i in range(len(items)):
-        if not items[i][3]:
-            continue  # pairs start at a flap
-        near = np.array(tree.query_ball_point(centre[i], radius[i] + radius.max()), dtype=np.int64)
-        touch = near[np.all(lo[near] <= hi[i], axis=1) & np.all(hi[near] >= lo[i], axis=1)]
-        sj = np.einsum("mkj,j->mk", C[touch], N[i]) - D[i]  # their corners against i's plane
-        si = C[i] @ N[touch].T - D[touch]  # i's corners against theirs
-        touch = touch[(sj.max(axis=1) > -COPLANAR_MM) & (sj.min(axis=1) < COPLANAR_MM)
-                      & (si.max(axis=0) > -COPLANAR_MM) & (si.min(axis=0) < COPLANAR_MM)]
-        for j in touch.tolist():
-            if j == i or (items[j][3] and j < i):
-                continue
-            if not items[j][3] and items[i][2] <= items[j][2]:
-                continue  # the faces of the flap's own edge
-            if prep[i] is None or prep[j] is None:
-                continue
-            depth = penetration_prepared(prep[i], prep[j], above=clearance)
-            if depth > clearance:
-                out.append(Collision(items[i][0], items[j][0], depth))
+    for i, j in _candidate_pairs(lo, hi, is_flap, C, N, D).tolist():
+        if not items[j][3] and items[i][2] <= items[j][2]:
+            continue  # the faces of the flap's own edge
+        if prep[i] is None or prep[j] is None:
+            continue
+        depth = penetration_prepared(prep[i], prep[j], above=clearance)
+        if depth > clearance:
+            out.append(Collision(items[i][0], items[j][0], depth))
     return out
