@@ -1,4 +1,4 @@
-"""The fold-back's collision candidates (oracles.md → "Fold-back"): the sweep finds every
+"""The fold-back's collision candidates (oracles.md → "Patterns and parts"): the sweep finds every
 pair a brute-force test finds."""
 
 import numpy as np
