@@ -10,11 +10,15 @@
     nesting path with one very long sheet, density next to plain spyrrow with the same
     budget, seed, rotations (each instance's own) and worker threads (target: ≥ 98 % of
     spyrrow's density).
+(c) Sheets against the strip's count: 60 blunt stars (6.7 m²) whose strip of every part is
+    2.87 sheet lengths at 90 s (2.93–2.98 at 20 s); target: as many sheets as plain
+    sparrow's strip says (3), on the same budget. At 20 s we need 4 in 3 runs of 4.
 
 Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 sheets) and
 "blunt" (shallow notches; ~4,200 mm, 2 sheets), both 3.89 m² in all.
 
 Run: python benchmarks/nest.py [--time 20] [--stars spiky|blunt|both] [--skip-esicup]
+     [--strip-time 90] [--skip-strip-bound]
 OpenNest runs in another interpreter that has it (``pip install compas-nest`` in a separate
 venv, then ``--opennest-python that/venv/bin/python``).
 """
@@ -146,6 +150,26 @@ def paper_job(kind: str, args: argparse.Namespace) -> None:
           f"{r['sheets']} vs {on['sheets']} (target: at least 8 % shorter, never more sheets)")
 
 
+def strip_bound_job(args: argparse.Namespace) -> None:
+    """(c) 60 blunt stars whose strip just fits 3 sheet lengths: the sheets we use against
+    the count plain sparrow's strip of every part says, both on the same budget and seed."""
+    from cam.strip import solve
+
+    shapes = stars(60, 6.7e6, depth=DEPTHS["blunt"])
+    margin, gap = 10.0, 5.0
+    w_use, h_use = 2500.0 - 2 * margin, 1250.0 - 2 * margin
+    print(f"\n(c) 60 blunt stars, {sum(s.area for s in shapes.values()) / 1e6:.2f} m2, 2500 x 1250 sheets, "
+          f"{margin:g} mm margin, {gap:g} mm gap, 4 rotations, {args.strip_time:g} s each")
+    width, _ = solve(list(shapes), shapes, h_use, gap, [0.0, 90.0, 180.0, 270.0], args.strip_time, args.seed)
+    bound = int(np.ceil(width / w_use))
+    t0 = time.perf_counter()
+    sheets = nest_sheets(shapes, (2500.0, 1250.0), gap=gap, margin=margin, rotations="90",
+                         seconds=args.strip_time, seed=args.seed)
+    print(f"  plain sparrow's strip: {width:.0f} mm = {width / w_use:.3f} sheet lengths, so {bound} sheets")
+    print(f"  ours: {len(sheets)} sheets ({', '.join(f'{s.used_length:.0f}' for s in sheets)} mm in use), "
+          f"{time.perf_counter() - t0:.0f} s (target: {bound})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--time", type=float, default=20.0)
@@ -154,9 +178,14 @@ def main() -> None:
     ap.add_argument("--stars", choices=("spiky", "blunt", "both"), default="both",
                     help="the paper-sized job's parts: deep-notched stars, shallow ones, or both (default)")
     ap.add_argument("--opennest-python", metavar="PYTHON", help="an interpreter with compas_nest installed")
+    ap.add_argument("--strip-time", type=float, default=90.0,
+                    help="budget of (c), the job whose strip just fits 3 sheets (default 90 s)")
+    ap.add_argument("--skip-strip-bound", action="store_true")
     args = ap.parse_args()
     for kind in (["spiky", "blunt"] if args.stars == "both" else [args.stars]):
         paper_job(kind, args)
+    if not args.skip_strip_bound:
+        strip_bound_job(args)
     if not args.skip_esicup:
         esicup(args.time)
 
