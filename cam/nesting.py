@@ -41,6 +41,7 @@ def rotation_angles(text: str) -> list[float] | None:
         raise InputError(f"rotations {text!r}: expected fixed, 90, free or a list of angles such as 0,180")
     return angles
 FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
+NEARLY = 1.01  # a layout this much longer than the sheet is shrunk on from where it is
 
 
 @dataclass(frozen=True)
@@ -329,7 +330,8 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
         last = sheets[-1]
         moved_any = False
         for pl in sorted(last.placements, key=lambda p: shapes[p.part].area):
-            for k in range(len(sheets) - 1):
+            # the emptiest sheet first: the likeliest to take one part more
+            for k in sorted(range(len(sheets) - 1), key=lambda k: sum(shapes[p.part].area for p in sheets[k].placements)):
                 sh = sheets[k]
                 ids = [p.part for p in sh.placements] + [pl.part]
                 if sum(shapes[i].area for i in ids) > 0.92 * w_use * h_use:
@@ -339,7 +341,11 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
                     return sheets
                 if progress:
                     progress(f"moving {pl.part} from sheet {len(sheets)} to sheet {k + 1}")
-                width, placed = solve(ids, shapes, h_use, gap, rot, budget, seed + 101 + k)
+                width, placed, raw = solve_from(ids, shapes, h_use, gap, rot, budget, seed + 101 + k)
+                more = min(budget, t_end - now() - 0.5)
+                if w_use + 1e-6 < width <= NEARLY * w_use and more >= 1.0:
+                    # a hair too long: sparrow carries on shrinking this layout
+                    width, placed, _ = solve_from(ids, shapes, h_use, gap, rot, more, seed + 101 + k, start=raw)
                 if width <= w_use + 1e-6:
                     final = tuple(Placement(p.part, p.rotation, (p.translation[0] + margin, p.translation[1] + margin))
                                   for p in placed)

@@ -340,3 +340,32 @@ def test_feeds_the_usb_board_cannot_run_are_refused_by_name():
     with pytest.raises(InputError, match=r"\[engrave\] speed = 20000 mm/min, but the board of lihuiyu-m2nano runs"):
         check_feeds(fast, board)
     check_feeds(fast, load_machine("grbl-1.1-laser"))  # GRBL caps the feed itself
+
+
+def test_a_part_moved_off_the_last_sheet_is_shrunk_on_when_a_hair_too_long(monkeypatch):
+    """Emptying the last sheet: a layout that comes out a hair longer than the sheet is
+    handed back to sparrow to shrink on from where it is (a warm start), rather than dropped."""
+    import cam.nesting as nesting
+    from cam.placement import Placement
+
+    usable = (100.0, 100.0)
+    shapes = {f"q{i}": box(0, 0, 45, 45) for i in range(4)} | {"c": box(0, 0, 30, 30)}
+    corners = [(0.0, 0.0), (55.0, 0.0), (0.0, 55.0), (55.0, 55.0)]  # 10 mm gaps: "c" fits no gap
+    full = nesting.NestedSheet(0, 110.0, 110.0, tuple(Placement(f"q{i}", 0.0, (x + 5, y + 5))
+                                                   for i, (x, y) in enumerate(corners)), 105.0)
+    last = nesting.NestedSheet(1, 110.0, 110.0, (Placement("c", 0.0, (5.0, 5.0)),), 40.0)
+    calls = []
+
+    def sparrow(ids, shapes_, height, gap, rot, seconds, seed, start=None):
+        calls.append(start)
+        width = 100.4 if start is None else 99.0  # a hair too long, then shrunk to fit
+        return width, [Placement(i, 0.0, (0.0, 0.0)) for i in ids], "layout"
+
+    monkeypatch.setattr(nesting, "solve_from", sparrow)
+    token = nesting.use_clock(nesting.Clock(reproducible=True))  # the clock at 0 s of a 30 s budget
+    try:
+        out = nesting._empty_last_sheet([full, last], shapes, usable, 0.0, 5.0, None, 0, 30.0, None)
+    finally:
+        token.var.reset(token)
+    assert calls == [None, "layout"]  # the second call starts from the first's layout
+    assert len(out) == 1 and {p.part for p in out[0].placements} == set(shapes)
