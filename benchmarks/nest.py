@@ -10,9 +10,9 @@
     nesting path with one very long sheet, density next to plain spyrrow with the same
     budget, seed, rotations (each instance's own) and worker threads (target: ≥ 98 % of
     spyrrow's density).
-(c) Sheets against the strip's count: 60 blunt stars (6.7 m²) whose strip of every part is
-    2.87 sheet lengths at 90 s (2.93–2.98 at 20 s); target: as many sheets as plain
-    sparrow's strip says (3), on the same budget. At 20 s we need 4 in 3 runs of 4.
+(c) Sheets against the strip's count: 60 blunt stars (6.8 m²) whose strip of every part is
+    2.89 sheet lengths at 90 s (2.97–3.0 at 20 s); target: as many sheets as plain
+    sparrow's strip says (3), on the same budget. At 20 s we need 4.
 
 Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 sheets) and
 "blunt" (shallow notches; ~4,200 mm, 2 sheets), both 3.89 m² in all.
@@ -155,7 +155,7 @@ def strip_bound_job(args: argparse.Namespace) -> None:
     the count plain sparrow's strip of every part says, both on the same budget and seed."""
     from cam.strip import solve
 
-    shapes = stars(60, 6.7e6, depth=DEPTHS["blunt"])
+    shapes = stars(60, 6.8e6, depth=DEPTHS["blunt"])
     margin, gap = 10.0, 5.0
     w_use, h_use = 2500.0 - 2 * margin, 1250.0 - 2 * margin
     print(f"\n(c) 60 blunt stars, {sum(s.area for s in shapes.values()) / 1e6:.2f} m2, 2500 x 1250 sheets, "
