@@ -98,7 +98,14 @@ def _alive(pid: int | None) -> bool:
 
 
 def lock_dir() -> Path:
-    """Where device locks live: one folder for every user of the machine."""
+    """Where device locks live: one folder for every user of the machine, or the folder
+    ``SFS_CAM_LOCK_DIR`` names (each test its own, so that tests running side by side on one
+    emulated device do not take each other's lock)."""
+    given = os.environ.get("SFS_CAM_LOCK_DIR")
+    if given:
+        d = Path(given)
+        d.mkdir(parents=True, exist_ok=True)
+        return d
     d = Path(tempfile.gettempdir()) / "sfs-cam-locks"
     if not d.is_dir():
         d.mkdir(exist_ok=True)
