@@ -193,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
             "unfold": {"patterns": len(u.patterns), "patterns_requested": urep.patterns_requested,
                        "parts": len(u.parts), "material_overhead": urep.material_overhead,
                        "fold_back_mm": fb.worst_mm if fb else None, "collisions": fb.collision_count if fb else None,
+                       "halfway_collisions": fb.halfway_collision_count if fb else None,
                        "bolts": urep.bolts // 2},
             "nest": {"sheets": s.sheets, "utilisation": s.utilisation_overall, "estimated_seconds": s.estimated_seconds},
             "stream": {"port": args.port or "built-in simulated laser", "lines": sum(r.lines for r in results),
@@ -203,7 +204,8 @@ def run(args: argparse.Namespace) -> int:
     split = halving_note(urep)
     print(f"unfold: {len(u.patterns)} patterns{split}, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
           f"folded back from parts.json within {urep.fold_back.worst_mm:.1e} mm, "
-          f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding"
+          f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding "
+          f"({urep.fold_back.halfway_collision_count} pairs if folded halfway by eye)"
           + (f" ({len(urep.reslit_edges)} tucks slit into seams: no plane behind their faces cleared them)"
              if urep.reslit_edges else ""))
     print(f"nest: {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "

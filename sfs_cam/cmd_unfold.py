@@ -86,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
              f"by the sheet's {fb.clearance_mm:g} mm" if not fb.collision_count else
              f"{fb.collision_count} of {fb.flaps} tucks and flanges run through another deeper than "
              f"{fb.clearance_mm:g} mm (--allow-collisions; deepest {fb.collisions[0].depth_mm:.1f} mm: "
-             f"{fb.collisions[0].a} and {fb.collisions[0].b}; all in report.json)"))
+             f"{fb.collisions[0].a} and {fb.collisions[0].b}; all in report.json)")
+          + ("; folded halfway between their faces instead, by eye, none collide" if not fb.halfway_collision_count
+             else f"; folded halfway between their faces instead, by eye, {fb.halfway_collision_count} pairs would "
+                  f"(deepest {fb.halfway_collisions[0].depth_mm:.1f} mm): fold to the angles on the assembly sheet"))
     print(f"wrote {args.output}/ (parts.json, dxf/, svg/, assembly.html: the assembly sheet, print on A3)")
     return 0

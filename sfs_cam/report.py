@@ -136,6 +136,11 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run", command: st
                                                     f"flaps, deepest {unfold.fold_back.collisions[0].depth_mm:.1f} mm"
                                                     if unfold.fold_back and unfold.fold_back.collision_count else
                                                     "none" if unfold.fold_back else "not measured")),
+        ("the same, each flap halfway between its faces (folded by eye)",
+         (f"{unfold.fold_back.halfway_collision_count} pairs, deepest "
+          f"{unfold.fold_back.halfway_collisions[0].depth_mm:.1f} mm"
+          if unfold.fold_back and unfold.fold_back.halfway_collision_count else
+          "none" if unfold.fold_back else "not measured")),
         ("tuck-angle closure (the layout LP's equality)", f"{unfold.closure_residual_max:.1e} rad"),
         ("Tachi's tuck-angle condition (" + ("imposed" if unfold.tuck_angles == "paper" else "measured") + ")",
          f"residual median {unfold.tuck_angle_residual_median_deg:.1f}°, worst "

@@ -6,6 +6,10 @@ written angle: the 3D faces are never copied in. Then every face corner is measu
 against its surface vertex, every crease that closes a loop against the pose it should
 reproduce, and every bolted hole pair (the two halves of a tuck, the two flanges of a seam,
 in one part or across two) for coincidence.
+
+The flaps are folded twice: into the planes the file prescribes, and into the plane halfway
+between their two faces, where a folder guessing by eye would put them; collisions are
+counted in both.
 """
 
 from __future__ import annotations
@@ -50,6 +54,9 @@ class FoldBackReport(Record):
     collision_count: int = 0
     clearance_mm: float = 0.0
     unpaired_holes: int = 0  # holes whose seam's other side has no hole to meet them
+    #: the same flaps each folded halfway between its two faces instead (the first 100)
+    halfway_collisions: list[Collision] = field(default_factory=list)
+    halfway_collision_count: int = 0
 
     @property
     def worst_mm(self) -> float:
@@ -129,6 +136,45 @@ def folded_polygons(parts: list[dict[str, Any]], vertices: np.ndarray) -> dict[s
         out[part["id"]] = [(r["kind"], _apply(poses[r["id"]], np.asarray(r["polygon"], float)))
                            for r in part["regions"]]
     return out
+
+
+def _halfway(flaps3: dict[str, tuple[np.ndarray, tuple[int, int]]],
+             faces3: dict[str, tuple[np.ndarray, tuple[int, ...]]], vertices: np.ndarray
+             ) -> dict[str, tuple[np.ndarray, tuple[int, int]]]:
+    """Every folded flap (k, 3) swung about its edge into the plane halfway through the
+    wedge behind its two surface faces — the wedge it was folded into."""
+    centre: dict[tuple[int, int], list[np.ndarray]] = {}  # edge → the centroids of its faces
+    for _, vs in faces3.values():
+        ring = np.asarray(vs, int)
+        c = vertices[ring].mean(axis=0)
+        for a, b in zip(ring.tolist(), np.roll(ring, -1).tolist()):
+            centre.setdefault((min(a, b), max(a, b)), []).append(c)
+    out = dict(flaps3)
+    for key, (P, (u, v)) in flaps3.items():
+        cs = centre.get((min(u, v), max(u, v)), [])
+        if len(cs) != 2:
+            continue  # an edge of one face: no wedge
+        X = vertices[u]
+        e = vertices[v] - X
+        e /= np.linalg.norm(e)
+        tf, tg, dw = (_across(e, x - X) for x in (cs[0], cs[1], P.mean(axis=0)))
+        span, at = _angle_about(e, tf, tg), _angle_about(e, tf, dw)
+        if not (0 < at < span or span < at < 0):  # the flap sits in the wedge the other way round
+            span -= np.copysign(2 * np.pi, span)
+        R = rotation_about(e, span / 2 - at)
+        out[key] = (X + (P - X) @ R.T, (u, v))
+    return out
+
+
+def _across(e: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(3,) unit part of d perpendicular to the unit edge direction e."""
+    d = d - np.dot(d, e) * e
+    return d / np.linalg.norm(d)
+
+
+def _angle_about(e: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
+    """Signed angle from x to y about the unit axis e."""
+    return float(np.arctan2(np.dot(np.cross(x, y), e), np.dot(x, y)))
 
 
 def _seam_side(region: str) -> tuple[str, str]:
@@ -219,8 +265,10 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
     placement_gap = max((float(np.linalg.norm(a - b, axis=1).max()) for a, b in split), default=0.0)
     alld = np.concatenate(devs) if devs else np.zeros(1)
     hits = sorted(collisions(flaps3, faces3, thickness), key=lambda c: -c.depth_mm)
+    halfway = sorted(collisions(_halfway(flaps3, faces3, vertices), faces3, thickness), key=lambda c: -c.depth_mm)
     return FoldBackReport(parts=len(parts), faces=n_faces, creases=n_creases,
                           max_vertex_deviation_mm=float(alld.max()), mean_vertex_deviation_mm=float(alld.mean()),
                           max_loop_gap_mm=loop_gap, hole_pairs=pairs, max_hole_pair_gap_mm=pair_gap, unpaired_holes=lone,
                           split_tucks=len(split), max_placement_gap_mm=placement_gap, worst_part=worst_part,
-                          flaps=len(flaps3), collisions=hits[:100], collision_count=len(hits), clearance_mm=thickness)
+                          flaps=len(flaps3), collisions=hits[:100], collision_count=len(hits), clearance_mm=thickness,
+                          halfway_collisions=halfway[:100], halfway_collision_count=len(halfway))

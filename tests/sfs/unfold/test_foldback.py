@@ -113,14 +113,18 @@ def test_flap_planes_are_chosen_to_clear_each_other(bridge):
     """On the bridge, tucks folded halfway between their faces run through each other (three
     of them, up to 5.6 mm); in the chosen planes none does, and the fold-back sees it from
     the written files alone."""
-    counts = {}
+    counts, by_eye = {}, {}
     for planes in ("halfway", "chosen"):
         u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes=planes, reslit_rounds=0))
         fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), bridge.vertices)
         assert fb.worst_mm < 1e-4
         counts[planes] = (fb.collision_count, max((c.depth_mm for c in fb.collisions), default=0.0))
+        by_eye[planes] = sorted((c.a, c.b, round(c.depth_mm, 6)) for c in fb.halfway_collisions)
     assert counts["halfway"][0] >= 2 and counts["halfway"][1] > 2.0
     assert counts["chosen"] == (0, 0.0)
+    # the fold-back's own halfway re-fold of either file finds exactly the collisions of the
+    # file written halfway (the layouts are the same: only the planes differ)
+    assert by_eye["chosen"] == by_eye["halfway"] and len(by_eye["halfway"]) == counts["halfway"][0]
 
 
 def test_collisions_are_refused_unless_allowed(bridge, tmp_path):
