@@ -48,15 +48,18 @@ def bolt_stations(ring: np.ndarray, a: np.ndarray, b: np.ndarray, clear: float, 
     return lo + (np.arange(n) + 0.5) * (hi - lo) / n
 
 
-def etm_bolts(quad: np.ndarray, clear: float, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def etm_bolts(quad: np.ndarray, clear: float, spacing: float, half: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """The bolt pairs of an ETM (U_f, V_f, V_g, U_g) (4, 2): each (n, 2), on the lines halfway
     between the valley and each leg, mirror images across the valley, so the two halves'
-    holes meet when the tuck is folded in half."""
+    holes meet when the tuck is folded in half; ``half`` (4, 2) is its first half when its
+    corners are cut back (U_f V_f q_v q_u: the holes keep clear of the cut too)."""
     U_f, V_f, V_g, U_g = quad
     Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
     af, bf = (U_f + Um) / 2, (V_f + Vm) / 2
     ag, bg = (U_g + Um) / 2, (V_g + Vm) / 2
-    t = bolt_stations(np.array([U_f, V_f, Vm, Um]), af, bf, clear, spacing)[:, None]
+    inside = np.array([U_f, V_f, Vm, Um]) if half is None else half
+    t = bolt_stations(inside, af, bf, clear, spacing)[:, None]
     return af + t * (bf - af), ag + t * (bg - ag)
 
 

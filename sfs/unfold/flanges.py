@@ -15,7 +15,7 @@ from ..surface import Surface, face_corners
 from .bolts import flange, flange_bolts
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
-from .tuck import PatternLayout
+from .tuck import PatternLayout, etm_halves
 
 __all__ = ["edge_corner", "seam_flanges"]
 
@@ -52,10 +52,9 @@ def seam_flanges(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
                                              for f in range(s.n_faces)]
     for lay in layouts:
         for k in range(len(lay.tucks)):
-            U_f, V_f, V_g, U_g = lay.etm[k]
-            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+            half_f, half_g = etm_halves(lay, k)
             f, g = (int(x) for x in lay.tuck_faces[k])
-            steel += [(-1, int(part_of[f]), Polygon([U_f, V_f, Vm, Um])), (-1, int(part_of[g]), Polygon([Um, Vm, V_g, U_g]))]
+            steel += [(-1, int(part_of[f]), Polygon(half_f)), (-1, int(part_of[g]), Polygon(half_g))]
     if not candidates:
         return [], bare
     every = steel + candidates

@@ -10,7 +10,7 @@ from .bolts import flange
 from .flanges import edge_corner, seam_flanges
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
-from .tuck import PatternLayout
+from .tuck import PatternLayout, etm_halves
 from .tuck_planes import Flap, Planes, choose_planes
 
 __all__ = ["flat_corners", "tucked_edges", "pattern_flaps", "flap_planes"]
@@ -45,10 +45,9 @@ def pattern_flaps(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], 
     flaps: list[Flap] = []
     for lay in layouts:
         for k in range(len(lay.tucks)):
-            U_f, V_f, V_g, U_g = lay.etm[k]
-            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+            half, _ = etm_halves(lay, k)
             u, v = (int(x) for x in lay.tuck_uv[k])
-            flaps.append((int(lay.tucks[k]), U_f, V_f, u, v, (Um + Vm) / 2, np.array([U_f, V_f, Vm, Um])))
+            flaps.append((int(lay.tucks[k]), half[0], half[1], u, v, (half[2] + half[3]) / 2, half))
     for e in flanged:
         c = edge_corner(topo, fo, int(topo.edge_faces[e, 0]), e)
         fl = flange(flat[c], flat[nxt[c]], width)

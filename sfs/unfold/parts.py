@@ -26,7 +26,7 @@ from .flaps import flap_planes, flat_corners, tucked_edges
 from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
-from .tuck import PatternLayout
+from .tuck import PatternLayout, etm_halves
 from .tuck_planes import Planes, wedge_direction
 
 __all__ = ["Fold", "Label", "Region", "Seam", "Part", "PartReport", "build_parts"]
@@ -167,8 +167,9 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             u, v = (int(x) for x in lay.tuck_uv[k])
             pf, pg = part_of[f], part_of[g]
             U_f, V_f, V_g, U_g = lay.etm[k]
-            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
-            hole_f, hole_g = etm_bolts(lay.etm[k], opts.bolt_clearance, opts.bolt_spacing)
+            poly_f, poly_g = etm_halves(lay, k)
+            Um, Vm = poly_f[3], poly_f[2]  # the valley's ends
+            hole_f, hole_g = etm_bolts(lay.etm[k], opts.bolt_clearance, opts.bolt_spacing, poly_f)
             if not len(hole_f):
                 length = float(np.linalg.norm(s.vertices[u] - s.vertices[v]))
                 unbolted.append(f"tuck on edge ({u}, {v}) of {names[pf]}"
@@ -182,17 +183,16 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             mountain_g = _crease("mountain", U_g, V_g, half_g, face_g, (u, v))
             if pf == pg:
                 pp = pieces[pf]
-                pp.polygons.append(Polygon([U_f, V_f, V_g, U_g]))
-                pp.regions += [Region(half_f[0], "tuck", np.array([U_f, V_f, Vm, Um])),
-                               Region(half_g[0], "tuck", np.array([Um, Vm, V_g, U_g]))]
+                pp.polygons.append(Polygon([U_f, V_f, Vm, V_g, U_g, Um]))
+                pp.regions += [Region(half_f[0], "tuck", poly_f), Region(half_g[0], "tuck", poly_g)]
                 pp.folds += [_crease("valley", Um, Vm, half_f, half_g, (u, v)), mountain_f, mountain_g]
                 pp.screws += [*hole_f, *hole_g]
                 continue
             a, b = pieces[pf], pieces[pg]
-            a.polygons.append(Polygon([U_f, V_f, Vm, Um]))
-            b.polygons.append(Polygon([Um, Vm, V_g, U_g]))
-            a.regions.append(Region(half_f[0], "tuck", np.array([U_f, V_f, Vm, Um])))
-            b.regions.append(Region(half_g[0], "tuck", np.array([Um, Vm, V_g, U_g])))
+            a.polygons.append(Polygon(poly_f))
+            b.polygons.append(Polygon(poly_g))
+            a.regions.append(Region(half_f[0], "tuck", poly_f))
+            b.regions.append(Region(half_g[0], "tuck", poly_g))
             a.folds.append(mountain_f)
             b.folds.append(mountain_g)
             a.screws += list(hole_f)

@@ -34,7 +34,7 @@ from ..surface import Surface, face_corners
 from .polymesh import PolyTopology
 from .tuck_turns import tuck_turns
 
-__all__ = ["PatternLayout", "flatten_pattern", "rot"]
+__all__ = ["PatternLayout", "etm_halves", "flatten_pattern", "rot"]
 
 
 def rot(phi: np.ndarray) -> np.ndarray:
@@ -58,6 +58,8 @@ class PatternLayout:
     widths : (m, 2) float — ETM width at u and at v
     vtms : interior vertex id → (k, 2) polygon
     vertex_defect : interior vertex id → (signed Σθ around it, 2π − Σα)
+    valley : (m, 2, 2) float or None — each valley's ends (at u, at v): on the mid-line
+        U_m → V_m, short of its ends where a tuck corner is cut back (sfs.unfold.vertex_trims)
     """
 
     faces: np.ndarray
@@ -72,10 +74,23 @@ class PatternLayout:
     widths: np.ndarray
     vtms: dict[int, np.ndarray]
     vertex_defect: dict[int, tuple[float, float]]
+    valley: np.ndarray | None = None
 
     def face_polygon(self, surface: Surface, f: int) -> np.ndarray:
         a, b = surface.face_offsets[f], surface.face_offsets[f + 1]
         return self.flat[a:b]
+
+
+def etm_halves(lay: PatternLayout, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The two halves (4, 2) of tuck k, U_f V_f q_v q_u and q_u q_v V_g U_g, where q_u → q_v
+    is the valley (the mid-line U_m → V_m unless a corner is cut back); the ETM is their
+    union, U_f V_f q_v V_g U_g q_u."""
+    U_f, V_f, V_g, U_g = lay.etm[k]
+    if lay.valley is None:
+        q_u, q_v = (U_f + U_g) / 2, (V_f + V_g) / 2
+    else:
+        q_u, q_v = lay.valley[k]
+    return np.array([U_f, V_f, q_v, q_u]), np.array([q_u, q_v, V_g, U_g])
 
 
 def _edge_corners(topo: PolyTopology, s: Surface, tucks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -27,6 +27,7 @@ from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout
 from .tuck_angles import tuck_angle_residuals
 from .tuck_planes import Planes
+from .vertex_trims import trim_vertex_corners
 
 __all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold"]
 
@@ -78,6 +79,7 @@ class UnfoldReport(Record):
     flap_planes: str = "chosen"  # where the folded tucks and flanges go (options.UnfoldOptions)
     reslit_edges: list[int] = field(default_factory=list)  # tucks slit into seams because no plane cleared them
     crossing_tucks: int = 0  # tucks still running into other steel after the re-slits
+    cut_corners: int = 0  # tuck corners cut back at a vertex so that tucks folded halfway clear (vertex_trims)
     tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured at every VTM
     tuck_angle_residual_max_deg: float = 0.0
     tuck_angle_worst_vertex: int = -1
@@ -198,13 +200,13 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         if progress:
             progress("planes")
         part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
-        layouts = [piece[0] for piece in pieces]
+        layouts, corners = trim_vertex_corners(s, topo, [piece[0] for piece in pieces], opts.thickness)
         planes = flap_planes(s, topo, layouts, part_of, opts, planes.fractions if planes else None)
         tucked = set().union(*(lay.tucks.tolist() for lay in layouts))
         crossing = [e for e in planes.crossing if e in tucked]
         if best is not None and len(crossing) >= len(best[-1]):
             break  # slitting moved the collisions rather than removed them: keep the round before
-        best = (opts, pieces, tried, part_of, names, layouts, planes, crossing)
+        best = (opts, pieces, tried, part_of, names, layouts, corners, planes, crossing)
         # a local repair: where more than a few tucks cross, the surface is too curved for
         # its tucks (more patterns or parts, or a larger design, make them shallower)
         if not crossing or round_ == opts.reslit_rounds or len(crossing) > RESLIT_AT_MOST * len(tucked):
@@ -214,7 +216,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         cut = set(crossing) if round_ == opts.reslit_rounds - 1 else _tucks_to_slit(planes, tucked)
         opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *cut})))
     assert best is not None
-    opts, pieces, tried, part_of, names, layouts, planes, crossing = best
+    opts, pieces, tried, part_of, names, layouts, corners, planes, crossing = best
     if progress:
         progress("parts")
     parts, hole_problems, marks_missing, unbolted = build_parts(s, topo, layouts, part_of, names, opts, planes)
@@ -237,7 +239,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         fastener=opts.fastener, partitions_tried=tried,
         tuck_widths="uniform" if opts.edge_widths is None else "force", bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
         unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles, flap_planes=opts.flap_planes,
-        reslit_edges=sorted(set(opts.slit_edges) - asked), crossing_tucks=len(crossing),
+        reslit_edges=sorted(set(opts.slit_edges) - asked), crossing_tucks=len(crossing), cut_corners=corners,
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
         **_tuck_angle_summary(s, layouts))
     if opts.edge_widths is not None:  # what the force widths cost against the uniform ones

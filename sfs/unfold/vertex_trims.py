@@ -1,0 +1,167 @@
+"""Tuck corners cut back where two tucks meet at a vertex, so that folded halfway between
+their faces (where a folder puts them by eye) they do not run through each other.
+
+Two tucks at one surface vertex, each folded into the plane halfway between its two faces,
+can only meet along the line where their planes cross. Near the vertex each tuck half is a
+wedge between its edge and its side (the leg running to the valley); if that line runs
+inside both wedges, they cut into each other from the vertex outwards. Cutting one tuck's
+corner back, so that its side runs just short of that line, clears them: the valley's end
+moves along the valley, both halves lose the same mirror-image corner (they are folded onto
+each other), and the vertex's cut-out grows by that notch. Of the two tucks, the one that
+loses less steel is cut.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..surface import Surface
+from .polymesh import PolyTopology
+from .tuck import PatternLayout
+from .tuck_planes import wedge_direction
+
+__all__ = ["trim_vertex_corners"]
+
+#: planes closer to parallel than this (sine of the angle) are one plane: the flaps there
+#: overlap unless each side stops short of the other's
+PARALLEL_SIN = 1e-6
+
+
+def _cross_line(a: np.ndarray, d: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+    """Parameter t of p + t (q − p) where the flat ray a + s d (s > 0) meets that line."""
+    M = np.column_stack([d, p - q])
+    s_t = np.linalg.solve(M, p - a)
+    return float(s_t[1])
+
+
+class _Ends:
+    """Every tuck's two ends (k, end), end 0 at u, 1 at v: the 3D frame of its halfway flap
+    and the flat wedge of its first half there, with the valley's end as it is cut back."""
+
+    def __init__(self, s: Surface, topo: PolyTopology, layouts: list[PatternLayout]) -> None:
+        self.keys: list[tuple[int, int]] = []  # (layout, tuck)
+        vert, base3, dir3, flat_leg, flat_in, valley = [], [], [], [], [], []
+        for li, lay in enumerate(layouts):
+            for k in range(len(lay.tucks)):
+                u, v = (int(x) for x in lay.tuck_uv[k])
+                d = wedge_direction(s, topo, int(lay.tucks[k]), 0.5)
+                U_f, V_f, V_g, U_g = lay.etm[k]
+                Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+                self.keys.append((li, k))
+                vert.append((u, v))
+                b = s.vertices[v] - s.vertices[u]
+                base3.append(b / np.linalg.norm(b))
+                dir3.append(d)
+                flat_leg.append((U_f, V_f))
+                flat_in.append(((Um + Vm) / 2))
+                valley.append([Um, Vm])
+        self.vert = np.array(vert, int).reshape(-1, 2)
+        self.base3 = np.array(base3).reshape(-1, 3)
+        self.dir3 = np.array(dir3).reshape(-1, 3)
+        self.leg = np.array(flat_leg).reshape(-1, 2, 2)
+        self.inside = np.array(flat_in).reshape(-1, 2)
+        self.mid = np.array(valley).reshape(-1, 2, 2).copy()  # the mid-line U_m, V_m
+        self.t = np.tile([0.0, 1.0], (len(self.keys), 1))  # valley ends, as fractions along U_m → V_m
+
+    def frame3(self, i: int, end: int) -> tuple[np.ndarray, np.ndarray]:
+        """(base direction from the end's vertex along the edge, flap direction) in 3D."""
+        b = self.base3[i] if end == 0 else -self.base3[i]
+        return b, self.dir3[i]
+
+    def _flat(self, i: int, end: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, o = (self.leg[i, 0], self.leg[i, 1]) if end == 0 else (self.leg[i, 1], self.leg[i, 0])
+        b = (o - a) / np.linalg.norm(o - a)
+        n = np.array([-b[1], b[0]])
+        if np.dot(self.inside[i] - a, n) < 0:
+            n = -n
+        return a, b, n
+
+    def valley_point(self, i: int, t: float) -> np.ndarray:
+        return self.mid[i, 0] + t * (self.mid[i, 1] - self.mid[i, 0])
+
+    def side_angle(self, i: int, end: int) -> float:
+        """Angle at the end between the edge and the side, as the corner is cut now."""
+        a, b, n = self._flat(i, end)
+        s = self.valley_point(i, self.t[i, end]) - a
+        return float(np.arctan2(np.dot(s, n), np.dot(s, b)))
+
+    def cut(self, i: int, end: int, angle: float) -> tuple[float, float] | None:
+        """(new valley-end fraction, steel lost in mm² over both halves) if the side at this
+        end is turned to ``angle`` from the edge; None if the valley would vanish."""
+        a, b, n = self._flat(i, end)
+        t = _cross_line(a, np.cos(angle) * b + np.sin(angle) * n, self.mid[i, 0], self.mid[i, 1])
+        lo, hi = (self.t[i, 0], self.t[i, 1]) if end == 0 else (self.t[i, 1], self.t[i, 0])
+        if not (min(lo, hi) - 1e-9 <= t <= max(lo, hi) + 1e-9) or abs(t - self.t[i, 1 - end]) < 0.05:
+            return None  # the cut would not land on the valley, or would leave next to none of it
+        old, new = self.valley_point(i, self.t[i, end]) - a, self.valley_point(i, t) - a
+        return t, abs(old[0] * new[1] - old[1] * new[0])  # two halves of half a cross product
+
+
+def trim_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
+                        thickness: float) -> tuple[list[PatternLayout], int]:
+    """The layouts with tuck corners cut back (``PatternLayout.valley``) wherever two tucks
+    at a vertex, folded halfway between their faces, would cut into each other; and how many
+    corners were cut. The side of the tuck that is cut runs clear of the other tuck's plane
+    by ``thickness`` at the valley."""
+    ends = _Ends(s, topo, layouts)
+    at: dict[int, list[tuple[int, int]]] = {}
+    for i, (u, v) in enumerate(ends.vert.tolist()):
+        at.setdefault(u, []).append((i, 0))
+        at.setdefault(v, []).append((i, 1))
+    cuts = 0
+    for w in sorted(at):
+        here = at[w]
+        for x in range(len(here)):
+            for y in range(x + 1, len(here)):
+                cuts += _clear_pair(ends, here[x], here[y], thickness)
+    if not cuts:
+        return list(layouts), 0
+    out = []
+    for li, lay in enumerate(layouts):
+        rows = [i for i, (l2, _) in enumerate(ends.keys) if l2 == li]
+        valley = np.stack([np.stack([ends.valley_point(i, ends.t[i, 0]), ends.valley_point(i, ends.t[i, 1])])
+                           for i in rows]) if rows else np.zeros((0, 2, 2))
+        out.append(replace(lay, valley=valley))
+    return out, cuts
+
+
+def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], thickness: float) -> int:
+    """Cut back one of two tuck ends at a shared vertex if their halfway planes' crossing
+    line runs inside both; 1 if a corner was cut."""
+    (i, ea), (j, eb) = A, B
+    ba, da = ends.frame3(i, ea)
+    bb, db = ends.frame3(j, eb)
+    alpha_a, alpha_b = ends.side_angle(i, ea), ends.side_angle(j, eb)
+    r = np.cross(np.cross(ba, da), np.cross(bb, db))
+    norm = np.linalg.norm(r)
+    if norm < PARALLEL_SIN:  # one plane: each side must stop short of the other's side
+        if np.dot(da, db) <= 0:
+            return 0
+        side_a, side_b = (np.cos(x) * b + np.sin(x) * d for x, b, d in ((alpha_a, ba, da), (alpha_b, bb, db)))
+        phi_a = float(np.arctan2(np.dot(side_b, da), np.dot(side_b, ba)))
+        phi_b = float(np.arctan2(np.dot(side_a, db), np.dot(side_a, bb)))
+        if not (0 < phi_a < alpha_a and 0 < phi_b < alpha_b):
+            return 0
+    else:
+        r /= norm
+        if np.dot(r, da) < 0:
+            r = -r
+        if np.dot(r, db) <= 0:
+            return 0  # the line leaves the vertex into one flap's half-plane only
+        phi_a = float(np.arctan2(np.dot(r, da), np.dot(r, ba)))
+        phi_b = float(np.arctan2(np.dot(r, db), np.dot(r, bb)))
+        if phi_a >= alpha_a or phi_b >= alpha_b:
+            return 0  # the line runs outside one of the wedges: they meet at the vertex only
+    options = []
+    for k, end, phi in ((i, ea, phi_a), (j, eb, phi_b)):
+        depth = abs(np.dot(ends.valley_point(k, ends.t[k, end]) - ends._flat(k, end)[0], ends._flat(k, end)[2]))
+        got = ends.cut(k, end, phi - np.arctan2(thickness, max(depth, thickness)))
+        if got is not None:
+            options.append((got[1], k, end, got[0]))
+    if not options:
+        return 0
+    _, k, end, t = min(options)
+    ends.t[k, end] = t
+    return 1

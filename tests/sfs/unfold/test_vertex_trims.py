@@ -1,0 +1,72 @@
+"""Tuck corners cut back at vertices: tucks folded halfway between their faces (as a folder
+guesses) clear each other there, and the cut tucks are still tucks that carry their bolts
+(oracles: fabrication — the fold-back from the written files)."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Polygon
+
+from sfs.unfold import unfolding
+from sfs.unfold.files import part_record
+from sfs.unfold.foldback import fold_back
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.tuck import etm_halves
+from sfs.unfold.unfolding import unfold
+from tests.surfaces import hardware_clearance, saddle
+
+
+def _triangulated_saddle(n, size, k):
+    from sfs.surface import Surface
+
+    q = saddle(n, size, k)
+    F = q.face_vertices.reshape(-1, 4)
+    tri = np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]]).ravel()
+    return Surface(q.vertices, tri, np.arange(0, len(tri) + 1, 3), np.full((len(tri) // 3, 2), -1), 0)
+
+
+def _folded(u, s):
+    records = json.loads(json.dumps([part_record(p, 3.4) for p in u.parts]))  # as parts.json holds them
+    return records, fold_back(records, s.vertices)
+
+
+def test_cut_corners_clear_the_tucks_folded_halfway(monkeypatch):
+    """A triangulated saddle (degree-6 vertices): folded halfway, tucks at a shared vertex
+    cut into each other unless their corners are cut back; cut, none do."""
+    s = _triangulated_saddle(8, 420.0, 1 / 420.0)
+    opts = UnfoldOptions(patterns=2, parts=3, max_size=(2000.0, 2000.0))
+    u = unfold(s, opts)
+    records, fb = _folded(u, s)
+    assert u.report.cut_corners > 0
+    assert fb.worst_mm < 1e-4 and fb.collision_count == 0 and fb.halfway_collision_count == 0
+    assert hardware_clearance(records) >= opts.bolt_clearance - 1e-6
+    # the mutation: no corner cut
+    monkeypatch.setattr(unfolding, "trim_vertex_corners", lambda s, topo, layouts, t: (list(layouts), 0))
+    _, bare = _folded(unfold(s, opts), s)
+    assert bare.halfway_collision_count > 0
+
+
+@settings(max_examples=4, deadline=None)
+@given(st.integers(5, 8), st.floats(0.0015, 0.003), st.booleans())
+def test_cut_tucks_are_mirror_halves_inside_the_uncut_ones(n, k, triangles):
+    s = _triangulated_saddle(n, 400.0, k) if triangles else saddle(n, 400.0, k=k)
+    u = unfold(s, UnfoldOptions(patterns=1, parts=2, max_size=(2000.0, 2000.0)))
+    for lay in u.patterns:
+        for i in range(len(lay.tucks)):
+            U_f, V_f, V_g, U_g = lay.etm[i]
+            Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
+            half_f, half_g = etm_halves(lay, i)
+            # each valley end on the mid-line, between its ends and in order
+            for q in half_f[[3, 2]]:
+                t = np.dot(q - Um, Vm - Um) / np.dot(Vm - Um, Vm - Um)
+                assert np.linalg.norm(Um + t * (Vm - Um) - q) < 1e-9 and -1e-9 <= t <= 1 + 1e-9
+            assert np.dot(half_f[2] - half_f[3], Vm - Um) > 0
+            # inside the uncut half, convex, and the second half its mirror image
+            assert Polygon([U_f, V_f, Vm, Um]).buffer(1e-7).covers(Polygon(half_f))
+            assert Polygon(half_f).convex_hull.area == pytest.approx(Polygon(half_f).area, rel=1e-9)
+            d = (Vm - Um) / np.linalg.norm(Vm - Um)
+            mirror = Um + (2 * np.outer((half_f - Um) @ d, d) - (half_f - Um))
+            assert np.allclose(mirror, half_g[[3, 2, 1, 0]], atol=1e-7)
