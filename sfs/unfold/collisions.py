@@ -22,7 +22,7 @@ from shapely.ops import polylabel
 from ..record import Record
 
 __all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "penetration_prepared",
-           "collisions"]
+           "collisions", "shared_stretches"]
 
 
 @dataclass(frozen=True)
@@ -159,6 +159,19 @@ def _to_boundaries(X: np.ndarray, pts: list[tuple[float, float, float]]) -> np.n
     s = np.clip(np.einsum("mkj,kj->mk", W, E) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
     R = W - s[..., None] * E
     return np.sqrt(np.einsum("mkj,mkj->mk", R, R).min(axis=1))
+
+
+def shared_stretches(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(m, 2, 3) the end points of every stretch of the line where the planes of two planar
+    polygons (k, 3) cross that both cover; none for parallel planes."""
+    a, b = prepare(A), prepare(B)
+    if a is None or b is None:
+        return np.zeros((0, 2, 3))
+    both, x0, u = _shared(a, b)
+    if not both:
+        return np.zeros((0, 2, 3))
+    t = np.array(both, float)
+    return np.asarray(x0)[None, None] + t[..., None] * np.asarray(u)[None, None]
 
 
 def overlap_length(A: np.ndarray, B: np.ndarray) -> float:

@@ -59,7 +59,7 @@ class PatternLayout:
     vtms : interior vertex id → (k, 2) polygon
     vertex_defect : interior vertex id → (signed Σθ around it, 2π − Σα)
     valley : (m, 2, 2) float or None — each valley's ends (at u, at v): on the mid-line
-        U_m → V_m, short of its ends where a tuck corner is cut back (sfs.unfold.vertex_trims)
+        U_m → V_m, short of its ends where a tuck corner is cut back (sfs.unfold.corner_cuts)
     """
 
     faces: np.ndarray

@@ -22,7 +22,7 @@ from .collisions import COPLANAR_MM, Prepared, penetration_prepared, prepare
 from .creases import flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
 
-__all__ = ["Flap", "Planes", "wedge_direction", "wedge_fraction", "choose_planes", "FRACTIONS"]
+__all__ = ["Flap", "Planes", "wedge_direction", "wedge_fraction", "flap_pose_at", "choose_planes", "FRACTIONS"]
 
 #: fractions of the back wedge tried for every flap: halfway and a coarse sweep first, out
 #: to flat against the back of a face ...
@@ -126,9 +126,15 @@ def _fractions() -> tuple[float, ...]:
     return FRACTIONS  # read at call time, so a caller may narrow the search
 
 
+def flap_pose_at(s: Surface, topo: PolyTopology, flap: Flap, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """(R (3, 3), t (3,)): the flat flap at ``fraction`` of its back wedge is R [x, y, 0] + t."""
+    e, a, b, u, v, inside, _ = flap
+    return flap_pose(a, b, inside, s.vertices[u], s.vertices[v], wedge_direction(s, topo, e, fraction))
+
+
 def _polygon3(s: Surface, topo: PolyTopology, flap: Flap, fraction: float) -> np.ndarray:
-    e, a, b, u, v, inside, poly = flap
-    R, t = flap_pose(a, b, inside, s.vertices[u], s.vertices[v], wedge_direction(s, topo, e, fraction))
+    R, t = flap_pose_at(s, topo, flap, fraction)
+    poly = flap[6]
     return np.column_stack([poly, np.zeros(len(poly))]) @ R.T + t
 
 

@@ -27,7 +27,7 @@ from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout
 from .tuck_angles import tuck_angle_residuals
 from .tuck_planes import Planes
-from .vertex_trims import trim_vertex_corners
+from .corner_cuts import cut_crossing_corners, cut_vertex_corners
 
 __all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold"]
 
@@ -79,7 +79,7 @@ class UnfoldReport(Record):
     flap_planes: str = "chosen"  # where the folded tucks and flanges go (options.UnfoldOptions)
     reslit_edges: list[int] = field(default_factory=list)  # tucks slit into seams because no plane cleared them
     crossing_tucks: int = 0  # tucks still running into other steel after the re-slits
-    cut_corners: int = 0  # tuck corners cut back at a vertex so that tucks folded halfway clear (vertex_trims)
+    cut_corners: int = 0  # tuck corners cut back at a vertex so that tucks folded halfway clear (corner_cuts)
     tuck_angle_residual_median_deg: float = 0.0  # Tachi's condition, measured at every VTM
     tuck_angle_residual_max_deg: float = 0.0
     tuck_angle_worst_vertex: int = -1
@@ -200,7 +200,9 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         if progress:
             progress("planes")
         part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
-        layouts, corners = trim_vertex_corners(s, topo, [piece[0] for piece in pieces], opts.thickness)
+        layouts, corners = cut_vertex_corners(s, topo, [piece[0] for piece in pieces], opts)
+        layouts, more = cut_crossing_corners(s, topo, layouts, part_of, opts)
+        corners += more
         planes = flap_planes(s, topo, layouts, part_of, opts, planes.fractions if planes else None)
         tucked = set().union(*(lay.tucks.tolist() for lay in layouts))
         crossing = [e for e in planes.crossing if e in tucked]

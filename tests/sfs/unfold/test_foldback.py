@@ -109,10 +109,19 @@ def bridge():
     return design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
 
 
-def test_flap_planes_are_chosen_to_clear_each_other(bridge):
-    """On the bridge, two tucks folded halfway between their faces run through each other
-    (5.6 mm: behind one face, not at a vertex, where cut-back corners clear them); in the
-    chosen planes none does, and the fold-back sees it from the written files alone."""
+def uncut(monkeypatch):
+    """Tuck corners never cut back (sfs.unfold.corner_cuts): tucks keep their full ETMs."""
+    from sfs.unfold import unfolding
+
+    monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts: (list(layouts), 0))
+    monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0))
+
+
+def test_flap_planes_are_chosen_to_clear_each_other(bridge, monkeypatch):
+    """On the bridge with uncut tucks, tucks folded halfway between their faces run through
+    each other (three pairs, up to 5.6 mm); in the chosen planes none does, and the
+    fold-back sees it from the written files alone."""
+    uncut(monkeypatch)
     counts, by_eye = {}, {}
     for planes in ("halfway", "chosen"):
         u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes=planes, reslit_rounds=0))
@@ -120,33 +129,35 @@ def test_flap_planes_are_chosen_to_clear_each_other(bridge):
         assert fb.worst_mm < 1e-4
         counts[planes] = (fb.collision_count, max((c.depth_mm for c in fb.collisions), default=0.0))
         by_eye[planes] = sorted((c.a, c.b, round(c.depth_mm, 6)) for c in fb.halfway_collisions)
-    assert counts["halfway"][0] >= 1 and counts["halfway"][1] > 2.0
+    assert counts["halfway"][0] >= 2 and counts["halfway"][1] > 2.0
     assert counts["chosen"] == (0, 0.0)
     # the fold-back's own halfway re-fold of either file finds exactly the collisions of the
     # file written halfway (the layouts are the same: only the planes differ)
     assert by_eye["chosen"] == by_eye["halfway"] and len(by_eye["halfway"]) == counts["halfway"][0]
 
 
-def test_collisions_are_refused_unless_allowed(bridge, tmp_path):
+def test_collisions_are_refused_unless_allowed(bridge, tmp_path, monkeypatch):
+    uncut(monkeypatch)
     u = unfold(bridge, UnfoldOptions(patterns=4, parts=7, flap_planes="halfway", reslit_rounds=0))
     with pytest.raises(GeometryError, match="run through"):
         write_unfolding(u, tmp_path / "refused", 3.4)
     r = write_unfolding(u, tmp_path / "allowed", 3.4, allow_collisions=True)
     written = json.loads((tmp_path / "allowed" / "report.json").read_text())["fold_back"]
-    assert written["collision_count"] == r.fold_back.collision_count >= 1
+    assert written["collision_count"] == r.fold_back.collision_count >= 2
 
 
 @pytest.fixture(scope="module")
 def random_cells():
-    """Random Voronoi cells at 560 mm: one tuck runs into two faces in every plane behind
-    its own faces (2.9 mm deep), cut-back corners or not."""
+    """Random Voronoi cells at 560 mm: with uncut tucks, one deep tuck behind a 141° edge
+    runs into a face in every plane behind its faces."""
     from sfs.design import DesignOptions, design
     from sfs.examples import voronoi
 
-    return design(voronoi(4, seed=6), DesignOptions(size=560.0)).solutions[0].surface
+    return design(voronoi(3, seed=3), DesignOptions(size=560.0)).solutions[0].surface
 
 
-def test_a_tuck_no_plane_clears_is_slit_into_a_seam(random_cells):
+def test_a_tuck_no_plane_clears_is_slit_into_a_seam(random_cells, monkeypatch):
+    uncut(monkeypatch)  # a cut corner clears this tuck: the slit is shown on the uncut one
     s = random_cells
     kept = unfold(s, UnfoldOptions(reslit_rounds=0))  # the mutation: no re-slitting
     assert kept.report.crossing_tucks >= 1 and not kept.report.reslit_edges

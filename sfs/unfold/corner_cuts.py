@@ -1,5 +1,5 @@
-"""Tuck corners cut back where two tucks meet at a vertex, so that folded halfway between
-their faces (where a folder puts them by eye) they do not run through each other.
+"""Tuck corners cut back so that tucks folded halfway between their faces (where a folder
+puts them by eye) do not run through each other.
 
 Two tucks at one surface vertex, each folded into the plane halfway between its two faces,
 can only meet along the line where their planes cross. Near the vertex each tuck half is a
@@ -9,6 +9,11 @@ corner back, so that its side runs just short of that line, clears them: the val
 moves along the valley, both halves lose the same mirror-image corner (they are folded onto
 each other), and the vertex's cut-out grows by that notch. Of the two tucks, the one that
 loses less steel is cut.
+
+Tucks that meet away from a vertex — deep tucks behind one narrow face, or a tuck and a
+face — cover a stretch of that line together. There the cheapest of the tucks' four
+corners (or two, against a face or a flange) whose cut takes the whole stretch away is cut,
+so long as some valley is left and the tuck keeps a bolt.
 """
 
 from __future__ import annotations
@@ -18,11 +23,16 @@ from dataclasses import replace
 import numpy as np
 
 from ..surface import Surface
+from .bolts import etm_bolts
+from .collisions import collisions, shared_stretches
+from .flanges import seam_flanges
+from .flaps import flat_corners, pattern_flaps, tucked_edges
+from .options import UnfoldOptions
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
-from .tuck_planes import wedge_direction
+from .tuck_planes import flap_pose_at, wedge_direction
 
-__all__ = ["trim_vertex_corners"]
+__all__ = ["cut_vertex_corners", "cut_crossing_corners"]
 
 #: planes closer to parallel than this (sine of the angle) are one plane: the flaps there
 #: overlap unless each side stops short of the other's
@@ -64,6 +74,20 @@ class _Ends:
         self.inside = np.array(flat_in).reshape(-1, 2)
         self.mid = np.array(valley).reshape(-1, 2, 2).copy()  # the mid-line U_m, V_m
         self.t = np.tile([0.0, 1.0], (len(self.keys), 1))  # valley ends, as fractions along U_m → V_m
+        for i, (li, k) in enumerate(self.keys):
+            if layouts[li].valley is not None:
+                m0, m1 = self.mid[i]
+                self.t[i] = (layouts[li].valley[k] - m0) @ (m1 - m0) / np.dot(m1 - m0, m1 - m0)
+
+    def layouts(self, layouts: list[PatternLayout]) -> list[PatternLayout]:
+        """``layouts`` with the valley ends as cut now."""
+        out = []
+        for li, lay in enumerate(layouts):
+            rows = [i for i, (l2, _) in enumerate(self.keys) if l2 == li]
+            valley = np.stack([np.stack([self.valley_point(i, self.t[i, 0]), self.valley_point(i, self.t[i, 1])])
+                               for i in rows]) if rows else np.zeros((0, 2, 2))
+            out.append(replace(lay, valley=valley))
+        return out
 
     def frame3(self, i: int, end: int) -> tuple[np.ndarray, np.ndarray]:
         """(base direction from the end's vertex along the edge, flap direction) in 3D."""
@@ -99,12 +123,12 @@ class _Ends:
         return t, abs(old[0] * new[1] - old[1] * new[0])  # two halves of half a cross product
 
 
-def trim_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
-                        thickness: float) -> tuple[list[PatternLayout], int]:
+def cut_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
+                       opts: UnfoldOptions) -> tuple[list[PatternLayout], int]:
     """The layouts with tuck corners cut back (``PatternLayout.valley``) wherever two tucks
     at a vertex, folded halfway between their faces, would cut into each other; and how many
     corners were cut. The side of the tuck that is cut runs clear of the other tuck's plane
-    by ``thickness`` at the valley."""
+    by the sheet's thickness at the valley, and no tuck loses its last bolt to a cut."""
     ends = _Ends(s, topo, layouts)
     at: dict[int, list[tuple[int, int]]] = {}
     for i, (u, v) in enumerate(ends.vert.tolist()):
@@ -115,19 +139,87 @@ def trim_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLay
         here = at[w]
         for x in range(len(here)):
             for y in range(x + 1, len(here)):
-                cuts += _clear_pair(ends, here[x], here[y], thickness)
-    if not cuts:
-        return list(layouts), 0
-    out = []
-    for li, lay in enumerate(layouts):
-        rows = [i for i, (l2, _) in enumerate(ends.keys) if l2 == li]
-        valley = np.stack([np.stack([ends.valley_point(i, ends.t[i, 0]), ends.valley_point(i, ends.t[i, 1])])
-                           for i in rows]) if rows else np.zeros((0, 2, 2))
-        out.append(replace(lay, valley=valley))
-    return out, cuts
+                cuts += _clear_pair(ends, here[x], here[y], opts)
+    return (ends.layouts(layouts) if cuts else list(layouts)), cuts
 
 
-def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], thickness: float) -> int:
+def cut_crossing_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
+                         opts: UnfoldOptions, rounds: int = 3) -> tuple[list[PatternLayout], int]:
+    """The layouts with tuck corners cut back wherever tucks folded halfway between their
+    faces still run into another tuck, a flange or a face deeper than the sheet is thick;
+    and how many corners were cut. ``part_of`` (f,) int gives every face's part (the seams'
+    flanges depend on it)."""
+    ends = _Ends(s, topo, layouts)
+    fo, fv = s.face_offsets, s.face_vertices
+    faces3 = {f"f{f}": (s.vertices[fv[fo[f]:fo[f + 1]]], tuple(fv[fo[f]:fo[f + 1]].tolist()))
+              for f in range(s.n_faces)}
+    n_tucks, cuts = len(ends.keys), 0
+    for _ in range(rounds):
+        lays = ends.layouts(layouts)
+        flat, _ = flat_corners(s, lays)
+        flanged, _ = seam_flanges(s, topo, lays, flat, tucked_edges(topo, lays), part_of, opts)
+        flaps = pattern_flaps(s, topo, lays, flat, flanged, opts.min_width / 2)
+        poses = [flap_pose_at(s, topo, fl, 0.5) for fl in flaps]
+        flaps3, row = {}, {}
+        for i, (fl, (R, t)) in enumerate(zip(flaps, poses)):
+            key = f"{'t' if i < n_tucks else 's'}{fl[0]}"
+            flaps3[key] = (np.column_stack([fl[6], np.zeros(len(fl[6]))]) @ R.T + t, (fl[3], fl[4]))
+            row[key] = i
+        polys = {**{k: v[0] for k, v in flaps3.items()}, **{k: v[0] for k, v in faces3.items()}}
+        done = 0
+        for c in collisions(flaps3, faces3, opts.thickness):
+            stretch = shared_stretches(polys[c.a], polys[c.b]).reshape(-1, 3)
+            tucks = [row[k] for k in (c.a, c.b) if k in row and row[k] < n_tucks]
+            done += _cut_away(ends, tucks, poses, stretch, opts)
+        if not done:
+            break
+        cuts += done
+    return (ends.layouts(layouts) if cuts else list(layouts)), cuts
+
+
+def _cut_away(ends: _Ends, tucks: list[int], poses: list[tuple[np.ndarray, np.ndarray]], stretch: np.ndarray,
+              opts: UnfoldOptions) -> int:
+    """Cut the cheapest corner of the given tucks that takes every point of ``stretch``
+    (m, 3) off the tuck; 1 if one was cut."""
+    if not len(stretch) or not tucks:
+        return 0
+    options = []
+    for i in tucks:
+        R, t = poses[i]
+        q = ((stretch - t) @ R)[:, :2]  # the stretch in the tuck's flat frame
+        for end in (0, 1):
+            a, b, n = ends._flat(i, end)
+            rel = q - a
+            dist = np.linalg.norm(rel, axis=1)
+            if dist.min() < 1e-6:
+                continue  # the stretch reaches this corner's vertex: cut_vertex_corners' case
+            phi = np.arctan2(rel @ n, rel @ b) - np.arctan2(opts.thickness, dist)
+            got = ends.cut(i, end, float(phi.min()))
+            if got is None or not _keeps_a_bolt(ends, i, end, got[0], opts):
+                continue
+            options.append((got[1], i, end, got[0]))
+    if not options:
+        return 0
+    _, i, end, t_new = min(options)
+    ends.t[i, end] = t_new
+    return 1
+
+
+def _keeps_a_bolt(ends: _Ends, i: int, end: int, t_new: float, opts: UnfoldOptions) -> bool:
+    """Whether tuck i still carries a bolt with its valley end moved to ``t_new`` (or had none)."""
+    a, b = ends.leg[i]
+    m0, m1 = ends.mid[i]
+    quad = np.array([a, b, 2 * m1 - b, 2 * m0 - a])  # U_f, V_f, V_g, U_g
+    t = ends.t[i].copy()
+    before = len(etm_bolts(quad, opts.bolt_clearance, opts.bolt_spacing,
+                           np.array([a, b, ends.valley_point(i, t[1]), ends.valley_point(i, t[0])]))[0])
+    t[end] = t_new
+    after = len(etm_bolts(quad, opts.bolt_clearance, opts.bolt_spacing,
+                          np.array([a, b, ends.valley_point(i, t[1]), ends.valley_point(i, t[0])]))[0])
+    return after >= min(before, 1)
+
+
+def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], opts: UnfoldOptions) -> int:
     """Cut back one of two tuck ends at a shared vertex if their halfway planes' crossing
     line runs inside both; 1 if a corner was cut."""
     (i, ea), (j, eb) = A, B
@@ -157,8 +249,8 @@ def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], thickness: 
     options = []
     for k, end, phi in ((i, ea, phi_a), (j, eb, phi_b)):
         depth = abs(np.dot(ends.valley_point(k, ends.t[k, end]) - ends._flat(k, end)[0], ends._flat(k, end)[2]))
-        got = ends.cut(k, end, phi - np.arctan2(thickness, max(depth, thickness)))
-        if got is not None:
+        got = ends.cut(k, end, phi - np.arctan2(opts.thickness, max(depth, opts.thickness)))
+        if got is not None and _keeps_a_bolt(ends, k, end, got[0], opts):
             options.append((got[1], k, end, got[0]))
     if not options:
         return 0

@@ -44,7 +44,7 @@ def test_cut_corners_clear_the_tucks_folded_halfway(monkeypatch):
     assert fb.worst_mm < 1e-4 and fb.collision_count == 0 and fb.halfway_collision_count == 0
     assert hardware_clearance(records) >= opts.bolt_clearance - 1e-6
     # the mutation: no corner cut
-    monkeypatch.setattr(unfolding, "trim_vertex_corners", lambda s, topo, layouts, t: (list(layouts), 0))
+    monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts: (list(layouts), 0))
     _, bare = _folded(unfold(s, opts), s)
     assert bare.halfway_collision_count > 0
 
@@ -70,3 +70,41 @@ def test_cut_tucks_are_mirror_halves_inside_the_uncut_ones(n, k, triangles):
             d = (Vm - Um) / np.linalg.norm(Vm - Um)
             mirror = Um + (2 * np.outer((half_f - Um) @ d, d) - (half_f - Um))
             assert np.allclose(mirror, half_g[[3, 2, 1, 0]], atol=1e-7)
+
+
+def test_tucks_crossing_away_from_a_vertex_are_cut_clear(monkeypatch):
+    """The built-in bridge at 620 mm: two deep tucks behind one face meet halfway along their
+    planes' crossing line (5.6 mm), not at a vertex; a corner cut takes that stretch off one
+    of them, and no tuck loses its last bolt to a cut."""
+    from sfs.design import DesignOptions, design
+    from sfs.examples import example
+
+    s = design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
+    u = unfold(s, UnfoldOptions())
+    records, fb = _folded(u, s)
+    assert fb.worst_mm < 1e-4 and fb.collision_count == 0 and fb.halfway_collision_count == 0
+    assert hardware_clearance(records) >= UnfoldOptions().bolt_clearance - 1e-6
+    monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0))
+    bare = unfold(s, UnfoldOptions())
+    _, fb_bare = _folded(bare, s)
+    assert fb_bare.halfway_collision_count >= 1 and fb_bare.halfway_collisions[0].depth_mm > 2.0
+    assert u.report.cut_corners > bare.report.cut_corners
+    assert u.report.unbolted_count <= bare.report.unbolted_count
+
+
+def test_a_cut_that_takes_a_tucks_last_bolt_is_refused():
+    """No cut on the surfaces measured has needed the rule yet, so it is shown directly on
+    30 mm tucks: a valley end moved a little keeps the bolt, moved far it would not."""
+    from sfs.unfold.bolts import etm_bolts
+    from sfs.unfold.corner_cuts import _Ends, _keeps_a_bolt
+    from sfs.unfold.polymesh import poly_topology
+
+    s = saddle(8, 240.0, k=0.002)
+    opts = UnfoldOptions(patterns=1, parts=2, max_size=(2000.0, 2000.0))
+    layouts = list(unfold(s, opts).patterns)
+    ends = _Ends(s, poly_topology(s), layouts)
+    for i, (li, k) in enumerate(ends.keys):
+        assert len(etm_bolts(layouts[li].etm[k], opts.bolt_clearance, opts.bolt_spacing)[0]) >= 1
+        ends.t[i] = (0.0, 1.0)
+        assert _keeps_a_bolt(ends, i, 0, 0.02, opts) and _keeps_a_bolt(ends, i, 1, 0.98, opts)
+        assert not _keeps_a_bolt(ends, i, 0, 0.95, opts)
