@@ -24,7 +24,7 @@ import numpy as np
 
 from ..surface import Surface
 from .bolts import etm_bolts
-from .collisions import collisions, shared_stretches
+from .collisions import Collision, collisions, shared_stretches
 from .flanges import seam_flanges
 from .flaps import flat_corners, pattern_flaps, tucked_edges
 from .options import UnfoldOptions
@@ -144,17 +144,20 @@ def cut_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayo
 
 
 def cut_crossing_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], part_of: np.ndarray,
-                         opts: UnfoldOptions, rounds: int = 3) -> tuple[list[PatternLayout], int]:
+                         opts: UnfoldOptions, rounds: int = 3
+                         ) -> tuple[list[PatternLayout], int, list[Collision]]:
     """The layouts with tuck corners cut back wherever tucks folded halfway between their
     faces still run into another tuck, a flange or a face deeper than the sheet is thick;
-    and how many corners were cut. ``part_of`` (f,) int gives every face's part (the seams'
-    flanges depend on it)."""
+    how many corners were cut; and the collisions no cut cleared (``t<edge>`` tucks,
+    ``s<edge>`` flanges, ``f<face>`` faces). ``part_of`` (f,) int gives every face's part
+    (the seams' flanges depend on it)."""
     ends = _Ends(s, topo, layouts)
     fo, fv = s.face_offsets, s.face_vertices
     faces3 = {f"f{f}": (s.vertices[fv[fo[f]:fo[f + 1]]], tuple(fv[fo[f]:fo[f + 1]].tolist()))
               for f in range(s.n_faces)}
     n_tucks, cuts = len(ends.keys), 0
-    for _ in range(rounds):
+    left: list[Collision] = []
+    for round_ in range(rounds + 1):
         lays = ends.layouts(layouts)
         flat, _ = flat_corners(s, lays)
         flanged, _ = seam_flanges(s, topo, lays, flat, tucked_edges(topo, lays), part_of, opts)
@@ -166,15 +169,18 @@ def cut_crossing_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLa
             flaps3[key] = (np.column_stack([fl[6], np.zeros(len(fl[6]))]) @ R.T + t, (fl[3], fl[4]))
             row[key] = i
         polys = {**{k: v[0] for k, v in flaps3.items()}, **{k: v[0] for k, v in faces3.items()}}
+        left = collisions(flaps3, faces3, opts.thickness)
+        if round_ == rounds:
+            break
         done = 0
-        for c in collisions(flaps3, faces3, opts.thickness):
+        for c in left:
             stretch = shared_stretches(polys[c.a], polys[c.b]).reshape(-1, 3)
             tucks = [row[k] for k in (c.a, c.b) if k in row and row[k] < n_tucks]
             done += _cut_away(ends, tucks, poses, stretch, opts)
         if not done:
             break
         cuts += done
-    return (ends.layouts(layouts) if cuts else list(layouts)), cuts
+    return (ends.layouts(layouts) if cuts else list(layouts)), cuts, left
 
 
 def _cut_away(ends: _Ends, tucks: list[int], poses: list[tuple[np.ndarray, np.ndarray]], stretch: np.ndarray,

@@ -18,6 +18,7 @@ from ..errors import GeometryError, InputError
 from ..record import Record
 from ..surface import Surface
 from .flaps import flap_planes
+from .collisions import Collision
 from .foldback import FoldBackReport
 from .layout import LaidOut, fit, laid_out_patterns
 from .options import UnfoldOptions
@@ -185,6 +186,20 @@ def _tucks_to_slit(planes: Planes, tucked: set[int]) -> set[int]:
     return cut
 
 
+def _with_halfway(planes: Planes, by_eye: list[Collision], tucked: set[int]) -> Planes:
+    """``planes`` with the collisions of the flaps folded halfway added to what crosses: a
+    tuck by its depth, a tuck pair as a pair (flanges and faces cannot be slit)."""
+    crossing = dict(planes.crossing)
+    pairs = list(planes.pairs)
+    for c in by_eye:
+        ends = [int(k[1:]) for k in (c.a, c.b) if k[0] in "ts"]
+        for e in ends:
+            crossing[e] = max(crossing.get(e, 0.0), c.depth_mm)
+        if len(ends) == 2:
+            pairs.append((ends[0], ends[1]))
+    return Planes(planes.fractions, crossing, pairs)
+
+
 def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None = None,
            progress: Callable[[str], None] | None = None) -> Unfolding:
     """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
@@ -201,24 +216,31 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
             progress("planes")
         part_of, names = _split_into_parts(topo, s, pieces, opts.parts)
         layouts, corners = cut_vertex_corners(s, topo, [piece[0] for piece in pieces], opts)
-        layouts, more = cut_crossing_corners(s, topo, layouts, part_of, opts)
+        layouts, more, by_eye = cut_crossing_corners(s, topo, layouts, part_of, opts)
         corners += more
         planes = flap_planes(s, topo, layouts, part_of, opts, planes.fractions if planes else None)
         tucked = set().union(*(lay.tucks.tolist() for lay in layouts))
         crossing = [e for e in planes.crossing if e in tucked]
-        if best is not None and len(crossing) >= len(best[-1]):
+        # what still crosses in the chosen planes, or folded halfway (a folder's guess)
+        either = _with_halfway(planes, by_eye, tucked)
+        worst = [e for e in either.crossing if e in tucked]
+        if best is not None and len(worst) >= len(best[-1]):
             break  # slitting moved the collisions rather than removed them: keep the round before
-        best = (opts, pieces, tried, part_of, names, layouts, corners, planes, crossing)
+        if best is not None and not best[8] and len(pieces) > len(best[1]):
+            break  # slit for the halfway guess alone, it costs a pattern: the chosen planes do without
+        best = (opts, pieces, tried, part_of, names, layouts, corners, planes, crossing, worst)
         # a local repair: where more than a few tucks cross, the surface is too curved for
         # its tucks (more patterns or parts, or a larger design, make them shallower)
-        if not crossing or round_ == opts.reslit_rounds or len(crossing) > RESLIT_AT_MOST * len(tucked):
+        if not worst or round_ == opts.reslit_rounds:
             break
         # the last round slits every crossing tuck, not one of each pair: no round is left to
         # see whether the other cleared
-        cut = set(crossing) if round_ == opts.reslit_rounds - 1 else _tucks_to_slit(planes, tucked)
+        cut = set(worst) if round_ == opts.reslit_rounds - 1 else _tucks_to_slit(either, tucked)
+        if len(cut) > RESLIT_AT_MOST * len(tucked):
+            break
         opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *cut})))
     assert best is not None
-    opts, pieces, tried, part_of, names, layouts, corners, planes, crossing = best
+    opts, pieces, tried, part_of, names, layouts, corners, planes, crossing, _ = best
     if progress:
         progress("parts")
     parts, hole_problems, marks_missing, unbolted = build_parts(s, topo, layouts, part_of, names, opts, planes)

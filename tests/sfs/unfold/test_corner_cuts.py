@@ -84,7 +84,7 @@ def test_tucks_crossing_away_from_a_vertex_are_cut_clear(monkeypatch):
     records, fb = _folded(u, s)
     assert fb.worst_mm < 1e-4 and fb.collision_count == 0 and fb.halfway_collision_count == 0
     assert hardware_clearance(records) >= UnfoldOptions().bolt_clearance - 1e-6
-    monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0))
+    monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0, []))
     bare = unfold(s, UnfoldOptions())
     _, fb_bare = _folded(bare, s)
     assert fb_bare.halfway_collision_count >= 1 and fb_bare.halfway_collisions[0].depth_mm > 2.0
@@ -108,3 +108,21 @@ def test_a_cut_that_takes_a_tucks_last_bolt_is_refused():
         ends.t[i] = (0.0, 1.0)
         assert _keeps_a_bolt(ends, i, 0, 0.02, opts) and _keeps_a_bolt(ends, i, 1, 0.98, opts)
         assert not _keeps_a_bolt(ends, i, 0, 0.95, opts)
+
+
+def test_halfway_planes_are_cleared_by_slits_where_asked():
+    """The bridge with --subdivide 2x2: one pair of deep tucks still meets folded halfway
+    after the cuts. By default the chosen planes clear it, and slitting it for a folder's
+    guess alone would cost a fifth pattern, so it is not slit (the assembly sheet gives the
+    angles); --flap-planes halfway slits it, and then nothing meets halfway."""
+    from sfs.design import DesignOptions, design
+    from sfs.examples import example
+
+    s = design(example("bridge"), DesignOptions(size=620.0, subdivide=(2, 2))).solutions[0].surface
+    u = unfold(s, UnfoldOptions())
+    _, fb = _folded(u, s)
+    assert len(u.patterns) == 4 and not u.report.reslit_edges
+    assert fb.collision_count == 0 and fb.halfway_collision_count >= 1
+    h = unfold(s, UnfoldOptions(flap_planes="halfway"))
+    _, fb = _folded(h, s)
+    assert h.report.reslit_edges and fb.collision_count == 0 and fb.halfway_collision_count == 0

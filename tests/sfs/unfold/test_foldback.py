@@ -114,7 +114,7 @@ def uncut(monkeypatch):
     from sfs.unfold import unfolding
 
     monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts: (list(layouts), 0))
-    monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0))
+    monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0, []))
 
 
 def test_flap_planes_are_chosen_to_clear_each_other(bridge, monkeypatch):
