@@ -77,7 +77,8 @@ def main() -> None:
     fb = fold_back(records, s.vertices)
     print(f"fold-back from the parts.json records: {time.perf_counter() - t2:.2f} s (target < 10 s); faces within "
           f"{fb.max_vertex_deviation_mm:.1e} mm, {fb.hole_pairs} hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm, "
-          f"{fb.collision_count} of {fb.flaps} flaps colliding")
+          f"{fb.collision_count} of {fb.flaps} flaps colliding; folded halfway instead, "
+          f"{fb.halfway_collision_count} pairs ({r.cut_corners} tuck corners cut back)")
     print(f"material overhead {r.material_overhead:.1%}, closure residual {r.closure_residual_max:.1e} rad")
 
 

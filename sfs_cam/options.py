@@ -134,7 +134,8 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
     p.add_argument("--flap-planes", choices=("chosen", "halfway"), default="chosen",
                    help="where each folded tuck and flange goes, behind its two faces: chosen (the plane that "
                         "clears every other flap and face; default) or halfway (between its two faces, where a "
-                        "folder would put it); parts.json and the assembly sheet give the fold angles")
+                        "folder would put it by eye: tucks still meeting there are slit, even at the cost of more "
+                        "patterns); parts.json and the assembly sheet give the fold angles")
     p.add_argument("--allow-collisions", action="store_true",
                    help="write the parts even when folded tucks, flanges or faces run through each other deeper "
                         "than the sheet is thick (an error otherwise); report.json lists them")

@@ -42,8 +42,9 @@ PARALLEL_SIN = 1e-6
 def _cross_line(a: np.ndarray, d: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
     """Parameter t of p + t (q − p) where the flat ray a + s d (s > 0) meets that line."""
     M = np.column_stack([d, p - q])
-    s_t = np.linalg.solve(M, p - a)
-    return float(s_t[1])
+    if abs(np.linalg.det(M)) < 1e-12 * max(1.0, float(np.dot(p - q, p - q))):
+        return float("nan")  # parallel: the ray never meets the valley
+    return float(np.linalg.solve(M, p - a)[1])
 
 
 class _Ends:
@@ -94,7 +95,8 @@ class _Ends:
         b = self.base3[i] if end == 0 else -self.base3[i]
         return b, self.dir3[i]
 
-    def _flat(self, i: int, end: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def flat_frame(self, i: int, end: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the end's leg corner, unit direction along the leg, unit normal into the half), flat."""
         a, o = (self.leg[i, 0], self.leg[i, 1]) if end == 0 else (self.leg[i, 1], self.leg[i, 0])
         b = (o - a) / np.linalg.norm(o - a)
         n = np.array([-b[1], b[0]])
@@ -107,14 +109,14 @@ class _Ends:
 
     def side_angle(self, i: int, end: int) -> float:
         """Angle at the end between the edge and the side, as the corner is cut now."""
-        a, b, n = self._flat(i, end)
+        a, b, n = self.flat_frame(i, end)
         s = self.valley_point(i, self.t[i, end]) - a
         return float(np.arctan2(np.dot(s, n), np.dot(s, b)))
 
     def cut(self, i: int, end: int, angle: float) -> tuple[float, float] | None:
         """(new valley-end fraction, steel lost in mm² over both halves) if the side at this
         end is turned to ``angle`` from the edge; None if the valley would vanish."""
-        a, b, n = self._flat(i, end)
+        a, b, n = self.flat_frame(i, end)
         t = _cross_line(a, np.cos(angle) * b + np.sin(angle) * n, self.mid[i, 0], self.mid[i, 1])
         lo, hi = (self.t[i, 0], self.t[i, 1]) if end == 0 else (self.t[i, 1], self.t[i, 0])
         if not (min(lo, hi) - 1e-9 <= t <= max(lo, hi) + 1e-9) or abs(t - self.t[i, 1 - end]) < 0.05:
@@ -194,7 +196,7 @@ def _cut_away(ends: _Ends, tucks: list[int], poses: list[tuple[np.ndarray, np.nd
         R, t = poses[i]
         q = ((stretch - t) @ R)[:, :2]  # the stretch in the tuck's flat frame
         for end in (0, 1):
-            a, b, n = ends._flat(i, end)
+            a, b, n = ends.flat_frame(i, end)
             rel = q - a
             dist = np.linalg.norm(rel, axis=1)
             if dist.min() < 1e-6:
@@ -254,7 +256,7 @@ def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], opts: Unfol
             return 0  # the line runs outside one of the wedges: they meet at the vertex only
     options = []
     for k, end, phi in ((i, ea, phi_a), (j, eb, phi_b)):
-        depth = abs(np.dot(ends.valley_point(k, ends.t[k, end]) - ends._flat(k, end)[0], ends._flat(k, end)[2]))
+        depth = abs(np.dot(ends.valley_point(k, ends.t[k, end]) - ends.flat_frame(k, end)[0], ends.flat_frame(k, end)[2]))
         got = ends.cut(k, end, phi - np.arctan2(opts.thickness, max(depth, opts.thickness)))
         if got is not None and _keeps_a_bolt(ends, k, end, got[0], opts):
             options.append((got[1], k, end, got[0]))
