@@ -52,7 +52,9 @@ TABLE = [
     ([], "$20=1", "error:10"),  # soft limits need homing
     ([], "$X", "ok"),
     ([], "G1X1F100" + "0" * 75, "error:11"),  # 80 characters after stripping
-    ([], "G1 X1 F100 " + " " * 120, "ok"),  # spaces are not counted
+    # spaces are not counted (the line still fits GRBL's 128-byte receive buffer: a longer
+    # one sent at once may overflow it, as on the real board, when the machine is loaded)
+    ([], "G1 X1 F100 " + " " * 100, "ok"),
 ]
 
 
