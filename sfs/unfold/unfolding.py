@@ -17,8 +17,9 @@ from shapely.ops import unary_union
 from ..errors import GeometryError, InputError
 from ..record import Record
 from ..surface import Surface
-from .flaps import flap_planes
 from .collisions import Collision
+from .corner_cuts import cut_crossing_corners, cut_vertex_corners
+from .flaps import flap_planes
 from .foldback import FoldBackReport
 from .layout import LaidOut, fit, laid_out_patterns
 from .options import UnfoldOptions
@@ -28,7 +29,6 @@ from .polymesh import PolyTopology, check_fabricable, poly_topology
 from .tuck import PatternLayout
 from .tuck_angles import tuck_angle_residuals
 from .tuck_planes import Planes
-from .corner_cuts import cut_crossing_corners, cut_vertex_corners
 
 __all__ = ["PatternReport", "UnfoldReport", "Unfolding", "unfold"]
 
