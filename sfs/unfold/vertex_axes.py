@@ -23,12 +23,18 @@ def axis_residuals(axes: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: n
     return np.where(mask, np.arccos(np.clip(c, -1.0, 1.0)) - beta, 0.0)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b for (v, 3) arrays (np.cross costs more than the product on small arrays)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
 def _tangent_basis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (v, 3) completing each unit axis (v, 3) to an orthonormal frame."""
     helper = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
-    e1 = np.cross(a, helper)
+    e1 = _cross(a, helper)
     e1 /= np.linalg.norm(e1, axis=1)[:, None]
-    return e1, np.cross(a, e1)
+    return e1, _cross(a, e1)
 
 
 def _refine(a: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray, iterations: int) -> np.ndarray:
@@ -75,12 +81,12 @@ def fit_vertex_axes(dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray, start:
     eye = np.eye(3)
     starts = [-mean, mean] + [np.broadcast_to(sg * eye[i], mean.shape) for i in range(3) for sg in (1.0, -1.0)]
     starts += [start] if start is not None else []
-    best_a = starts[0]
-    best = np.full(len(dirs), np.inf)
-    for a0 in starts:
-        a = _refine(a0, dirs, beta, mask, iterations)
-        cost = (axis_residuals(a, dirs, beta, mask) ** 2).sum(axis=1)
-        take = cost < best
-        best_a = np.where(take[:, None], a, best_a)
-        best = np.where(take, cost, best)
+    # every start refined at once: the rows are independent, so one batch of s·v rows
+    n, m = len(dirs), len(starts)
+    D, B, M = (np.concatenate([x] * m) for x in (dirs, beta, mask))
+    a = _refine(np.concatenate(starts), D, B, M, iterations)
+    cost = (axis_residuals(a, D, B, M) ** 2).sum(axis=1).reshape(m, n)
+    pick = np.argmin(cost, axis=0)  # the first start of the least cost, as one by one
+    best_a = a.reshape(m, n, 3)[pick, np.arange(n)]
+    best = cost[pick, np.arange(n)]
     return best_a, np.sqrt(best / np.maximum(mask.sum(axis=1), 1))
