@@ -25,6 +25,7 @@ import numpy as np
 from ..surface import Surface
 from .bolts import etm_bolts
 from .collisions import Collision, collisions, shared_stretches
+from .creases import cross3
 from .flanges import seam_flanges
 from .flaps import flat_corners, pattern_flaps, tucked_edges
 from .options import UnfoldOptions
@@ -234,7 +235,7 @@ def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], opts: Unfol
     ba, da = ends.frame3(i, ea)
     bb, db = ends.frame3(j, eb)
     alpha_a, alpha_b = ends.side_angle(i, ea), ends.side_angle(j, eb)
-    r = np.cross(np.cross(ba, da), np.cross(bb, db))
+    r = cross3(cross3(ba, da), cross3(bb, db))
     norm = np.linalg.norm(r)
     if norm < PARALLEL_SIN:  # one plane: each side must stop short of the other's side
         if np.dot(da, db) <= 0:

@@ -17,10 +17,15 @@ import numpy as np
 from ..surface import Surface
 from .polymesh import PolyTopology
 
-__all__ = ["Pose", "face_pose", "flap_pose", "tuck_plane", "crease_angle", "rotation_about"]
+__all__ = ["Pose", "face_pose", "flap_pose", "tuck_plane", "crease_angle", "rotation_about", "cross3"]
 
 #: (R (3, 3), t (3,)): flat (x, y, 0) → 3D
 Pose = tuple[np.ndarray, np.ndarray]
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for two 3-vectors (np.cross costs ten times the product on one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _frame(p0: np.ndarray, p1: np.ndarray, into: np.ndarray) -> np.ndarray:
@@ -29,7 +34,7 @@ def _frame(p0: np.ndarray, p1: np.ndarray, into: np.ndarray) -> np.ndarray:
     x = (p1 - p0) / np.linalg.norm(p1 - p0)
     y = into - np.dot(into, x) * x
     y /= np.linalg.norm(y)
-    return np.column_stack([x, y, np.cross(x, y)])
+    return np.column_stack([x, y, cross3(x, y)])
 
 
 def _flat3(p: np.ndarray) -> np.ndarray:
@@ -57,7 +62,7 @@ def tuck_plane(s: Surface, topo: PolyTopology, edge: int) -> np.ndarray:
     d = -(n - np.dot(n, e) * e)
     norm = np.linalg.norm(d)
     if norm < 1e-12:  # the faces fold flat onto each other: behind the first one
-        d = -np.cross(e, np.cross(topo.normals[f], e))
+        d = -cross3(e, cross3(topo.normals[f], e))
         norm = np.linalg.norm(d)
     return d / norm
 
@@ -86,4 +91,4 @@ def crease_angle(a: Pose, b: Pose, p0: np.ndarray, p1: np.ndarray) -> float:
     axis = _flat3(p1 - p0) / np.linalg.norm(p1 - p0)
     z = np.array([0.0, 0.0, 1.0])
     rz = rel @ z
-    return float(np.degrees(np.arctan2(np.dot(rz, np.cross(axis, z)), np.dot(rz, z))))
+    return float(np.degrees(np.arctan2(np.dot(rz, cross3(axis, z)), np.dot(rz, z))))

@@ -25,7 +25,7 @@ from shapely.geometry import Polygon
 from ..errors import InputError
 from ..record import Record
 from .collisions import Collision, collisions
-from .creases import Pose, face_pose, rotation_about
+from .creases import Pose, cross3, face_pose, rotation_about
 
 __all__ = ["FoldBackReport", "fold_back", "folded_regions", "folded_polygons", "TOLERANCE_MM"]
 
@@ -174,7 +174,7 @@ def _across(e: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 def _angle_about(e: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
     """Signed angle from x to y about the unit axis e."""
-    return float(np.arctan2(np.dot(np.cross(x, y), e), np.dot(x, y)))
+    return float(np.arctan2(np.dot(cross3(x, y), e), np.dot(x, y)))
 
 
 def _seam_side(region: str) -> tuple[str, str]:

@@ -19,7 +19,7 @@ from scipy.spatial import cKDTree
 
 from ..surface import Surface
 from .collisions import COPLANAR_MM, Prepared, penetration_prepared, prepare
-from .creases import flap_pose, rotation_about, tuck_plane
+from .creases import cross3, flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
 
 __all__ = ["Flap", "Planes", "wedge_direction", "wedge_fraction", "flap_pose_at", "choose_planes", "FRACTIONS"]
@@ -60,7 +60,7 @@ def _wedge(s: Surface, topo: PolyTopology, edge: int) -> tuple[np.ndarray, np.nd
         return None
 
     def inward(face: int) -> np.ndarray:
-        t = np.cross(topo.normals[face], e)
+        t = cross3(topo.normals[face], e)
         return t if np.dot(t, topo.centroids[face] - s.vertices[a]) > 0 else -t
 
     tf, tg = inward(f), inward(g)
@@ -72,7 +72,7 @@ def _wedge(s: Surface, topo: PolyTopology, edge: int) -> tuple[np.ndarray, np.nd
 
 def _angle_about(e: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
     """Signed angle from x to y about the unit axis e."""
-    return float(np.arctan2(np.dot(np.cross(x, y), e), np.dot(x, y)))
+    return float(np.arctan2(np.dot(cross3(x, y), e), np.dot(x, y)))
 
 
 def wedge_direction(s: Surface, topo: PolyTopology, edge: int, fraction: float) -> np.ndarray:
