@@ -129,6 +129,10 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
     p.add_argument("--tuck-angles", choices=("compact", "paper"), default="compact",
                    help="how far the tucks turn: compact (narrow, even tucks; default) or paper (the paper's "
                         "tuck-angle condition first: a smaller residual, wider tucks, often more patterns)")
+    p.add_argument("--max-turn", type=argtypes.positive, default=None, metavar="DEG",
+                   help="largest angle a tuck turns by, under 180 (default 60 with --tuck-angles compact, 120 "
+                        "with paper: its condition asks steep edges for large turns); larger turns mean wider "
+                        "tucks, smaller ones more cuts")
     p.add_argument("--hole", type=argtypes.positive, default=None, metavar="MM",
                    help="screw clearance hole diameter (default the profile's [fastener]: 3.4 for M3)")
     p.add_argument("--flap-planes", choices=("chosen", "halfway"), default="chosen",
@@ -146,13 +150,16 @@ def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> Unfol
     unless the command line overrides them."""
     if args.patterns < 1 or args.parts < 1:
         raise InputError("--patterns and --parts must be at least 1")
+    if args.max_turn is not None and args.max_turn >= 180.0:
+        raise InputError(f"--max-turn {args.max_turn:g}: a tuck cannot turn by 180 degrees or more")
     fast = material.fastener
     return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
                          thickness=args.thickness or material.thickness,
                          tuck_width=None if args.tuck_width == "force" else args.tuck_width,
                          hole=args.hole or fast.hole, washer=args.washer or fast.widest,
                          hardware_margin=fast.margin, bolt_spacing=args.bolt_spacing or fast.spacing,
-                         fastener=fast.name, tuck_angles=args.tuck_angles, flap_planes=args.flap_planes)
+                         fastener=fast.name, tuck_angles=args.tuck_angles, flap_planes=args.flap_planes,
+                         max_turn=args.max_turn)
 
 
 def add_nest_options(p: Group) -> None:

@@ -38,8 +38,9 @@ def _fit(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions)
     """How the region lies flat as one disk: its excess over ``max_size`` with room for flanges."""
     tucked, _ = disk_cut(topo, faces)
     try:
-        lay = flatten_pattern(s, topo, faces, tucked, opts.min_width, tuck_angles=opts.tuck_angles,
-                              widths=opts.widths)
+        lay = flatten_pattern(s, topo, faces, tucked, opts.min_width, max_turn=opts.max_turn_rad,
+                              tuck_angles=opts.tuck_angles, widths=opts.widths,
+                              joint_axes=False)  # the shape is what counts here
     except GeometryError:  # NeedsCut included: cutting is layout_with_cuts' business
         return _Fit(np.inf, 0.0, {})
     if overlapping_vertices(s, topo, lay):

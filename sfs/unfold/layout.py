@@ -171,17 +171,26 @@ def _laid_out(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOpt
             if cut:
                 return _cut_and_lay_out(s, topo, faces, tucked, slits, cut, opts, cache)
     rounds = 0
+    joint = True
     while True:
         try:
-            layout = flatten_pattern(s, topo, faces, tucked, opts.min_width, tuck_angles=opts.tuck_angles,
-                              widths=opts.widths)
+            layout = flatten_pattern(s, topo, faces, tucked, opts.min_width, max_turn=opts.max_turn_rad,
+                                     tuck_angles=opts.tuck_angles, widths=opts.widths, joint_axes=joint)
             bad = overlapping_vertices(s, topo, layout)
             if not bad:
                 if len(faces) > 1 and not _layout_fits(s, layout, opts):
+                    if joint and opts.tuck_angles == "paper":
+                        # the condition met more closely can curl the pattern wider: before
+                        # halving, the turns of the axes refitted in turn
+                        joint = False
+                        continue
                     return _halves(s, topo, faces, tucked, opts, "size", cache)
                 return [LaidOut(layout, tucked, slits, rounds)]
             raise NeedsCut("the flattened pattern overlaps itself", bad)
         except NeedsCut as exc:
+            if joint and opts.tuck_angles == "paper":
+                joint = False  # the joint turns may open a VTM the refitted ones keep convex
+                continue
             rounds += 1
             if rounds > opts.max_cut_rounds or not exc.vertices:
                 raise GeometryError(f"{exc} (faces {faces[:12].tolist()}{' ...' if len(faces) > 12 else ''})") from None

@@ -3,6 +3,7 @@ the CLI reads these to build its help)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -50,6 +51,9 @@ class UnfoldOptions:
     #: how the tucks turn: "compact" (narrow, even tucks) or "paper" (Tachi's tuck-angle
     #: condition first; wider tucks, more patterns — see sfs.unfold.tuck_turns)
     tuck_angles: str = "compact"
+    #: degrees, the largest turn of a tuck (None: 60 for "compact", 120 for "paper", whose
+    #: condition asks steep edges for large turns; width grows by 2 L sin(turn / 2))
+    max_turn: float | None = None
     #: where the folded tucks and flanges go: "chosen" (the plane behind their faces that
     #: clears every other flap and face, sfs.unfold.tuck_planes) or "halfway" (the plane
     #: halfway between their two faces, where a folder would put them)
@@ -70,6 +74,10 @@ class UnfoldOptions:
         import numpy as np  # here: the CLI's help reads this module
 
         return None if self.edge_widths is None else np.asarray(self.edge_widths, float)
+
+    @property
+    def max_turn_rad(self) -> float:
+        return math.radians(self.max_turn if self.max_turn is not None else 120.0 if self.tuck_angles == "paper" else 60.0)
 
     @property
     def margin(self) -> float:

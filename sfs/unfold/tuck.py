@@ -111,7 +111,7 @@ def _edge_corners(topo: PolyTopology, s: Surface, tucks: np.ndarray) -> tuple[np
 def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np.ndarray,
                     min_width: float, max_turn: float = np.radians(60),
                     fan_gap: float = np.radians(10), tuck_angles: str = "compact",
-                    widths: np.ndarray | None = None) -> PatternLayout:
+                    widths: np.ndarray | None = None, joint_axes: bool = True) -> PatternLayout:
     """Lay a disk pattern flat with ETMs of at least ``min_width`` (see module docstring;
     ``tuck_angles`` is the objective of :func:`.tuck_turns.tuck_turns`); ``widths`` (e,)
     raises the least width of single edges (by surface edge id; ETM widths from forces).
@@ -153,7 +153,7 @@ def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np
 
     # step 1: angles, by an LP over the fans of faces around every vertex
     theta, violated = tuck_turns(s, topo, face, nxt, in_pat, tucks, cf, cg, length, max_turn, fan_gap,
-                                  tuck_angles)
+                                  tuck_angles, joint_axes)
     pos = np.full(len(topo.edges), -1)
     pos[tucks] = np.arange(m)
     cw = np.flatnonzero(interior[fv] & in_pat[face])

@@ -13,12 +13,16 @@ trapezoid); at a vertex w where tucks close round a VTM one *vertex axis* a_w sh
 angle β with every edge w → x. Over-determined at a saddle (closure plus one condition per
 edge end against one θ per edge and two axis angles per vertex), so the sum of
 |angle(a_w, w→x) − β| is minimised: an LP in θ with the axes fixed, then the axes refitted
-(:mod:`.vertex_axes`), a few rounds, keeping the best. Material (Σ L² |θ|) breaks ties.
+(:mod:`.vertex_axes`), a few rounds, keeping the best; then (``joint``) both at once by
+sequential LPs, each axis stepping in its tangent plane within a trust region, the angles
+linearised. Material (Σ L² |θ|) breaks ties.
 
-The two pull apart: on the saddle and lattice pieces the condition's median residual drops
-from 2.7° to 0.6° and from 11.8° to 2.0°, but its turns reach the 60° limit where a tuck
-ends on a pattern's edge (no VTM there to hold it), the tucks grow to 100–400 mm and the
-patterns must be halved more often (6 → 9, 8 → 14).
+The condition gives a common axis to both ends of an edge when angle(a_u, e) = angle(a_v, e),
+which one axis for all (gravity's, say) meets at every edge; what is left is closure. Steep
+edges then ask for large turns, so *paper* allows 120° where *compact* keeps to 60°. The joint
+steps reach much lower than the alternation stalls at (the coarse bridge: median residual
+0.6° against 11.8°), but can curl a pattern past the sheet or open a VTM: the layout then
+takes the alternation's turns before it cuts (:mod:`.layout`).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from scipy.optimize import linprog
 from ..errors import GeometryError
 from ..surface import Surface
 from .polymesh import PolyTopology
-from .vertex_axes import fit_vertex_axes
+from .vertex_axes import fit_vertex_axes, tangent_basis
 
 __all__ = ["tuck_turns", "Fans"]
 
@@ -103,7 +107,8 @@ def _padded(row: np.ndarray, nrows: int, *cols: np.ndarray) -> tuple[np.ndarray,
 
 def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray, in_pat: np.ndarray,
                tucks: np.ndarray, cf: np.ndarray, cg: np.ndarray, length: np.ndarray, max_turn: float,
-               fan_gap: float, objective: str = "compact", rounds: int = 8) -> tuple[np.ndarray, list[int]]:
+               fan_gap: float, objective: str = "compact", joint: bool = True,
+               rounds: int = 30) -> tuple[np.ndarray, list[int]]:
     """θ (m,) of every tuck (see module docstring) and the vertices whose fans cannot be met.
 
     objective : "compact" — the largest width growth L |θ| least, then material (narrow,
@@ -138,18 +143,22 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
     else:
         row = end_k = end_c = np.zeros(0, dtype=np.int64)
         end_d, verts = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    n_end = len(end_k)
+    n_end, n_ax = len(end_k), len(verts)
 
     # variables: θ+ (m), θ- (m), slack_eq± (2 n_eq), slack_ub (n_ub), ρ ≥ |residual| (n_end),
-    # τ ≥ the largest width growth L |θ|
-    nvar = 2 * m + 2 * n_eq + n_ub + n_end + 1
+    # τ ≥ the largest width growth L |θ|, and the axes' steps in their tangent planes (2 n_ax)
+    n_slack = 2 * n_eq + n_ub
+    c_rho = 2 * m + n_slack
+    c_step = c_rho + n_end + 1
+    nvar = c_step + 2 * n_ax
     area = length ** 2  # a tuck turning by θ grows by about L θ over its length L: L² θ / 2 of material
     mean_area = float(area.mean())
     big = 1e6 * mean_area * m
     if objective == "paper":  # the condition first, material to break ties
-        cost = np.concatenate([1e-2 * area, 1e-2 * area, np.full(2 * n_eq + n_ub, big), np.full(n_end, mean_area), [0.0]])
+        cost = np.concatenate([1e-2 * area, 1e-2 * area, np.full(n_slack, big), np.full(n_end, mean_area), [0.0],
+                               np.zeros(2 * n_ax)])
     else:  # the largest width growth first (so turning spreads), then material
-        cost = np.concatenate([area, area, np.full(2 * n_eq + n_ub, big), np.zeros(n_end),
+        cost = np.concatenate([area, area, np.full(n_slack, big), np.zeros(n_end),
                                [1e2 * float(area.sum()) / float(length.sum())]])
 
     def fan_rows(fans: Fans, slack_col: int, slack_signs: tuple[float, ...]) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -171,46 +180,78 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
     A_eq, b_eq = fan_rows(rows_eq, 2 * m, (1.0, -1.0))
     A_fan, b_fan = fan_rows(rows_ub, 2 * m + 2 * n_eq, (-1.0,))
     b_fan = b_fan - fan_gap
-    # ±(γ − π/2 + c θ / 2) ≤ ρ for every tuck end
-    er = np.arange(n_end)
-    cols = np.concatenate([end_k, m + end_k, 2 * m + 2 * n_eq + n_ub + er])
-
-    def end_rows(sign: float) -> sp.csr_matrix:
-        vals = np.concatenate([sign * end_c / 2, -sign * end_c / 2, -np.ones(n_end)])
-        return sp.csr_matrix((vals, (np.tile(er, 3), cols)), shape=(n_end, nvar))
-
     # L (θ+ + θ-) − τ ≤ 0 for every tuck
     mr = np.arange(m)
     A_tau = sp.csr_matrix((np.concatenate([length, length, -np.ones(m)]),
-                           (np.tile(mr, 3), np.concatenate([mr, m + mr, np.full(m, nvar - 1)]))), shape=(m, nvar))
-    A_ub = sp.vstack([A_fan, end_rows(1.0), end_rows(-1.0), A_tau], format="csr")
-    bounds = [(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (2 * n_eq + n_ub + n_end + 1)
+                           (np.tile(mr, 3), np.concatenate([mr, m + mr, np.full(m, c_step - 1)]))), shape=(m, nvar))
     mask, (dirs, ks_pad, cs_pad) = _padded(row, len(verts), end_d, end_k.astype(float), end_c)
     ks_pad = ks_pad.astype(np.int64)
+    er = np.arange(n_end)
 
     def fit(theta: np.ndarray, axes: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         return fit_vertex_axes(dirs, np.pi / 2 - cs_pad * theta[ks_pad] / 2, mask, start=axes)
 
-    def solve(axes: np.ndarray) -> np.ndarray:
-        gamma = np.arccos(np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)) - np.pi / 2
+    def solve(axes: np.ndarray, trust: float) -> np.ndarray:
+        """The LP linearised at ``axes``, each axis free to step ``trust`` (radians) in its
+        tangent plane: ±(γ + J δ − π/2 + c θ / 2) ≤ ρ for every tuck end."""
+        cos = np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)
+        gamma = np.arccos(cos) - np.pi / 2
+        t1, t2 = tangent_basis(axes)
+        sin = np.maximum(np.sqrt(1.0 - cos * cos), 1e-9)
+        J = -np.stack([np.einsum("ej,ej->e", end_d, t1[row]), np.einsum("ej,ej->e", end_d, t2[row])], axis=1) / sin[:, None]
+        cols = np.concatenate([end_k, m + end_k, c_rho + er, c_step + 2 * row, c_step + 2 * row + 1])
+
+        def end_rows(sign: float) -> sp.csr_matrix:
+            vals = np.concatenate([sign * end_c / 2, -sign * end_c / 2, -np.ones(n_end), sign * J[:, 0], sign * J[:, 1]])
+            return sp.csr_matrix((vals, (np.tile(er, 5), cols)), shape=(n_end, nvar))
+
+        A_ub = sp.vstack([A_fan, end_rows(1.0), end_rows(-1.0), A_tau], format="csr")
+        bounds = ([(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (n_slack + n_end + 1)
+                  + [(-trust, trust)] * (2 * n_ax))
         res = linprog(cost, A_ub=A_ub, b_ub=np.concatenate([b_fan, -gamma, gamma, np.zeros(m)]),
                       A_eq=A_eq if n_eq else None, b_eq=b_eq if n_eq else None, bounds=bounds, method="highs")
         if res.status != 0:
             raise GeometryError(f"tuck angle LP failed: {res.message}")
         return res.x
 
+    def stepped(axes: np.ndarray, x: np.ndarray) -> np.ndarray:
+        t1, t2 = tangent_basis(axes)
+        d = x[c_step:].reshape(-1, 2)
+        a = axes + d[:, :1] * t1 + d[:, 1:] * t2
+        return a / np.linalg.norm(a, axis=1)[:, None]
+
+    def score(x: np.ndarray, axes: np.ndarray) -> float:
+        """The LP's objective with the true residuals at ``axes`` in place of ρ."""
+        theta = x[:m] - x[m:2 * m]
+        r = np.arccos(np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)) - np.pi / 2 + end_c * theta[end_k] / 2
+        return float(cost[:c_rho] @ x[:c_rho]) + mean_area * float(np.abs(r).sum())
+
     axes, _ = fit(np.zeros(m), None)  # to start: the axes that suit rectangular tucks (β = π/2)
-    x = solve(axes)
+    x = solve(axes, 0.0)
     if n_end:
         best = np.inf
-        for _ in range(rounds):  # refit the axes to the turns, re-solve the turns, while it improves
+        for _ in range(8):  # refit the axes to the turns, re-solve the turns, while it improves
             axes, rms = fit(x[:m] - x[m:2 * m], axes)
-            score = float(x[2 * m:2 * m + 2 * n_eq + n_ub].sum()) * big + float((rms ** 2).sum())
-            if score >= best - 1e-12:
+            fitted = float(x[2 * m:c_rho].sum()) * big + float((rms ** 2).sum())
+            if fitted >= best - 1e-12:
                 break
-            best, kept = score, x
-            x = solve(axes)
-        x = kept
+            best, kept, kept_axes = fitted, x, axes
+            x = solve(axes, 0.0)
+        x, axes = kept, kept_axes
+    if n_end and joint:
+        # then the turns and the axes together, by sequential LPs in a trust region: joint
+        # steps reach well below where the alternation stalls
+        best, trust = score(x, axes), 0.2
+        for _ in range(rounds):
+            x_new = solve(axes, trust)
+            a_new = stepped(axes, x_new)
+            s_new = score(x_new, a_new)
+            if s_new < best - 1e-9 * max(best, 1.0):
+                x, axes, best, trust = x_new, a_new, s_new, min(2.0 * trust, 0.5)
+            else:
+                trust *= 0.25
+                if trust < 1e-3:
+                    break
     theta = x[:m] - x[m:2 * m]
     slack_eq = x[2 * m:2 * m + n_eq] + x[2 * m + n_eq:2 * m + 2 * n_eq]
     slack_ub = x[2 * m + 2 * n_eq:2 * m + 2 * n_eq + n_ub]

@@ -165,8 +165,10 @@ def _tuck_angle_summary(s: Surface, layouts: list[PatternLayout]) -> dict[str, f
             "tuck_angle_residual_max_deg": res[worst], "tuck_angle_worst_vertex": int(worst)}
 
 
-#: the largest share of a surface's tucks that unfold slits because no plane clears them
+#: the largest share of a surface's tucks that unfold slits because no plane clears them,
+#: and how many it may slit whatever the share (a coarse surface has few tucks to spare)
 RESLIT_AT_MOST = 0.05
+RESLIT_ANYWAY = 4
 
 
 def _tucks_to_slit(planes: Planes, tucked: set[int]) -> set[int]:
@@ -224,8 +226,10 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         # what still crosses in the chosen planes, or folded halfway (a folder's guess)
         either = _with_halfway(planes, by_eye, tucked)
         worst = [e for e in either.crossing if e in tucked]
-        if best is not None and len(worst) >= len(best[-1]):
-            break  # slitting moved the collisions rather than removed them: keep the round before
+        if best is not None and (len(crossing), len(worst)) >= (len(best[8]), len(best[-1])):
+            # slitting moved the collisions rather than removed them: keep the round before
+            # (what crosses in the chosen planes, an error, counts before the halfway guess)
+            break
         if best is not None and not best[8] and len(pieces) > len(best[1]):
             break  # slit for the halfway guess alone, it costs a pattern: the chosen planes do without
         best = (opts, pieces, tried, part_of, names, layouts, corners, planes, crossing, worst)
@@ -236,7 +240,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         # the last round slits every crossing tuck, not one of each pair: no round is left to
         # see whether the other cleared
         cut = set(worst) if round_ == opts.reslit_rounds - 1 else _tucks_to_slit(either, tucked)
-        if len(cut) > RESLIT_AT_MOST * len(tucked):
+        if len(cut) > max(RESLIT_AT_MOST * len(tucked), RESLIT_ANYWAY):
             break
         opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *cut})))
     assert best is not None

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fit_vertex_axes", "axis_residuals"]
+__all__ = ["fit_vertex_axes", "axis_residuals", "tangent_basis"]
 
 
 def axis_residuals(axes: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -29,7 +29,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
-def _tangent_basis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tangent_basis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (v, 3) completing each unit axis (v, 3) to an orthonormal frame."""
     helper = np.where(np.abs(a[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
     e1 = _cross(a, helper)
@@ -42,7 +42,7 @@ def _refine(a: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray,
     r = axis_residuals(a, dirs, beta, mask)
     cost = (r ** 2).sum(axis=1)
     for _ in range(iterations):
-        e1, e2 = _tangent_basis(a)
+        e1, e2 = tangent_basis(a)
         c = np.clip(np.einsum("vkj,vj->vk", dirs, a), -1.0, 1.0)
         sin = np.maximum(np.sqrt(1.0 - c * c), 1e-9)
         # d angle(a, d) / d(a + x e1 + y e2) = −(d · e) / sin(angle)

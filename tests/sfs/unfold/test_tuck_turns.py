@@ -64,4 +64,35 @@ def test_paper_objective_lowers_the_residual_and_keeps_the_hard_conditions(saddl
         for theta_sum, defect in lay.vertex_defect.values():
             assert theta_sum == pytest.approx(defect, abs=1e-9)
         assert lay.widths.min() >= us["paper"].report.tuck_width_mm - 1e-7
-        assert np.abs(lay.theta).max() < np.radians(60)
+        assert np.abs(lay.theta).max() < UnfoldOptions(tuck_angles="paper").max_turn_rad
+
+
+def test_turns_and_axes_stepped_together_meet_the_condition_on_the_coarse_bridge(monkeypatch):
+    """The built-in bridge (41 faces, long steep edges) with --tuck-angles paper: turns and
+    axes stepped together bring the median residual under 2 degrees in 4 patterns, with the
+    hard conditions kept and nothing colliding folded back from the written records, chosen
+    planes or halfway. The mutation: the alternation alone (axes refitted to the turns in
+    turn) stalls far above it."""
+    import json
+
+    from sfs.design import DesignOptions, design
+    from sfs.examples import example
+    from sfs.unfold import layout
+    from sfs.unfold.files import part_record
+    from sfs.unfold.foldback import fold_back
+
+    s = design(example("bridge"), DesignOptions(size=620.0)).solutions[0].surface
+    opts = UnfoldOptions(tuck_angles="paper")
+    u = unfold(s, opts)
+    r = u.report
+    assert len(u.patterns) == 4 and r.tuck_angle_residual_median_deg < 2.0, r.tuck_angle_residual_median_deg
+    for lay in u.patterns:
+        for theta_sum, defect in lay.vertex_defect.values():
+            assert theta_sum == pytest.approx(defect, abs=1e-9)
+        assert lay.widths.min() >= r.tuck_width_mm - 1e-7 and np.abs(lay.theta).max() < opts.max_turn_rad
+    fb = fold_back(json.loads(json.dumps([part_record(p, 3.4) for p in u.parts])), s.vertices)
+    assert fb.collision_count == 0 and fb.halfway_collision_count == 0 and fb.max_vertex_deviation_mm < 0.1
+
+    flatten = layout.flatten_pattern
+    monkeypatch.setattr(layout, "flatten_pattern", lambda *a, **k: flatten(*a, **{**k, "joint_axes": False}))
+    assert unfold(s, opts).report.tuck_angle_residual_median_deg > 4.0
