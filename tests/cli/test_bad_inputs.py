@@ -42,6 +42,8 @@ CASES = [
     ("obj repeated corner", "bad.obj", SQUARE + "f 1 2 2 3\n", ["unfold", "{src}"], 1, ["line 5", "repeats"]),
     ("obj bad vertex", "bad.obj", "v 0 x 0\n", ["unfold", "{src}"], 1, ["line 1", "vertex"]),
     ("fewer faces than patterns", "one.obj", SQUARE + "f 1 2 3 4\n", ["unfold", "{src}"], 1, ["1 face", "--patterns"]),
+    ("a tuck turning round", "sq.obj", SQUARE + "f 1 2 3 4\n", ["unfold", "{src}", "--max-turn", "180"], 1,
+     ["--max-turn 180", "180 degrees"]),
     ("one tetrahedral cell", "tet.json",
      '{"vertices": [[0,0,0],[1,0,0],[0,1,0],[0,0,1]], "cells": [[[0,2,1],[0,1,3],[1,2,3],[0,3,2]]]}',
      ["design", "{src}", "--no-preview"], 1, ["no two tetrahedra share a face"]),
