@@ -23,7 +23,7 @@ from sfs.errors import InputError
 from .placement import Placement, place
 from .strip import Clock, now, solve, solve_from, use_clock
 
-__all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles"]
+__all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles", "sheet_plan", "STRIP_SLACK"]
 
 ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
 
@@ -41,6 +41,11 @@ def rotation_angles(text: str) -> list[float] | None:
         raise InputError(f"rotations {text!r}: expected fixed, 90, free or a list of angles such as 0,180")
     return angles
 FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
+#: how much longer the first strip (a short solve of every part) may come out than the sheets
+#: it should fill: sparrow given its time packs a few per cent tighter (the 60-part benchmark:
+#: 3.05 sheet lengths in 6 s, 2.89 in 90 s), so such a strip is shared out over that many
+#: sheets, none kept short
+STRIP_SLACK = 0.08
 NEARLY = 1.01  # a layout this much longer than the sheet is shrunk on from where it is
 
 
@@ -126,24 +131,44 @@ def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w
     return None
 
 
+def sheet_plan(width: float, w_use: float, area: float) -> tuple[int, float]:
+    """(full sheets, part area kept back for a last, short sheet) for parts of ``area`` whose
+    strip came out ``width`` long on sheets ``w_use`` long.
+
+    A full sheet takes a hair less than the strip's density (a sheet packs a little less
+    densely than a long strip), the smallest parts kept back. Where that margin would ask for
+    a sheet more than the strip's count, or the strip all but fits one sheet fewer
+    (:data:`STRIP_SLACK`), the count is aimed for with every part shared out.
+    """
+    target = 0.95 * area * w_use / width
+    full = int(area // target)
+    if full < 1:
+        return 0, area
+    count = math.ceil(width / w_use - 1e-9)  # the sheets the strip says
+    whole = math.floor(width / w_use)
+    if whole >= 1 and width <= (1.0 + STRIP_SLACK) * whole * w_use:
+        count = whole
+    if full >= count:
+        return count, 0.0
+    return full, area - full * target
+
+
 def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, usable: tuple[float, float],
                     gap: float, rot: list[float] | None, seed: int, deadline: float,
                     progress: Callable[[str], None] | None, add_sheet: Callable[[list[Placement]], None]) -> list[str]:
     """Full sheets planned from the strip of every part, which came out ``width`` long.
 
-    Each full sheet is given the area the strip's density puts on one sheet (a hair less),
-    shared out largest part first to the emptiest sheet so every sheet mixes large and small
-    parts; the smallest parts are kept back for the last sheet, which then stays short. A
+    The full sheets (:func:`sheet_plan`) share their parts out largest first to the emptiest
+    sheet so every sheet mixes large and small parts; the smallest parts are kept back for
+    the last sheet, if any, which then stays short. A
     sheet that does not pack keeps what lies within it and passes the rest on. Returns the
     parts still to place (the last sheet's and any passed on).
     """
     w_use, h_use = usable
     area = sum(shapes[i].area for i in parts)
-    target = 0.95 * area * w_use / width  # a sheet packs a little less densely than the long strip
-    full = int(area // target)
+    full, last_area = sheet_plan(width, w_use, area)
     if full < 1:
         return parts
-    last_area = area - full * target
     last: list[str] = []
     got = 0.0
     for i in sorted(parts, key=lambda i: shapes[i].area):
@@ -162,13 +187,13 @@ def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, 
         ids = carry + group
         budget = max(1.0, (deadline - now()) / (full - k + 0.6))
         if progress:
-            progress(f"sheet {k + 1} of about {full + 1}: packing {len(ids)} parts")
+            progress(f"sheet {k + 1} of about {full + bool(last)}: packing {len(ids)} parts")
         w2, placed, raw = solve_from(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
         more = 0.5 * budget
         if w_use + 1e-6 < w2 <= 1.05 * w_use and now() + more < deadline - (full - k - 1) * budget:
             # nearly there: carry on from this layout rather than start again
             if progress:
-                progress(f"sheet {k + 1} of about {full + 1}: {w2:.0f} mm long, shrinking to {w_use:.0f}")
+                progress(f"sheet {k + 1} of about {full + bool(last)}: {w2:.0f} mm long, shrinking to {w_use:.0f}")
             w2, placed, raw = solve_from(ids, shapes, h_use, gap, rot, more, seed + 17 * (k + 1), start=raw)
         if w2 > w_use + 1e-6:
             placed = [p for p in placed if place(shapes[p.part], p).bounds[2] <= w_use + 1e-6]

@@ -369,3 +369,26 @@ def test_a_part_moved_off_the_last_sheet_is_shrunk_on_when_a_hair_too_long(monke
         token.var.reset(token)
     assert calls == [None, "layout"]  # the second call starts from the first's layout
     assert len(out) == 1 and {p.part for p in out[0].placements} == set(shapes)
+
+
+@pytest.mark.parametrize("sheets_long,full,short_last", [
+    (2.98, 3, False),  # a 5 % margin per sheet would plan 3 full sheets and a 4th for the smallest parts
+    (3.05, 3, False),  # a quick strip a hair over 3 lengths: sparrow given the time fits 3
+    (2.10, 2, False),
+    (3.25, 3, True),  # past the slack: 3 full sheets and a short last one, the smallest parts kept for it
+    (2.50, 2, True),
+])
+def test_sheet_plan_aims_for_the_strips_count(sheets_long, full, short_last):
+    """The sheets planned from the strip of every part never outnumber the strip's count;
+    within STRIP_SLACK of one sheet fewer, that count is aimed for, every part shared out."""
+    from cam.nesting import STRIP_SLACK, sheet_plan
+
+    area, w = 6.8e6, 2480.0
+    got, last = sheet_plan(sheets_long * w, w, area)
+    assert got == full and (last > 0) == short_last
+    assert last < area / full  # the last sheet is the short one
+    count = int(np.ceil(sheets_long))
+    if sheets_long <= (1 + STRIP_SLACK) * int(sheets_long):
+        count -= 1
+    assert got + (last > 0) <= count
+    assert sheet_plan(0.9 * w, w, area) == (0, area)  # under one sheet: no full sheet planned
