@@ -23,8 +23,8 @@ __all__ = ["MarkRequest", "text_extent", "place_marks", "mark_box", "FONT"]
 FONT = "DejaVu Sans"
 
 
-@lru_cache(maxsize=4096)
-def _extent_at_1mm(text: str) -> tuple[float, float]:
+def _extent_by_path(text: str) -> tuple[float, float]:
+    """The extent of the glyph outlines' vertices, from matplotlib's TextPath."""
     from matplotlib.font_manager import FontProperties
     from matplotlib.textpath import TextPath
 
@@ -33,6 +33,50 @@ def _extent_at_1mm(text: str) -> tuple[float, float]:
     if len(v) == 0:
         return 0.0, 0.0
     return float(np.ptp(v[:, 0])), float(np.ptp(v[:, 1]))
+
+
+_GLYPH_BOXES: dict[int, tuple[float, float, float, float] | None] = {}
+
+
+def _extent_by_glyphs(text: str) -> tuple[float, float] | None:
+    """The same extent from the laid-out glyphs' boxes, each glyph's outline read once
+    (TextPath builds every string's whole path: five times slower); None where the layout
+    is not the one font's alone or this matplotlib has no glyph layout to ask."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.ft2font import LoadFlags
+    from matplotlib.textpath import text_to_path
+
+    font = text_to_path._get_font(FontProperties(family=FONT))
+    lo, hi = [np.inf, np.inf], [-np.inf, -np.inf]
+    for item in font._layout(text, LoadFlags.NO_HINTING):
+        if item.ft_object is not font:
+            return None  # a glyph from a fallback font
+        if item.glyph_index not in _GLYPH_BOXES:
+            font.load_glyph(item.glyph_index, flags=LoadFlags.NO_HINTING)
+            verts, _ = font.get_path()
+            _GLYPH_BOXES[item.glyph_index] = (
+                (float(verts[:, 0].min()), float(verts[:, 1].min()), float(verts[:, 0].max()), float(verts[:, 1].max()))
+                if len(verts) else None)
+        box = _GLYPH_BOXES[item.glyph_index]
+        if box is not None:
+            lo = [min(lo[0], item.x + box[0]), min(lo[1], item.y + box[1])]
+            hi = [max(hi[0], item.x + box[2]), max(hi[1], item.y + box[3])]
+    if lo[0] == np.inf:
+        return 0.0, 0.0
+    scale = 1.0 / text_to_path.FONT_SCALE  # scaled before the extent is taken, as TextPath does
+    return hi[0] * scale - lo[0] * scale, hi[1] * scale - lo[1] * scale
+
+
+@lru_cache(maxsize=65536)
+def _extent_at_1mm(text: str) -> tuple[float, float]:
+    if "$" not in text:  # no mathtext
+        try:
+            fast = _extent_by_glyphs(text)
+        except (AttributeError, TypeError):  # an older matplotlib: no glyph layout to ask
+            fast = None
+        if fast is not None:
+            return fast
+    return _extent_by_path(text)
 
 
 def text_extent(text: str, height: float) -> tuple[float, float]:

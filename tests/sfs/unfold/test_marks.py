@@ -7,6 +7,8 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon
 from shapely.ops import unary_union
 
@@ -91,3 +93,18 @@ def test_every_crease_says_which_way_it_folds(bridge):
                 and abs(np.sin(np.arctan2(d[1], d[0]) - np.radians(lb["angle"]))) < 1e-6]
             assert near, f"{p['id']}: no {want} along the crease at {f['points'][0]}"
         assert p["labels"][0]["text"].startswith(p["id"])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(alphabet="0123456789SPVMUBEFT-. ", min_size=1, max_size=12))
+def test_text_extent_from_the_glyphs_is_the_text_paths(text):
+    """The extent read off the laid-out glyphs' boxes, to the last bit what matplotlib's
+    TextPath of the whole string gives (its vertices' extent), where both can say."""
+    from sfs.unfold.marks import _extent_by_glyphs, _extent_by_path
+
+    fast = _extent_by_glyphs(text)
+    assert fast is not None
+    if text.strip():
+        assert fast == _extent_by_path(text)
+    else:
+        assert fast == (0.0, 0.0)  # only spaces: no glyph drawn
