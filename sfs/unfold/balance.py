@@ -12,14 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from ..errors import GeometryError
 from ..surface import Surface
 from .boxes import box_excess
 from .options import UnfoldOptions
-from .overlap import overlapping_vertices
+from .overlap import overlapping_vertices, pattern_polygons
 from .patterns import disk_cut, face_neighbours
 from .polymesh import PolyTopology
 from .tuck import flatten_pattern
@@ -45,10 +44,10 @@ def _fit(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions)
         return _Fit(np.inf, 0.0, {})
     if overlapping_vertices(s, topo, lay):
         return _Fit(np.inf, 0.0, {})
-    polys = {int(f): Polygon(lay.face_polygon(s, f)) for f in lay.faces.tolist()}
-    shape = unary_union([*polys.values(), *(Polygon(q) for q in lay.etm)]).buffer(opts.min_width / 2)
+    faces, etms = pattern_polygons(s, lay)
+    shape = unary_union(faces + etms).buffer(opts.min_width / 2)
     excess, turn = box_excess(shape, opts.max_size)
-    return _Fit(excess, turn, {f: np.asarray(p.centroid.coords[0]) for f, p in polys.items()})
+    return _Fit(excess, turn, {int(f): np.asarray(p.centroid.coords[0]) for f, p in zip(lay.faces.tolist(), faces)})
 
 
 def _connected(faces: set[int], nb: list[list[tuple[int, int]]]) -> bool:

@@ -212,11 +212,13 @@ def _candidate_pairs(lo: np.ndarray, hi: np.ndarray, is_flap: np.ndarray, C: np.
 
 
 def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict[str, tuple[np.ndarray, tuple[int, ...]]],
-               clearance: float) -> list[Collision]:
+               clearance: float, only: set[str] | None = None) -> list[Collision]:
     """Every pair of flaps, and of a flap and a face not on its edge, that run into each
-    other deeper than ``clearance`` mm (:func:`penetration_prepared`).
+    other deeper than ``clearance`` mm (:func:`penetration_prepared`), flaps before faces
+    and each pair in the order of the two dicts.
 
-    flaps : id → (polygon (k, 3), its surface edge); faces : id → (polygon (k, 3), vertex ids)
+    flaps : id → (polygon (k, 3), its surface edge); faces : id → (polygon (k, 3), vertex ids);
+    only : if given, just the pairs with one of these ids (the rest tested before)
     """
     items = [(k, P, set(e), True) for k, (P, e) in flaps.items()] + \
             [(k, P, set(v), False) for k, (P, v) in faces.items()]
@@ -230,8 +232,12 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     N = np.array([p[1] if p is not None else (0.0, 0.0, 0.0) for p in prep], float)
     D = np.array([p[2] if p is not None else 0.0 for p in prep], float)
     is_flap = np.array([it[3] for it in items])
+    pairs = _candidate_pairs(lo, hi, is_flap, C, N, D)
+    if only is not None:
+        wanted = np.array([k in only for k, _, _, _ in items])
+        pairs = pairs[wanted[pairs[:, 0]] | wanted[pairs[:, 1]]]
     out: list[Collision] = []
-    for i, j in _candidate_pairs(lo, hi, is_flap, C, N, D).tolist():
+    for i, j in pairs.tolist():
         if not items[j][3] and items[i][2] <= items[j][2]:
             continue  # the faces of the flap's own edge
         if prep[i] is None or prep[j] is None:

@@ -160,6 +160,7 @@ def cut_crossing_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLa
               for f in range(s.n_faces)}
     n_tucks, cuts = len(ends.keys), 0
     left: list[Collision] = []
+    before: dict[str, tuple[np.ndarray, tuple[int, int]]] | None = None  # the last round's flaps
     for round_ in range(rounds + 1):
         lays = ends.layouts(layouts)
         flat, _ = flat_corners(s, lays)
@@ -172,7 +173,14 @@ def cut_crossing_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLa
             flaps3[key] = (np.column_stack([fl[6], np.zeros(len(fl[6]))]) @ R.T + t, (fl[3], fl[4]))
             row[key] = i
         polys = {**{k: v[0] for k, v in flaps3.items()}, **{k: v[0] for k, v in faces3.items()}}
-        left = collisions(flaps3, faces3, opts.thickness)
+        if before is None:
+            left = collisions(flaps3, faces3, opts.thickness)
+        else:  # only the flaps a cut moved can meet anything new, or stop meeting it
+            moved = {k for k, v in flaps3.items() if k not in before or not np.array_equal(v[0], before[k][0])}
+            rank = {k: i for i, k in enumerate([*flaps3, *faces3])}
+            left = sorted([c for c in left if c.a not in moved and c.b not in moved]
+                          + collisions(flaps3, faces3, opts.thickness, only=moved), key=lambda c: (rank[c.a], rank[c.b]))
+        before = flaps3
         if round_ == rounds:
             break
         done = 0

@@ -11,7 +11,6 @@ from collections import deque
 from typing import Callable, NamedTuple
 
 import numpy as np
-from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from ..errors import GeometryError, NeedsCut
@@ -19,7 +18,7 @@ from ..surface import Surface, face_corners
 from .balance import fitted_partition
 from .boxes import fit
 from .options import UnfoldOptions
-from .overlap import overlapping_vertices
+from .overlap import overlapping_vertices, pattern_polygons
 from .patterns import disk_cut, partition_faces
 from .polymesh import PolyTopology
 from .tuck import PatternLayout, flatten_pattern
@@ -258,8 +257,8 @@ def _halves(s: Surface, topo: PolyTopology, faces: np.ndarray, tucked: np.ndarra
 
 def _layout_fits(s: Surface, layout: PatternLayout, opts: UnfoldOptions) -> bool:
     """Whether the laid-out faces and tucks, with room for seam flanges, fit ``max_size``."""
-    polys = [Polygon(layout.face_polygon(s, f)) for f in layout.faces.tolist()]
-    polys += [Polygon(q) for q in layout.etm]
+    faces, etms = pattern_polygons(s, layout)
+    polys = faces + etms
     return fit(unary_union(polys).buffer(opts.min_width / 2), opts.max_size)[2]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
@@ -10,19 +11,27 @@ from ..surface import Surface
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
 
-__all__ = ["overlapping_vertices"]
+__all__ = ["overlapping_vertices", "pattern_polygons"]
+
+
+def pattern_polygons(s: Surface, layout: PatternLayout) -> tuple[list[Polygon], list[Polygon]]:
+    """The laid-out faces (in ``layout.faces`` order) and ETMs as shapely polygons, built in
+    one call each rather than one by one."""
+    fo = s.face_offsets
+    a, b = fo[layout.faces], fo[layout.faces + 1]
+    sizes = b - a
+    corner = np.repeat(a, sizes) + np.arange(int(sizes.sum())) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    faces = shapely.polygons(shapely.linearrings(layout.flat[corner], indices=np.repeat(np.arange(len(a)), sizes)))
+    etms = shapely.polygons(np.asarray(layout.etm, float).reshape(-1, 4, 2)) if len(layout.etm) else []
+    return list(faces), list(etms)
 
 
 def overlapping_vertices(s: Surface, topo: PolyTopology, layout: PatternLayout) -> list[int]:
     """Vertices of faces/ETMs that overlap (a little slack for shared boundaries)."""
-    polys, owners = [], []
-    for f in layout.faces.tolist():
-        polys.append(Polygon(layout.face_polygon(s, f)))
-        owners.append(("f", f))
-    for k, q in enumerate(layout.etm):
-        polys.append(Polygon(q))
-        owners.append(("e", k))
-    total = sum(p.area for p in polys)
+    faces, etms = pattern_polygons(s, layout)
+    polys = faces + etms
+    owners = [("f", f) for f in layout.faces.tolist()] + [("e", k) for k in range(len(etms))]
+    total = sum(shapely.area(polys).tolist())
     union = unary_union(polys).area
     if total - union <= 1e-7 * total:
         return []
