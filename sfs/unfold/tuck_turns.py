@@ -19,9 +19,10 @@ linearised. Material (Σ L² |θ|) breaks ties.
 
 The condition gives a common axis to both ends of an edge when angle(a_u, e) = angle(a_v, e),
 which one axis for all (gravity's, say) meets at every edge; what is left is closure. Steep
-edges then ask for large turns, so *paper* allows 120° where *compact* keeps to 60°. The joint
+edges then ask for large turns, so *paper* allows 120° where *compact* keeps to 60°, a turn
+past 60° paying for itself in residual (:data:`SOFT_TURN`). The joint
 steps reach much lower than the alternation stalls at (the coarse bridge: median residual
-0.6° against 11.8°), but can curl a pattern past the sheet or open a VTM: the layout then
+0.00° against 5.1°), but can curl a pattern past the sheet or open a VTM: the layout then
 takes the alternation's turns before it cuts (:mod:`.layout`).
 """
 
@@ -36,7 +37,16 @@ from ..surface import Surface
 from .polymesh import PolyTopology
 from .vertex_axes import fit_vertex_axes, tangent_basis
 
-__all__ = ["tuck_turns", "Fans"]
+__all__ = ["tuck_turns", "Fans", "SOFT_TURN", "PAST_SOFT_COST"]
+
+#: radians: with the paper objective, turning past this (compact's limit) costs, per radian,
+#: PAST_SOFT_COST of a radian of the condition's residual. Measured on the bridge, its 2 x 2
+#: and 3 x 3 subdivisions, the saddle, the lattice and the trial piece: 0.1 keeps every median
+#: under 2 deg (0.3 and 1 leave the bridge at 1.0 and 4.4 deg; a hard 120 deg takes the piece
+#: to 10 patterns and 2.1 deg, against 7 and 1.4; a hard 60 deg leaves the lattice at 2.1 deg
+#: with a collision, in 10 patterns against 13)
+SOFT_TURN = np.radians(60.0)
+PAST_SOFT_COST = 0.1
 
 #: (vertex, corners of the fan, corners whose outgoing tuck the walk crosses) per fan
 Fans = list[tuple[int, list[int], list[int]]]
@@ -146,17 +156,21 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
     n_end, n_ax = len(end_k), len(verts)
 
     # variables: θ+ (m), θ- (m), slack_eq± (2 n_eq), slack_ub (n_ub), ρ ≥ |residual| (n_end),
-    # τ ≥ the largest width growth L |θ|, and the axes' steps in their tangent planes (2 n_ax)
+    # τ ≥ the largest width growth L |θ|, the axes' steps in their tangent planes (2 n_ax),
+    # and x± ≥ θ± − SOFT_TURN, what each turn goes past it (2 n_soft)
     n_slack = 2 * n_eq + n_ub
     c_rho = 2 * m + n_slack
     c_step = c_rho + n_end + 1
-    nvar = c_step + 2 * n_ax
+    # past the compact limit a turn costs (paper): steep edges may turn far, where it pays
+    n_soft = m if (objective == "paper" and SOFT_TURN < max_turn) else 0
+    c_soft = c_step + 2 * n_ax
+    nvar = c_soft + 2 * n_soft
     area = length ** 2  # a tuck turning by θ grows by about L θ over its length L: L² θ / 2 of material
     mean_area = float(area.mean())
     big = 1e6 * mean_area * m
     if objective == "paper":  # the condition first, material to break ties
         cost = np.concatenate([1e-2 * area, 1e-2 * area, np.full(n_slack, big), np.full(n_end, mean_area), [0.0],
-                               np.zeros(2 * n_ax)])
+                               np.zeros(2 * n_ax), np.full(2 * n_soft, PAST_SOFT_COST * mean_area)])
     else:  # the largest width growth first (so turning spreads), then material
         cost = np.concatenate([area, area, np.full(n_slack, big), np.zeros(n_end),
                                [1e2 * float(area.sum()) / float(length.sum())]])
@@ -184,6 +198,10 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
     mr = np.arange(m)
     A_tau = sp.csr_matrix((np.concatenate([length, length, -np.ones(m)]),
                            (np.tile(mr, 3), np.concatenate([mr, m + mr, np.full(m, c_step - 1)]))), shape=(m, nvar))
+    if n_soft:  # θ± − x± ≤ the soft limit: turning past it costs x±
+        rr = np.arange(2 * m)
+        A_soft = sp.csr_matrix((np.concatenate([np.ones(2 * m), -np.ones(2 * m)]),
+                                (np.tile(rr, 2), np.concatenate([rr, c_soft + rr]))), shape=(2 * m, nvar))
     mask, (dirs, ks_pad, cs_pad) = _padded(row, len(verts), end_d, end_k.astype(float), end_c)
     ks_pad = ks_pad.astype(np.int64)
     er = np.arange(n_end)
@@ -205,10 +223,11 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
             vals = np.concatenate([sign * end_c / 2, -sign * end_c / 2, -np.ones(n_end), sign * J[:, 0], sign * J[:, 1]])
             return sp.csr_matrix((vals, (np.tile(er, 5), cols)), shape=(n_end, nvar))
 
-        A_ub = sp.vstack([A_fan, end_rows(1.0), end_rows(-1.0), A_tau], format="csr")
+        A_ub = sp.vstack([A_fan, end_rows(1.0), end_rows(-1.0), A_tau] + ([A_soft] if n_soft else []), format="csr")
         bounds = ([(0.0, max_turn * 0.999)] * (2 * m) + [(0.0, None)] * (n_slack + n_end + 1)
-                  + [(-trust, trust)] * (2 * n_ax))
-        res = linprog(cost, A_ub=A_ub, b_ub=np.concatenate([b_fan, -gamma, gamma, np.zeros(m)]),
+                  + [(-trust, trust)] * (2 * n_ax) + [(0.0, None)] * (2 * n_soft))
+        b_ub = np.concatenate([b_fan, -gamma, gamma, np.zeros(m), np.full(2 * n_soft, SOFT_TURN)])
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub,
                       A_eq=A_eq if n_eq else None, b_eq=b_eq if n_eq else None, bounds=bounds, method="highs")
         if res.status != 0:
             raise GeometryError(f"tuck angle LP failed: {res.message}")
@@ -216,7 +235,7 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
 
     def stepped(axes: np.ndarray, x: np.ndarray) -> np.ndarray:
         t1, t2 = tangent_basis(axes)
-        d = x[c_step:].reshape(-1, 2)
+        d = x[c_step:c_soft].reshape(-1, 2)
         a = axes + d[:, :1] * t1 + d[:, 1:] * t2
         return a / np.linalg.norm(a, axis=1)[:, None]
 
@@ -224,7 +243,7 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
         """The LP's objective with the true residuals at ``axes`` in place of ρ."""
         theta = x[:m] - x[m:2 * m]
         r = np.arccos(np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)) - np.pi / 2 + end_c * theta[end_k] / 2
-        return float(cost[:c_rho] @ x[:c_rho]) + mean_area * float(np.abs(r).sum())
+        return float(cost[:c_rho] @ x[:c_rho]) + float(cost[c_soft:] @ x[c_soft:]) + mean_area * float(np.abs(r).sum())
 
     axes, _ = fit(np.zeros(m), None)  # to start: the axes that suit rectangular tucks (β = π/2)
     x = solve(axes, 0.0)
