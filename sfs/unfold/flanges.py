@@ -7,6 +7,8 @@ their neighbours' bolts hold them, and the report lists them.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import shapely
 from shapely.geometry import Polygon
@@ -25,6 +27,13 @@ def edge_corner(topo: PolyTopology, fo: np.ndarray, f: int, e: int) -> int:
     return next(c for c in range(fo[f], fo[f + 1]) if topo.corner_edge[c] == e)
 
 
+@lru_cache(maxsize=1 << 16)
+def _room_for_a_bolt(ax: float, ay: float, bx: float, by: float, width: float, clear: float, spacing: float) -> bool:
+    """Whether the flange on a → b takes a bolt (asked again every round of corner cuts,
+    whose flat corners do not move)."""
+    return bool(len(flange_bolts(np.array([ax, ay]), np.array([bx, by]), width, clear, spacing)))
+
+
 def seam_flanges(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], flat: np.ndarray,
                  tucked_edge: np.ndarray, part_of: np.ndarray, opts: UnfoldOptions
                  ) -> tuple[list[int], dict[int, str]]:
@@ -40,7 +49,8 @@ def seam_flanges(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
     candidates: list[tuple[int, int, Polygon]] = []  # (edge, part, flange) for each side
     for e in np.flatnonzero((ef[:, 1] >= 0) & ~tucked_edge).tolist():
         c = edge_corner(topo, fo, int(ef[e, 0]), e)
-        if not len(flange_bolts(flat[c], flat[nxt[c]], width, opts.bolt_clearance, opts.bolt_spacing)):
+        if not _room_for_a_bolt(*flat[c].tolist(), *flat[nxt[c]].tolist(), width, opts.bolt_clearance,
+                                opts.bolt_spacing):
             bare[e] = "no room for a flange and its bolt"
             continue
         for side in (0, 1):
@@ -48,13 +58,16 @@ def seam_flanges(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
             c = edge_corner(topo, fo, f, e)
             candidates.append((e, int(part_of[f]), Polygon(flange(flat[c], flat[nxt[c]], width))))
     # the other steel of every part: its faces and tucks (whole, or the half a seam leaves)
-    steel: list[tuple[int, int, Polygon]] = [(-1, int(part_of[f]), Polygon(flat[fo[f]:fo[f + 1]]))
-                                             for f in range(s.n_faces)]
+    sizes = np.diff(fo)
+    faces = shapely.polygons(shapely.linearrings(flat, indices=np.repeat(np.arange(s.n_faces), sizes)))
+    steel: list[tuple[int, int, Polygon]] = [(-1, int(p), q) for p, q in zip(part_of.tolist(), faces)]
     for lay in layouts:
-        for k in range(len(lay.tucks)):
-            half_f, half_g = etm_halves(lay, k)
-            f, g = (int(x) for x in lay.tuck_faces[k])
-            steel += [(-1, int(part_of[f]), Polygon(half_f)), (-1, int(part_of[g]), Polygon(half_g))]
+        if not len(lay.tucks):
+            continue
+        halves = np.stack([np.stack(etm_halves(lay, k)) for k in range(len(lay.tucks))])  # (m, 2, 4, 2)
+        polys = shapely.polygons(halves.reshape(-1, 4, 2))
+        owners = part_of[np.asarray(lay.tuck_faces, dtype=np.int64)].ravel().tolist()  # f, g of each tuck in turn
+        steel += [(-1, int(o), q) for o, q in zip(owners, polys)]
     if not candidates:
         return [], bare
     every = steel + candidates
