@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiLineString, Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
 from sfs.errors import InputError
@@ -143,15 +143,17 @@ def with_tabs(ring: np.ndarray, n: int, width: float) -> tuple[np.ndarray, np.nd
     return pts, off
 
 
-def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: str) -> list[Contour]:
-    """Dash-line contours along a fold polyline, clear of ``keep_out`` (a shapely area)."""
-    free = LineString(line).difference(keep_out) if keep_out is not None else LineString(line)
-    pieces = list(free.geoms) if isinstance(free, MultiLineString) else ([free] if not free.is_empty else [])
+def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: str,
+              within: Polygon | None = None) -> list[Contour]:
+    """Dash-line contours along a fold polyline, clear of ``keep_out`` (a shapely area) and,
+    given ``within`` (the part), only where the line crosses it: a crease never perforates
+    the sheet beyond its part's outline."""
+    free = LineString(line) if within is None else LineString(line).intersection(within)
+    free = free.difference(keep_out) if keep_out is not None else free
+    pieces = [g for g in shapely.get_parts(free) if g.geom_type == "LineString" and not g.is_empty]
     out: list[Contour] = []
     s, b, p = perf.slot, perf.bridge, perf.period
     for piece in pieces:
-        if piece.geom_type != "LineString":
-            continue
         L = piece.length
         n = int(np.floor((L - b) / p))
         if n < 1:
@@ -235,7 +237,7 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
         keep_out = unary_union([g.buffer(perf.clearance + half) for g in cut_lines])
         for f in part.folds:
             if f.kind == kind:
-                contours += [replace(c, fold=kind) for c in perforate(f.points, keep_out, perf, kerf, part.id)]
+                contours += [replace(c, fold=kind) for c in perforate(f.points, keep_out, perf, kerf, part.id, poly)]
     for lb in part.labels:
         contours += _glyphs(lb.text, lb.at, lb.height, part.id, lb.angle)
     return PreparedPart(part.id, outer, tuple(contours), float(poly.area))

@@ -90,3 +90,25 @@ def test_tabs_leave_exactly_n_uncut_bridges(k, n, width, seed):
     assert runs == n
     ring_line = LineString(np.vstack([ring, ring[:1]]))
     assert max(ring_line.distance(Point(p)) for p in pts) < 1e-6
+
+
+def test_perforations_stay_on_their_part(parts):
+    """A crease drawn past the outline (the fixture's folds overshoot several stars) is
+    perforated only where it crosses the part: the laser never dashes a neighbour's steel."""
+    m = load_material("stainless-0.5")
+    overshoot = 0
+    for part in parts:
+        pp = prepare_part(part, m)
+        inside = part.polygon.buffer(1e-6)
+        overshoot += sum(not LineString(f.points).within(part.polygon) for f in part.folds)
+        for c in pp.contours:
+            if c.kind == "perforate":
+                assert inside.contains(LineString(c.path()[0])), f"part {part.id}: a perforation leaves the part"
+    assert overshoot  # the fixture draws creases past the outline, or this checks nothing
+
+
+def test_a_perforation_clipped_to_its_part_ends_a_bridge_short_of_the_edge():
+    perf = Perforation(period=1.5, density=0.4, dash_width=0.05, clearance=1.0)
+    square = Polygon([(0, -10), (40, -10), (40, 10), (0, 10)])
+    (c,) = perforate(np.array([[-30.0, 0.0], [70.0, 0.0]]), None, perf, 0.05, "p", square)
+    assert c.points[:, 0].min() >= perf.bridge - 1e-9 and c.points[:, 0].max() <= 40 - perf.bridge + 1e-9
