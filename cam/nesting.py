@@ -21,7 +21,7 @@ from shapely.geometry import Polygon
 from sfs.errors import InputError
 
 from .placement import Placement, place
-from .strip import Clock, now, solve, solve_from, use_clock
+from .strip import Clock, edge_slack, now, solve, solve_from, use_clock
 
 __all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles", "sheet_plan", "STRIP_SLACK"]
 
@@ -61,11 +61,11 @@ class NestedSheet:
     used_length: float  # x extent in use, margin included
 
 
-def _fits_somewhere(shape: Polygon, w: float, h: float, rotations: list[float] | None) -> bool:
+def _fits_somewhere(shape: Polygon, w: float, h: float, rotations: list[float] | None, slack: float) -> bool:
     angles = rotations if rotations is not None else list(np.arange(0.0, 180.0, 2.0))
     for a in angles:
         minx, miny, maxx, maxy = affinity.rotate(shape, a, origin=(0, 0)).bounds
-        if maxx - minx <= w + 1e-9 and maxy - miny <= h + 1e-9:
+        if maxx - minx <= w - slack and maxy - miny <= h - slack:
             return True
     return False
 
@@ -236,7 +236,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
         raise InputError(f"a {sheet[0]:g} x {sheet[1]:g} mm sheet has no room inside a {margin:g} mm margin")
     # parts in their own frame, moved so the origin is their bounding box corner
     for pid, shp in shapes.items():
-        if not _fits_somewhere(shp, w_use, h_use, rot):
+        if not _fits_somewhere(shp, w_use, h_use, rot, edge_slack(gap)):
             minx, miny, maxx, maxy = shp.bounds
             raise InputError(f"{maxx - minx:.0f} x {maxy - miny:.0f} mm does not fit a {sheet[0]:g} x {sheet[1]:g} mm "
                              f"sheet inside its {margin:g} mm margin", obj=f"part {pid}")

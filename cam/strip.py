@@ -13,13 +13,19 @@ from shapely.geometry import Polygon
 
 from .placement import Placement
 
-__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "WORKERS", "EVALUATIONS_PER_SECOND"]
+__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "WORKERS", "EVALUATIONS_PER_SECOND"]
 
 #: sparrow's collision-detection threads: the machine's cores, up to four
 WORKERS = max(1, min(4, os.cpu_count() or 1))
 #: a second of budget in a reproducible run: sparrow evaluations (one thread does about
 #: this many a second on the reference machine)
 EVALUATIONS_PER_SECOND = 200_000
+
+
+def edge_slack(gap: float) -> float:
+    """How much smaller than a strip across a part must be to fit it (mm): the hair more than
+    ``gap`` that sparrow is asked to keep, on both sides, and its own rounding."""
+    return 2 * (0.01 * gap + 0.02) + 0.05 if gap > 0 else 0.05
 
 
 @dataclass
@@ -57,13 +63,18 @@ def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: f
                 seconds: float, seed: int, start: "spyrrow.StripPackingSolution | None" = None
                 ) -> tuple[float, list[Placement], "spyrrow.StripPackingSolution"]:
     """sparrow on ``ids`` in a strip of ``height``; ``start``, a solution of the same items,
-    warm-starts it (the strip then only shrinks from there)."""
+    warm-starts it (the strip then only shrinks from there). Returns the strip's length and
+    the placements in the strip's frame, both up to its edges: sparrow keeps items its
+    separation away from the strip's edges too, so it is given a strip that much larger all
+    round and the layout is moved back (a sheet's margin is then what the user asked for).
+    A part fits when it is :func:`edge_slack` smaller than the strip across."""
     items = [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
              for i in ids]
-    inst = spyrrow.StripPackingInstance("sheet", float(height), items)
     # sparrow's separation is measured on slightly simplified shapes: ask for a hair more so
     # that the real distance is never below the gap
     sep = gap * 1.01 + 0.02 if gap > 0 else None
+    edge = max(gap, 0.0)  # the least real distance sparrow leaves to the strip's edges
+    inst = spyrrow.StripPackingInstance("sheet", float(height) + 2 * edge, items)
     clock = _CLOCK.get()
     if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
         cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
@@ -75,5 +86,6 @@ def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: f
         cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds + 0.5)),
                                          min_items_separation=sep, seed=seed, num_workers=WORKERS)
     sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
-    return float(sol.width), [Placement(p.id, float(p.rotation), (float(p.translation[0]), float(p.translation[1])))
-                              for p in sol.placed_items], sol
+    placed = [Placement(p.id, float(p.rotation), (float(p.translation[0]) - edge, float(p.translation[1]) - edge))
+              for p in sol.placed_items]
+    return max(0.0, float(sol.width) - 2 * edge), placed, sol

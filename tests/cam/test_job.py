@@ -392,3 +392,22 @@ def test_sheet_plan_aims_for_the_strips_count(sheets_long, full, short_last):
         count -= 1
     assert got + (last > 0) <= count
     assert sheet_plan(0.9 * w, w, area) == (0, area)  # under one sheet: no full sheet planned
+
+
+def test_parts_use_the_sheet_up_to_its_margin():
+    """sparrow keeps its separation from the strip's edges too; the strip is widened by it so
+    that a sheet's usable room is all the margin leaves: two 100 mm squares with the gap
+    between them fill a sheet exactly (with 5 mm more all round they needed a second sheet)."""
+    from cam.nesting import nest_sheets
+    from cam.strip import edge_slack
+
+    gap, margin = 5.0, 10.0
+    slack = edge_slack(gap)
+    shapes = {"a": box(0, 0, 100, 100), "b": box(0, 0, 100, 100)}
+    sheet = (200 + gap + 2 * margin + slack, 100 + 2 * margin + slack)
+    sheets = nest_sheets(shapes, sheet, gap=gap, margin=margin, rotations="fixed", seconds=1.0, reproducible=True)
+    assert len(sheets) == 1
+    placed = [place(shapes[p.part], p) for p in sheets[0].placements]
+    room = box(margin, margin, sheet[0] - margin, sheet[1] - margin)
+    assert all(room.contains(p) for p in placed) and placed[0].distance(placed[1]) >= gap - 1e-9
+    assert min(p.bounds[1] for p in placed) < margin + 1.0  # down to the margin, not a gap inside it
