@@ -11,8 +11,8 @@
     budget, seed, rotations (each instance's own) and worker threads (target: ≥ 98 % of
     spyrrow's density).
 (c) Sheets against the strip's count: 60 blunt stars (6.8 m²) whose strip of every part is
-    2.89 sheet lengths at 90 s (2.97–3.0 at 20 s); target: as many sheets as plain
-    sparrow's strip says (3), on the same budget. At 20 s we need 4.
+    2.90 sheet lengths at 90 s (about 2.95 at 20 s); target: as many sheets as plain
+    sparrow's strip says (3), on the same budget (``--strip-time 20`` for the default).
 
 Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 sheets) and
 "blunt" (shallow notches; ~4,200 mm, 2 sheets), both 3.89 m² in all.

@@ -1,11 +1,14 @@
 """Multi-sheet nesting on top of sparrow (``spyrrow``), which packs one strip.
 
 sparrow minimises the length of a strip of fixed height. Sheets come from it like this:
-pack everything left into a strip as high as the sheet (minus margins); if it is no longer
-than the sheet, that is the last sheet. Otherwise the parts lying wholly on the first
-sheet-length of the strip form a sheet, which is then refilled — the largest leftover
-parts are tried one at a time and kept when sparrow still packs the set within the sheet —
-and the rest goes round again. Every part is placed exactly once by a rigid motion.
+pack every part into a strip as high as a sheet's room (the sheet less its margin); if it
+is no longer than the sheet, that is the one sheet. Otherwise the strip's length says how
+many full sheets the parts need (:func:`sheet_plan`), and sparrow packs those sheets
+together, the parts free to move between them (:mod:`cam.sheet_rooms`). What they leave
+over goes round again: a strip of the rest, whose parts lying wholly on its first
+sheet-length form a sheet, refilled from the leftovers, until a strip fits one sheet. Last,
+the last sheet's parts are moved onto earlier sheets where they still fit. Every part is
+placed exactly once by a rigid motion.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from shapely.geometry import Polygon
 from sfs.errors import InputError
 
 from .placement import Placement, place
+from .sheet_rooms import pack_sheets
 from .strip import Clock, edge_slack, now, solve, solve_from, use_clock
 
 __all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles", "sheet_plan", "STRIP_SLACK"]
@@ -40,12 +44,15 @@ def rotation_angles(text: str) -> list[float] | None:
     if not angles:
         raise InputError(f"rotations {text!r}: expected fixed, 90, free or a list of angles such as 0,180")
     return angles
-FIRST_SHARE = 0.3  # of the budget for the first strip, which sees every part
+FIRST_SHARE = 0.15  # of the budget for the first strip, which sees every part
 #: how much longer the first strip (a short solve of every part) may come out than the sheets
 #: it should fill: sparrow given its time packs a few per cent tighter (the 60-part benchmark:
 #: 3.05 sheet lengths in 6 s, 2.89 in 90 s), so such a strip is shared out over that many
 #: sheets, none kept short
 STRIP_SLACK = 0.08
+#: of the time left after the first strip, for the full sheets packed together (the rest
+#: places what they leave over and empties the last sheet)
+ROOMS_SHARE = 0.8
 NEARLY = 1.01  # a layout this much longer than the sheet is shrunk on from where it is
 
 
@@ -136,9 +143,9 @@ def sheet_plan(width: float, w_use: float, area: float) -> tuple[int, float]:
     strip came out ``width`` long on sheets ``w_use`` long.
 
     A full sheet takes a hair less than the strip's density (a sheet packs a little less
-    densely than a long strip), the smallest parts kept back. Where that margin would ask for
-    a sheet more than the strip's count, or the strip all but fits one sheet fewer
-    (:data:`STRIP_SLACK`), the count is aimed for with every part shared out.
+    densely than a long strip). Where that margin would ask for a sheet more than the
+    strip's count, or the strip all but fits one sheet fewer (:data:`STRIP_SLACK`), the count
+    is aimed for, every part on a full sheet.
     """
     target = 0.95 * area * w_use / width
     full = int(area // target)
@@ -151,62 +158,6 @@ def sheet_plan(width: float, w_use: float, area: float) -> tuple[int, float]:
     if full >= count:
         return count, 0.0
     return full, area - full * target
-
-
-def _planned_sheets(parts: list[str], shapes: dict[str, Polygon], width: float, usable: tuple[float, float],
-                    gap: float, rot: list[float] | None, seed: int, deadline: float,
-                    progress: Callable[[str], None] | None, add_sheet: Callable[[list[Placement]], None]) -> list[str]:
-    """Full sheets planned from the strip of every part, which came out ``width`` long.
-
-    The full sheets (:func:`sheet_plan`) share their parts out largest first to the emptiest
-    sheet so every sheet mixes large and small parts; the smallest parts are kept back for
-    the last sheet, if any, which then stays short. A
-    sheet that does not pack keeps what lies within it and passes the rest on. Returns the
-    parts still to place (the last sheet's and any passed on).
-    """
-    w_use, h_use = usable
-    area = sum(shapes[i].area for i in parts)
-    full, last_area = sheet_plan(width, w_use, area)
-    if full < 1:
-        return parts
-    last: list[str] = []
-    got = 0.0
-    for i in sorted(parts, key=lambda i: shapes[i].area):
-        if got + shapes[i].area > last_area:
-            break
-        last.append(i)
-        got += shapes[i].area
-    bins: list[list[str]] = [[] for _ in range(full)]
-    fill = np.zeros(full)
-    for i in sorted((i for i in parts if i not in set(last)), key=lambda i: -shapes[i].area):
-        k = int(np.argmin(fill))
-        bins[k].append(i)
-        fill[k] += shapes[i].area
-    carry: list[str] = []
-    for k, group in enumerate(bins):
-        ids = carry + group
-        budget = max(1.0, (deadline - now()) / (full - k + 0.6))
-        if progress:
-            progress(f"sheet {k + 1} of about {full + bool(last)}: packing {len(ids)} parts")
-        w2, placed, raw = solve_from(ids, shapes, h_use, gap, rot, budget, seed + 17 * (k + 1))
-        more = 0.5 * budget
-        if w_use + 1e-6 < w2 <= 1.05 * w_use and now() + more < deadline - (full - k - 1) * budget:
-            # nearly there: carry on from this layout rather than start again
-            if progress:
-                progress(f"sheet {k + 1} of about {full + bool(last)}: {w2:.0f} mm long, shrinking to {w_use:.0f}")
-            w2, placed, raw = solve_from(ids, shapes, h_use, gap, rot, more, seed + 17 * (k + 1), start=raw)
-        if w2 > w_use + 1e-6:
-            placed = [p for p in placed if place(shapes[p.part], p).bounds[2] <= w_use + 1e-6]
-            if not placed:
-                return carry + [i for b in bins[k:] for i in b] + last
-        extra = _fill(placed, [i for i in ids if i not in {p.part for p in placed}] + last, shapes, usable, gap,
-                      rot, now() + 1.0)
-        placed = placed + extra
-        done = {p.part for p in placed}
-        add_sheet(placed)
-        carry = [i for i in ids if i not in done]
-        last = [i for i in last if i not in done]
-    return carry + last
 
 
 def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float,
@@ -259,8 +210,17 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     if width <= w_use + 1e-6:
         add_sheet(placed)
         return sheets
-    remaining = _planned_sheets(remaining, shapes, width, (w_use, h_use), gap, rot, seed, deadline, progress,
-                                add_sheet)
+    full, _ = sheet_plan(width, w_use, sum(shapes[i].area for i in remaining))
+    if full >= 1:
+        # the full sheets packed together, parts free to move between them; what sparrow
+        # leaves past them (the smallest, mostly) goes on a last, short sheet
+        if progress:
+            progress(f"packing {full} sheets together")
+        rooms, remaining = pack_sheets(remaining, shapes, (w_use, h_use), full, gap, rot,
+                                       max(1.0, ROOMS_SHARE * (deadline - now())), seed + 17)
+        for placed in rooms:
+            if placed:
+                add_sheet(placed)
     while remaining:
         left = max(1.0, deadline - now())
         # the first strip sees every part: give it the lion's share; later strips half of what is left
@@ -353,6 +313,10 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
             sheets.pop()
     while len(sheets) > 1 and now() < t_end - 1.0:
         last = sheets[-1]
+        spare = sum(max(0.0, 0.92 * w_use * h_use - sum(shapes[p.part].area for p in sh.placements))
+                    for sh in sheets[:-1])
+        if sum(shapes[p.part].area for p in last.placements) > spare:
+            break  # the earlier sheets have no room for it all: the last sheet stays
         moved_any = False
         for pl in sorted(last.placements, key=lambda p: shapes[p.part].area):
             # the emptiest sheet first: the likeliest to take one part more

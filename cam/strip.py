@@ -13,7 +13,7 @@ from shapely.geometry import Polygon
 
 from .placement import Placement
 
-__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "WORKERS", "EVALUATIONS_PER_SECOND"]
+__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "separation", "sparrow_config", "WORKERS", "EVALUATIONS_PER_SECOND"]
 
 #: sparrow's collision-detection threads: the machine's cores, up to four
 WORKERS = max(1, min(4, os.cpu_count() or 1))
@@ -24,8 +24,9 @@ EVALUATIONS_PER_SECOND = 200_000
 
 def edge_slack(gap: float) -> float:
     """How much smaller than a strip across a part must be to fit it (mm): the hair more than
-    ``gap`` that sparrow is asked to keep, on both sides, and its own rounding."""
-    return 2 * (0.01 * gap + 0.02) + 0.05 if gap > 0 else 0.05
+    ``gap`` that sparrow is asked to keep, on both sides, and 0.1 mm for sparrow's rounding
+    and the play of the comb that marks sheets off in a strip (:mod:`cam.sheet_rooms`)."""
+    return 2 * (0.01 * gap + 0.02) + 0.1 if gap > 0 else 0.1
 
 
 @dataclass
@@ -53,6 +54,25 @@ def use_clock(clock: Clock) -> Token[Clock]:
     return _CLOCK.set(clock)
 
 
+def separation(gap: float) -> float | None:
+    """The separation sparrow is asked for to keep ``gap`` (None: none): a hair more, since
+    sparrow measures it on slightly simplified shapes."""
+    return gap * 1.01 + 0.02 if gap > 0 else None
+
+
+def sparrow_config(seconds: float, seed: int, sep: float | None) -> "spyrrow.StripPackingConfig":
+    """sparrow's settings for a ``seconds`` budget on the nesting clock, which it advances."""
+    clock = _CLOCK.get()
+    if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
+        clock.virtual += seconds
+        return spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
+                                          max_evaluations=max(1000, int(EVALUATIONS_PER_SECOND * seconds)),
+                                          min_items_separation=sep, seed=seed, num_workers=1)
+    # whole seconds, the nearest: sparrow takes its limit to the second
+    return spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds + 0.5)),
+                                      min_items_separation=sep, seed=seed, num_workers=WORKERS)
+
+
 def solve(ids: list[str], shapes: dict[str, Polygon], height: float, gap: float, rotations: list[float] | None,
            seconds: float, seed: int) -> tuple[float, list[Placement]]:
     width, placed, _ = solve_from(ids, shapes, height, gap, rotations, seconds, seed)
@@ -70,21 +90,9 @@ def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: f
     A part fits when it is :func:`edge_slack` smaller than the strip across."""
     items = [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
              for i in ids]
-    # sparrow's separation is measured on slightly simplified shapes: ask for a hair more so
-    # that the real distance is never below the gap
-    sep = gap * 1.01 + 0.02 if gap > 0 else None
     edge = max(gap, 0.0)  # the least real distance sparrow leaves to the strip's edges
     inst = spyrrow.StripPackingInstance("sheet", float(height) + 2 * edge, items)
-    clock = _CLOCK.get()
-    if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
-        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
-                                         max_evaluations=max(1000, int(EVALUATIONS_PER_SECOND * seconds)),
-                                         min_items_separation=sep, seed=seed, num_workers=1)
-        clock.virtual += seconds
-    else:
-        # whole seconds, the nearest: sparrow takes its limit to the second
-        cfg = spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds + 0.5)),
-                                         min_items_separation=sep, seed=seed, num_workers=WORKERS)
+    cfg = sparrow_config(seconds, seed, separation(gap))
     sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
     placed = [Placement(p.id, float(p.rotation), (float(p.translation[0]) - edge, float(p.translation[1]) - edge))
               for p in sol.placed_items]
