@@ -18,7 +18,7 @@ Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 
 "blunt" (shallow notches; ~4,200 mm, 2 sheets), both 3.89 m² in all.
 
 Run: python benchmarks/nest.py [--time 20] [--stars spiky|blunt|both] [--skip-esicup]
-     [--strip-time 90] [--skip-strip-bound]
+     [--seeds N] [--strip-time 90] [--strip-seeds N] [--skip-strip-bound]
 OpenNest runs in another interpreter that has it (``pip install compas-nest`` in a separate
 venv, then ``--opennest-python that/venv/bin/python``).
 """
@@ -141,6 +141,11 @@ def paper_job(kind: str, args: argparse.Namespace) -> None:
     lb = int(np.ceil(area / (2500 * 1250)))
     print(f"  ours:     {r['sheets']} sheets (lower bound {lb}), {r['length_in_use_mm']:.0f} mm in use, "
           f"utilisation {r['utilisation']:.1%}, {r['seconds']:.1f} s")
+    if args.seeds > 1:  # sparrow's layouts vary with the seed
+        runs = [ours(shapes, args.time, args.seed + k) for k in range(args.seeds)]
+        print(f"  ours on seeds {args.seed}-{args.seed + args.seeds - 1}: "
+              f"{sum(x['sheets'] == lb for x in runs)} of {args.seeds} on {lb} sheets; "
+              f"sheets and mm in use: {', '.join(str(x['sheets']) + '/' + format(x['length_in_use_mm'], '.0f') for x in runs)}")
     on = opennest(shapes, args.time, args.opennest_python) if args.opennest_python else None
     if not on:  # a stored figure is no comparison: say so and stop there
         print("  OpenNest: not run (give --opennest-python an interpreter with compas-nest installed)")
@@ -168,6 +173,12 @@ def strip_bound_job(args: argparse.Namespace) -> None:
     print(f"  plain sparrow's strip: {width:.0f} mm = {width / w_use:.3f} sheet lengths, so {bound} sheets")
     print(f"  ours: {len(sheets)} sheets ({', '.join(f'{s.used_length:.0f}' for s in sheets)} mm in use), "
           f"{time.perf_counter() - t0:.0f} s (target: {bound})")
+    if args.strip_seeds > 1:  # how often the bound is met: sparrow's layouts vary with the seed
+        counts = [len(nest_sheets(shapes, (2500.0, 1250.0), gap=gap, margin=margin, rotations="90",
+                                  seconds=args.strip_time, seed=args.seed + k)) for k in range(args.strip_seeds)]
+        hits = sum(c <= bound for c in counts)
+        print(f"  seeds {args.seed}-{args.seed + args.strip_seeds - 1}: {hits} of {args.strip_seeds} get {bound} sheets "
+              f"(sheets per seed: {' '.join(map(str, counts))})")
 
 
 def main() -> None:
@@ -180,6 +191,10 @@ def main() -> None:
     ap.add_argument("--opennest-python", metavar="PYTHON", help="an interpreter with compas_nest installed")
     ap.add_argument("--strip-time", type=float, default=90.0,
                     help="budget of (c), the job whose strip just fits 3 sheets (default 90 s)")
+    ap.add_argument("--seeds", type=int, default=1, metavar="N",
+                    help="also run (a) on N seeds from --seed and count those on the lower bound")
+    ap.add_argument("--strip-seeds", type=int, default=1, metavar="N",
+                    help="run (c) on N seeds from --seed and count those that meet the strip's count")
     ap.add_argument("--skip-strip-bound", action="store_true")
     args = ap.parse_args()
     for kind in (["spiky", "blunt"] if args.stars == "both" else [args.stars]):
