@@ -190,27 +190,24 @@ def arc_points(start: tuple[float, float], end: tuple[float, float], centre: tup
 
 
 def moves(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Move]:
-    """The straight moves of a program (raw or stripped lines); arcs (G2/G3 with I, J) as
-    their chords."""
-    st = Modal(x=start[0], y=start[1])
+    """The straight moves of a program (raw or stripped lines) as GRBL executes it
+    (:func:`~drivers.gcode_state.execute_block`: inches scaled, offsets applied, ``G92``
+    moving nothing), machine mm from zero offsets at ``start``; arcs as their chords.
+    Raises :class:`~drivers.gcode_state.BlockRefused` for a block it cannot follow."""
+    from .gcode_state import ParserState, execute_block, motion_points
+
+    st = ParserState(pos=start)
     out: list[Move] = []
     for raw in lines:
         ws = words(strip(raw))
         if not ws:
             continue
-        nxt = st.apply(ws)
-        rapid = nxt.motion == 0
-        power = nxt.s if not rapid and nxt.laser in (3, 4) else 0.0
-        ij = {k: v for k, v in ws if k in "IJ"}
-        if nxt.motion in (2, 3) and ij:
-            at = (st.x, st.y)
-            for p in arc_points(at, (nxt.x, nxt.y), (st.x + ij.get("I", 0.0), st.y + ij.get("J", 0.0)),
-                                nxt.motion == 2):
-                out.append(Move(at, p, False, nxt.feed, power))
+        st, ms = execute_block(st, ws)
+        for m in ms:
+            at = m.start
+            for p in motion_points(m):
+                out.append(Move(at, p, m.kind == "rapid", m.feed, m.power))
                 at = p
-        elif (nxt.x, nxt.y) != (st.x, st.y):
-            out.append(Move((st.x, st.y), (nxt.x, nxt.y), rapid, nxt.feed, power))
-        st = nxt
     return out
 
 
@@ -288,8 +285,10 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     Refused, naming the file line: characters GRBL would read differently (see
     :func:`bad_character`), real-time characters in a command, ``$`` system and setting
     commands (the operator's, never a job's: ``$RST=*`` in a job resets the machine),
-    commands longer than ``line_length`` after stripping or than the receive buffer, and
-    anything that is not G-code words GRBL accepts.
+    commands longer than ``line_length`` after stripping or than the receive buffer,
+    anything that is not G-code words GRBL accepts, and blocks the one model of GRBL's
+    execution refuses (:func:`~drivers.gcode_state.execute_block`: probing, two words of a
+    modal group, an arc with no centre, program pauses ...).
     """
     kind = other_format(lines)
     if kind:
@@ -299,6 +298,9 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     contour: list[int | None] = []
     marker_line: dict[int, int] = {}
     current: int | None = None
+    from .gcode_state import BlockRefused, ParserState, execute_block
+
+    state = ParserState()
     for n, raw in enumerate(lines, 1):
         obj = f"line {n}"
         why = bad_character(raw)
@@ -325,6 +327,10 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
         ws = words(s)
         if ws is None or any(letter not in GRBL_LETTERS for letter, _ in ws):
             raise InputError(f"not a command GRBL knows: {raw.strip()[:40]!r}", source=source, obj=obj)
+        try:
+            state, _ = execute_block(state, ws)
+        except BlockRefused as exc:
+            raise InputError(f"{s[:40]!r}: {exc}", source=source, obj=obj) from None
         commands.append(s)
         where.append(n)
         contour.append(current)

@@ -23,7 +23,8 @@ import numpy as np
 
 from sfs.errors import InputError
 
-from .gcode_lines import Modal, Program, arc_points, words
+from .gcode_lines import Program, words
+from .gcode_state import ParserState, execute_block, motion_points
 from .lhy_codes import PACKET, PAD, STEP_MM, distance, speed_code
 
 __all__ = ["PanelStep", "LhyJob", "encode_job", "step_runs", "board_point", "job_point"]
@@ -248,49 +249,43 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
     at = np.zeros((n, 2), dtype=np.float64)
     panel: list[PanelStep] = []
     panel_kinds: list[set[str]] = []
-    st = Modal()
+    st = ParserState()
     for i, cmd in enumerate(program.commands):
-        ws = words(cmd) or []
-        nxt = st.apply(ws)
+        nxt, ms = execute_block(st, words(cmd) or [])  # as GRBL reads it: inches, offsets, G92
         obj = f"line {program.file_line[i]}"
         if i < start:
-            at[i] = (nxt.x, nxt.y)
+            at[i] = nxt.pos
             st = nxt
             continue
-        here = _steps(st.x, st.y, bed_height, source, obj)
+        here = _steps(st.pos[0], st.pos[1], bed_height, source, obj)
         if w.true != here:  # the head is elsewhere (at home, at the start, on resuming): travel there
             w.rapid(here)
-        fire = nxt.motion in (1, 2, 3) and nxt.laser in (3, 4) and nxt.s > 0
-        if fire:
-            power = 100.0 * nxt.s / max_s
-            if not panel or abs(panel[-1].power - power) > 1e-9:
-                if panel:  # the operator changes the panel here: the board finishes, the beam off
-                    w.finish()
-                panel.append(PanelStep(i, power, (), len(w.out)))
-                panel_kinds.append(set())
-            c = program.contour[i]
-            panel_kinds[-1].add(kinds.get(c, "contour") if c is not None else "contour")
-        ij = {k: v for k, v in ws if k in "IJ"}
-        if nxt.motion in (2, 3) and ij:
-            pts = arc_points((st.x, st.y), (nxt.x, nxt.y), (st.x + ij.get("I", 0.0), st.y + ij.get("J", 0.0)),
-                             nxt.motion == 2)
-        else:
-            pts = [(nxt.x, nxt.y)] if (nxt.x, nxt.y) != (st.x, st.y) else []
-        if pts:
-            length = float(np.hypot(*np.diff(np.array([(st.x, st.y)] + pts), axis=0).T).sum())
-            if nxt.motion == 0:
+        for m in ms:
+            fire = m.kind != "rapid" and m.power > 0
+            if fire:
+                power = 100.0 * m.power / max_s
+                if not panel or abs(panel[-1].power - power) > 1e-9:
+                    if panel:  # the operator changes the panel here: the board finishes, the beam off
+                        w.finish()
+                    panel.append(PanelStep(i, power, (), len(w.out)))
+                    panel_kinds.append(set())
+                c = program.contour[i]
+                panel_kinds[-1].add(kinds.get(c, "contour") if c is not None else "contour")
+            pts = motion_points(m)
+            length = float(np.hypot(*np.diff(np.array([m.start] + pts), axis=0).T).sum())
+            if m.kind == "rapid":
                 w.rapid(_steps(pts[-1][0], pts[-1][1], bed_height, source, obj))
-                secs[i] = 60.0 * length / rapid
+                secs[i] += 60.0 * length / rapid
             else:
-                if nxt.feed <= 0:
+                if m.feed <= 0:
                     raise InputError("a feed move before any F word", source=source, obj=obj)
-                w.cutting_mode(speed_code(nxt.feed, source))
+                w.cutting_mode(speed_code(m.feed, source))
                 w.beam(fire)
                 for p in pts:
                     w.line(_steps(p[0], p[1], bed_height, source, obj))
-                secs[i] = 60.0 * length / nxt.feed
+                secs[i] += 60.0 * length / m.feed
         ends[i] = len(w.out)
-        at[i] = (nxt.x, nxt.y)
+        at[i] = nxt.pos
         st = nxt
     w.finish()
     if len(ends):

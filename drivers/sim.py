@@ -17,27 +17,17 @@ import math
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 
 from .gcode_lines import strip
 from .sim_config import SimConfig
 from .sim_interpreter import Modal, Segment, gcode_block
-from .sim_motion import Block, block_time, decelerate
+from .sim_motion import Block, LaserSegment, block_time, decelerate
 from .sim_system import apply_override, default_settings, status_report, system_command
 from .sim_wire import Wire
 
 __all__ = ["SimConfig", "LaserSegment", "GrblSim", "WELCOME"]
 
 WELCOME = "Grbl 1.1h ['$' for help]"
-@dataclass(frozen=True)
-class LaserSegment:
-    """A stretch the simulated beam cut: start, end (x, y) mm at S ``power``, ending at
-    machine time ``t`` s."""
-
-    start: tuple[float, float]
-    end: tuple[float, float]
-    power: float
-    t: float  # machine time at the end
 
 
 class GrblSim:
@@ -67,6 +57,8 @@ class GrblSim:
         self.laser: list[LaserSegment] = []
         self.machine_time = 0.0
         self.stalled = False
+        self.homing_left = 0.0  # machine seconds of the homing cycle in progress
+        self.check_pos: tuple[float, float] | None = None  # the parser's position in check mode
         self.resets: list[str] = []  # the state at every reset
         self.fault: Exception | None = None  # what killed the engine, if anything did
         self._hold_speed = 0.0  # mm/s left to shed while a hold decelerates
@@ -104,7 +96,10 @@ class GrblSim:
         self.wire.emit(text)
 
     def planned_end(self) -> tuple[float, float]:
-        """Where the last planned (or queued) motion ends: the parser's position."""
+        """Where the last planned (or queued) motion ends: the parser's position (in check
+        mode, where the last block ended: GRBL moves its parser there, and nothing else)."""
+        if self.check:
+            return self.check_pos or self.pos
         if self._queued:
             return self._queued[-1].end
         return self.planner[-1].end if self.planner else self.pos
@@ -127,6 +122,7 @@ class GrblSim:
     def reset(self, soft: bool = False) -> None:
         """Soft reset (0x18, or leaving check mode): the planner and buffers are dropped."""
         self.pos = self.position()
+        homing = self.state == "Home"
         moving = bool(self.planner) and self.state in ("Run", "Hold:1", "Jog", "Home")
         moving = moving or (self.state.startswith("Door") and self._hold_speed > 0)
         self.resets.append(self.state)
@@ -136,12 +132,12 @@ class GrblSim:
         self.rx.clear()
         self._line.clear()
         self._line_flags, self._ready, self._reply = "", None, None
-        self._hold_speed, self._prev_exit_speed, self.stalled = 0.0, 0.0, False
+        self._hold_speed, self._prev_exit_speed, self.stalled, self.check_pos = 0.0, 0.0, False, None
         saved = self.modal
         self.modal = Modal(offsets=saved.offsets, g28=saved.g28, g30=saved.g30)  # EEPROM-held offsets survive
-        if moving:
-            self.state, self.alarm = "Alarm", 3
-            self.emit("ALARM:3")
+        if homing or moving:  # ALARM:6, reset during a homing cycle; ALARM:3, while moving
+            self.state, self.alarm = "Alarm", 6 if homing else 3
+            self.emit(f"ALARM:{self.alarm}")
         elif self.state == "Alarm" or (self.settings.get(22) and self.state != "Check" and not soft):
             self.state = "Alarm"
         else:
@@ -227,7 +223,7 @@ class GrblSim:
 
     def _parse(self) -> None:
         """Characters out of the receive buffer into the line, as GRBL's main loop does."""
-        while True:
+        while self.state != "Home":  # GRBL reads no line while it homes
             if self._queued or self._ready is not None:
                 if not self._plan():
                     return
@@ -285,7 +281,9 @@ class GrblSim:
                 reply, segs = gcode_block(self, line)
             self._ready = None
             self._reply = reply
-            if reply == "ok":
+            if reply == "ok" and self.check:
+                self.check_pos = segs[-1].end if segs else self.check_pos
+            elif reply == "ok":
                 self._queued.extend(segs)
         while self._queued:
             if len(self.planner) >= self.cfg.planner:
@@ -312,6 +310,12 @@ class GrblSim:
 
     def _execute(self, dt: float) -> None:
         budget = dt / max(self.cfg.time_scale, 1e-9)
+        if self.state == "Home":  # a hold does not stop homing; only a reset does
+            self.homing_left -= budget
+            if self.homing_left <= 0:
+                self.home()
+                self._respond("ok")
+            return
         if self.state in ("Hold:1", "Door:2") and self.planner:
             budget = self._decelerate(budget)
         if not self.planner or self.state not in ("Run", "Jog") or self.stalled:

@@ -29,6 +29,7 @@ class SimConfig:
     laser_mode: bool = True
     status_mask: int = 1  # $10
     homing: bool = False  # $22: on, the controller starts in Alarm until homed
+    home_time: float = 0.0  # machine seconds a homing cycle ($H) takes (scaled by time_scale); 0: at once
     grblhal: bool = False
     # fault injection (1-based counts)
     error_line: int = 0

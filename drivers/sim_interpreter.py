@@ -100,8 +100,8 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
                 return "error:16", []
             if grp == "motion":
                 motion = code
-            elif grp == "nonmodal":
-                nonmodal, g53 = (code, g53) if code != 53 else (nonmodal, True)
+            elif grp == "nonmodal":  # G28.1, G30.1 and G92.1 are their own commands
+                nonmodal, g53 = (code + frac / 10, g53) if code != 53 else (nonmodal, True)
             elif code == 38:
                 return "error:20", []
             else:
@@ -143,7 +143,7 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
         if "P" not in vals:
             return "error:28", []
         dwell = Segment(sim.planned_end(), 0.0, True, 0.0, dwell=vals.pop("P"))
-        return ("error:36", []) if vals else ("ok", [] if sim.check else [dwell])
+        return ("error:36", []) if vals else ("ok", [dwell])
     if nonmodal == 10:
         if "L" not in vals or "P" not in vals or not axes:
             return ("error:26" if not axes else "error:28"), []
@@ -158,6 +158,12 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
             if a in axes:
                 md.offsets[idx][i] = axes[a] if lval == 2 else cur[i] - axes[a]
         return ("error:36", []) if vals else ("ok", [])
+    if nonmodal in (28.1, 30.1, 92.1):  # store the position, or clear G92's offset; nothing moves
+        if nonmodal == 92.1:
+            md.g92 = [0.0, 0.0]
+        else:
+            (md.g28 if nonmodal == 28.1 else md.g30)[:] = list(sim.planned_end())
+        return "ok", []
     if nonmodal == 92:
         if not axes:
             return "error:26", []
@@ -193,7 +199,7 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
         # laser mode ($32=1): G0 never fires; spindle mode: the beam stays at S while M3/M4 is on
         rapid_power = 0.0 if sim.settings[32] or md.laser == 5 else min(md.s, float(sim.settings[30]))
         return (("error:36", []) if vals else
-                ("ok", [] if sim.check else [Segment(end, 0.0, True, rapid_power)]))
+                ("ok", [Segment(end, 0.0, True, rapid_power)]))
     if md.feed <= 0 or (md.inverse_time and motion is not None and "F" not in dict(ws)):
         return "error:22", []
     power = 0.0 if md.laser == 5 else min(md.s, float(sim.settings[30]))
@@ -202,12 +208,12 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
             return "error:36", []
         start = sim.planned_end()
         feed = md.feed * math.dist(start, end) if md.inverse_time and not jog else md.feed
-        return "ok", [] if sim.check else [Segment(end, feed, False, 0.0 if jog else power, jog=jog)]
+        return "ok", [Segment(end, feed, False, 0.0 if jog else power, jog=jog)]
     start = sim.planned_end()
     pts = _arc(start, end, vals, md, sim.settings[12])
     if isinstance(pts, str):
         return pts, []
-    return "ok", [] if sim.check else [Segment(p, md.feed, False, power) for p in pts]
+    return "ok", [Segment(p, md.feed, False, power) for p in pts]
 
 
 def _set_modal(md: Modal, code: int) -> None:

@@ -29,7 +29,8 @@ def default_settings(max_s: float, laser: bool, feed: float, accel: float, statu
     return s
 
 
-def system_command(sim: GrblSim, s: str) -> str:
+def system_command(sim: GrblSim, s: str) -> str | None:
+    """GRBL's answer to a ``$`` line (None: it comes later, as ``$H``'s at the end of the cycle)."""
     st = sim.state
     rest = s[1:]
     if rest == "":
@@ -85,6 +86,9 @@ def system_command(sim: GrblSim, s: str) -> str:
     if rest == "H":
         if not sim.settings.get(22):
             return "error:5"
+        if sim.cfg.home_time > 0:  # the cycle runs (state Home); its ok comes when it is done
+            sim.state, sim.homing_left = "Home", sim.cfg.home_time
+            return None
         sim.home()
         return "ok"
     if rest == "I":

@@ -59,6 +59,8 @@ def run_send(args: argparse.Namespace) -> int:
     path = Path(args.job)
     if args.check and port_is_usb(args.port):
         raise InputError("--check is GRBL's check mode ($C); the M2-Nano has none", source=str(path))
+    if args.check and args.frame:
+        raise InputError("--frame moves the machine and --check moves nothing: use one at a time", source=str(path))
     machine = job_machine(path, args.machine)
     lines, program = read_job(path, machine)
     ms = moves(list(program.commands))
@@ -70,7 +72,7 @@ def run_send(args: argparse.Namespace) -> int:
     print(f"{path.name}: {len(program)} commands, {where}, estimated {est / 60:.1f} min"
           + (f" on {machine.name}" if machine else " (no machine profile: bed and controller settings unchecked)")
           + (" (check mode: nothing moves)" if args.check else ""))
-    if not args.yes and not _ask(f"send to {args.port}?"):
+    if not args.yes and not args.check and not _ask(f"send to {args.port}?"):  # check mode moves nothing
         print("not sent")
         return 1
     baud = args.baud or (machine.baud if machine else 115200)

@@ -18,6 +18,24 @@ def test_send_to_the_simulator(tmp_path):
     assert "done:" in r.stdout and "framed the parts with the laser off: X 0.0..290.0 Y 0.0..17.5" in r.stdout
 
 
+def test_check_mode_parses_a_job_with_arcs_and_moves_nothing(tmp_path):
+    """GRBL's check mode moves its parser after every block: an arc after a move is checked
+    from where that move ended (a simulator that kept the old position gave error:33)."""
+    g = tmp_path / "arcs.gcode"
+    g.write_text("\n".join(job(3) + ["G0 X60 Y60", "G1 F600 S500", "G2 X80 Y60 I10 J0", "G3 X60 Y60 R10",
+                                     "G2 X60 Y60 I5 J5", "G0 X0 Y0"]) + "\n")
+    url = f"sim://?{FAST}"
+    r = run("send", str(g), "--port", url, "--check")  # nothing moves: no --yes needed
+    assert r.returncode == 0, r.stderr
+    assert "check mode: nothing moves" in r.stdout and "done:" in r.stdout
+    bad = tmp_path / "bad-arc.gcode"
+    bad.write_text("G21 G90\nG0 X60 Y60\nG1 F600 S500\nG2 X80 Y60 I3 J0\n")  # the radius is 3, not 10
+    r = run("send", str(bad), "--port", url, "--check")
+    assert r.returncode != 0 and "error:33" in r.stderr
+    r = run("send", str(g), "--port", url, "--check", "--frame")
+    assert r.returncode != 0 and "--frame moves the machine" in r.stderr
+
+
 def test_frame_is_the_parts_box_not_the_home_move(tmp_path):
     shifted = []
     for ln in job(3):  # every part moved by (15, 5); the job still ends with G0 X0 Y0
