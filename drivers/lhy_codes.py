@@ -21,7 +21,7 @@ import math
 from sfs.errors import InputError
 
 __all__ = ["STEP_MM", "MIN_FEED", "MAX_FEED", "OK", "BUSY", "CRC_ERROR", "FINISHED", "POWER_LOW", "BAD_STATE",
-           "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets"]
+           "M3_FINISHED", "is_finished", "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets"]
 
 STEP_MM = 25.4 / 1000.0  #: one board step (1/1000 inch) in mm
 MIN_FEED = 24.0  #: mm/min: the slow speed code's floor (0.4 mm/s)
@@ -35,11 +35,18 @@ OK = 0xCE  #: ready: the last packet was taken
 BUSY = 0xEE  #: its buffer is full: wait
 CRC_ERROR = 0xCF  #: the last packet failed its CRC: send it again
 FINISHED = 0xEC  #: the job ran to its end and the board is idle
-POWER_LOW = 0xEF
-BAD_STATE = 0xCC
+POWER_LOW = 0xEF  #: the board's supply is low (meerk40t's STATUS_POWER)
+BAD_STATE = 0xCC  #: M3-Nano boards: ok / finished (meerk40t's STATUS_SERIAL_CORRECT_M3_FINISH)
+M3_FINISHED = BAD_STATE
+
+
+def is_finished(code: int) -> bool:
+    """The board has run all it holds: the PEMP bit (0x02) clear, as meerk40t reads it
+    (0xEC finished, 0xCC the M3-Nano's finished)."""
+    return bool(code) and code & 0x02 == 0
 
 _NAMES = {OK: "ok", BUSY: "busy", CRC_ERROR: "CRC error", FINISHED: "finished", POWER_LOW: "power low",
-          BAD_STATE: "bad state", 0: "no answer"}
+          M3_FINISHED: "ok/finished (M3-Nano)", 0: "no answer"}
 
 
 def status_name(code: int) -> str:

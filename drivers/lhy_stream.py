@@ -1,18 +1,30 @@
 """Streaming a job to a Lihuiyu M2-Nano, and stopping it safely.
 
-Each packet goes out when the board reports ``ok`` (or ``finished``); ``busy`` means its
-buffer is full, so the sender waits, for at most the motion the board holds plus
-``stall`` s; a ``CRC error`` resends the packet (5 times at most); no answer for
-``timeout`` s loses the link. A packet counts as acknowledged when the board took it.
-The board reports no position, so the resume point is the contour of the first command
-that may not have run: everything but the last ``buffer`` bytes it took (an upper bound
-of what it holds) is surely done.
+Status bytes are read as meerk40t reads them, and every wait is bounded:
+
+=================  =======================================  ======================================
+status             before a send                            after a send
+=================  =======================================  ======================================
+ok (0xCE)          send                                     taken
+CRC error (0xCF)   send (the resend)                        resend (5 times at most)
+busy (0xEE)        wait                                     wait: not yet confirmed
+finished (0xEC),   send                                     not a confirmation (it may be stale);
+M3 ok (0xCC)                                                taken once it has held for ``settle`` s
+power low (0xEF)   wait, and say so if it lasts             wait, and say so if it lasts
+=================  =======================================  ======================================
+
+A wait lasts at most the motion the board holds plus ``stall`` s (then the job stops as
+stalled, with its resume point); no answer at all for ``timeout`` s loses the link. Waiting
+for the end, a board is finished when its PEMP bit (0x02) is clear (0xEC, or 0xCC on
+M3-Nano boards). The board reports no position, so the resume point is the contour of
+the first command that may not have run: everything but the last ``buffer`` bytes it took
+(an upper bound of what it holds) is surely done.
 
 Stopping (the operator, the queue, an error): nothing more is sent but an abort packet
 — ``I`` (out of the cutting mode), ``U`` (beam off), ``FNSE`` (finish) — which the board
-runs after what it holds; the stop waits for its ``finished`` and then confirms the beam
-off. Where the powers change, the board finishes, the beam is off, and ``on_panel``
-asks the operator to set the panel before the job goes on.
+runs after what it holds; the stop waits for its finish and then confirms the beam off.
+Where the powers change, the board finishes, the beam is off, and ``on_panel`` asks the
+operator to set the panel before the job goes on.
 """
 
 from __future__ import annotations
@@ -25,7 +37,7 @@ from sfs.errors import ConnectionFailed, ControllerError, StreamError
 
 from .gcode_lines import Program
 from .grbl import Progress
-from .lhy_codes import BUSY, CRC_ERROR, FINISHED, OK, PACKET, PAD, status_name
+from .lhy_codes import CRC_ERROR, FINISHED, M3_FINISHED, OK, PACKET, PAD, is_finished, status_name
 from .lhy_encode import LhyJob, PanelStep
 from .usb_link import LhyLink
 
@@ -62,8 +74,9 @@ class BoardStreamer:
     """
 
     def __init__(self, link: LhyLink, buffer: int = 512, timeout: float = 5.0, stall: float = 30.0,
-                 poll: float = 0.002):
+                 poll: float = 0.002, settle: float = 0.1):
         self.link, self.buffer, self.timeout, self.stall, self.poll = link, buffer, timeout, stall, poll
+        self.settle = settle
         self.crc_resends = 0
         self.busy_polls = 0
         self._ok = False  # the board said ok after the last packet: it takes the next one
@@ -78,18 +91,42 @@ class BoardStreamer:
             if time.monotonic() > end:
                 raise ConnectionFailed(f"{self.link.url}: the board has not answered for {self.timeout:g} s")
 
+    def _too_long(self, waited: float, what: str, last: int) -> TimeoutError:
+        return TimeoutError(f"{what} for {waited:.0f} s (the board reports {status_name(last)})")
+
     def _ready(self, hold_s: float) -> None:
-        """Wait until the board takes data: busy for at most ``hold_s`` + stall seconds."""
+        """Wait until the board takes data, for at most ``hold_s`` + stall seconds."""
         end = time.monotonic() + hold_s + self.stall
         while True:
             st = self._status()
-            if st in (OK, FINISHED, CRC_ERROR):
+            if st in (OK, FINISHED, M3_FINISHED, CRC_ERROR):
                 return
-            if st != BUSY:
-                raise ConnectionFailed(f"{self.link.url}: the board reports {status_name(st)}")
             self.busy_polls += 1
             if time.monotonic() > end:
-                raise TimeoutError(f"the board has been busy for {hold_s + self.stall:.0f} s without taking data")
+                raise self._too_long(hold_s + self.stall, "the board has not taken data", st)
+            time.sleep(self.poll)
+
+    def _confirmed(self, hold_s: float) -> int:
+        """After a send: OK (taken) or CRC_ERROR (resend), polling for at most ``hold_s`` +
+        stall seconds. A finished status is taken to mean the packet was run only once it
+        has held for ``settle`` s: read at once, it may be the board's answer from before."""
+        t0 = time.monotonic()
+        end = t0 + hold_s + self.stall
+        since = None
+        while True:
+            st = self._status()
+            now = time.monotonic()
+            if st in (OK, CRC_ERROR):
+                return st
+            if st in (FINISHED, M3_FINISHED):
+                since = now if since is None else since
+                if now - since >= self.settle:
+                    return OK
+            else:
+                since = None
+            self.busy_polls += 1
+            if now > end:
+                raise self._too_long(now - t0, "the board has not confirmed a packet", st)
             time.sleep(self.poll)
 
     def send_packet(self, payload: bytes, hold_s: float = 0.0) -> None:
@@ -99,23 +136,21 @@ class BoardStreamer:
                 self._ready(hold_s)
             self._ok = False
             self.link.send(payload)
-            while True:
-                st = self._status()
-                if st != BUSY:
-                    break
-                self.busy_polls += 1
-                time.sleep(self.poll)
+            st = self._confirmed(hold_s)
             if st != CRC_ERROR:
-                self._ok = st in (OK, FINISHED)
+                self._ok = True
                 return
             self.crc_resends += 1
         raise ConnectionFailed(f"{self.link.url}: the board refused a packet's CRC 6 times: check the USB cable")
 
     def wait_finished(self, hold_s: float) -> None:
         end = time.monotonic() + hold_s + self.stall
-        while self._status() != FINISHED:
+        while True:
+            st = self._status()
+            if is_finished(st):
+                return
             if time.monotonic() > end:
-                raise TimeoutError(f"the board has not finished {hold_s + self.stall:.0f} s after the last packet")
+                raise self._too_long(hold_s + self.stall, "the board has not finished after the last packet", st)
             time.sleep(max(self.poll, 0.01))
 
     def stop(self, hold_s: float) -> StopResult:
@@ -180,8 +215,8 @@ class BoardStreamer:
             self.wait_finished(held(sent))
         except KeyboardInterrupt:
             raise fail("stopped by the operator (Ctrl-C)", "aborted", sent) from None
-        except TimeoutError as exc:
-            raise fail(str(exc), "stalled", sent) from None
+        except TimeoutError as exc:  # the board's hold time is spent: the stop waits the stall alone
+            raise fail(str(exc), "stalled", 0) from None
         except ConnectionFailed as exc:
             gone = "gone from USB" in str(exc)
             msg = (f"{exc}: the board runs what it holds (about {held(sent):.0f} s of motion) and stops; check that "

@@ -187,3 +187,67 @@ def test_the_queue_pauses_and_resumes_a_usb_job(tmp_path, monkeypatch):
     assert q.get(jid).state == "done" and board.homed == 2
     board.run_out()
     assert max(record_against_job(lines, board.laser)) <= STEP_MM
+
+
+class ScriptedLink:
+    """A link whose board answers a script of status bytes (the last one repeats), and
+    which records every packet sent."""
+
+    url = "usb://scripted"
+
+    def __init__(self, *script):
+        self.script, self.sent = list(script), []
+
+    def status(self):
+        return self.script.pop(0) if len(self.script) > 1 else self.script[0]
+
+    def send(self, payload):
+        self.sent.append(payload)
+
+
+OK, BUSY, CRC, FIN, M3, POWER = 0xCE, 0xEE, 0xCF, 0xEC, 0xCC, 0xEF
+
+
+@pytest.mark.parametrize("after_send, sends, outcome", [
+    ((OK,), 1, "taken"),
+    ((BUSY, BUSY, OK), 1, "taken"),
+    ((FIN, CRC, OK), 2, "taken"),  # a stale finished, then the CRC error: resent, not counted as taken
+    ((M3,), 1, "taken"),  # an M3-Nano's ok/finished, once it has held
+    ((FIN,), 1, "taken"),  # finished and staying so: the packet was taken and run
+    ((BUSY,), 1, "the board has not confirmed a packet"),  # a board that stays busy: bounded
+    ((POWER,), 1, "power low"),
+])
+def test_status_bytes_after_a_send_are_read_as_meerk40t_reads_them(after_send, sends, outcome):
+    link = ScriptedLink(OK, *after_send)
+    st = BoardStreamer(link, stall=0.3, settle=0.05)
+    if outcome == "taken":
+        st.send_packet(b"F" * 30)
+        assert len(link.sent) == sends
+    else:
+        with pytest.raises(TimeoutError, match=outcome):
+            st.send_packet(b"F" * 30)
+
+
+def test_an_m3_nanos_finished_ends_the_wait_for_the_end():
+    BoardStreamer(ScriptedLink(BUSY, BUSY, M3), stall=0.5).wait_finished(0.0)
+    with pytest.raises(TimeoutError, match="has not finished"):
+        BoardStreamer(ScriptedLink(BUSY, OK), stall=0.2).wait_finished(0.0)  # ok is not finished
+
+
+def test_a_board_that_stays_busy_ends_the_job_within_the_stall_timeout(tmp_path, monkeypatch):
+    """The busy board of issue 30: ``send`` returns within the stall timeout (twice: the job,
+    then its abort), says it stalled and where to resume, and the board's beam is off."""
+    import subprocess
+    import sys
+    import time
+
+    g = tmp_path / "job.gcode"
+    g.write_text("\n".join(LINES) + "\n")
+    env = {**__import__("os").environ, "SFS_CAM_USB_EMULATOR": "time_scale=0.01&busy_at=5&busy_polls=100000000"}
+    t = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "sfs_cam", "send", str(g), "--port", "usb://lihuiyu", "--machine",
+                        "lihuiyu-m2nano", "--yes", "--stall-timeout", "2"], capture_output=True, text=True,
+                       env=env, timeout=60)
+    took = time.monotonic() - t
+    assert r.returncode != 0 and "has not confirmed a packet" in r.stderr and "--resume-line" in r.stderr, r.stderr
+    assert took < 20, took
