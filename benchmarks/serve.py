@@ -1,12 +1,16 @@
-"""Four lasers streaming at once through one console server: each keeps its motion-bound speed.
+"""Lasers streaming at once through one console server while clients poll it: each keeps its
+motion-bound speed.
 
-Starts ``sfs-cam serve``'s app in this process with four simulated GRBL lasers, each on its
-own pseudo-terminal at 115200 baud in real time, uploads the paper's dash-line job to every
-one over HTTP while a client follows the event stream (an open page), and prints each
-job's streaming time against its pure motion time (GRBL's planner model). Target: ≥ 0.98
-of the motion-bound speed on every laser.
+Starts ``sfs-cam serve``'s app in this process with simulated GRBL lasers, each on its own
+pseudo-terminal at 115200 baud in real time, uploads the paper's dash-line job to every one
+over HTTP while a client follows the event stream (an open page) and ``--pollers`` clients
+fetch every job's details and the state as fast as they are answered (ten open pages, or a
+foreign page's ``<img>`` tags, before the console cached a job's drawing), samples each
+laser's state every second, and prints each job's streaming time against its pure motion
+time (GRBL's planner model). Target: ≥ 0.98 of the motion-bound speed on every laser, and
+every sample in Run.
 
-Run: python benchmarks/serve.py [--lasers 4] [--lines 600]
+Run: python benchmarks/serve.py [--lasers 4] [--lines 600] [--pollers 10]
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--lasers", type=int, default=4)
     ap.add_argument("--lines", type=int, default=600, help="dash segments per job")
+    ap.add_argument("--pollers", type=int, default=10, help="clients polling the jobs' details meanwhile")
     args = ap.parse_args()
     lines = perforation_job(args.lines, 1500.0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -44,7 +49,10 @@ def main() -> None:
         lasers = {f"l{k}": Laser(f"l{k}", "sim://?baud=115200&status_mask=3", db) for k in range(args.lasers)}
         profile = next(iter(lasers.values())).profile
         pure = motion_time(moves(lines), profile.acceleration, profile.rapid)
-        server = uvicorn.Server(uvicorn.Config(console_app(lasers, db), host="127.0.0.1", port=0, log_level="warning"))
+        token = "bench"
+        auth = {"X-SFS-Token": token}
+        server = uvicorn.Server(uvicorn.Config(console_app(lasers, db, token), host="127.0.0.1", port=0,
+                                               log_level="warning"))
         th = threading.Thread(target=server.run, daemon=True)
         th.start()
         while not server.started:
@@ -54,7 +62,7 @@ def main() -> None:
         done = threading.Event()
 
         def follow() -> None:  # an open page
-            with httpx.stream("GET", f"{base}/api/events", timeout=None) as r:
+            with httpx.stream("GET", f"{base}/api/events?token={token}", timeout=None) as r:
                 for ln in r.iter_lines():
                     events[0] += ln.startswith("data:")
                     if done.is_set():
@@ -65,15 +73,32 @@ def main() -> None:
         ids = {}
         for name in lasers:
             r = httpx.post(f"{base}/api/jobs", data={"laser": name}, files=[("files", ("dash.gcode", text))],
-                           timeout=30)
+                           timeout=60, headers=auth)
             ids[name] = r.json()["added"][0]
+        polls = [0]
+
+        def poll() -> None:  # a page (or a foreign <img>) asking for every job's drawing, again and again
+            with httpx.Client(headers=auth, timeout=60) as c:
+                while not done.is_set():
+                    for jid in ids.values():
+                        c.get(f"{base}/api/jobs/{jid}")
+                        polls[0] += 1
+                    c.get(f"{base}/api/state")
+
+        for _ in range(args.pollers):
+            threading.Thread(target=poll, daemon=True).start()
         print(f"{args.lasers} lasers at 115200 baud through one server, {len(lines)} lines each, pure motion time "
-              f"{pure:.1f} s")
+              f"{pure:.1f} s; {args.pollers} clients polling the jobs meanwhile")
+        samples = run = 0
         while True:
-            jobs = {j["id"]: j for j in httpx.get(f"{base}/api/state", timeout=30).json()["history"]}
+            state = httpx.get(f"{base}/api/state", timeout=30, headers=auth).json()
+            jobs = {j["id"]: j for j in state["history"]}
             if all(jid in jobs for jid in ids.values()):
                 break
-            time.sleep(0.5)
+            busy = [m for m in state["machines"] if m["job"] is not None and m["acked"] > 0]
+            samples += len(busy)
+            run += sum(m["state"] == "Run" for m in busy)
+            time.sleep(1.0)
         done.set()
         worst = 1.0
         for name, jid in ids.items():
@@ -82,7 +107,8 @@ def main() -> None:
             wall = float(m.group(1)) if m else float("nan")
             worst = min(worst, pure / wall)
             print(f"  {name}: {j['state']}, streamed in {wall:6.1f} s, motion-bound speed {pure / wall:5.3f}")
-        print(f"  worst {worst:.3f} (target >= 0.98); {events[0]} event-stream updates followed meanwhile")
+        print(f"  worst {worst:.3f} (target >= 0.98); {events[0]} event-stream updates followed and {polls[0]} "
+              f"job details served meanwhile; {run} of {samples} one-second samples in Run")
         server.should_exit = True
         th.join(10)
         for lz in lasers.values():

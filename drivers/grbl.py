@@ -198,9 +198,13 @@ class GrblStreamer:
     # -- streaming --------------------------------------------------------------------
     def stream(self, program: Program, start: int = 0, preamble: Sequence[str] = (),
                on_progress: Callable[[Progress], None] | None = None,
-               should_stop: Callable[[], bool] | None = None) -> Progress:
+               should_stop: Callable[[], bool] | None = None,
+               should_hold: Callable[[], bool] | None = None) -> Progress:
         """Send ``preamble`` then ``program`` from command ``start``; return when the
-        machine is Idle after the last ``ok``. Raises :class:`StreamError` (laser stopped)."""
+        machine is Idle after the last ``ok``. Raises :class:`StreamError` (laser stopped).
+        ``should_hold``: while it says so the machine is kept in feed hold (``!``: the beam
+        goes off, the position is kept, lines go on filling the buffer); once it no longer
+        does, ``~`` resumes where it stopped."""
         queue: list[tuple[int | None, str]] = [(None, p) for p in preamble]
         queue += [(k, program.commands[k]) for k in range(start, len(program))]
         prog = Progress(total=len(program), sent=start, acked=start, executing=start,
@@ -235,10 +239,22 @@ class GrblStreamer:
             prog.state = link.status.state
             raise StreamError(f"{message}; {report.text()}", prog, kind)
 
+        holding, hold_sent = False, 0.0
         try:
             while True:
                 if should_stop is not None and should_stop():
                     fail("aborted", "stopped by the operator")
+                if should_hold is not None:
+                    want, t, st_now = should_hold(), time.monotonic(), link.status.state
+                    if want and (not holding or (st_now in ("Run", "Jog") and t - hold_sent >= self.poll)):
+                        link.write(b"!")  # again if it did not take (GRBL's auto cycle start may resume it)
+                        holding, hold_sent = True, t
+                    elif not want and holding:
+                        if st_now == "Hold:0" and t - hold_sent >= self.poll:
+                            link.write(b"~")  # GRBL resumes only from a hold at rest
+                            hold_sent = t
+                        elif st_now in ("Run", "Idle") and t - hold_sent >= 2 * self.poll:
+                            holding = False
                 while i < len(queue):
                     data = queue[i][1].encode("ascii") + b"\n"
                     if in_flight + len(data) > self.rx_size:
@@ -288,6 +304,9 @@ class GrblStreamer:
                     fail("alarm", alarm_text(link.alarms[-1]))
                 is_status = link.take_async(ln) and ln.startswith("<")
                 st = link.status.state
+                if is_status and on_progress:  # the state changes with no ok too (a hold, a door)
+                    estimate()
+                    on_progress(prog)
                 if st.startswith("Door"):
                     fail("door", "the safety door opened")
                 if st.startswith("Alarm"):
@@ -329,8 +348,8 @@ class GrblStreamer:
                         if time.monotonic() > end:
                             raise
                         continue
-                    if st.stopped or st.state.startswith("Alarm"):
-                        break
+                    if st.stopped or st.state.startswith("Alarm") or st.state == "Home":
+                        break  # a homing cycle takes no hold: only the reset stops it (ALARM:6)
                     if st.state in ("Run", "Jog"):
                         # still moving: the hold did not take, or GRBL's auto cycle start resumed it
                         # while it parsed what was left in its buffer; hold again
@@ -358,9 +377,9 @@ class GrblStreamer:
                 link.drain(0.1)
                 alarm = link.alarms[-1] if len(link.alarms) > n_alarms else None
                 if alarm is not None:
-                    return StopReport(tuple(sent), at_rest, True, alarm,
-                                      "GRBL's alarm stopped the beam" + ("" if at_rest else
-                                                                        " (the stop was hurried: reset while moving)"))
+                    how = "" if at_rest else " (homing aborted)" if st.state == "Home" else \
+                        " (the stop was hurried: reset while moving)"
+                    return StopReport(tuple(sent), at_rest, True, alarm, "GRBL's alarm stopped the beam" + how)
                 link.command("M5")
                 sent.append("M5")
                 link.command("M9")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import serial
 from serial.serialutil import SerialException
@@ -86,8 +87,13 @@ def parse_status(line: str) -> Status | None:
 class GrblLink:
     """Lines to and from a controller on an open pyserial ``port``."""
 
-    def __init__(self, port: serial.SerialBase):
+    def __init__(self, port: serial.SerialBase, on_status: Callable[[Status], None] | None = None,
+                 interrupted: Callable[[], bool] | None = None):
+        """``on_status``: called with every status report read; ``interrupted``: asked while
+        waiting for an answer (an operator's STOP): then :class:`ControllerError` is raised."""
         self.port = port
+        self.on_status = on_status
+        self.interrupted = interrupted
         self.status = Status()
         self.messages: list[str] = []
         self.alarms: list[int] = []  # ALARM:N seen, oldest first
@@ -126,6 +132,8 @@ class GrblLink:
         if st is not None:
             self.status = st
             self.last_status = time.monotonic()
+            if self.on_status is not None:
+                self.on_status(st)
             return True
         if line.startswith("ALARM:"):
             self.alarms.append(int(line[6:]) if line[6:].isdigit() else 0)
@@ -152,6 +160,7 @@ class GrblLink:
         while time.monotonic() < end:
             ln = self.readline(0.05)
             if ln is None:
+                self._check_interrupted(text)
                 continue
             if ln == "ok":
                 return lines
@@ -165,6 +174,10 @@ class GrblLink:
                 continue
             lines.append(ln)
         raise ConnectionFailed(f"no answer to {text!r} within {wait:g} s")
+
+    def _check_interrupted(self, what: str) -> None:
+        if self.interrupted is not None and self.interrupted():
+            raise ControllerError(f"{what}: interrupted by STOP")
 
     def wait_welcome(self, seconds: float) -> str | None:
         end = time.monotonic() + seconds

@@ -3,7 +3,9 @@
 A job keeps a copy of its G-code by content hash (a file edited later cannot change a
 queued job), its machine, profile, port, state, progress and an event log. States:
 ``queued → running → done | failed | cancelled``; ``paused`` and ``interrupted`` wait for
-``resume``/``retry``. Every state change is committed before the next line is sent, so a
+``resume``/``retry``; ``held`` is a running job in feed hold, its worker waiting to resume it
+where it stopped. A port's queue can itself be held (the operator's STOP): no job of that
+port starts until the operator releases it. Every state change is committed before the next line is sent, so a
 crash — even ``kill -9`` — leaves a truthful record: a job found ``running`` whose worker
 is gone is marked ``interrupted`` with its progress, ready to resume from where the
 controller says it stopped. One worker per device, guarded by an exclusive lock keyed by
@@ -30,7 +32,7 @@ from sfs.errors import QueueError
 
 __all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "device_key", "lock_dir", "STATES"]
 
-STATES = ("queued", "running", "paused", "interrupted", "done", "failed", "cancelled")
+STATES = ("queued", "running", "held", "paused", "interrupted", "done", "failed", "cancelled")
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,8 @@ CREATE TABLE IF NOT EXISTS jobs (
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT, job INTEGER NOT NULL REFERENCES jobs(id), time REAL NOT NULL,
     kind TEXT NOT NULL, detail TEXT NOT NULL DEFAULT '');
+CREATE TABLE IF NOT EXISTS holds (port TEXT PRIMARY KEY, since REAL NOT NULL, reason TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS details (job INTEGER PRIMARY KEY REFERENCES jobs(id), data TEXT NOT NULL);
 """
 
 
@@ -242,14 +246,48 @@ class JobQueue:
     def cancel(self, job: int) -> None:
         """A running job's worker sees this within a fraction of a second and stops safely."""
         self.set_state(job, "cancelled", "cancelled by the operator",
-                       allowed_from=("queued", "running", "paused", "interrupted", "failed"))
+                       allowed_from=("queued", "running", "held", "paused", "interrupted", "failed"))
 
     def pause(self, job: int) -> None:
-        """A running job stops safely at once and keeps its place to resume from."""
-        self.set_state(job, "paused", "paused by the operator", allowed_from=("queued", "running"))
+        """A running job goes into feed hold where it is (``held``: its worker keeps it and
+        resumes it with ``~``); a queued one waits (``paused``) until resumed."""
+        if self.get(job).state == "running":
+            self.set_state(job, "held", "feed hold by the operator: resume continues where it stopped",
+                           allowed_from=("running",))
+        else:
+            self.set_state(job, "paused", "paused by the operator", allowed_from=("queued",))
 
     def resume(self, job: int) -> None:
-        self.set_state(job, "queued", "resumed", allowed_from=("paused", "interrupted"))
+        """A held job runs on from where it stopped; a paused or interrupted one is queued again."""
+        if self.get(job).state == "held":
+            self.set_state(job, "running", "resumed from the feed hold", allowed_from=("held",))
+        else:
+            self.set_state(job, "queued", "resumed", allowed_from=("paused", "interrupted"))
+
+    # -- the port's hold (STOP) ------------------------------------------------------
+    def hold(self, port: str, reason: str) -> None:
+        """No job of ``port`` starts until :meth:`release` (kept across restarts)."""
+        with self._tx() as db:
+            db.execute("INSERT OR REPLACE INTO holds (port, since, reason) VALUES (?, ?, ?)", (port, time.time(), reason))
+
+    def release(self, port: str) -> bool:
+        """Lift the port's hold; whether there was one."""
+        with self._tx() as db:
+            return db.execute("DELETE FROM holds WHERE port = ?", (port,)).rowcount > 0
+
+    def held(self, port: str) -> str | None:
+        """Why the port's queue is held, or None."""
+        row = self.db.execute("SELECT reason FROM holds WHERE port = ?", (port,)).fetchone()
+        return row[0] if row else None
+
+    # -- what the console shows of a job, computed once ------------------------------
+    def set_details(self, job: int, data: dict) -> None:
+        with self._tx() as db:
+            db.execute("INSERT OR REPLACE INTO details (job, data) VALUES (?, ?)", (job, json.dumps(data)))
+
+    def details(self, job: int) -> dict | None:
+        row = self.db.execute("SELECT data FROM details WHERE job = ?", (job,)).fetchone()
+        return json.loads(row[0]) if row else None
 
     def retry(self, job: int) -> None:
         self.set_state(job, "queued", "retry from the start", allowed_from=("failed", "interrupted", "cancelled"),
@@ -261,10 +299,10 @@ class JobQueue:
             self._event(job, "note", text)
 
     def recover(self) -> list[int]:
-        """Jobs left ``running`` by a worker that is gone become ``interrupted``."""
+        """Jobs left ``running`` (or ``held``) by a worker that is gone become ``interrupted``."""
         found = []
         for rec in self.list():
-            if rec.state == "running" and not _alive(rec.worker_pid):
+            if rec.state in ("running", "held") and not _alive(rec.worker_pid):
                 self.set_state(rec.id, "interrupted",
                                f"worker {rec.worker_pid} stopped; {rec.acked} of {rec.lines} commands acknowledged, "
                                f"resume from line {rec.resume_line}", after_crash=1)

@@ -10,8 +10,10 @@ position is kept.
 
 from __future__ import annotations
 
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Callable
 
 import serial
 
@@ -19,11 +21,13 @@ from sfs.errors import ControllerError
 
 from .codes import ALARMS_LOSING_POSITION, alarm_text
 from .connection import open_port
-from .gcode_lines import strip, words
+from .console_rules import console_verdict
+from .gcode_lines import strip
+from .gcode_state import MM_PER_INCH, Offsets, ParserState
 from .grbl import GrblStreamer, StopReport
 from .grbl_link import Status
 
-__all__ = ["STATES", "PINS", "ACCESSORIES", "describe_report", "Bed", "Machine"]
+__all__ = ["STATES", "PINS", "ACCESSORIES", "describe_report", "Bed", "Machine", "NeedsConfirmation"]
 
 STATES = {"Idle": "ready", "Run": "moving through queued motion", "Hold:0": "feed hold, at rest (~ resumes)",
           "Hold:1": "feed hold, slowing down", "Jog": "jogging", "Alarm": "alarm: motion locked until $H or $X",
@@ -68,6 +72,10 @@ def describe_report(line: str) -> list[tuple[str, str]]:
     return out
 
 
+class NeedsConfirmation(ControllerError):
+    """A console line that moves, fires, unlocks or changes settings, sent unconfirmed."""
+
+
 @dataclass(frozen=True)
 class Bed:
     """The machine's bed (mm), from its profile: where a motion may go."""
@@ -85,13 +93,18 @@ class Bed:
 class Machine:
     """One controller, open for the operator. Use as a context manager."""
 
-    def __init__(self, url: str, baud: int = 115200, bed: Bed | None = None, port: serial.SerialBase | None = None):
-        """Open ``url``, or use ``port`` already open (then left open on :meth:`close`)."""
+    def __init__(self, url: str, baud: int = 115200, bed: Bed | None = None, port: serial.SerialBase | None = None,
+                 on_status: Callable[[Status], None] | None = None, interrupted: Callable[[], bool] | None = None):
+        """Open ``url``, or use ``port`` already open (then left open on :meth:`close`).
+        ``on_status`` sees every status report; ``interrupted`` (an operator's STOP) ends
+        any wait at once with :class:`ControllerError`."""
         self.url, self.bed = url, bed
+        self.interrupted = interrupted
         self._own = port is None
         self.port = open_port(url, baud=baud) if port is None else port
         try:
             self.grbl = GrblStreamer(self.port)
+            self.grbl.link.on_status, self.grbl.link.interrupted = on_status, interrupted
             self.info = self.grbl.connect(require_laser_mode=False, operator=True)
         except BaseException:
             self.close()
@@ -171,6 +184,8 @@ class Machine:
     def wait_idle(self, wait: float = 60.0) -> Status:
         end = time.monotonic() + wait
         while True:
+            if self.interrupted is not None and self.interrupted():
+                raise ControllerError("interrupted by STOP")
             st = self.link.query_status()
             if st.state in ("Idle", "Alarm") or st.state.startswith(("Door", "Hold:0")) or time.monotonic() > end:
                 return st
@@ -192,50 +207,62 @@ class Machine:
             return rep.text()
         raise ValueError(f"not a console key: {key!r}")
 
-    def _parser_state(self) -> dict[str, float]:
-        """``$G``: the parser's modal words (distance mode, motion, laser, S) as letter → value,
-        the G words keyed by their group (``G_dist``, ``G_motion``)."""
-        out: dict[str, float] = {}
+    def parser_state(self, st: Status) -> ParserState:
+        """The controller's parser state as GRBL reports it: ``$G`` (modal words), ``$#``
+        (work offsets, G92, stored positions) and the position of ``st`` in machine mm."""
+        modal: dict[str, float] = {}
         for ln in self.link.command("$G"):
             if ln.startswith("[GC:"):
                 for tok in ln[4:-1].split():
                     letter, value = tok[0], float(tok[1:])
-                    if letter == "G":
-                        out["G_dist" if value in (90, 91) else "G_motion" if value in (0, 1, 2, 3) else f"G{value:g}"] \
-                            = value
-                    else:
-                        out[letter] = value
-        return out
+                    key = letter if letter != "G" else {0: "motion", 1: "motion", 2: "motion", 3: "motion", 80: "motion",
+                                                        20: "units", 21: "units", 90: "dist", 91: "dist"}.get(
+                        value, "wcs" if 54 <= value <= 59 else f"G{value:g}")
+                    modal[key] = value
+        found: dict[str, tuple[float, float]] = {}
+        inch = MM_PER_INCH if self.info.settings.get(13) == 1 else 1.0  # $13=1: reports in inches
+        for ln in self.link.command("$#"):
+            m = re.fullmatch(r"\[(G\d+(?:\.\d)?):([-\d.]+),([-\d.]+)[^\]]*\]", ln)
+            if m:
+                found[m.group(1)] = (float(m.group(2)) * inch, float(m.group(3)) * inch)
+        wcs = tuple(found.get(f"G{54 + k}", (0.0, 0.0)) for k in range(6))
+        offsets = Offsets(wcs, found.get("G92", (0.0, 0.0)), found.get("G28", (0.0, 0.0)), found.get("G30", (0.0, 0.0)))
+        state = ParserState((0.0, 0.0), int(modal.get("units", 21)), modal.get("dist", 90) == 90,
+                            int(modal.get("motion", 0)), int(modal.get("M", 5)) if modal.get("M") in (3, 4, 5) else 5,
+                            9, modal.get("F", 0.0), modal.get("S", 0.0), int(modal.get("wcs", 54)) - 54, offsets)
+        pos = (st.pos[0] * inch, st.pos[1] * inch)
+        if int(self.info.settings.get(10, 1)) & 1 == 0:  # $10 bit 0 off: the report gives the work position
+            wo = state.work_offset
+            pos = (pos[0] + wo[0], pos[1] + wo[1])
+        return replace(state, pos=pos)
 
-    def console_line(self, text: str) -> list[str]:
-        """One line as the operator typed it; the controller's answers. A line that moves is
-        checked first (state, bed, laser mode); settings and ``$`` commands pass as typed:
-        they are the operator's."""
+    def console_line(self, text: str, confirmed: bool = False) -> list[str]:
+        """One line as the operator typed it; the controller's answers. Read as GRBL reads
+        it (:func:`~drivers.console_rules.console_verdict`): what it may not do is refused,
+        what moves, fires, unlocks or changes settings or offsets needs ``confirmed``
+        (else :class:`NeedsConfirmation` says why), and what moves waits for rest first."""
         s = strip(text)
         if not s:
             return []
         if any(c in s for c in "?!~\x18"):
             raise ControllerError("real-time characters go alone on a line: ?, !, ~ or Ctrl-X")
+        if s.startswith("$") and not s.startswith("$J="):
+            verdict = console_verdict(s, ParserState(), self.info.settings, self._bed())
+        else:
+            self.wait_idle()  # the port is this console's alone: what runs is its own last line
+            verdict = console_verdict(s, self.parser_state(self.status()[0]), self.info.settings, self._bed())
+            if verdict.moves:
+                self._ready_for_motion(s)
+        if verdict.refused:
+            raise ControllerError(verdict.refused)
+        if verdict.confirm and not confirmed:
+            raise NeedsConfirmation(f"{s} " + "; ".join(verdict.confirm) + ": it needs confirmation")
         if s == "$H":
             self.home()
             return ["ok (homed)"]
-        jog = s.startswith("$J=")
-        ws = words(s[3:] if jog else s) if jog or not s.startswith("$") else None
-        if ws and any(k in "XY" for k, _ in ws):
-            self.wait_idle()  # the port is this console's alone: what runs is its own last line
-            st = self._ready_for_motion(s)
-            modal = self._parser_state()
-            given = dict(ws)
-            gs = {v for k, v in ws if k == "G"}
-            relative = 91 in gs or (90 not in gs and modal.get("G_dist") == 91)
-            x = st.pos[0] + given.get("X", 0.0) if relative else given.get("X", st.pos[0])
-            y = st.pos[1] + given.get("Y", 0.0) if relative else given.get("Y", st.pos[1])
-            if self.bed is not None:
-                self.bed.check(x, y, s)
-            motion = next((v for v in gs if v in (0, 1, 2, 3)), modal.get("G_motion", 0))
-            laser = next((v for k, v in ws if k == "M" and v in (3, 4, 5)), modal.get("M", 5))
-            power = given.get("S", modal.get("S", 0.0))
-            if not jog and motion != 0 and laser in (3, 4) and power > 0 and self.info.settings.get(32) != 1:
-                raise ControllerError(f"{s}: laser mode is off ($32=0): GRBL would keep the beam on where the move "
-                                      "stops; set $32=1 first")
+        if s == "$X":
+            return [self.unlock()]
         return self.link.command(s, wait=10.0) + ["ok"]
+
+    def _bed(self) -> tuple[float, float] | None:
+        return (self.bed.width, self.bed.height) if self.bed is not None else None

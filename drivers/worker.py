@@ -125,7 +125,8 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
               line_length: int = GRBL_LINE, rx_buffer: int = 128, wait_busy: float = 0.0,
               after_restart: int | None = None, stall: float = 30.0,
               on_panel: Callable[[PanelStep], bool] | None = None, backend: object | None = None,
-              encoded: LhyJob | None = None, port: serial.SerialBase | None = None) -> JobResult:
+              encoded: LhyJob | None = None, port: serial.SerialBase | None = None,
+              should_hold: Callable[[], bool] | None = None) -> JobResult:
     """Stream a job from file line ``start_line`` (1-based; the modal state and a travel to
     the entry, beam off, are sent first when resuming). Bad lines are refused before the
     port is opened; the controller's settings are checked against ``needs`` before any
@@ -133,7 +134,8 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
     then taken from where the controller says it is (see :func:`executed_through`).
     A ``usb://`` port is a Lihuiyu board (:func:`run_board`); ``on_panel`` is then asked at
     each change of panel power, and ``backend`` is the pyusb backend (None: the default).
-    ``port``: a serial port already open (a server that keeps it open), used and left open."""
+    ``port``: a serial port already open (a server that keeps it open), used and left open.
+    ``should_hold``: while true, the job waits in feed hold (GRBL only; see :meth:`GrblStreamer.stream`)."""
     program = read_program(text_lines, line_length, rx_buffer, source)
     if is_usb_url(port_url):
         return run_board(port_url, text_lines, program, start_line=start_line, on_progress=on_progress,
@@ -170,7 +172,8 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
             st.check_mode(True)
         t0 = time.monotonic()
         pre = modal_at(list(program.commands), start).preamble() if start > 0 else []
-        prog = st.stream(program, start, pre, on_progress=on_progress, should_stop=should_stop)
+        prog = st.stream(program, start, pre, on_progress=on_progress, should_stop=should_stop,
+                         should_hold=should_hold)
         if check:
             st.check_mode(False)
         return JobResult(prog, time.monotonic() - t0, info, tuple(warnings), note)
@@ -215,15 +218,18 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
     needs_for : (machine name, job lines) → what the job asks of the controller (checked
     before it moves), or None; port : the port already open (kept open); stop_now : the
     operator's STOP (checked with the queue's pause and cancel): the job stops at once and
-    is marked interrupted with its resume line; on_progress : (job id, progress), live
-    """
+    is marked interrupted with its resume line; on_progress : (job id, progress), live.
+    A held job (``queue pause``) waits in feed hold until resumed (a USB board cannot hold:
+    its job stops and is marked paused, to resume from its contour); a port whose queue is
+    held (STOP) starts no job."""
     ran = 0
+    usb = is_usb_url(port_url)
     with q.port_lock(port_url):
         for jid in q.recover():
             if on_event:
                 on_event(f"job {jid} was left running by a stopped worker: marked interrupted")
         while True:
-            rec = q.next_for(port_url)
+            rec = None if q.held(port_url) else q.next_for(port_url)
             if rec is None:
                 return ran
             after_crash = rec.after_crash  # the controller may have run on after the last record
@@ -237,6 +243,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
             last = [0.0]
             seen = [0.0]
             asked: list[str] = []
+            holding = [False]
 
             def progress(p: Progress, jid: int = rec.id) -> None:
                 if on_progress is not None:
@@ -250,18 +257,23 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 if stop_now is not None and stop_now() and not asked:
                     asked.append("interrupted")
                 now = time.monotonic()
-                if now - seen[0] >= 0.2:  # the operator may pause or cancel from another shell
+                if now - seen[0] >= 0.2:  # the operator may hold, resume or cancel from another shell
                     seen[0] = now
                     state = q.get(jid).state
-                    if state in ("paused", "cancelled"):
-                        asked.append(state)
+                    holding[0] = state == "held"
+                    if state == "cancelled" or (state == "held" and usb):
+                        asked.append("paused" if state == "held" else state)
                 return bool(asked)
+
+            def should_hold() -> bool:
+                return holding[0]
 
             try:
                 needs = needs_for(rec.machine, text) if needs_for else None
                 res = run_gcode(port_url, text, start_line=rec.resume_line, on_progress=progress, baud=baud,
                                 source=rec.name, should_stop=should_stop, wait_busy=600.0, needs=needs,
-                                after_restart=rec.acked if after_crash else None, port=port)
+                                after_restart=rec.acked if after_crash else None, port=port,
+                                should_hold=should_hold)
                 if res.note:
                     q.note(rec.id, res.note)
                     if on_event:

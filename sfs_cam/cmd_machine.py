@@ -85,6 +85,7 @@ def run_machine(args: argparse.Namespace) -> int:
 
 
 def _console(m) -> int:  # noqa: ANN001 - a drivers.machine.Machine
+    from drivers.machine import NeedsConfirmation
     from sfs.errors import ControllerError
 
     print(f"{m.info.welcome or 'GRBL'} on {m.url}: {CONSOLE_HELP}", flush=True)
@@ -101,7 +102,15 @@ def _console(m) -> int:  # noqa: ANN001 - a drivers.machine.Machine
             if key in ("?", "!", "~", "\x18", "reset", "^X"):
                 print(m.realtime("\x18" if key in ("reset", "^X") else key), flush=True)
                 continue
-            for reply in m.console_line(line):
+            try:
+                replies = m.console_line(line)
+            except NeedsConfirmation as exc:  # what moves, fires, unlocks or changes settings: asked first
+                answer = input(f"{str(exc).removesuffix(': it needs confirmation')}. Send it? [y/N] ")
+                if answer.strip().lower() not in ("y", "yes"):
+                    print("not sent", flush=True)
+                    continue
+                replies = m.console_line(line, confirmed=True)
+            for reply in replies:
                 print(reply, flush=True)
         except ControllerError as exc:
             print(f"refused: {exc}", flush=True)

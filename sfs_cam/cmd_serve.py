@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import ipaddress
 import secrets
+import threading
 
 from sfs.errors import InputError
 
@@ -12,8 +12,10 @@ from sfs.errors import InputError
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the shop console in the browser: lasers, queue, STOP",
                        description="One process that owns the queue workers (one per laser) and serves a page and a "
-                                   "small JSON API. It binds to 127.0.0.1; another interface needs a token (--token, "
-                                   "or one is made and printed), checked on every API call and the event stream.")
+                                   "small JSON API on 127.0.0.1. It always has a token (--token, or a new one each "
+                                   "start), printed in the address to open: only that page, and scripts sending the "
+                                   "token in the X-SFS-Token header, can use it; other web pages, origins and host "
+                                   "names are refused.")
     p.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8765, help="TCP port (default 8765)")
     p.add_argument("--machine", action="append", default=[], metavar="NAME=URL",
@@ -21,7 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", action="append", default=[], metavar="NAME=PROFILE",
                    help="the machine profile of laser NAME (default: the one the default material is cut on, "
                         "grblhal-fibre, as 'sfs-cam run' makes its jobs for; lihuiyu-m2nano for usb://)")
-    p.add_argument("--token", help="require this token (default: none on 127.0.0.1, a new one elsewhere)")
+    p.add_argument("--token", help="the token (default: a new random one at every start)")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="another host name the page is opened by (the shop PC's name on the network); repeat")
     p.add_argument("--db", help="queue database (default: the queue's, as 'sfs-cam queue')")
     p.set_defaults(run=run_serve)
 
@@ -46,6 +50,7 @@ def run_serve(args: argparse.Namespace) -> int:
     from drivers.jobqueue import default_db
 
     from .console_app import console_app
+    from .console_guard import allowed_hosts
     from .lasers import Laser
 
     machines = _pairs(args.machine, "--machine")
@@ -60,23 +65,29 @@ def run_serve(args: argparse.Namespace) -> int:
     default = load_material("stainless-0.5").machine  # what 'sfs-cam run' and 'nest' make jobs for by default
     for name, url in machines.items():  # a USB laser is the M2-Nano unless told otherwise
         profiles.setdefault(name, "lihuiyu-m2nano" if url.startswith("usb://") else default)
-    token = args.token
-    try:
-        loopback = ipaddress.ip_address(args.host).is_loopback
-    except ValueError:
-        loopback = args.host == "localhost"
-    if not loopback and not token:
-        token = secrets.token_urlsafe(18)
+    token = args.token or secrets.token_urlsafe(18)
+    if not token.isascii() or not token.isprintable() or " " in token:
+        raise InputError("--token: use printable ASCII without spaces (it travels in a header)")
+    hosts = allowed_hosts(args.host, tuple(args.allow_host))
     db = Path(args.db) if args.db else default_db()
     lasers = {}
     try:
         for name, url in machines.items():
             lasers[name] = Laser(name, url, db, profiles[name])
-        app = console_app(lasers, db, token)
-        where = f"http://{args.host}:{args.port}/" + (f"?token={token}" if token else "")
+        closing = threading.Event()
+        app = console_app(lasers, db, token, hosts, closing=closing)
+        shown = args.host if args.host not in ("0.0.0.0", "::") else "127.0.0.1"
+        where = f"http://{shown}:{args.port}/?token={token}"
         print(f"sfs-cam console on {where} ({len(lasers)} laser(s): "
               + ", ".join(f"{n}={u}" for n, u in machines.items()) + "); Ctrl-C stops it", flush=True)
-        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+
+        class Server(uvicorn.Server):
+            def handle_exit(self, sig: int, frame: object) -> None:
+                closing.set()  # open event streams end: the server stops at once
+                super().handle_exit(sig, frame)
+
+        Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning",
+                              timeout_graceful_shutdown=3)).run()
     finally:
         for lz in lasers.values():
             lz.close()

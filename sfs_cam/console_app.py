@@ -1,36 +1,40 @@
 """The shop console: a small JSON API, live events and one page, on Starlette (ASGI).
 
 The page and its script ship in the package (``sfs_cam/console/``) and need nothing from
-the internet. Every ``/api`` request and the event stream carry the server's token when
-it has one (``Authorization: Bearer T`` or ``?token=T``). Uploads are limited in size and
-read as G-code with the laser's machine profile before they are stored in the queue;
-no name from a request reaches the filesystem (the queue stores content, not paths).
+the internet. Who may use it is decided in front of the app (:mod:`.console_guard`): the
+token on every API call, this server's own origin and host names only. Uploads are
+counted as they arrive, read as G-code with the laser's machine profile, and their
+drawing, bed check and estimate computed once, before they are stored in the queue; no
+name from a request reaches the filesystem (the queue stores content, not paths).
 """
 
 from __future__ import annotations
 
 import asyncio
-import hmac
+import html
 import json
 import re
+import threading
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from starlette.applications import Starlette
-from starlette.middleware import Middleware
-from starlette.middleware.base import BaseHTTPMiddleware
+from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import JSONResponse, Response, StreamingResponse
 from starlette.routing import Route
 
+from .console_guard import BodyTooLarge, ConsoleGuard, allowed_hosts
 from .lasers import Laser
 
-__all__ = ["MAX_UPLOAD", "console_app"]
+__all__ = ["MAX_UPLOAD", "MAX_FILES", "console_app", "console_routes"]
 
-MAX_UPLOAD = 20 * 1024 * 1024  #: bytes per upload
+MAX_UPLOAD = 20 * 1024 * 1024  #: bytes per upload request, all its files together
+MAX_FILES = 64  #: files per upload
 _ASSETS = {"console.js": "text/javascript", "console.css": "text/css"}
 _DONE = ("done", "failed", "cancelled")
+_GCODE = (".gcode", ".nc", ".gc")
 
 
 class _Refused(Exception):
@@ -43,9 +47,21 @@ def _asset(name: str) -> str:
     return resources.files("sfs_cam").joinpath("console", name).read_text(encoding="utf-8")
 
 
-def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) -> Starlette:
-    """The app for ``lasers`` over the queue at ``db``; ``token`` guards the API."""
+def console_app(lasers: dict[str, Laser], db: Path, token: str, hosts: frozenset[str] | None = None,
+                on_refused: Callable[[str, str], None] | None = None,
+                closing: threading.Event | None = None) -> ConsoleGuard:
+    """The console for ``lasers`` over the queue at ``db``, behind its guard: ``token`` (always
+    one), the ``hosts`` it answers to (default: loopback names), ``on_refused`` (path, reason)
+    for every request the guard refuses; ``closing``, once set, ends the event streams."""
+    return ConsoleGuard(console_routes(lasers, db, token, closing), token, hosts or allowed_hosts("127.0.0.1"),
+                        MAX_UPLOAD, on_refused)
+
+
+def console_routes(lasers: dict[str, Laser], db: Path, token: str,
+                   closing: threading.Event | None = None) -> Starlette:
+    """The console's page and API with no guard in front (:func:`console_app` adds it)."""
     from drivers.jobqueue import JobQueue
+    from sfs.errors import SfsCamError
 
     def queue() -> JobQueue:
         return JobQueue(db)
@@ -68,8 +84,11 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
         finally:
             q.close()
 
+    page = _asset("index.html").replace(
+        '<meta charset="utf-8">', f'<meta charset="utf-8">\n<meta name="sfs-token" content="{html.escape(token)}">', 1)
+
     async def index(request: Request) -> Response:
-        return Response(_asset("index.html"), media_type="text/html")
+        return Response(page, media_type="text/html", headers={"Cache-Control": "no-store"})
 
     async def asset(request: Request) -> Response:
         name = request.path_params["name"]
@@ -80,10 +99,12 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
     async def api_state(request: Request) -> Response:
         return JSONResponse(await asyncio.to_thread(state))
 
+    closing = closing or threading.Event()
+
     async def events(request: Request) -> Response:
         async def stream():
             last = None
-            while not await request.is_disconnected():
+            while not closing.is_set() and not await request.is_disconnected():
                 now = json.dumps(await asyncio.to_thread(state))
                 if now != last:
                     yield f"data: {now}\n\n"
@@ -93,41 +114,61 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
                 await asyncio.sleep(0.25)
         return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-store"})
 
+    def _profile_for(q: JobQueue, jid: int) -> Any:
+        by_key = {lz.key: lz for lz in lasers.values()}
+        rec = q.get(jid)
+        lz = by_key.get(rec.port)
+        if lz is None:
+            from cam.profiles import load_machine
+
+            return load_machine(rec.machine or "grbl-1.1-laser")
+        return lz.profile
+
     async def job_detail(request: Request) -> Response:
         jid = int(request.path_params["jid"])
 
         def read() -> dict[str, Any]:
+            from .job_details import stored_details
+
             q = queue()
             try:
                 rec = q.get(jid)
-                return {"job": vars(rec), "events": q.events(jid), "path": _path(q.gcode(jid))}
+                d = stored_details(q, jid, _profile_for(q, jid))
+                return {"job": vars(rec), "events": q.events(jid), "path": d["path"], "cut_box": d["cut_box"],
+                        "estimate": d["estimate"]}
             finally:
                 q.close()
         return JSONResponse(await asyncio.to_thread(read))
 
     async def upload(request: Request) -> Response:
-        if int(request.headers.get("content-length", "0")) > MAX_UPLOAD:
-            raise _Refused(413, f"upload larger than {MAX_UPLOAD // (1024 * 1024)} MB")
-        form = await request.form(max_files=200, max_fields=20, max_part_size=MAX_UPLOAD)
-        lz = laser(str(form.get("laser", "")))
-        files = [f for f in form.getlist("files") if hasattr(f, "read")]
-        if not files:
-            raise _Refused(400, "no files: upload a .gcode file or a job folder's files")
-        texts: dict[str, bytes] = {}
-        for f in files:
-            data = await f.read(MAX_UPLOAD + 1)
-            if len(data) > MAX_UPLOAD:
-                raise _Refused(413, f"{f.filename}: larger than {MAX_UPLOAD // (1024 * 1024)} MB")
-            texts[_safe_name(f.filename or "job.gcode")] = data
+        try:
+            form = await request.form(max_files=MAX_FILES, max_fields=8, max_part_size=MAX_UPLOAD)
+        except HTTPException as exc:  # multipart's own: too many files, a broken body
+            raise _Refused(400, f"the upload cannot be read: {exc.detail}") from None
+        try:
+            lz = laser(str(form.get("laser", "")))
+            files = [f for f in form.getlist("files") if hasattr(f, "read")]
+            if not files:
+                raise _Refused(400, "no files: upload a .gcode file or a job folder's files")
+            names = [_safe_name(f.filename or "job.gcode") for f in files]
+            for n in names:
+                if not n.lower().endswith((*_GCODE, ".json")):
+                    raise _Refused(400, f"{n}: not a job file (.gcode, .nc, .gc, or a .json sidecar)")
+                if names.count(n) > 1:
+                    raise _Refused(400, f"{n} is given twice in one upload")
+            texts = {n: await f.read() for n, f in zip(names, files)}
+        finally:
+            await form.close()
         added = await asyncio.to_thread(_add_jobs, lz, texts)
         return JSONResponse({"added": added})
 
     def _add_jobs(lz: Laser, texts: dict[str, bytes]) -> list[int]:
         from drivers.gcode_lines import read_program, split_program
 
+        from .job_details import _ONE_AT_A_TIME, job_details
         from .jobfile import check_bed
 
-        gcode = {n: t for n, t in texts.items() if n.lower().endswith((".gcode", ".nc", ".gc"))}
+        gcode = {n: t for n, t in texts.items() if n.lower().endswith(_GCODE)}
         if not gcode:
             raise _Refused(400, "no G-code among the files (.gcode, .nc or .gc)")
         sidecars = {n: t for n, t in texts.items() if n.lower().endswith(".json")}
@@ -142,23 +183,48 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
                 if isinstance(made_for, str) and made_for != lz.profile.name:
                     raise _Refused(400, f"{name} was made for {made_for}; laser {lz.name} is {lz.profile.name}")
             try:
-                lines = split_program(data.decode("latin-1"))
+                text = data.decode("utf-8")
+            except UnicodeDecodeError:
+                text = data.decode("latin-1")  # every byte kept: the reader names the bad one
+            try:
+                lines = split_program(text)
                 program = read_program(lines, lz.profile.line_length, lz.profile.rx_buffer, name)
+                if not len(program):
+                    raise _Refused(400, f"{name}: no commands (an empty job)")
                 check_bed(program, lz.profile, name)
+                with _ONE_AT_A_TIME:
+                    details = job_details(lines, program, lz.profile)
             except ValueError as exc:
-                raise _Refused(400, str(exc)) from None
-            checked.append((name, lines, program))
+                raise _Refused(400, f"{name}: {exc}" if name not in str(exc) else str(exc)) from None
+            checked.append((name, lines, program, details))
         q = queue()
         try:
-            return [q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=len(program))
-                    for name, lines, program in checked]
+            out = []
+            for name, lines, program, details in checked:
+                jid = q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=len(program))
+                q.set_details(jid, details)
+                out.append(jid)
+            return out
         finally:
             q.close()
+
+    async def body_of(request: Request) -> dict[str, Any]:
+        raw = await request.body()
+        if not raw:
+            return {}
+        try:
+            body = json.loads(raw)
+        except ValueError:
+            raise _Refused(400, "the body is not JSON") from None
+        if not isinstance(body, dict):
+            raise _Refused(400, "the body must be a JSON object")
+        return body
 
     async def job_action(request: Request) -> Response:
         jid, action = int(request.path_params["jid"]), request.path_params["action"]
         if action not in ("pause", "resume", "cancel", "retry", "up", "down"):
             raise _Refused(404, f"no job action {action!r}")
+        await body_of(request)
 
         def act() -> str:
             q = queue()
@@ -172,11 +238,18 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
     async def machine_action(request: Request) -> Response:
         lz = laser(request.path_params["name"])
         action = request.path_params["action"]
-        body = await request.json() if int(request.headers.get("content-length", "0") or 0) else {}
-        if action == "stop":
-            return JSONResponse({"result": await asyncio.to_thread(lz.stop)})
-        if action in ("home", "unlock", "jog", "frame") and body.get("confirm") is not True:
-            raise _Refused(400, f"{action} moves the machine or clears an alarm: it needs confirm: true")
+        body = await body_of(request)
+        if action == "stop":  # never waits for the port: answered at once in every state
+            return JSONResponse({"result": lz.stop()})
+        if action == "release":
+            return JSONResponse({"result": f"the queue of {lz.name} is released" if lz.release() else
+                                 f"the queue of {lz.name} was not held"})
+        if action == "dismiss":
+            lz.dismiss(int(body.get("notice", 0)))
+            return JSONResponse({"result": "dismissed"})
+        confirmed = body.get("confirm") is True
+        if action in ("home", "unlock", "jog", "frame") and not confirmed:
+            raise _Refused(428, f"{action} moves the machine or clears an alarm: it needs confirm: true")
         if action == "home":
             fn = lambda m: f"homed: {m.home().state}"
         elif action == "unlock":
@@ -185,58 +258,47 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str | None = None) ->
             dx, dy, feed = float(body.get("dx", 0)), float(body.get("dy", 0)), float(body.get("feed", 1000))
             fn = lambda m: f"jogging to X{m.jog(dx, dy, feed).pos[0]:.2f}"
         elif action == "frame":
-            box = _job_box(queue, int(body.get("job", 0)))
+            jid = int(body.get("job", 0))
+            box = await asyncio.to_thread(_job_box, queue, jid, _profile_for)
             fn = lambda m: _frame(m, box)
         elif action == "console":
             line = str(body.get("line", ""))[:100]
-            if _moves(line) and body.get("confirm") is not True:
-                raise _Refused(400, f"{line!r} moves the machine: it needs confirm: true")
-            fn = lambda m: m.realtime(line) if line in ("?", "!", "~") else "\n".join(m.console_line(line))
+            if line.strip() in ("?", "!", "~"):
+                if line.strip() == "~" and not confirmed:
+                    raise _Refused(428, "~ resumes the motion held (cycle start): it needs confirmation")
+                fn = lambda m: m.realtime(line.strip())
+            else:
+                fn = lambda m: "\n".join(m.console_line(line, confirmed))
         else:
             raise _Refused(404, f"no machine action {action!r}")
         return JSONResponse({"result": await asyncio.to_thread(lz.command, fn)})
+
+    async def refused(request: Request, exc: Exception) -> Response:
+        return JSONResponse({"error": exc.reason}, status_code=exc.status)
+
+    async def needs_confirmation(request: Request, exc: Exception) -> Response:
+        return JSONResponse({"error": str(exc), "confirm": True}, status_code=428)
+
+    async def project_error(request: Request, exc: Exception) -> Response:
+        return JSONResponse({"error": str(exc)}, status_code=409)
+
+    async def bad_request(request: Request, exc: Exception) -> Response:
+        return JSONResponse({"error": f"bad request: {exc}"}, status_code=400)
+
+    async def too_large(request: Request, exc: Exception) -> Response:
+        return JSONResponse({"error": str(exc)}, status_code=413)
+
+    from drivers.machine import NeedsConfirmation
 
     routes = [Route("/", index), Route("/static/{name}", asset), Route("/api/state", api_state),
               Route("/api/events", events), Route("/api/jobs", upload, methods=["POST"]),
               Route("/api/jobs/{jid:int}", job_detail), Route("/api/jobs/{jid:int}/{action}", job_action,
                                                              methods=["POST"]),
               Route("/api/machines/{name}/{action}", machine_action, methods=["POST"])]
-    app = Starlette(routes=routes, middleware=[Middleware(_Guard, token=token)])
+    app = Starlette(routes=routes, exception_handlers={
+        _Refused: refused, NeedsConfirmation: needs_confirmation, BodyTooLarge: too_large,
+        SfsCamError: project_error, ValueError: bad_request, KeyError: bad_request})
     return app
-
-
-class _Guard(BaseHTTPMiddleware):
-    """The token on every API call and event stream; one clear error for what is refused."""
-
-    def __init__(self, app: Any, token: str | None):
-        super().__init__(app)
-        self.token = token
-
-    async def dispatch(self, request: Request, call_next: Any) -> Response:
-        from sfs.errors import SfsCamError
-
-        if self.token and request.url.path.startswith("/api"):
-            given = request.headers.get("authorization", "").removeprefix("Bearer ").strip() or \
-                request.query_params.get("token", "")
-            if not hmac.compare_digest(given, self.token):
-                return JSONResponse({"error": "a valid token is needed (Authorization: Bearer … or ?token=…)"},
-                                    status_code=401)
-        try:
-            return await call_next(request)
-        except _Refused as exc:
-            return JSONResponse({"error": exc.reason}, status_code=exc.status)
-        except SfsCamError as exc:
-            return JSONResponse({"error": str(exc)}, status_code=409)
-        except (ValueError, KeyError) as exc:
-            return JSONResponse({"error": f"bad request: {exc}"}, status_code=400)
-
-
-def _moves(line: str) -> bool:
-    """Whether a console line moves the machine: axis words, homing or a jog."""
-    from drivers.gcode_lines import strip
-
-    s = strip(line)
-    return s.startswith(("$H", "$J")) or (not s.startswith("$") and re.search(r"[XYZ][-+.\d]", s) is not None)
 
 
 def _safe_name(name: str) -> str:
@@ -245,40 +307,23 @@ def _safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._ -]", "_", base)[:80] or "job.gcode"
 
 
-def _path(text: str) -> list[list[float]]:
-    """The job's moves for the live drawing: [x0, y0, x1, y1, lit, command index]."""
-    from drivers.gcode_lines import Modal, read_program, split_program, words
-
-    prog = read_program(split_program(text))
-    st, out = Modal(), []
-    for i, cmd in enumerate(prog.commands):
-        nxt = st.apply(words(cmd) or [])
-        if (nxt.x, nxt.y) != (st.x, st.y):
-            lit = nxt.motion != 0 and nxt.laser in (3, 4) and nxt.s > 0
-            out.append([round(st.x, 3), round(st.y, 3), round(nxt.x, 3), round(nxt.y, 3), int(lit), i])
-        st = nxt
-    return out
-
-
-def _job_box(queue: Any, jid: int) -> tuple[tuple[float, float], tuple[float, float]]:
-    from drivers.gcode_lines import read_program, split_program
-
-    from .jobfile import cut_bounds
+def _job_box(queue: Any, jid: int, profile_for: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    from .job_details import stored_details
 
     q = queue()
     try:
-        box = cut_bounds(read_program(split_program(q.gcode(jid))))
+        box = stored_details(q, jid, profile_for(q, jid))["cut_box"]
     finally:
         q.close()
     if box is None:
         raise _Refused(400, f"job {jid} cuts nothing: no frame")
-    return box
+    return (box[0][0], box[0][1]), (box[1][0], box[1][1])
 
 
 def _frame(m: Any, box: tuple[tuple[float, float], tuple[float, float]]) -> str:
     (x0, y0), (x1, y1) = box
-    m.console_line("G21G90")
-    m.console_line("M5S0")
+    m.console_line("G21G90", True)
+    m.console_line("M5S0", True)
     for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)):
-        m.console_line(f"G0X{x:.3f}Y{y:.3f}")
+        m.console_line(f"G0X{x:.3f}Y{y:.3f}", True)  # work coordinates, as the job will cut
     return f"framed X {x0:.1f}..{x1:.1f} Y {y0:.1f}..{y1:.1f} mm with the laser off"

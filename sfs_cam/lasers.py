@@ -3,11 +3,16 @@
 The queue (SQLite) stays the one source of truth: a job the page adds is a queue job, and
 the worker thread of each laser runs that laser's queued jobs in order as ``sfs-cam queue
 run`` does. Between jobs the thread polls the controller's status on the same open port
-(reopening a serial port resets many GRBL boards). The operator's commands (home, unlock,
-jog, frame, console) go through :mod:`drivers.machine` on that port, only while no job
-runs; STOP is honoured at any time: the job's streamer holds, waits for rest, resets and
-confirms the beam off, and the job is left interrupted with its resume line. A ``sim://``
-laser is a simulator on its own pseudo-terminal, alive as long as the server.
+(reopening a serial port resets many GRBL boards); while an operator command holds the
+port it only asks (``?``) and the command reads the answers, so the card stays live.
+
+STOP is never refused and never waits for the port: it writes the feed hold itself at
+once, holds the laser's queue (kept in the database: no queued job starts until the
+operator releases it on the card), and the port's holder — the job's streamer, or the
+command, which gives the port up at once — lets the stop run to its end: at rest, reset,
+beam off confirmed. What the stop found stays on the card until dismissed. Pausing a job
+is a feed hold that ``resume`` ends where it stopped. A ``sim://`` laser is a simulator on
+its own pseudo-terminal, alive as long as the server.
 """
 
 from __future__ import annotations
@@ -50,6 +55,9 @@ class LaserState:
     left: float | None = None  # s, from the planner estimate
     error: str = ""
     bed: tuple[float, float] = (0.0, 0.0)
+    held: str = ""  # why the queue is held (STOP), until the operator releases it
+    notice: str = ""  # what the last STOP or job ending found, until dismissed
+    notice_id: int = 0  # counts notices, so the page tells a new one from the same one
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -68,6 +76,7 @@ class Laser:
     def __init__(self, name: str, url: str, db: Path, machine: str = "grbl-1.1-laser"):
         from cam.profiles import load_machine
         from drivers.connection import open_port
+        from drivers.jobqueue import JobQueue
 
         self.name, self.url, self.db = name, url, db
         self.profile = load_machine(machine)
@@ -85,10 +94,20 @@ class Laser:
             device = self.sim.device
         self.usb = url.startswith("usb://")  # a Lihuiyu board: opened per job by its streamer, no console
         self.port = None if self.usb else open_port(device, baud=self.profile.baud)
-        self.lock = threading.Lock()  # the port: one user at a time
-        self.stop_requested = threading.Event()
+        self.lock = threading.Lock()  # who reads the port: the worker's job, one command, or the stop
+        self.halt = threading.Event()  # STOP: the job in progress stops; set until the queue is released
+        self._stops = 0  # counts STOPs: a command started before the latest one gives the port up
+        self._commanding = False
+        self._last_ask = 0.0
         self.running = False
         self.view = LaserState(name, url, self.profile.name, bed=(self.profile.bed_width, self.profile.bed_height))
+        q = JobQueue(db)
+        try:
+            self.view.held = q.held(self.key) or ""
+        finally:
+            q.close()
+        if self.view.held:
+            self.halt.set()
         self._live = _Live()
         self._closing = threading.Event()
         self.thread = threading.Thread(target=self._loop, name=f"laser {name}", daemon=True)
@@ -112,40 +131,48 @@ class Laser:
         q = JobQueue(self.db)
         try:
             while not self._closing.is_set():
-                rec = q.next_for(self.key)
+                held = q.held(self.key)
+                self.view.held = held or ""
+                rec = None if held else q.next_for(self.key)
                 if rec is None:
                     self._poll()
                     self._closing.wait(0.25)
                     continue
                 with self.lock:
+                    if self.halt.is_set():  # a STOP came in between: its hold is in the database too
+                        continue
                     self.running = True
-                    self.stop_requested.clear()
-                    self._start(rec.id, q.gcode(rec.id))
+                    self._start(q, rec.id)
                     try:
                         run_queue(q, self.key, once=True, port=self.port, needs_for=self._needs,
-                                  stop_now=self.stop_requested.is_set, on_progress=self._progress)
+                                  stop_now=self.halt.is_set, on_progress=self._progress)
                     except Exception as exc:  # noqa: BLE001 - the job is marked failed; the laser goes on
                         self.view.error = f"{type(exc).__name__}: {exc}"
                     finally:
                         self.running = False
                         self.view.job = None
+                    end = q.get(rec.id)
+                    if end.state != "queued":  # (queued: the hold came first and it never started)
+                        self.notify(f"job {end.id} {end.name}: {end.state}" + (f": {end.message}" if end.message
+                                                                                 else ""))
         finally:
             q.close()
 
-    def _start(self, jid: int, text: str) -> None:
-        from cam.gcode import estimate_gcode_time
-        from drivers.gcode_lines import contour_marker, split_program
-
-        lines = split_program(text)
-        contours = sum(1 for ln in lines if contour_marker(ln) is not None)
-        try:
-            est = estimate_gcode_time(lines, self.profile)
-        except Exception:  # noqa: BLE001 - an estimate only
-            est = 0.0
-        self._live = _Live(time.monotonic(), est, lines)
+    def notify(self, text: str) -> None:
         v = self.view
-        v.job, v.acked, v.executing, v.total, v.elapsed, v.left, v.error = jid, 0, 0, 0, 0.0, est, ""
-        v.contour, v.contours = None, contours
+        v.notice, v.notice_id = text, v.notice_id + 1
+
+    def _start(self, q: object, jid: int) -> None:
+        from .job_details import stored_details
+
+        try:
+            d = stored_details(q, jid, self.profile)
+        except Exception:  # noqa: BLE001 - the drawing and estimate only: the worker checks the job itself
+            d = {"estimate": 0.0, "contours": 0}
+        self._live = _Live(time.monotonic(), d["estimate"], [])
+        v = self.view
+        v.job, v.acked, v.executing, v.total, v.elapsed, v.left, v.error = jid, 0, 0, 0, 0.0, d["estimate"], ""
+        v.contour, v.contours = None, d["contours"]
 
     def _progress(self, jid: int, p: Progress) -> None:
         v = self.view
@@ -157,18 +184,24 @@ class Laser:
         if p.total:
             v.left = max(0.0, self._live.estimate * (1 - p.acked / p.total))
 
+    def _show_status(self, st: Any) -> None:
+        v = self.view
+        v.state, v.pos, v.feed, v.planner_free = st.state, st.pos, st.feed, st.planner_free
+
     def _poll(self) -> None:
         from drivers.grbl_link import GrblLink
 
         if not self.lock.acquire(blocking=False):
+            if self._commanding and time.monotonic() - self._last_ask >= 0.2:
+                self._write_now(b"?")  # the command holding the port reads the report (on_status)
+                self._last_ask = time.monotonic()
             return
         try:
             if self.usb:
                 self._poll_board()
                 return
-            st = GrblLink(self.port).query_status(0.5)
-            v = self.view
-            v.state, v.pos, v.feed, v.planner_free, v.error = st.state, st.pos, st.feed, st.planner_free, ""
+            st = GrblLink(self.port, on_status=self._show_status).query_status(0.5)
+            self.view.error = "" if st else self.view.error
         except ConnectionError as exc:
             self.view.state, self.view.error = "Disconnected", str(exc)
         finally:
@@ -188,37 +221,98 @@ class Laser:
         except ConnectionFailed as exc:
             self.view.state, self.view.error = "Disconnected", str(exc)
 
+    def _write_now(self, data: bytes) -> bool:
+        """Real-time bytes straight to the port, whoever holds it (GRBL takes them off the
+        wire anywhere, even inside a line)."""
+        try:
+            self.port.write(data)
+            return True
+        except Exception:  # noqa: BLE001 - the stop goes on; its report says what it could not do
+            return False
+
     # the operator -----------------------------------------------------------------------------------
     def stop(self) -> str:
-        """STOP: a running job stops at once (GRBL: hold, rest, reset, beam off confirmed; the
-        M2-Nano: its abort, beam off once it has finished); an idle machine gets the same stop."""
-        if self.running:
-            self.stop_requested.set()
-            return "stopping the job: feed hold, then a reset once at rest" if not self.usb else \
-                "stopping the job: the board's abort, beam off"
+        """STOP, at once, in any state: the queue is held, the feed hold written, and the
+        port's holder gives way to the stop (see the module docstring). Returns at once;
+        what the stop found comes on the card (``view.notice``)."""
+        from drivers.jobqueue import JobQueue
+
+        reason = f"STOP at {time.strftime('%H:%M:%S')}: release the queue to run the next job"
+        q = JobQueue(self.db)
+        try:
+            q.hold(self.key, reason)
+        finally:
+            q.close()
+        self.view.held = reason
+        self._stops += 1
+        self.halt.set()
         if self.usb:
-            return "no job running on the board"
-        return self.command(lambda m: m.realtime("\x18"))
+            return ("stopping the job: the board's abort, beam off" if self.running else "no job running on the "
+                    "board") + f"; the queue of {self.name} is held"
+        sent = self._write_now(b"!")
+        if not self.running:
+            threading.Thread(target=self._stop_idle, name=f"stop {self.name}", daemon=True).start()
+        return ("feed hold sent" if sent else "the feed hold could not be written: check the machine") + \
+            f"; then a reset once at rest, beam off; the queue of {self.name} is held until released"
+
+    def _stop_idle(self) -> None:
+        """The rest of a STOP with no job running: once the command in progress (if any) has
+        given the port up, hold, rest, reset, beam off confirmed."""
+        from drivers.grbl import GrblStreamer
+
+        if not self.lock.acquire(timeout=15.0):
+            if not self.running:  # a job that started anyway stops itself (halt is set)
+                self.notify("STOP: feed hold sent, but the port stayed busy: check the machine")
+            return
+        try:
+            self.notify(f"STOP: {GrblStreamer(self.port).stop().text()}")
+        except Exception as exc:  # noqa: BLE001 - said on the card
+            self.notify(f"STOP: the stop could not be completed ({exc}): check the machine")
+        finally:
+            self.lock.release()
+
+    def release(self) -> bool:
+        """The operator releases the queue held by STOP; whether it was held."""
+        from drivers.jobqueue import JobQueue
+
+        q = JobQueue(self.db)
+        try:
+            was = q.release(self.key)
+        finally:
+            q.close()
+        self.halt.clear()
+        self.view.held = ""
+        return was
+
+    def dismiss(self, notice_id: int) -> None:
+        if notice_id == self.view.notice_id:
+            self.view.notice = ""
 
     def command(self, fn: Callable[[Any], Any]) -> Any:
-        """Run ``fn(machine)`` with the port, refused while a job runs."""
+        """Run ``fn(machine)`` with the port, refused while a job runs; a STOP ends it."""
         from drivers.machine import Bed, Machine
         from sfs.errors import ControllerError
 
         if self.usb:
             raise ControllerError(f"{self.name} is a Lihuiyu M2-Nano: it takes jobs and STOP, no console commands")
-        if self.running or not self.lock.acquire(timeout=2.0):
+        if self.running:
             raise ControllerError(f"{self.name} is running a job: STOP it first")
+        if not self.lock.acquire(timeout=2.0):
+            raise ControllerError(f"{self.name} is busy (a job starting, another command, or a stop): try again")
+        stops = self._stops
+        self._commanding = True
         try:
             bed = Bed(self.profile.name, self.profile.bed_width, self.profile.bed_height)
-            m = Machine(self.url, bed=bed, port=self.port)
+            m = Machine(self.url, bed=bed, port=self.port, on_status=self._show_status,
+                        interrupted=lambda: self._stops != stops)
             return fn(m)
         finally:
+            self._commanding = False
             self.lock.release()
 
     def close(self) -> None:
         self._closing.set()
-        self.stop_requested.set()
+        self.halt.set()
         self.thread.join(10)
         if self.port is not None:
             self.port.close()

@@ -31,9 +31,9 @@ def print_pdf(html, pdf, profile) -> None:
     assert pdf.is_file() and pdf.stat().st_size > 0, r.stderr[-2000:]
 
 
-def webdriver(profile):
+def webdriver(profile, extra=()):
     """Selenium driving Debian's headless Chromium through its chromium-driver (CI installs
-    both); skips where they are missing, except on CI."""
+    both); skips where they are missing, except on CI. ``extra``: more browser flags."""
     from selenium import webdriver as wd
     from selenium.webdriver.chrome.service import Service
 
@@ -45,6 +45,6 @@ def webdriver(profile):
         pytest.skip("chromedriver is not installed here (apt-get install chromium-driver)")
     opts = wd.ChromeOptions()
     opts.binary_location = browser
-    for f in flags(profile) + ["--window-size=1400,1100"]:
+    for f in flags(profile) + ["--window-size=1400,1100", *extra]:
         opts.add_argument(f.replace("--headless", "--headless=new"))
     return wd.Chrome(options=opts, service=Service(executable_path=driver))

@@ -1,15 +1,18 @@
 // sfs-cam shop console: a client of the queue and the lasers; the server owns everything.
 "use strict";
-const TOKEN = new URLSearchParams(location.search).get("token") || "";
-const paths = {};      // job id -> its moves [x0, y0, x1, y1, lit, command]
+// The page gets the console's token embedded by the server (it is served only to the operator's
+// session); every API call carries it in a header no other origin can add.
+const TOKEN = document.querySelector('meta[name="sfs-token"]').content;
+const paths = {};      // job id -> {path: [[x0, y0, x1, y1, lit, command]...], box}
+const shown = {};      // laser name -> the job its drawing shows (kept after the job ends)
+const zoomed = {};     // laser name -> drawing zoomed to the job's cuts
 let last = null;
 
 function api(path, opts = {}) {
-  const headers = Object.assign({}, opts.headers || {});
-  if (TOKEN) headers["Authorization"] = "Bearer " + TOKEN;
+  const headers = Object.assign({ "X-SFS-Token": TOKEN }, opts.headers || {});
   return fetch(path, Object.assign({}, opts, { headers })).then(async (r) => {
     const body = await r.json().catch(() => ({}));
-    if (!r.ok) throw new Error(body.error || r.statusText);
+    if (!r.ok) { const e = new Error(body.error || r.statusText); e.confirm = body.confirm; e.status = r.status; throw e; }
     return body;
   });
 }
@@ -17,6 +20,22 @@ function api(path, opts = {}) {
 function post(path, body) {
   return api(path, { method: "POST", headers: { "Content-Type": "application/json" },
                      body: JSON.stringify(body || {}) });
+}
+
+// a command the server says needs confirmation: ask, with its reason, and send it again confirmed
+function confirmed(path, body) {
+  return post(path, body).catch((e) => {
+    if (e.status !== 428) throw e;
+    if (!confirm(e.message)) throw new Error("not sent");
+    return post(path, Object.assign({}, body, { confirm: true }));
+  });
+}
+
+function beep() {
+  try {
+    const a = new AudioContext(), o = a.createOscillator();
+    o.connect(a.destination); o.frequency.value = 880; o.start(); o.stop(a.currentTime + 0.3);
+  } catch (e) { /* no sound here */ }
 }
 
 function el(tag, attrs = {}, ...kids) {
@@ -39,6 +58,16 @@ function machineCard(m) {
       if (confirm(`${what} on ${m.name}: the machine will move. Go on?`)) say(post(`/api/machines/${m.name}/${body.action}`,
         Object.assign({ confirm: true }, body)));
     };
+    const held = el("div", { class: "held", id: "held-" + m.name, hidden: "" },
+      el("span", { id: "held-text-" + m.name }),
+      el("button", { id: "release-" + m.name, text: "release the queue", onclick: () => {
+        if (confirm(`release the queue of ${m.name}? Its next queued job will start.`))
+          say(post(`/api/machines/${m.name}/release`));
+      } }));
+    const notice = el("div", { class: "notice", id: "notice-" + m.name, hidden: "" },
+      el("span", { id: "notice-text-" + m.name }),
+      el("button", { id: "dismiss-" + m.name, text: "dismiss", onclick: () =>
+        say(post(`/api/machines/${m.name}/dismiss`, { notice: Number(notice.dataset.id) })) }));
     const step = el("select", { id: "step-" + m.name }, ...[0.1, 1, 10, 50].map((s) =>
       el("option", { value: s, text: s + " mm" })));
     step.value = "10";
@@ -48,9 +77,7 @@ function machineCard(m) {
     cons.addEventListener("keydown", (ev) => {
       if (ev.key !== "Enter") return;
       const line = cons.value;
-      const moves = /^\s*\$[HJ]/i.test(line) || (!/^\s*\$/.test(line) && /[XYZ]\s*[-+.\d]/i.test(line));
-      if (moves && !confirm(`${line} moves ${m.name}. Send it?`)) return;
-      say(post(`/api/machines/${m.name}/console`, { line, confirm: moves }));
+      say(confirmed(`/api/machines/${m.name}/console`, { line }));  // the server reads it as GRBL does
       cons.value = "";
     });
     card.append(
@@ -58,9 +85,12 @@ function machineCard(m) {
       el("div", { id: "where-" + m.name, class: "note" }),
       el("button", { class: "stop", id: "stop-" + m.name, text: "STOP",
                      onclick: () => say(post(`/api/machines/${m.name}/stop`)) }),
+      held, notice,
       el("div", { id: "job-" + m.name, class: "note" }),
       el("div", { class: "bar" }, el("div", { id: "bar-" + m.name })),
       el("canvas", { id: "draw-" + m.name, width: 600, height: 400 }),
+      el("label", { class: "note" }, Object.assign(el("input", { type: "checkbox", id: "zoom-" + m.name }),
+        { onchange: (ev) => { zoomed[m.name] = ev.target.checked; draw(m); } }), " zoom to the job"),
       el("div", { class: "controls" },
          el("button", { class: "motion", text: "home", onclick: motion("home ($H)", { action: "home" }) }),
          el("button", { class: "motion", text: "unlock", onclick: () => {
@@ -85,6 +115,16 @@ function machineCard(m) {
     document.getElementById("upload-laser").append(opt);
   }
   const busy = m.job !== null;
+  const held = document.getElementById("held-" + m.name);
+  held.hidden = !m.held;
+  document.getElementById("held-text-" + m.name).textContent = m.held ? `queue held: ${m.held}` : "";
+  const notice = document.getElementById("notice-" + m.name);
+  if (String(m.notice_id) !== notice.dataset.id && m.notice) {
+    if (notice.dataset.id !== undefined) { beep(); document.title = `${m.name}: ${m.notice.slice(0, 60)}`; }
+  }
+  notice.dataset.id = m.notice_id;
+  notice.hidden = !m.notice;
+  document.getElementById("notice-text-" + m.name).textContent = m.notice;
   document.getElementById("state-" + m.name).textContent = m.state;
   document.getElementById("state-" + m.name).className = "state " + m.state.split(":")[0];
   document.getElementById("where-" + m.name).textContent =
@@ -104,21 +144,33 @@ function draw(m) {
   const c = document.getElementById("draw-" + m.name);
   const g = c.getContext("2d");
   const [bw, bh] = m.bed;
-  const s = Math.min(c.width / bw, c.height / bh);
+  if (m.job !== null) shown[m.name] = { job: m.job, done: m.executing };  // what was cut stays drawn after a stop
+  const view = shown[m.name];
+  if (view && !paths[view.job]) {
+    paths[view.job] = { path: [], box: null };
+    api(`/api/jobs/${view.job}`).then((d) => { paths[view.job] = { path: d.path, box: d.cut_box }; });
+  }
+  const { path, box } = view ? paths[view.job] : { path: [], box: null };
+  // the whole bed, or the job's cuts filling the drawing
+  let [ox, oy, w, h] = [0, 0, bw, bh];
+  if (zoomed[m.name] && box) [ox, oy, w, h] = [box[0][0], box[0][1], Math.max(box[1][0] - box[0][0], 1),
+                                              Math.max(box[1][1] - box[0][1], 1)];
+  const k = (zoomed[m.name] && box ? 0.95 : 1) * Math.min(c.width / w, c.height / h);
+  const X = (x) => (x - ox) * k, Y = (y) => h * k - (y - oy) * k;
   g.clearRect(0, 0, c.width, c.height);
-  g.strokeStyle = "#999"; g.strokeRect(0, 0, bw * s, bh * s);
-  const jid = m.job ?? (last && last.history.length ? null : null);
-  if (jid !== null && jid !== undefined) {
-    if (!paths[jid]) { paths[jid] = []; api(`/api/jobs/${jid}`).then((d) => { paths[jid] = d.path; }); }
-    const done = m.executing;  // run by the controller, not only acknowledged
-    for (const [x0, y0, x1, y1, lit, k] of paths[jid]) {
-      if (!lit) continue;
-      g.strokeStyle = k < done ? "#d50000" : "#bbb";
-      g.beginPath(); g.moveTo(x0 * s, (bh - y0) * s); g.lineTo(x1 * s, (bh - y1) * s); g.stroke();
-    }
+  g.strokeStyle = "#999"; g.strokeRect(X(0), Y(bh), bw * k, bh * k);
+  if (box) {  // the sheet's cuts: where the frame goes
+    g.strokeStyle = "#1565c0"; g.setLineDash([4, 3]);
+    g.strokeRect(X(box[0][0]), Y(box[1][1]), (box[1][0] - box[0][0]) * k, (box[1][1] - box[0][1]) * k);
+    g.setLineDash([]);
+  }
+  for (const [x0, y0, x1, y1, lit, i] of path) {
+    if (!lit) continue;
+    g.strokeStyle = i < view.done ? "#d50000" : "#bbb";  // run by the controller, not only acknowledged
+    g.beginPath(); g.moveTo(X(x0), Y(y0)); g.lineTo(X(x1), Y(y1)); g.stroke();
   }
   g.fillStyle = "#1565c0";
-  g.beginPath(); g.arc(m.pos[0] * s, (bh - m.pos[1]) * s, 4, 0, 2 * Math.PI); g.fill();
+  g.beginPath(); g.arc(X(m.pos[0]), Y(m.pos[1]), 4, 0, 2 * Math.PI); g.fill();
 }
 
 function jobRow(j, actions) {
@@ -127,25 +179,22 @@ function jobRow(j, actions) {
     el("td", { class: "job-state", text: j.state }));
   if (actions) {
     tr.append(el("td", { text: `${j.acked}/${j.lines}` }), el("td", { class: "resume", text: j.resume_line }));
-  } else {
-    tr.append(el("td", { class: "message", text: j.message }));
   }
+  tr.append(el("td", { class: "message", text: j.message }));
   const td = el("td");
   const act = (a) => el("button", { class: "job-" + a, text: a, onclick: () => post(`/api/jobs/${j.id}/${a}`)
     .catch((e) => alert(e.message)) });
   if (actions) {
     if (j.state !== "running") td.append(act("up"), act("down"));
     if (j.state === "queued" || j.state === "running") td.append(act("pause"));
-    if (j.state === "paused" || j.state === "interrupted") td.append(act("resume"));
+    if (j.state === "paused" || j.state === "interrupted" || j.state === "held") td.append(act("resume"));
     if (j.state !== "cancelled") td.append(act("cancel"));
     if (j.state === "interrupted") td.append(act("retry"));
-  } else {
-    td.append(el("button", { text: "log", onclick: () => api(`/api/jobs/${j.id}`).then((d) => {
-      document.getElementById("events").textContent = d.events.map(([t, k, m]) =>
-        `${new Date(t * 1000).toLocaleTimeString()} ${k} ${m}`).join("\n");
-    }) }));
-    if (j.state === "failed" || j.state === "cancelled") td.append(act("retry"));
-  }
+  } else if (j.state === "failed" || j.state === "cancelled") td.append(act("retry"));
+  td.append(el("button", { class: "job-log", text: "log", onclick: () => api(`/api/jobs/${j.id}`).then((d) => {
+    document.getElementById("events").textContent = `job ${j.id} ${j.name}\n` + d.events.map(([t, k, m]) =>
+      `${new Date(t * 1000).toLocaleTimeString()} ${k} ${m}`).join("\n");
+  }) }));
   tr.append(td);
   return tr;
 }
@@ -180,7 +229,7 @@ function render(s) {
 
 function listen() {
   const link = document.getElementById("link");
-  const src = new EventSource("/api/events" + (TOKEN ? "?token=" + encodeURIComponent(TOKEN) : ""));
+  const src = new EventSource("/api/events?token=" + encodeURIComponent(TOKEN));  // no headers on an EventSource
   src.onopen = () => { link.textContent = "live"; link.className = "link live"; };
   src.onmessage = (ev) => render(JSON.parse(ev.data));
   src.onerror = () => { link.textContent = "reconnecting…"; link.className = "link lost"; };

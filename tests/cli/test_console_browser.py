@@ -51,7 +51,9 @@ def click(driver, css):
 
     def clicked():
         try:
-            wait_for(driver, css).click()
+            e = wait_for(driver, css)
+            driver.execute_script("arguments[0].scrollIntoView({block: 'center'})", e)  # not under the header
+            e.click()
             return True
         except StaleElementReferenceException:
             return False
@@ -90,12 +92,13 @@ def test_the_console_in_chromium(page, tmp_path):
     wait_for(driver, "#job-a", lambda e: "lines" in e.text and "(0.0 %)" not in e.text, what="job 2 under way")
     assert "/60, " in driver.find_element(By.ID, "job-a").text  # the contour of 60 in progress
     assert driver.find_element(By.CSS_SELECTOR, "#m-a button.motion").get_attribute("disabled")  # while it runs
-    click(driver, "#job-row-2 .job-pause")
-    wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "paused")
-    wait_for(driver, "#job-a", lambda e: e.text == "no job running", what="the worker done stopping")
+    click(driver, "#job-row-2 .job-pause")  # a feed hold: the job stays the laser's, where it is
+    wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "held")
+    wait_for(driver, "#state-a", lambda e: e.text == "Hold:0", what="the laser resting in the hold")
     paused = len(sim.laser)
     time.sleep(0.5)
-    assert len(sim.laser) == paused and not sim.laser_on
+    assert len(sim.laser) == paused and not sim.laser_on and sim.resets == []
+    assert driver.find_element(By.ID, "job-a").text.startswith("job 2:")
     click(driver, "#job-row-2 .job-resume")
     wait_for(driver, "#job-a", lambda e: "job 2" in e.text, what="job 2 running again")
     eventually(lambda: len(sim.laser) > paused, what="cutting again")
@@ -112,6 +115,10 @@ def test_the_console_in_chromium(page, tmp_path):
     click(driver, "#top-stop-a")  # the header's STOP, in view wherever the page is scrolled
     wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "interrupted", what="job 2 interrupted")
     wait_for(driver, "#job-a", lambda e: e.text == "no job running", what="the worker done stopping")
+    # the card keeps what the stop found, and the queue held, until the operator says otherwise
+    wait_for(driver, "#notice-a", lambda e: e.is_displayed() and "laser off confirmed" in e.text)
+    assert "queue held: STOP at" in wait_for(driver, "#held-a", lambda e: e.is_displayed()).text
+    assert driver.title.startswith("a: job 2 long.gcode: interrupted")  # the tab says so too
     stopped = len(sim.laser)
     time.sleep(0.5)
     assert len(sim.laser) == stopped and not sim.laser_on  # the beam is off and stays off
@@ -125,6 +132,13 @@ def test_the_console_in_chromium(page, tmp_path):
     buttons[0].click()
     driver.switch_to.alert.accept()
     eventually(lambda: sim.position()[0] == pytest.approx(before[0] + 10.0), what="the jog made")
+
+    click(driver, "#dismiss-a")
+    wait_for(driver, "#notice-a", lambda e: not e.is_displayed(), what="the notice dismissed")
+    click(driver, "#release-a")
+    driver.switch_to.alert.accept()
+    wait_for(driver, "#held-a", lambda e: not e.is_displayed(), what="the queue released")
+    assert server.lasers["a"].view.held == ""
 
     # without the token the API refuses the page's own calls
     assert httpx.get(f"{server.base}/api/state", timeout=10).status_code == 401
@@ -143,7 +157,7 @@ def test_unlock_and_home_from_the_page(tmp_path):
     driver = webdriver(tmp_path / "profile")
     try:
         sim = server.lasers["c"].sim.sim
-        driver.get(server.base + "/")
+        driver.get(f"{server.base}/?token={server.token}")
         wait_for(driver, "#state-c", lambda e: e.text == "Alarm")
         buttons = {b.text: b for b in driver.find_elements(By.CSS_SELECTOR, "#m-c button.motion")}
         buttons["unlock"].click()

@@ -3,6 +3,7 @@ a terminal would run it (the console driven through a pty)."""
 
 import os
 import pty
+import select
 import subprocess
 import sys
 import time
@@ -88,18 +89,25 @@ def test_the_console_at_a_terminal(laser):
         end = time.monotonic() + timeout
         while expect.encode() not in seen:
             assert time.monotonic() < end, seen.decode(errors="replace")
-            seen += os.read(master, 4096)
+            if select.select([master], [], [], 0.5)[0]:  # never blocks past the deadline
+                seen += os.read(master, 4096)
         return seen.decode(errors="replace")
 
     send("", "> ")
-    send("G0 X20 Y10", "ok")
+    send("G0 X20 Y10", "moves to X20.00 Y10.00 (machine). Send it? [y/N]")  # asked first
+    send("n", "not sent")
+    assert laser.sim.position() == (0.0, 0.0)
+    send("G0 X20 Y10", "Send it?")
+    send("y", "ok")
     out = send("?", "machine position")
     assert "state:" in out
     send("G0 X700", "off the 600 x 400 mm bed")  # checked before it is sent
     send("G4 P0", "ok")
     send("!", "feed hold sent")
     send("~", "cycle start (resume) sent")
-    send("$X", "ok")  # the operator's own $ command passes
+    send("$X", "clears the alarm without homing")  # an unlock is asked first ...
+    send("y", "not in Alarm: there is nothing to unlock")  # ... and refused where there is none
+    send("$$", "$32=1")  # a report passes as typed
     send("reset", "laser off confirmed")
     os.write(master, b"quit\n")
     assert p.wait(30) == 0

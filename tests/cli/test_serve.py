@@ -59,7 +59,17 @@ def test_uploads_are_checked_before_they_are_stored(server):
     assert r.status_code == 400 and "sheet-01.gcode was made for grblhal-fibre; laser b is grbl-1.1-laser" in \
         r.json()["error"]
     r = upload(server, "b", [("notes.txt", b"hello", "text/plain")])
+    assert r.status_code == 400 and "notes.txt: not a job file" in r.json()["error"]
+    r = upload(server, "b", [("sheet-01.json", side, "application/json")])
     assert r.status_code == 400 and "no G-code among the files" in r.json()["error"]
+    r = upload(server, "b", [("empty.gcode", b"; nothing here\n", "text/plain")])
+    assert r.status_code == 400 and "empty.gcode: no commands" in r.json()["error"]
+    r = upload(server, "b", [("a.gcode", gcode(), "text/plain"), ("a.gcode", gcode(3), "text/plain")])
+    assert r.status_code == 400 and "a.gcode is given twice" in r.json()["error"]
+    r = upload(server, "b", [("accent.gcode", "G0 X1 ; côté\n".encode(), "text/plain")])
+    assert r.status_code == 400 and "'ô'" in r.json()["error"]  # named as written, not as 'Ã´'
+    r = upload(server, "b", [("inch.gcode", b"G20 G90\nM4 S0\nG1 X50 Y10 S100 F1000\n", "text/plain")])
+    assert r.status_code == 400 and "leaves the 600 x 400 mm bed" in r.json()["error"]  # 50 inches
     r = upload(server, "z", [("a.gcode", gcode(), "text/plain")])
     assert r.status_code == 404 and "no laser named 'z'" in r.json()["error"]
     assert state(server)["queue"] == [] and state(server)["history"] == []  # nothing stored
@@ -73,9 +83,9 @@ def test_stop_interrupts_the_job_with_its_resume_line(server):
     assert live["job"] == jid and 0 < live["executing"] <= live["acked"] < live["total"]  # run, not only sent
     assert live["contours"] == 60 and 0 <= live["contour"] < 60
     # the page's motion buttons are refused while the job runs
-    r = httpx.post(f"{server.base}/api/machines/a/jog", json={"confirm": True, "dx": 5}, timeout=10)
+    r = server.post("/api/machines/a/jog", {"confirm": True, "dx": 5}, timeout=10)
     assert r.status_code == 409 and "running a job" in r.json()["error"]
-    r = httpx.post(f"{server.base}/api/machines/a/stop", timeout=10)
+    r = server.post("/api/machines/a/stop", timeout=10)
     assert r.status_code == 200
     eventually(lambda: job_state(server, jid)["state"] == "interrupted", what="the job interrupted")
     j = job_state(server, jid)
@@ -87,19 +97,18 @@ def test_stop_interrupts_the_job_with_its_resume_line(server):
 
 
 def test_motion_needs_confirmation(server):
-    r = httpx.post(f"{server.base}/api/machines/b/jog", json={"dx": 5}, timeout=10)
-    assert r.status_code == 400 and "needs confirm: true" in r.json()["error"]
-    r = httpx.post(f"{server.base}/api/machines/b/jog", json={"dx": 5, "dy": 2, "feed": 3000, "confirm": True},
-                   timeout=10)
+    r = server.post("/api/machines/b/jog", {"dx": 5}, timeout=10)
+    assert r.status_code == 428 and "needs confirm: true" in r.json()["error"]
+    r = server.post("/api/machines/b/jog", {"dx": 5, "dy": 2, "feed": 3000, "confirm": True}, timeout=10)
     assert r.status_code == 200, r.text
     eventually(lambda: server.lasers["b"].sim.sim.position() == pytest.approx((5.0, 2.0)), what="the jog")
-    r = httpx.post(f"{server.base}/api/machines/b/jog", json={"dx": -50, "confirm": True}, timeout=10)
+    r = server.post("/api/machines/b/jog", {"dx": -50, "confirm": True}, timeout=10)
     assert r.status_code == 409 and "off the 600 x 400 mm bed" in r.json()["error"]
-    r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "?"}, timeout=10)
+    r = server.post("/api/machines/b/console", {"line": "?"}, timeout=10)
     assert r.status_code == 200 and "state: Idle" in r.json()["result"]
-    r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "G0 X20"}, timeout=10)
-    assert r.status_code == 400 and "moves the machine" in r.json()["error"]
-    r = httpx.post(f"{server.base}/api/machines/b/console", json={"line": "G0 X20", "confirm": True}, timeout=10)
+    r = server.post("/api/machines/b/console", {"line": "G0 X20"}, timeout=10)
+    assert r.status_code == 428 and "moves to X20.00 Y2.00 (machine)" in r.json()["error"]
+    r = server.post("/api/machines/b/console", {"line": "G0 X20", "confirm": True}, timeout=10)
     assert r.status_code == 200, r.text
     eventually(lambda: server.lasers["b"].sim.sim.position() == pytest.approx((20.0, 2.0)), what="the move")
 
@@ -109,12 +118,12 @@ def test_frame_traces_the_parts_box_with_the_laser_off(server):
     (long,) = upload(server, "a", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
     eventually(lambda: len(sim.laser) > 0, what="the long job cutting")
     (jid,) = upload(server, "a", [("next.gcode", gcode(3), "text/plain")]).json()["added"]
-    httpx.post(f"{server.base}/api/machines/a/stop", timeout=10)
+    server.post("/api/machines/a/stop", timeout=10)
     eventually(lambda: job_state(server, long)["state"] == "interrupted", what="the long job stopped")
-    httpx.post(f"{server.base}/api/jobs/{jid}/pause", timeout=10)
+    server.post(f"/api/jobs/{jid}/pause", timeout=10)
     eventually(lambda: not server.lasers["a"].running, what="the worker idle")
     cut = len(sim.laser)
-    r = httpx.post(f"{server.base}/api/machines/a/frame", json={"job": jid, "confirm": True}, timeout=60)
+    r = server.post("/api/machines/a/frame", {"job": jid, "confirm": True}, timeout=60)
     assert r.status_code == 200 and r.json()["result"] == "framed X 0.0..80.0 Y 0.0..17.5 mm with the laser off"
     eventually(lambda: sim.position() == pytest.approx((0.0, 0.0)) and sim.state == "Idle", what="the frame done")
     assert len(sim.laser) == cut  # nothing fired
@@ -126,11 +135,15 @@ def test_waiting_jobs_are_reordered_from_the_api(server):
     eventually(lambda: len(sim.laser) > 0, what="the long job cutting")
     x, y = (upload(server, "a", [(f"{n}.gcode", gcode(2), "text/plain")]).json()["added"][0] for n in "xy")
     assert [j["id"] for j in state(server)["queue"]] == [long, x, y]
-    assert httpx.post(f"{server.base}/api/jobs/{y}/up", timeout=10).status_code == 200
+    assert server.post(f"/api/jobs/{y}/up", timeout=10).status_code == 200
     assert [j["id"] for j in state(server)["queue"]] == [long, y, x]
-    r = httpx.post(f"{server.base}/api/jobs/{long}/down", timeout=10)
+    r = server.post(f"/api/jobs/{long}/down", timeout=10)
     assert r.status_code == 409 and "only a waiting job moves" in r.json()["error"]
-    httpx.post(f"{server.base}/api/machines/a/stop", timeout=10)
+    server.post("/api/machines/a/stop", timeout=10)
+    eventually(lambda: job_state(server, long)["state"] == "interrupted", what="the long job stopped")
+    time.sleep(1.0)
+    assert job_state(server, y)["state"] == "queued"  # STOP holds the queue ...
+    assert server.post("/api/machines/a/release").status_code == 200  # ... until the operator releases it
     eventually(lambda: job_state(server, x)["state"] == "done", what="the rest run in the new order")
     assert job_state(server, y)["updated"] < job_state(server, x)["updated"]
 
@@ -151,11 +164,11 @@ def test_a_usb_laser_in_the_console(tmp_path, monkeypatch):
         board = usb_backend().boards[0]
         board.run_out()
         assert max(record_against_job(job(4), board.laser)) <= STEP_MM and board.crc_errors == 0
-        r = httpx.post(f"{s.base}/api/machines/k/jog", json={"dx": 5, "confirm": True}, timeout=10)
+        r = s.post("/api/machines/k/jog", {"dx": 5, "confirm": True}, timeout=10)
         assert r.status_code == 409 and "no console commands" in r.json()["error"]
         (long,) = upload(s, "k", [("long.gcode", gcode(60), "text/plain")]).json()["added"]
         eventually(lambda: job_state(s, long)["acked"] > 0, what="the long job under way")
-        httpx.post(f"{s.base}/api/machines/k/stop", timeout=10)
+        s.post("/api/machines/k/stop", timeout=10)
         eventually(lambda: job_state(s, long)["state"] == "interrupted", what="the long job stopped")
         assert "board stopped, beam off confirmed" in job_state(s, long)["message"]
         assert not board.decoder.beam and not board.decoder.cutting
@@ -163,18 +176,37 @@ def test_a_usb_laser_in_the_console(tmp_path, monkeypatch):
         s.close()
 
 
-def test_the_token_guards_every_call_and_the_event_stream(tmp_path):
-    s = ConsoleServer(tmp_path / "q.db", {"a": FAST}, token="s3cret")
+def test_serve_prints_its_token_and_ctrl_c_stops_it_with_a_stream_open(tmp_path):
+    """``sfs-cam serve`` always has a token and prints the address that carries it; Ctrl-C
+    stops it at once even while a page follows the event stream."""
+    import os
+    import re
+    import signal
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "SFS_CAM_DATA": str(tmp_path)}
+    p = subprocess.Popen([sys.executable, "-m", "sfs_cam", "serve", "--port", str(port), "--machine", f"a={FAST}"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        assert httpx.get(f"{s.base}/api/state", timeout=10).status_code == 401
-        assert httpx.get(f"{s.base}/api/state", headers={"Authorization": "Bearer wrong"}, timeout=10).status_code == 401
-        assert httpx.get(f"{s.base}/api/events", timeout=10).status_code == 401
-        assert httpx.post(f"{s.base}/api/machines/a/stop", timeout=10).status_code == 401
-        assert httpx.get(f"{s.base}/api/state", headers=s.headers(), timeout=10).status_code == 200
-        with httpx.stream("GET", f"{s.base}/api/events?token=s3cret", timeout=10) as r:
-            assert r.status_code == 200
-            first = next(r.iter_lines())
-            assert first.startswith("data: {") and '"machines"' in first
-        assert httpx.get(f"{s.base}/", timeout=10).status_code == 200  # the page itself holds no data
+        first = p.stdout.readline()
+        m = re.search(r"http://127\.0\.0\.1:\d+/\?token=(\S+)", first)
+        assert m, first
+        token = m.group(1)
+        base = f"http://127.0.0.1:{port}"
+        eventually(lambda: httpx.get(f"{base}/api/state", headers={"X-SFS-Token": token}).status_code == 200,
+                   what="the server up")
+        assert httpx.get(f"{base}/api/state").status_code == 401
+        with httpx.stream("GET", f"{base}/api/events?token={token}", timeout=10) as r:
+            assert next(r.iter_lines()).startswith("data: ")
+            t = time.monotonic()
+            p.send_signal(signal.SIGINT)
+            assert p.wait(10) == 0
+            assert time.monotonic() - t < 5.0
     finally:
-        s.close()
+        if p.poll() is None:
+            p.kill()

@@ -1,9 +1,11 @@
 """The job queue: survives restarts, kill -9 leaves jobs interrupted, one worker per port."""
 
+import math
 import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -90,21 +92,39 @@ def test_kill_9_leaves_the_job_interrupted_with_progress(tmp_path):
     assert q.get(j).state == "queued"
 
 
-def test_pause_a_running_job_and_resume_it(tmp_path):
+def test_pause_holds_a_running_job_where_it_is_and_resume_goes_on(tmp_path):
+    """Pausing a running job is a feed hold, not a stop: the machine rests with the beam
+    off, nothing else starts, and resume (``~``) goes on from the very point it stopped,
+    with no reset and nothing cut twice."""
+    from drivers.pty_sim import PtySim
+    from drivers.sim import SimConfig
+    from tests.drivers.jobs import lit_segments
+
+    pty = PtySim(SimConfig(time_scale=0.02, baud=1000000, status_mask=3))
     db = tmp_path / "q.db"
-    url = "sim://?time_scale=0.02&baud=1000000&status_mask=3"
     q = JobQueue(db)
-    j = q.add(gcode(40), "p.gcode", url, lines=700)
-    worker = Worker(lambda: run_queue(JobQueue(db), url, once=True))
-    eventually(lambda: q.get(j).state == "running" and q.get(j).acked > 30, what="the job to be running")
-    q.pause(j)
-    assert worker.join() == 1  # it ran (and stopped) that one job, and raised nothing
-    rec = q.get(j)
-    assert rec.state == "paused" and rec.acked > 30 and rec.resume_line > 0
-    q.resume(j)
-    assert q.get(j).state == "queued"
-    assert run_queue(q, url) == 1  # picks up from the contour it stopped in
-    assert q.get(j).state == "done"
+    j = q.add(gcode(40), "p.gcode", pty.device, lines=700)
+    other = q.add(gcode(2), "next.gcode", pty.device, lines=40)
+    worker = Worker(lambda: run_queue(JobQueue(db), pty.device))
+    try:
+        sim = pty.sim
+        eventually(lambda: q.get(j).state == "running" and q.get(j).acked > 30, what="the job to be running")
+        q.pause(j)
+        assert q.get(j).state == "held"
+        eventually(lambda: sim.state == "Hold:0", what="the machine at rest in the feed hold")
+        cut, at = len(sim.laser), sim.position()
+        time.sleep(0.6)
+        assert len(sim.laser) == cut and sim.position() == at and not sim.laser_on  # resting, beam off
+        assert q.get(other).state == "queued"  # nothing else starts while it is held
+        q.resume(j)
+        assert q.get(j).state == "running"
+        assert worker.join() == 2
+        assert q.get(j).state == "done" and q.get(other).state == "done"
+        assert sim.resets == []  # resumed, never reset
+        want = sum(math.dist(a, b) for n in (40, 2) for a, b in lit_segments(job(n)))
+        assert sum(math.dist(s.start, s.end) for s in sim.laser) == pytest.approx(want)  # nothing cut twice
+    finally:
+        pty.close()
 
 
 def test_after_kill_9_the_resume_starts_where_the_controller_stopped(tmp_path):

@@ -1,0 +1,67 @@
+"""What the console shows of a queued job, computed once and kept in the queue database.
+
+The drawing (every move, lit or not, with its command), the box around the cuts, the time
+estimate and the contour count take seconds on a large sheet. They are computed when the
+job is added (or, for a job added from the command line, the first time it is asked for),
+one job at a time, and stored: reading a job never recomputes them, so no number of
+clients polling can starve the cut.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from cam.profiles import MachineProfile
+    from drivers.gcode_lines import Program
+    from drivers.jobqueue import JobQueue
+
+__all__ = ["job_details", "stored_details"]
+
+_ONE_AT_A_TIME = threading.Lock()  # the work is CPU-bound: more threads only take the GIL from the streamer
+
+
+def job_details(lines: list[str], program: Program, machine: MachineProfile) -> dict[str, Any]:
+    """path : [x0, y0, x1, y1, lit, command index] per move (arcs as chords), machine mm;
+    cut_box : [[x0, y0], [x1, y1]] around what fires, or None; estimate : s; contours : count"""
+    from cam.gcode import estimate_gcode_time
+    from drivers.gcode_lines import contour_marker, strip, words
+    from drivers.gcode_state import ParserState, execute_block, motion_points
+
+    st, path = ParserState(), []
+    for i, cmd in enumerate(program.commands):
+        st, ms = execute_block(st, words(strip(cmd)) or [])
+        for m in ms:
+            lit = int(m.kind != "rapid" and m.power > 0)
+            at = m.start
+            for p in motion_points(m):
+                path.append([round(at[0], 3), round(at[1], 3), round(p[0], 3), round(p[1], 3), lit, i])
+                at = p
+    lit_pts = [(x, y) for seg in path if seg[4] for x, y in ((seg[0], seg[1]), (seg[2], seg[3]))]
+    box = None
+    if lit_pts:
+        xs, ys = [p[0] for p in lit_pts], [p[1] for p in lit_pts]
+        box = [[min(xs), min(ys)], [max(xs), max(ys)]]
+    try:
+        estimate = estimate_gcode_time(list(program.commands), machine)
+    except ValueError:
+        estimate = 0.0
+    return {"path": path, "cut_box": box, "estimate": estimate,
+            "contours": sum(1 for ln in lines if contour_marker(ln) is not None), "commands": len(program)}
+
+
+def stored_details(q: JobQueue, jid: int, machine: MachineProfile) -> dict[str, Any]:
+    """The job's details from the database; computed and stored first if they are not there."""
+    from drivers.gcode_lines import read_program, split_program
+
+    found = q.details(jid)
+    if found is not None:
+        return found
+    with _ONE_AT_A_TIME:
+        found = q.details(jid)
+        if found is None:
+            lines = split_program(q.gcode(jid))
+            found = job_details(lines, read_program(lines, machine.line_length, machine.rx_buffer), machine)
+            q.set_details(jid, found)
+    return found
