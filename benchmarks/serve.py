@@ -42,6 +42,8 @@ def main() -> None:
     ap.add_argument("--lasers", type=int, default=4)
     ap.add_argument("--lines", type=int, default=600, help="dash segments per job")
     ap.add_argument("--pollers", type=int, default=10, help="clients polling the jobs' details meanwhile")
+    ap.add_argument("--big", type=int, default=40000,
+                    help="lines of a sheet-sized job queued behind the first, whose details are polled too")
     args = ap.parse_args()
     lines = perforation_job(args.lines, 1500.0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -75,18 +77,27 @@ def main() -> None:
             r = httpx.post(f"{base}/api/jobs", data={"laser": name}, files=[("files", ("dash.gcode", text))],
                            timeout=60, headers=auth)
             ids[name] = r.json()["added"][0]
+        t = time.monotonic()
+        big_text = ("\n".join(perforation_job(args.big, 1500.0)) + "\n").encode()
+        r = httpx.post(f"{base}/api/jobs", data={"laser": "l0"}, files=[("files", ("sheet.gcode", big_text))],
+                       timeout=300, headers=auth)
+        big = r.json()["added"][0]
+        print(f"a {args.big + 4}-line sheet queued behind on l0 (checked, drawn and stored in "
+              f"{time.monotonic() - t:.1f} s)")
+        polled = [*ids.values(), big]
         polls = [0]
 
         def poll() -> None:  # a page (or a foreign <img>) asking for every job's drawing, again and again
             with httpx.Client(headers=auth, timeout=60) as c:
                 while not done.is_set():
-                    for jid in ids.values():
+                    for jid in polled:
                         c.get(f"{base}/api/jobs/{jid}")
                         polls[0] += 1
                     c.get(f"{base}/api/state")
 
-        for _ in range(args.pollers):
-            threading.Thread(target=poll, daemon=True).start()
+        pollers = [threading.Thread(target=poll, daemon=True) for _ in range(args.pollers)]
+        for t in pollers:
+            t.start()
         print(f"{args.lasers} lasers at 115200 baud through one server, {len(lines)} lines each, pure motion time "
               f"{pure:.1f} s; {args.pollers} clients polling the jobs meanwhile")
         samples = run = 0
@@ -100,6 +111,8 @@ def main() -> None:
             run += sum(m["state"] == "Run" for m in busy)
             time.sleep(1.0)
         done.set()
+        for t in pollers:  # before the server goes
+            t.join(60)
         worst = 1.0
         for name, jid in ids.items():
             j = jobs[jid]

@@ -166,8 +166,11 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
         st = replace(st, motion=int(motion_g))
 
     axes = {k: vals[k] * scale for k in "XY" if k in vals}
+    aimed = st  # GRBL works out an axis target before the non-modal command runs (G92.1 X5: the old offset)
     if nonmodal in (10, 92, 28.1, 30.1, 92.1):
-        return _set_offsets(st, nonmodal, vals, axes), []
+        st = _set_offsets(st, nonmodal, vals, axes)
+        if nonmodal in (10, 92):  # they take the axis words; with G28.1, G30.1, G92.1 the words are a move
+            return st, []
     if nonmodal in (28, 30):
         stored = st.offsets.g28 if nonmodal == 28 else st.offsets.g30
         moves = []
@@ -186,7 +189,7 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
         raise BlockRefused("axis words with the motion cancelled (G80): error:31")
     if nonmodal == 53 and st.motion not in (0, 1):
         raise BlockRefused("G53 moves only with G0 or G1 (error:34)")
-    end = _target(st, axes, machine=nonmodal == 53)
+    end = _target(aimed, axes, machine=nonmodal == 53)
     power = st.s if st.motion != 0 and st.laser in (3, 4) else 0.0
     if st.motion in (0, 1):
         out = [] if end == st.pos else [Motion("rapid" if st.motion == 0 else "feed", st.pos, end, power, st.feed)]

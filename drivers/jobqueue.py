@@ -171,7 +171,9 @@ class JobQueue:
                         (job, time.time(), kind, detail))
 
     # -- operations -----------------------------------------------------------------
-    def add(self, gcode_text: str, name: str, port: str, machine: str = "", profile: str = "", lines: int = 0) -> int:
+    def add(self, gcode_text: str, name: str, port: str, machine: str = "", profile: str = "", lines: int = 0,
+            details: str | None = None) -> int:
+        """Queue a job; ``details``: what the console shows of it (JSON text), stored with it."""
         digest = hashlib.sha256(gcode_text.encode("utf-8")).hexdigest()
         now = time.time()
         with self._tx() as db:
@@ -181,6 +183,8 @@ class JobQueue:
                              (name, digest, port, machine, profile, lines, now, now))
             job = int(cur.lastrowid)
             db.execute("UPDATE jobs SET position = ? WHERE id = ?", (job, job))
+            if details is not None:
+                db.execute("INSERT INTO details (job, data) VALUES (?, ?)", (job, details))
             self._event(job, "queued", name)
         return job
 
@@ -281,13 +285,14 @@ class JobQueue:
         return row[0] if row else None
 
     # -- what the console shows of a job, computed once ------------------------------
-    def set_details(self, job: int, data: dict) -> None:
+    def set_details(self, job: int, data: str) -> None:
+        """Store what the console shows of a job: a JSON object's text."""
         with self._tx() as db:
-            db.execute("INSERT OR REPLACE INTO details (job, data) VALUES (?, ?)", (job, json.dumps(data)))
+            db.execute("INSERT OR REPLACE INTO details (job, data) VALUES (?, ?)", (job, data))
 
-    def details(self, job: int) -> dict | None:
+    def details_text(self, job: int) -> str | None:
         row = self.db.execute("SELECT data FROM details WHERE job = ?", (job,)).fetchone()
-        return json.loads(row[0]) if row else None
+        return row[0] if row else None
 
     def retry(self, job: int) -> None:
         self.set_state(job, "queued", "retry from the start", allowed_from=("failed", "interrupted", "cancelled"),

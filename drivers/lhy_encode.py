@@ -183,6 +183,7 @@ class _Writer:
         if dy:
             self.out += (b"L" if dy < 0 else b"R") + distance(abs(dy))
         self.out += b"S1P"
+        self.flush()  # as meerk40t does: the packet ends after a default-mode move, never two P in one
         self.pos = to
 
     def cutting_mode(self, code: str) -> None:

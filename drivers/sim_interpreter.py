@@ -158,12 +158,16 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
             if a in axes:
                 md.offsets[idx][i] = axes[a] if lval == 2 else cur[i] - axes[a]
         return ("error:36", []) if vals else ("ok", [])
-    if nonmodal in (28.1, 30.1, 92.1):  # store the position, or clear G92's offset; nothing moves
+    clear_g92 = False
+    if nonmodal in (28.1, 30.1, 92.1):  # store the position, or clear G92's offset; axis words are a move
         if nonmodal == 92.1:
-            md.g92 = [0.0, 0.0]
+            clear_g92 = True  # once the move is aimed: GRBL works out the target first
         else:
             (md.g28 if nonmodal == 28.1 else md.g30)[:] = list(sim.planned_end())
-        return "ok", []
+        if not axes:
+            md.g92 = [0.0, 0.0] if clear_g92 else md.g92
+            return "ok", []
+        nonmodal = None
     if nonmodal == 92:
         if not axes:
             return "error:26", []
@@ -195,6 +199,8 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
     if md.motion == 80:
         return "error:31", []
     end = _target(sim, md, axes, g53)
+    if clear_g92:
+        md.g92 = [0.0, 0.0]
     if md.motion == 0 and not jog:
         # laser mode ($32=1): G0 never fires; spindle mode: the beam stays at S while M3/M4 is on
         rapid_power = 0.0 if sim.settings[32] or md.laser == 5 else min(md.s, float(sim.settings[30]))

@@ -100,6 +100,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         return JSONResponse(await asyncio.to_thread(state))
 
     closing = closing or threading.Event()
+    checking = asyncio.Semaphore(1)
 
     async def events(request: Request) -> Response:
         async def stream():
@@ -127,18 +128,17 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
     async def job_detail(request: Request) -> Response:
         jid = int(request.path_params["jid"])
 
-        def read() -> dict[str, Any]:
+        def read() -> str:
             from .job_details import stored_details
 
             q = queue()
             try:
                 rec = q.get(jid)
-                d = stored_details(q, jid, _profile_for(q, jid))
-                return {"job": vars(rec), "events": q.events(jid), "path": d["path"], "cut_box": d["cut_box"],
-                        "estimate": d["estimate"]}
+                d = stored_details(q, jid, _profile_for(q, jid))  # stored JSON text, served as it is
+                return d[:-1] + f', "job": {json.dumps(vars(rec))}, "events": {json.dumps(q.events(jid))}}}'
             finally:
                 q.close()
-        return JSONResponse(await asyncio.to_thread(read))
+        return Response(await asyncio.to_thread(read), media_type="application/json")
 
     async def upload(request: Request) -> Response:
         try:
@@ -159,20 +159,18 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
             texts = {n: await f.read() for n, f in zip(names, files)}
         finally:
             await form.close()
-        added = await asyncio.to_thread(_add_jobs, lz, texts)
+        added = await _add_jobs(lz, texts)
         return JSONResponse({"added": added})
 
-    def _add_jobs(lz: Laser, texts: dict[str, bytes]) -> list[int]:
-        from drivers.gcode_lines import read_program, split_program
-
-        from .job_details import _ONE_AT_A_TIME, job_details
-        from .jobfile import check_bed
+    async def _add_jobs(lz: Laser, texts: dict[str, bytes]) -> list[int]:
+        from .job_details import checked_job, checker
 
         gcode = {n: t for n, t in texts.items() if n.lower().endswith(_GCODE)}
         if not gcode:
             raise _Refused(400, "no G-code among the files (.gcode, .nc or .gc)")
         sidecars = {n: t for n, t in texts.items() if n.lower().endswith(".json")}
         checked = []
+        loop = asyncio.get_running_loop()
         for name, data in sorted(gcode.items()):
             side = sidecars.get(name.rsplit(".", 1)[0] + ".json")
             if side is not None:  # nest's sidecar names the machine the job was made for
@@ -182,31 +180,20 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
                     raise _Refused(400, f"{name}: its .json sidecar cannot be read") from None
                 if isinstance(made_for, str) and made_for != lz.profile.name:
                     raise _Refused(400, f"{name} was made for {made_for}; laser {lz.name} is {lz.profile.name}")
+            async with checking:  # one upload at a time, in its own process: the lasers' threads keep the GIL
+                verdict = await loop.run_in_executor(checker(), checked_job, name, data, lz.profile.name)
+            if verdict[0] != "ok":
+                raise _Refused(400, verdict[1])
+            checked.append((name, *verdict[1:]))
+
+        def store() -> list[int]:
+            q = queue()
             try:
-                text = data.decode("utf-8")
-            except UnicodeDecodeError:
-                text = data.decode("latin-1")  # every byte kept: the reader names the bad one
-            try:
-                lines = split_program(text)
-                program = read_program(lines, lz.profile.line_length, lz.profile.rx_buffer, name)
-                if not len(program):
-                    raise _Refused(400, f"{name}: no commands (an empty job)")
-                check_bed(program, lz.profile, name)
-                with _ONE_AT_A_TIME:
-                    details = job_details(lines, program, lz.profile)
-            except ValueError as exc:
-                raise _Refused(400, f"{name}: {exc}" if name not in str(exc) else str(exc)) from None
-            checked.append((name, lines, program, details))
-        q = queue()
-        try:
-            out = []
-            for name, lines, program, details in checked:
-                jid = q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=len(program))
-                q.set_details(jid, details)
-                out.append(jid)
-            return out
-        finally:
-            q.close()
+                return [q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=n, details=details)
+                        for name, lines, n, details in checked]
+            finally:
+                q.close()
+        return await asyncio.to_thread(store)
 
     async def body_of(request: Request) -> dict[str, Any]:
         raw = await request.body()
@@ -312,7 +299,7 @@ def _job_box(queue: Any, jid: int, profile_for: Any) -> tuple[tuple[float, float
 
     q = queue()
     try:
-        box = stored_details(q, jid, profile_for(q, jid))["cut_box"]
+        box = json.loads(stored_details(q, jid, profile_for(q, jid)))["cut_box"]
     finally:
         q.close()
     if box is None:

@@ -9,7 +9,10 @@ clients polling can starve the cut.
 
 from __future__ import annotations
 
+import json
+import multiprocessing
 import threading
+from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -17,9 +20,45 @@ if TYPE_CHECKING:
     from drivers.gcode_lines import Program
     from drivers.jobqueue import JobQueue
 
-__all__ = ["job_details", "stored_details"]
+__all__ = ["job_details", "stored_details", "checked_job", "checker"]
 
 _ONE_AT_A_TIME = threading.Lock()  # the work is CPU-bound: more threads only take the GIL from the streamer
+_CHECKER: ProcessPoolExecutor | None = None
+
+
+def checker() -> ProcessPoolExecutor:
+    """One process that checks and draws uploaded jobs: seconds of CPU on a large sheet,
+    which in a thread would hold the GIL against the lasers' streaming threads."""
+    global _CHECKER
+    if _CHECKER is None:
+        _CHECKER = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    return _CHECKER
+
+
+def checked_job(name: str, data: bytes, machine: str) -> tuple[str, list[str], int, str] | tuple[str, str]:
+    """An uploaded file read as a job for ``machine`` (a profile name): ("ok", its lines,
+    its command count, its details as JSON text) or ("refused", why). Runs in :func:`checker`
+    (so it returns plain values, never a project exception)."""
+    from cam.profiles import load_machine
+    from drivers.gcode_lines import read_program, split_program
+
+    from .jobfile import check_bed
+
+    profile = load_machine(machine)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")  # every byte kept: the reader names the bad one
+    try:
+        lines = split_program(text)
+        program = read_program(lines, profile.line_length, profile.rx_buffer, name)
+        if not len(program):
+            return ("refused", f"{name}: no commands (an empty job)")
+        check_bed(program, profile, name)
+        details = job_details(lines, program, profile)
+    except ValueError as exc:
+        return ("refused", str(exc) if name in str(exc) else f"{name}: {exc}")
+    return ("ok", lines, len(program), json.dumps(details))
 
 
 def job_details(lines: list[str], program: Program, machine: MachineProfile) -> dict[str, Any]:
@@ -51,17 +90,18 @@ def job_details(lines: list[str], program: Program, machine: MachineProfile) -> 
             "contours": sum(1 for ln in lines if contour_marker(ln) is not None), "commands": len(program)}
 
 
-def stored_details(q: JobQueue, jid: int, machine: MachineProfile) -> dict[str, Any]:
-    """The job's details from the database; computed and stored first if they are not there."""
+def stored_details(q: JobQueue, jid: int, machine: MachineProfile) -> str:
+    """The job's details from the database as JSON text (served as they are); computed and
+    stored first if they are not there."""
     from drivers.gcode_lines import read_program, split_program
 
-    found = q.details(jid)
-    if found is not None:
-        return found
-    with _ONE_AT_A_TIME:
-        found = q.details(jid)
-        if found is None:
-            lines = split_program(q.gcode(jid))
-            found = job_details(lines, read_program(lines, machine.line_length, machine.rx_buffer), machine)
-            q.set_details(jid, found)
+    found = q.details_text(jid)
+    if found is None:
+        with _ONE_AT_A_TIME:
+            found = q.details_text(jid)
+            if found is None:
+                lines = split_program(q.gcode(jid))
+                found = json.dumps(job_details(lines, read_program(lines, machine.line_length, machine.rx_buffer),
+                                               machine))
+                q.set_details(jid, found)
     return found

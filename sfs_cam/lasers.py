@@ -17,6 +17,7 @@ its own pseudo-terminal, alive as long as the server.
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -166,7 +167,7 @@ class Laser:
         from .job_details import stored_details
 
         try:
-            d = stored_details(q, jid, self.profile)
+            d = json.loads(stored_details(q, jid, self.profile))
         except Exception:  # noqa: BLE001 - the drawing and estimate only: the worker checks the job itself
             d = {"estimate": 0.0, "contours": 0}
         self._live = _Live(time.monotonic(), d["estimate"], [])

@@ -198,15 +198,20 @@ def test_serve_prints_its_token_and_ctrl_c_stops_it_with_a_stream_open(tmp_path)
         assert m, first
         token = m.group(1)
         base = f"http://127.0.0.1:{port}"
-        eventually(lambda: httpx.get(f"{base}/api/state", headers={"X-SFS-Token": token}).status_code == 200,
-                   what="the server up")
+        def up():
+            try:
+                return httpx.get(f"{base}/api/state", headers={"X-SFS-Token": token}).status_code == 200
+            except httpx.ConnectError:
+                return False
+
+        eventually(up, what="the server up")
         assert httpx.get(f"{base}/api/state").status_code == 401
         with httpx.stream("GET", f"{base}/api/events?token={token}", timeout=10) as r:
             assert next(r.iter_lines()).startswith("data: ")
             t = time.monotonic()
             p.send_signal(signal.SIGINT)
-            assert p.wait(10) == 0
-            assert time.monotonic() - t < 5.0
+            assert p.wait(10) in (0, 130)  # stopped (130: the conventional exit status of Ctrl-C)
+            assert time.monotonic() - t < 2.0  # the streams end at once (uvicorn alone would wait 3 s for them)
     finally:
         if p.poll() is None:
             p.kill()

@@ -18,6 +18,7 @@ from sfs.errors import InputError
 num = st.floats(-40, 40).map(lambda v: round(v, 3))
 block = st.one_of(
     st.sampled_from(["G20", "G21", "G90", "G91", "G54", "G55", "G92.1", "G28.1"]),
+    st.tuples(st.sampled_from(["G28.1", "G92.1"]), num).map(lambda t: f"{t[0]} X{t[1]}"),
     st.tuples(st.sampled_from(["G0", "G1 F900", ""]), num, num).map(lambda t: f"{t[0]} X{t[1]} Y{t[2]}"),
     st.tuples(num, num).map(lambda t: f"G92 X{t[0]} Y{t[1]}"),
     st.tuples(st.sampled_from(["L2 P1", "L2 P2", "L20 P0", "L20 P2"]), num, num).map(
@@ -62,6 +63,33 @@ def test_the_model_ends_where_the_simulated_grbl_ends(blocks):
         assert st_now.pos == pytest.approx(state.pos, abs=2e-3), blocks
     finally:
         port.close()
+
+
+# programs and where GRBL 1.1h's own parser left its position: grbl-sim's gvalidate, built
+# from gnea/grbl for this table (not shipped), asked with G28.1 then $# after each program
+GVALIDATE = [
+    (["G20 G90", "G1 X2 Y1 F40"], (50.8, 25.4)),
+    (["G0 X300 Y300", "G92 X0 Y0", "G1 X500 Y50 F1000"], (800, 350)),
+    (["G0 X3 Y3", "G28.1 X5"], (5, 3)),  # axis words with G28.1 are a move
+    (["G0 X10 Y10", "G92 X0 Y0", "G92.1 Y5"], (10, 15)),  # aimed with the offset G92.1 then clears
+    (["G0 X5 Y5", "G10 L20 P0 X0 Y0", "G0 X10"], (15, 5)),
+    (["G10 L2 P2 X100 Y50", "G55", "G0 X1 Y2", "G54", "G91", "G0 X1"], (102, 52)),
+    (["G0 X20 Y5", "G28.1", "G0 X40 Y40", "G28 X30 Y30"], (20, 5)),
+    (["G0 X10", "G53 G0 Y7", "G91 G0 X-3"], (7, 7)),
+    (["G1 F300 X10", "G2 X20 Y0 R5"], (20, 0)),
+    (["G1 F300 X10", "G3 X10 Y10 R-5"], (10, 10)),
+    (["G20", "G1 F10 X1", "G2 X1 Y1 I0 J0.5"], (25.4, 25.4)),
+    (["G1 F100 X10", "M2", "X20"], (20, 0)),
+    (["G0 X5 Y5", "G92 X1 Y1", "G20", "G0 X1"], (29.4, 5)),
+]
+
+
+@pytest.mark.parametrize("lines, grbl", GVALIDATE)
+def test_the_model_ends_where_grbls_own_parser_ends(lines, grbl):
+    state = ParserState()
+    for ln in lines:
+        state, _ = execute_block(state, words(strip(ln)))
+    assert state.pos == pytest.approx(grbl, abs=1e-6)
 
 
 def test_a_job_in_inches_or_with_g92_is_checked_in_machine_millimetres():

@@ -128,3 +128,23 @@ def test_points_off_the_bed_are_refused():
     lines = ["G21 G90", "M4 S0", "G0 X10 Y230", "G1 X20 Y230 S500 F900"]
     with pytest.raises(InputError, match="line 3: X10 Y230 is off the bed"):
         encode_job(read_program(lines), lines, BED[1], 1000, 6000.0)
+
+
+def test_every_default_mode_move_ends_its_packet():
+    """meerk40t ends the packet after a default-mode move (``S1P``): a board that does not
+    clear its state at ``I`` could take two ``P`` in one packet for a home, and offset every
+    cut after it. Only the job's home (``IPP``) holds two; every ``S1P`` is followed by
+    padding alone; and the board still cuts the job's path."""
+    lines = job(n_contours=30, seg=6) + ["G0 X250 Y150", "G1 X260 Y150 S500 F3000", "G0 X0 Y0"]
+    prog = read_program(lines, 79, 512)
+    enc = encode_job(prog, lines, 200.0, 1000, 6000.0)
+    pk = [enc.data[k:k + 30] for k in range(0, len(enc.data), 30)]
+    travels = [p for p in pk if b"S1P" in p]
+    assert len(travels) > 30
+    assert all(p.count(b"P") == 1 and set(p[p.index(b"S1P") + 3:]) <= {ord("F")} for p in travels)
+    assert [p for p in pk if p.count(b"P") > 1] == [pk[0]] and pk[0].startswith(b"IPP")
+    be = EmulatedBackend(board=BoardConfig(time_scale=1e-4))
+    run_board("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0),
+                                                            6000.0, 512), backend=be)
+    be.boards[0].run_out()
+    assert max(record_against_job(lines, be.boards[0].laser)) <= STEP_MM

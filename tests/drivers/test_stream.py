@@ -144,3 +144,32 @@ def test_refuses_alarm_and_reads_buffer_size():
     with pytest.raises(ControllerError, match="Alarm"):
         GrblStreamer(port).connect()
     port.close()
+
+
+def test_an_open_laser_cannot_be_opened_by_a_program_that_ignores_locks(tmp_path):
+    """pyserial's exclusive open is an advisory flock: a plain open(2) ignored it. The
+    terminal's exclusive mode (TIOCEXCL) makes the kernel refuse it. Tried as an ordinary
+    user (root may override TIOCEXCL), on a pseudo-terminal anyone may open."""
+    import os
+    import subprocess
+
+    if not hasattr(os, "setuid") or os.geteuid() != 0:
+        pytest.skip("needs root to try the open as another user")
+    sim = PtySim(SimConfig(time_scale=0.01))
+    try:
+        os.chmod(sim.device, 0o666)
+        probe = ["/bin/sh", "-c", ': <> "$1"', "sh", sim.device]  # a plain open(2), read-write, no lock asked
+
+        def as_nobody():
+            return subprocess.run(probe, capture_output=True, text=True, preexec_fn=lambda: os.setuid(65534))
+
+        assert as_nobody().returncode == 0  # the control: with nothing open, anyone may open it
+        port = open_port(sim.device)
+        try:
+            r = as_nobody()
+            assert r.returncode != 0 and "busy" in r.stderr.lower(), r.stderr
+        finally:
+            port.close()
+        assert as_nobody().returncode == 0  # released with the port
+    finally:
+        sim.close()
