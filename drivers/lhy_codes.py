@@ -127,7 +127,7 @@ def speed_code(feed_mm_min: float, source: str = "job") -> str:
         raise InputError(f"feed {feed_mm_min:g} mm/min is outside the M2-Nano's {MIN_FEED:g}–{MAX_FEED:g} mm/min",
                          source=source)
     v = feed_mm_min / 60.0
-    period = 25.4 / v  # ms per step
+    period = 1.0 / (v / 25.4)  # ms per step, in the order meerk40t works it out (25.4 / v rounds apart)
     accel = _accel(v)
     slow = v < 7.0
     b, m = (8.0, M / 12.0) if slow else (_b(accel), M)
