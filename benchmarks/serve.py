@@ -74,12 +74,12 @@ def main() -> None:
         text = ("\n".join(lines) + "\n").encode()
         ids = {}
         for name in lasers:
-            r = httpx.post(f"{base}/api/jobs", data={"laser": name}, files=[("files", ("dash.gcode", text))],
+            r = httpx.post(f"{base}/api/jobs", data={"laser": name, "start": "1"}, files=[("files", ("dash.gcode", text))],
                            timeout=60, headers=auth)
             ids[name] = r.json()["added"][0]
         t = time.monotonic()
         big_text = ("\n".join(perforation_job(args.big, 1500.0)) + "\n").encode()
-        r = httpx.post(f"{base}/api/jobs", data={"laser": "l0"}, files=[("files", ("sheet.gcode", big_text))],
+        r = httpx.post(f"{base}/api/jobs", data={"laser": "l0", "start": "1"}, files=[("files", ("sheet.gcode", big_text))],
                        timeout=300, headers=auth)
         big = r.json()["added"][0]
         print(f"a {args.big + 4}-line sheet queued behind on l0 (checked, drawn and stored in "

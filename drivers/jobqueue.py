@@ -30,9 +30,10 @@ from typing import Iterator
 
 from sfs.errors import QueueError
 
-__all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "device_key", "lock_dir", "STATES"]
+__all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "device_key", "lock_dir", "STATES", "WAITING_FOR_START"]
 
 STATES = ("queued", "running", "held", "paused", "interrupted", "done", "failed", "cancelled")
+WAITING_FOR_START = "waiting for Start: the operator starts it"
 
 
 @dataclass(frozen=True)
@@ -172,8 +173,9 @@ class JobQueue:
 
     # -- operations -----------------------------------------------------------------
     def add(self, gcode_text: str, name: str, port: str, machine: str = "", profile: str = "", lines: int = 0,
-            details: str | None = None) -> int:
-        """Queue a job; ``details``: what the console shows of it (JSON text), stored with it."""
+            details: str | None = None, wait_for_start: bool = False) -> int:
+        """Queue a job; ``details``: what the console shows of it (JSON text), stored with it;
+        ``wait_for_start``: it waits, paused, until the operator starts it (:meth:`resume`)."""
         digest = hashlib.sha256(gcode_text.encode("utf-8")).hexdigest()
         now = time.time()
         with self._tx() as db:
@@ -186,6 +188,9 @@ class JobQueue:
             if details is not None:
                 db.execute("INSERT INTO details (job, data) VALUES (?, ?)", (job, details))
             self._event(job, "queued", name)
+            if wait_for_start:  # in the same transaction: no worker can claim it in between
+                db.execute("UPDATE jobs SET state = 'paused', message = ? WHERE id = ?", (WAITING_FOR_START, job))
+                self._event(job, "paused", WAITING_FOR_START)
         return job
 
     def get(self, job: int) -> JobRecord:

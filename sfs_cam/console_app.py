@@ -147,6 +147,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
             raise _Refused(400, f"the upload cannot be read: {exc.detail}") from None
         try:
             lz = laser(str(form.get("laser", "")))
+            start = str(form.get("start", "")) == "1"  # else each job waits for the operator's Start
             files = [f for f in form.getlist("files") if hasattr(f, "read")]
             if not files:
                 raise _Refused(400, "no files: upload a .gcode file or a job folder's files")
@@ -159,10 +160,10 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
             texts = {n: await f.read() for n, f in zip(names, files)}
         finally:
             await form.close()
-        added = await _add_jobs(lz, texts)
+        added = await _add_jobs(lz, texts, start)
         return JSONResponse({"added": added})
 
-    async def _add_jobs(lz: Laser, texts: dict[str, bytes]) -> list[int]:
+    async def _add_jobs(lz: Laser, texts: dict[str, bytes], start: bool) -> list[int]:
         from .job_details import checked_job, checker
 
         gcode = {n: t for n, t in texts.items() if n.lower().endswith(_GCODE)}
@@ -189,8 +190,8 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         def store() -> list[int]:
             q = queue()
             try:
-                return [q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=n, details=details)
-                        for name, lines, n, details in checked]
+                return [q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=n, details=details,
+                              wait_for_start=not start) for name, lines, n, details in checked]
             finally:
                 q.close()
         return await asyncio.to_thread(store)

@@ -187,7 +187,12 @@ function jobRow(j, actions) {
   if (actions) {
     if (j.state !== "running") td.append(act("up"), act("down"));
     if (j.state === "queued" || j.state === "running") td.append(act("pause"));
-    if (j.state === "paused" || j.state === "interrupted" || j.state === "held") td.append(act("resume"));
+    if (j.state === "paused" && j.message.startsWith("waiting for Start")) {
+      td.append(el("button", { class: "job-start", text: "start", onclick: () => {
+        if (confirm(`start job ${j.id} (${j.name}) on ${j.laser}? The laser will cut.`))
+          post(`/api/jobs/${j.id}/resume`).catch((e) => alert(e.message));
+      } }));
+    } else if (j.state === "paused" || j.state === "interrupted" || j.state === "held") td.append(act("resume"));
     if (j.state !== "cancelled") td.append(act("cancel"));
     if (j.state === "interrupted") td.append(act("retry"));
   } else if (j.state === "failed" || j.state === "cancelled") td.append(act("retry"));
@@ -239,11 +244,14 @@ document.getElementById("upload").addEventListener("submit", (ev) => {
   ev.preventDefault();
   const form = new FormData();
   form.append("laser", document.getElementById("upload-laser").value);
+  if (document.getElementById("upload-start").checked) form.append("start", "1");
   for (const f of document.getElementById("upload-files").files) form.append("files", f);
   const out = document.getElementById("upload-result");
   api("/api/jobs", { method: "POST", body: form })
     .then((r) => {
-      out.textContent = "queued: job " + r.added.join(", "); out.className = "note";
+      out.textContent = "queued: job " + r.added.join(", ") +
+        (document.getElementById("upload-start").checked ? "" : " (press start in the queue)");
+      out.className = "note";
       document.getElementById("upload-files").value = "";
     })
     .catch((e) => { out.textContent = e.message; out.className = "error"; });

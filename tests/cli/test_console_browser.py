@@ -77,7 +77,11 @@ def test_the_console_in_chromium(page, tmp_path):
     Select(driver.find_element(By.ID, "upload-laser")).select_by_value("b")
     driver.find_element(By.ID, "upload-files").send_keys(str(short))
     click(driver, "#upload-button")
-    wait_for(driver, "#upload-result", lambda e: e.text == "queued: job 1")
+    wait_for(driver, "#upload-result", lambda e: e.text == "queued: job 1 (press start in the queue)")
+    wait_for(driver, "#job-row-1 .job-state", lambda e: e.text == "paused", what="job 1 waiting for its start")
+    assert server.lasers["b"].sim.sim.laser == []  # nothing cut before the operator says so
+    click(driver, "#job-row-1 .job-start")
+    driver.switch_to.alert.accept()
     wait_for(driver, "#history .job-state", lambda e: e.text == "done", what="job 1 done in the history")
     assert len(server.lasers["b"].sim.sim.laser) > 0
 
@@ -86,6 +90,7 @@ def test_the_console_in_chromium(page, tmp_path):
     long.write_text("\n".join(job(60)) + "\n")
     Select(driver.find_element(By.ID, "upload-laser")).select_by_value("a")
     driver.find_element(By.ID, "upload-files").send_keys(str(long))
+    click(driver, "#upload-start")  # this one starts as soon as it is checked
     click(driver, "#upload-button")
     wait_for(driver, "#upload-result", lambda e: e.text == "queued: job 2")  # the form was cleared after job 1
     sim = server.lasers["a"].sim.sim

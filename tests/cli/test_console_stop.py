@@ -18,7 +18,7 @@ FAST = "sim://?time_scale=0.001&baud=2000000&status_mask=3"
 def upload(s, laser, name, n):
     import httpx
 
-    r = httpx.post(f"{s.base}/api/jobs", data={"laser": laser}, headers=s.headers(), timeout=60,
+    r = httpx.post(f"{s.base}/api/jobs", data={"laser": laser, "start": "1"}, headers=s.headers(), timeout=60,
                    files=[("files", (name, ("\n".join(job(n)) + "\n").encode(), "text/plain"))])
     assert r.status_code == 200, r.text
     return r.json()["added"][0]

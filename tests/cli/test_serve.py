@@ -25,7 +25,7 @@ def gcode(n=10):
 
 
 def upload(s, laser, files, **kw):
-    return httpx.post(f"{s.base}/api/jobs", data={"laser": laser}, files=[("files", f) for f in files],
+    return httpx.post(f"{s.base}/api/jobs", data={"laser": laser, "start": "1"}, files=[("files", f) for f in files],
                       headers=s.headers(), timeout=30, **kw)
 
 
@@ -46,6 +46,20 @@ def test_an_uploaded_job_runs_to_the_end(server):
     assert j["name"] == "sheet-01.gcode" and j["acked"] == j["lines"]  # the name only, no path
     assert len(server.lasers["b"].sim.sim.laser) > 0
     assert [h["id"] for h in state(server)["history"]] == [jid]
+
+
+def test_an_uploaded_job_waits_for_start(server):
+    """From the console, a sheet does not start cutting the moment it is uploaded: it waits
+    (paused) until the operator, having placed the sheet, starts it."""
+    r = httpx.post(f"{server.base}/api/jobs", data={"laser": "b"}, files=[("files", ("w.gcode", gcode(), "text/plain"))],
+                   headers=server.headers(), timeout=30)
+    (jid,) = r.json()["added"]
+    time.sleep(1.0)
+    j = job_state(server, jid)
+    assert j["state"] == "paused" and j["message"].startswith("waiting for Start")
+    assert server.lasers["b"].sim.sim.laser == [] and server.lasers["b"].sim.sim.lines_received == 0
+    assert server.post(f"/api/jobs/{jid}/resume").json()["state"] == "queued"
+    eventually(lambda: job_state(server, jid)["state"] == "done", what="the started job done")
 
 
 def test_uploads_are_checked_before_they_are_stored(server):
