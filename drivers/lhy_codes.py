@@ -21,7 +21,7 @@ import math
 from sfs.errors import InputError
 
 __all__ = ["STEP_MM", "MIN_FEED", "MAX_FEED", "OK", "BUSY", "CRC_ERROR", "FINISHED", "POWER_LOW", "BAD_STATE",
-           "M3_FINISHED", "is_finished", "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets"]
+           "M3_FINISHED", "PAUSE", "is_finished", "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets"]
 
 STEP_MM = 25.4 / 1000.0  #: one board step (1/1000 inch) in mm
 MIN_FEED = 24.0  #: mm/min: the slow speed code's floor (0.4 mm/s)
@@ -29,6 +29,8 @@ MAX_FEED = 14400.0  #: mm/min: 240 mm/s, the fastest vector speed the board's fi
 
 PACKET = 30  #: command bytes per packet
 PAD = ord("F")  #: what fills a short last packet (the board's own no-op at the end of a job)
+#: the board's pause: the head stops where it is and the same packet again goes on (meerk40t's ``PN``)
+PAUSE = (b"PN" + bytes([PAD]) * PACKET)[:PACKET]
 
 # status bytes, second byte of the answer to A0
 OK = 0xCE  #: ready: the last packet was taken

@@ -7,7 +7,8 @@ The beam is taken to be gated by the step timer: standing still it does not burn
 buffer that runs dry with the beam on in the cutting mode is counted (``starved_lit``) —
 on a real board that is where a spot would be burnt. Every stretch the beam cut is
 recorded in the job's frame (mm, Y up from the bed's front edge), the record the GRBL
-simulator keeps. Faults are injected by :class:`BoardConfig`.
+simulator keeps. The pause packet (``PN``, as meerk40t sends it) stops the head where it is
+and the same packet again lets it go on. Faults are injected by :class:`BoardConfig`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .lhy_board import BoardDecoder, BoardMove
-from .lhy_codes import BUSY, CRC_ERROR, FINISHED, OK, STEP_MM, crc8
+from .lhy_codes import BUSY, CRC_ERROR, FINISHED, OK, PAUSE, STEP_MM, crc8
 from .lhy_encode import job_point
 from .sim import LaserSegment
 
@@ -67,6 +68,7 @@ class EmulatedBoard:
         self.machine_time = 0.0
         self._wall = clock()
         self._bad = False
+        self.paused = False
         self._busy_left = 0
         self._done = 0.0  # fraction of the head move in progress already run
         self._pos = (0.0, 0.0)  # steps, where the head is
@@ -84,6 +86,10 @@ class EmulatedBoard:
             if len(frame) != 32 or frame[0] != 0 or crc8(bytes(payload)) != frame[31]:
                 self.crc_errors += 1
                 self._bad = True
+            elif bytes(payload) == PAUSE:  # a pause toggles; it is not a command of the job
+                self._bad = False
+                self.accepted += 1
+                self.paused = not self.paused
             elif len(self.queue) > self.cfg.buffer_packets:
                 self.overruns += 1
             else:
@@ -135,6 +141,8 @@ class EmulatedBoard:
         if budget is None:
             budget = (now - self._wall) / self.cfg.time_scale
         self._wall = now
+        if self.paused:  # the head stands where it stopped, the beam off
+            return
         while self.queue and budget > 0:
             moves = self.queue[0]
             if not moves:

@@ -37,7 +37,7 @@ from sfs.errors import ConnectionFailed, ControllerError, StreamError
 
 from .gcode_lines import Program
 from .grbl import Progress
-from .lhy_codes import CRC_ERROR, FINISHED, M3_FINISHED, OK, PACKET, PAD, is_finished, status_name
+from .lhy_codes import CRC_ERROR, FINISHED, M3_FINISHED, OK, PACKET, PAD, PAUSE, is_finished, status_name
 from .lhy_encode import LhyJob, PanelStep
 from .usb_link import LhyLink
 
@@ -165,10 +165,28 @@ class BoardStreamer:
             return StopResult(True, False, str(exc))
         return StopResult(True, True)
 
+    def _pause(self, p: Progress, on_progress: Callable[[Progress], None] | None, should_hold: Callable[[], bool],
+               should_stop: Callable[[], bool] | None) -> None:
+        """Pause the board, wait while ``should_hold`` (or until a stop is asked), go on."""
+        self.send_packet(PAUSE)
+        p.state = "Hold"
+        if on_progress is not None:
+            on_progress(p)
+        while should_hold() and not (should_stop is not None and should_stop()):
+            self._status()  # the link is watched while it waits: a board gone is found now
+            time.sleep(0.05)
+        self.send_packet(PAUSE)  # on again (a stop's abort must run: the board only runs what it is not paused on)
+        p.state = "Run"
+        if on_progress is not None:
+            on_progress(p)
+
     def stream(self, job: LhyJob, program: Program, *, on_progress: Callable[[Progress], None] | None = None,
                should_stop: Callable[[], bool] | None = None,
-               on_panel: Callable[[PanelStep], bool] | None = None) -> Progress:
-        """Send ``job`` (encoded from ``program``); raise :class:`StreamError` when it stops early."""
+               on_panel: Callable[[PanelStep], bool] | None = None,
+               should_hold: Callable[[], bool] | None = None) -> Progress:
+        """Send ``job`` (encoded from ``program``); raise :class:`StreamError` when it stops early.
+        ``should_hold``: while it says so the board is paused (``PN``: the head stops where it
+        is, nothing more is sent), then the pause packet again lets it go on in place."""
         if len(job.panel) > 1 and on_panel is None:
             raise ControllerError(f"the job needs the panel at {panel_text(job.panel)}: the M2-Nano cannot set its "
                                   "power itself; send it from a terminal to be asked at each change, or give "
@@ -201,6 +219,10 @@ class BoardStreamer:
                         raise fail("stopped: the panel power was not set", "aborted", sent, stop=False)
                 if should_stop is not None and should_stop():
                     raise fail("stopped on request", "aborted", sent)
+                if should_hold is not None and should_hold():
+                    self._pause(p, on_progress, should_hold, should_stop)
+                    if should_stop is not None and should_stop():
+                        raise fail("stopped on request while paused", "aborted", sent)
                 self.send_packet(job.data[off:off + PACKET], held(sent))
                 sent = off + PACKET
                 p.acked = p.sent = job.acked_through(sent)

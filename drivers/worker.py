@@ -135,13 +135,13 @@ def run_gcode(port_url: str, text_lines: list[str], *, check: bool = False, star
     A ``usb://`` port is a Lihuiyu board (:func:`run_board`); ``on_panel`` is then asked at
     each change of panel power, and ``backend`` is the pyusb backend (None: the default).
     ``port``: a serial port already open (a server that keeps it open), used and left open.
-    ``should_hold``: while true, the job waits in feed hold (GRBL only; see :meth:`GrblStreamer.stream`)."""
+    ``should_hold``: while true, the job waits where it is (GRBL: a feed hold; a USB board: its pause)."""
     program = read_program(text_lines, line_length, rx_buffer, source)
     if is_usb_url(port_url):
         return run_board(port_url, text_lines, program, start_line=start_line, on_progress=on_progress,
                          should_stop=should_stop, needs=needs, source=source,
                          after_restart=after_restart, stall=stall, on_panel=on_panel, backend=backend,
-                         encoded=encoded)
+                         encoded=encoded, should_hold=should_hold)
     own = port is None
     port = open_port(port_url, baud=baud) if port is None else port
     try:
@@ -186,7 +186,8 @@ def run_board(port_url: str, text_lines: list[str], program: Program, *, start_l
               on_progress: Callable[[Progress], None] | None = None, should_stop: Callable[[], bool] | None = None,
               needs: JobNeeds | None = None, source: str = "job", after_restart: int | None = None,
               stall: float = 30.0, on_panel: Callable[[PanelStep], bool] | None = None,
-              backend: object | None = None, encoded: LhyJob | None = None) -> JobResult:
+              backend: object | None = None, encoded: LhyJob | None = None,
+              should_hold: Callable[[], bool] | None = None) -> JobResult:
     """Stream a job to a Lihuiyu board over USB from file line ``start_line`` (the board
     homes first). The job's machine profile (``needs``) gives the bed, the travel speed and
     the bound of what the board holds. A restart after a crash resumes at the
@@ -203,7 +204,8 @@ def run_board(port_url: str, text_lines: list[str], program: Program, *, start_l
     with LhyLink.open(port_url, backend) as link:
         st = BoardStreamer(link, buffer=needs.rx_buffer, stall=stall)
         t0 = time.monotonic()
-        prog = st.stream(job, program, on_progress=on_progress, should_stop=should_stop, on_panel=on_panel)
+        prog = st.stream(job, program, on_progress=on_progress, should_stop=should_stop, on_panel=on_panel,
+                         should_hold=should_hold)
         info = ControllerInfo(f"Lihuiyu M2-Nano on {port_url}", needs.rx_buffer, 0, {})
         warn = (f"{st.crc_resends} packet(s) resent after a CRC error",) if st.crc_resends else ()
         return JobResult(prog, time.monotonic() - t0, info, warn, note)
@@ -219,11 +221,9 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
     before it moves), or None; port : the port already open (kept open); stop_now : the
     operator's STOP (checked with the queue's pause and cancel): the job stops at once and
     is marked interrupted with its resume line; on_progress : (job id, progress), live.
-    A held job (``queue pause``) waits in feed hold until resumed (a USB board cannot hold:
-    its job stops and is marked paused, to resume from its contour); a port whose queue is
-    held (STOP) starts no job."""
+    A held job (``queue pause``) waits in place until resumed (GRBL: a feed hold; a USB
+    board: its pause); a port whose queue is held (STOP) starts no job."""
     ran = 0
-    usb = is_usb_url(port_url)
     with q.port_lock(port_url):
         for jid in q.recover():
             if on_event:
@@ -261,8 +261,8 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     seen[0] = now
                     state = q.get(jid).state
                     holding[0] = state == "held"
-                    if state == "cancelled" or (state == "held" and usb):
-                        asked.append("paused" if state == "held" else state)
+                    if state == "cancelled":
+                        asked.append(state)
                 return bool(asked)
 
             def should_hold() -> bool:

@@ -1,6 +1,8 @@
 """The USB laser's faults, stops and resumes, and the queue driving it: each way out leaves
 the beam off, a clear message and a resume point, and the device released."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -14,7 +16,7 @@ from drivers.usb_emulator import EmulatedBackend, EmulatorConfig
 from drivers.usb_link import UDEV_RULE, LhyLink, list_usb_lasers
 from drivers.worker import job_needs, run_board, run_queue
 from sfs.errors import ConnectionFailed, ControllerError, StreamError
-from tests.drivers.jobs import job, record_against_job
+from tests.drivers.jobs import job, lit_segments, record_against_job
 
 BED = (300.0, 200.0)
 LINES = job(n_contours=20, seg=6)
@@ -163,7 +165,12 @@ def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
     np.testing.assert_equal(board.crc_errors, 0)
 
 
-def test_the_queue_pauses_and_resumes_a_usb_job(tmp_path, monkeypatch):
+def test_the_queue_pauses_a_usb_job_in_place_and_resumes_it(tmp_path, monkeypatch):
+    """A held job on the M2-Nano is the board's own pause (meerk40t's PN): the head stands
+    where it is, the beam cuts nothing, and resume goes on in place — no second homing,
+    nothing cut twice, the record the job within one step."""
+    import time
+
     from tests.drivers.jobs import Worker, eventually
 
     monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.01&serials=queue-pause")
@@ -177,16 +184,19 @@ def test_the_queue_pauses_and_resumes_a_usb_job(tmp_path, monkeypatch):
     w = Worker(lambda: run_queue(JobQueue(tmp_path / "q.db"), "usb://lihuiyu", needs_for=lambda m, ls: needs))
     eventually(lambda: q.get(jid).acked > len(prog) // 3, what="a third of the job acknowledged")
     q.pause(jid)
-    w.join()
-    rec = q.get(jid)
+    assert q.get(jid).state == "held"
     board = usb_backend().boards[0]
-    assert rec.state == "paused" and rec.resume_line in prog.marker_line.values()
-    assert not board.decoder.beam and board.status() == FINISHED  # stopped, beam off
+    eventually(lambda: board.paused, what="the board paused")
+    cut, at = len(board.laser), board.position
+    time.sleep(0.5)
+    assert len(board.laser) == cut and board.position == at  # standing, cutting nothing
     q.resume(jid)
-    assert run_queue(q, "usb://lihuiyu", needs_for=lambda m, ls: needs) == 1
-    assert q.get(jid).state == "done" and board.homed == 2
+    assert w.join() == 1
+    assert q.get(jid).state == "done" and board.homed == 1 and not board.paused
     board.run_out()
     assert max(record_against_job(lines, board.laser)) <= STEP_MM
+    lit = sum(math.dist(s.start, s.end) for s in board.laser)
+    assert lit == pytest.approx(sum(math.dist(a, b) for a, b in lit_segments(lines)), rel=1e-3)  # nothing twice
 
 
 class ScriptedLink:
