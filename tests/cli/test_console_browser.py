@@ -114,6 +114,9 @@ def test_the_console_in_chromium(page, tmp_path):
     driver.get(f"{server.base}/?token=shop-floor")
     wait_for(driver, "#link", lambda e: e.text == "live", what="the page live again")
     wait_for(driver, "#job-a", lambda e: e.text.startswith("job 2:"), what="the page showing job 2 again")
+    eventually(lambda: driver.execute_script("return (paths[2] || {path: []}).path.length") > 1000,
+               what="job 2's drawing loaded")  # from the details stored at upload
+    time.sleep(0.5)
     driver.execute_script("window.scrollTo(0, 0)")
     driver.save_screenshot(str(tmp_path / "console.png"))
     driver.execute_script("window.scrollTo(0, document.body.scrollHeight)")

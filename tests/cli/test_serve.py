@@ -220,6 +220,10 @@ def test_serve_prints_its_token_and_ctrl_c_stops_it_with_a_stream_open(tmp_path)
 
         eventually(up, what="the server up")
         assert httpx.get(f"{base}/api/state").status_code == 401
+        # an upload is checked in a worker process, which imports the entry module again
+        r = httpx.post(f"{base}/api/jobs", data={"laser": "a"}, files=[("files", ("w.gcode", gcode(), "text/plain"))],
+                       headers={"X-SFS-Token": token}, timeout=60)
+        assert r.status_code == 200 and len(r.json()["added"]) == 1, r.text
         with httpx.stream("GET", f"{base}/api/events?token={token}", timeout=10) as r:
             assert next(r.iter_lines()).startswith("data: ")
             t = time.monotonic()
