@@ -105,17 +105,16 @@ class Job:
 
 
 def check_feeds(material: MaterialProfile, machine: MachineProfile) -> None:
-    """Refuse an operation's speed the machine's controller cannot run (the M2-Nano's speed
-    codes span 24–14,400 mm/min; GRBL caps a feed at its ``$110`` itself)."""
+    """Refuse an operation's speed the machine's controller cannot run, from the machine
+    profile's ``min_feed``/``max_feed`` (the M2-Nano's speed codes span 24–14,400 mm/min;
+    GRBL caps a feed at its ``$110`` itself, which ``send`` checks against the controller)."""
     if machine.dialect != "lihuiyu-m2":
         return
-    from drivers.lhy_codes import MAX_FEED, MIN_FEED
-
     for op in ("cut", "perforate", "engrave"):
         speed = getattr(material, op).speed
-        if not MIN_FEED <= speed <= MAX_FEED:
+        if not machine.min_feed <= speed <= machine.max_feed:
             raise InputError(f"[{op}] speed = {speed:g} mm/min, but the board of {machine.name} runs "
-                             f"{MIN_FEED:g}–{MAX_FEED:g} mm/min", source=material.source or material.name)
+                             f"{machine.min_feed:g}–{machine.max_feed:g} mm/min", source=material.source or material.name)
 
 
 def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,

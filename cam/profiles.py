@@ -144,6 +144,7 @@ class MachineProfile:
     line_length: int = spec(20, 256)  # characters a line may have after stripping
     arcs: bool = spec(default=True)  # G2/G3: holes cut as true circles (GRBL and grblHAL have them)
     power_control: bool = spec(default=True)  # False: power is set on the panel (the M2-Nano), one per pass
+    min_feed: float = spec(0.0, 500000.0, default=0.0)  # mm/min: the slowest feed the controller runs
     source: str = ""
 
 

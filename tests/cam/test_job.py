@@ -340,6 +340,12 @@ def test_feeds_the_usb_board_cannot_run_are_refused_by_name():
     with pytest.raises(InputError, match=r"\[engrave\] speed = 20000 mm/min, but the board of lihuiyu-m2nano runs"):
         check_feeds(fast, board)
     check_feeds(fast, load_machine("grbl-1.1-laser"))  # GRBL caps the feed itself
+    slow = replace(m, cut=replace(m.cut, speed=20.0))
+    with pytest.raises(InputError, match=r"\[cut\] speed = 20 mm/min, but the board of lihuiyu-m2nano runs 24–14400"):
+        check_feeds(slow, board)
+    from drivers.lhy_codes import MAX_FEED, MIN_FEED
+
+    assert (board.min_feed, board.max_feed) == (MIN_FEED, MAX_FEED)  # the profile says what the codec can encode
 
 
 def test_a_part_moved_off_the_last_sheet_is_shrunk_on_when_a_hair_too_long(monkeypatch):
