@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import shutil
 import time
 from dataclasses import replace
 from datetime import datetime, timezone
@@ -54,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--time-scale", type=positive, default=0.001,
                    help="speed of the built-in simulated laser: 0.001 runs an hour of cutting in 3.6 s")
     g.add_argument("--yes", action="store_true", help="stream to a real --port without asking")
+    g.add_argument("--no-stream", action="store_true",
+                   help="stop once nest/ is written: stream nothing (send the sheets later with 'sfs-cam send')")
     p.add_argument("--quiet", action="store_true", help="no progress lines (the summary still prints)")
     p.add_argument("--json", action="store_true",
                    help="for scripts: no progress lines, and the summary as one JSON object on stdout")
@@ -111,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     from .jobfile import needs_of
     from .report import SheetStream, StreamResult, write_run_report
 
+    if args.port and args.no_stream:
+        raise InputError("--port names a laser to stream to and --no-stream streams nothing: use one of them")
     if args.port and not args.yes:
         raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
     out = Path(args.output)
@@ -159,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
     url = "usb://lihuiyu" if backend else args.port or (f"sim://?time_scale={args.time_scale}&baud=8000000&status_mask=3&rx_size={machine.rx_buffer}"
                         f"&accel={machine.acceleration}&max_feed={machine.max_feed}&rapid={machine.rapid}")
     results = []
-    for sj in job.sheets:
+    for sj in job.sheets if not args.no_stream else ():
         step(f"streaming sheet {sj.sheet.index + 1} to {'the simulated laser' if not args.port else args.port}")
         name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
         try:
@@ -173,10 +178,13 @@ def run(args: argparse.Namespace) -> int:
                               "'sfs-cam send'", exc.progress, exc.kind) from None
         results.append(SheetStream(sheet=sj.sheet.index + 1, lines=res.progress.acked, wall_s=res.seconds,
                                    estimated_machine_s=sj.seconds, ok=res.progress.acked == res.progress.total))
-    (out / "stream").mkdir(parents=True, exist_ok=True)
-    write_json(out / "stream" / "result.json",
-               StreamResult(port=args.port or "built-in simulated laser",
-                            time_scale=None if args.port else args.time_scale, sheets=results).to_json())
+    if args.no_stream:  # an earlier run's stream/ would tell of sheets this run did not send
+        shutil.rmtree(out / "stream", ignore_errors=True)
+    else:
+        (out / "stream").mkdir(parents=True, exist_ok=True)
+        write_json(out / "stream" / "result.json",
+                   StreamResult(port=args.port or "built-in simulated laser",
+                                time_scale=None if args.port else args.time_scale, sheets=results).to_json())
     write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example}",
                      command=shlex.join(["sfs-cam", *args.argv]),
                      created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
@@ -196,8 +204,9 @@ def run(args: argparse.Namespace) -> int:
                        "halfway_collisions": fb.halfway_collision_count if fb else None,
                        "bolts": urep.bolts // 2},
             "nest": {"sheets": s.sheets, "utilisation": s.utilisation_overall, "estimated_seconds": s.estimated_seconds},
-            "stream": {"port": args.port or "built-in simulated laser", "lines": sum(r.lines for r in results),
-                       "ok": all(r.ok for r in results)}}))
+            "stream": None if args.no_stream else {"port": args.port or "built-in simulated laser",
+                                                   "lines": sum(r.lines for r in results),
+                                                   "ok": all(r.ok for r in results)}}))
         return 0
     print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
@@ -221,7 +230,12 @@ def run(args: argparse.Namespace) -> int:
 
         panel = "; the panel at " + ", then ".join(f"{p:g} % ({', '.join(ops)})"
                                                    for p, ops in panel_powers(material).items())
-    print(f"stream: {sent} lines to {where}, all acknowledged: {all(r.ok for r in results)}, "
-          f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s{panel}")
-    print(f"wrote {out}/ (design/, unfold/, nest/, stream/, report.html; the assembly sheet: unfold/assembly.html)")
+    if args.no_stream:
+        print(f"stream: none (--no-stream); send nest/sheet-NN.gcode with 'sfs-cam send'{panel}; everything in "
+              f"{time.monotonic() - t0:.0f} s")
+    else:
+        print(f"stream: {sent} lines to {where}, all acknowledged: {all(r.ok for r in results)}, "
+              f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s{panel}")
+    print(f"wrote {out}/ (design/, unfold/, nest/{'' if args.no_stream else ', stream/'}, report.html; the assembly "
+          "sheet: unfold/assembly.html)")
     return 0

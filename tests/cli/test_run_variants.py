@@ -95,3 +95,19 @@ def test_design_alone_then_unfold_as_the_readme_shows(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sfs_cam", "unfold", str(d / "surface.obj"), "-o", str(d / "u")],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_run_can_stop_after_nesting(tmp_path):
+    """--no-stream: every stage up to nest/ is written, nothing is streamed, and a stream/ left
+    by an earlier run in the same folder goes (it would tell of sheets this run did not send)."""
+    out = tmp_path / "b"
+    (out / "stream").mkdir(parents=True)
+    (out / "stream" / "result.json").write_text("{}")
+    r = _run("--example", "lattice:1x1x1", "--size", "500", "--patterns", "1", "--parts", "2", "--time", "1",
+             "--no-stream", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "stream: none (--no-stream)" in r.stdout
+    assert (out / "nest" / "sheet-01.gcode").is_file() and not (out / "stream").exists()
+    assert "not streamed" in (out / "report.html").read_text()
+    r = _run("--example", "lattice:1x1x1", "--no-stream", "--port", "sim://", "--yes", "-o", str(tmp_path / "c"))
+    assert r.returncode != 0 and "use one of them" in r.stderr and not (tmp_path / "c").exists()
