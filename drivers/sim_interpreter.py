@@ -156,7 +156,8 @@ def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> t
         cur = sim.planned_end()
         for i, a in enumerate("XY"):
             if a in axes:
-                md.offsets[idx][i] = axes[a] if lval == 2 else cur[i] - axes[a]
+                # L20: WCS = MPos - G92 - the value (grbl's gcode.c): the G92 offset stays as it is
+                md.offsets[idx][i] = axes[a] if lval == 2 else cur[i] - md.g92[i] - axes[a]
         return ("error:36", []) if vals else ("ok", [])
     clear_g92 = False
     if nonmodal in (28.1, 30.1, 92.1):  # store the position, or clear G92's offset; axis words are a move

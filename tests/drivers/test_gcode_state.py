@@ -73,6 +73,7 @@ GVALIDATE = [
     (["G0 X3 Y3", "G28.1 X5"], (5, 3)),  # axis words with G28.1 are a move
     (["G0 X10 Y10", "G92 X0 Y0", "G92.1 Y5"], (10, 15)),  # aimed with the offset G92.1 then clears
     (["G0 X5 Y5", "G10 L20 P0 X0 Y0", "G0 X10"], (15, 5)),
+    (["G0 X5", "G92 X1", "G10 L20 P0 X0", "G0 X10"], (15, 0)),  # L20 keeps the G92 offset out of the WCS
     (["G10 L2 P2 X100 Y50", "G55", "G0 X1 Y2", "G54", "G91", "G0 X1"], (102, 52)),
     (["G0 X20 Y5", "G28.1", "G0 X40 Y40", "G28 X30 Y30"], (20, 5)),
     (["G0 X10", "G53 G0 Y7", "G91 G0 X-3"], (7, 7)),
@@ -90,6 +91,23 @@ def test_the_model_ends_where_grbls_own_parser_ends(lines, grbl):
     for ln in lines:
         state, _ = execute_block(state, words(strip(ln)))
     assert state.pos == pytest.approx(grbl, abs=1e-6)
+
+
+@pytest.mark.parametrize("lines, grbl", GVALIDATE)
+def test_the_simulated_grbl_ends_where_grbls_own_parser_ends(lines, grbl):
+    port = open_port("sim://?time_scale=0.0001&baud=2000000&status_mask=1")
+    try:
+        link = GrblLink(port)
+        link.wait_welcome(2.0)
+        for ln in lines:
+            link.command(strip(ln), wait=5.0)
+        for _ in range(200):
+            now = link.query_status()
+            if now.state == "Idle":
+                break
+        assert now.pos == pytest.approx(grbl, abs=2e-3)
+    finally:
+        port.close()
 
 
 def test_a_job_in_inches_or_with_g92_is_checked_in_machine_millimetres():
