@@ -145,6 +145,9 @@ class MachineProfile:
     arcs: bool = spec(default=True)  # G2/G3: holes cut as true circles (GRBL and grblHAL have them)
     power_control: bool = spec(default=True)  # False: power is set on the panel (the M2-Nano), one per pass
     min_feed: float = spec(0.0, 500000.0, default=0.0)  # mm/min: the slowest feed the controller runs
+    twitchless: bool = spec(default=False)  # M2-Nano: speed codes in the C form at every speed (meerk40t's default)
+    #: M2-Nano: what estimates credit a speed code with: "measured" (≈ 92 % of nominal) or "nominal"
+    board_speed: str = spec(choices=("measured", "nominal"), default="measured")
     source: str = ""
 
 

@@ -6,7 +6,9 @@ language: in the default mode distances gather and run at ``S`` or ``P`` (a trav
 board's own speed); ``I…S1E`` enters the cutting mode, where every command first runs the
 distance gathered so far at the speed code's speed, the beam on after ``D`` and off after
 ``U``; ``@NSE`` returns to the default mode, ``FNSE`` finishes (all is ignored until the
-next ``I``), and two ``P`` after one ``I`` home the head. Bytes the language does not
+next ``I``), and two ``P`` after one ``I`` home the head. In the cutting mode ``N…SE`` is a
+travel at the board's own speed (the distances gather after ``N`` and run at ``S``); the
+``E`` returns to the cutting mode and reverses the direction of its major axis. Bytes the language does not
 have are counted in ``unknown``.
 """
 
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .lhy_codes import speed_of_code
+from .lhy_codes import M_MEASURED, speed_of_code
 
 __all__ = ["BoardMove", "BoardDecoder"]
 
@@ -34,7 +36,10 @@ class BoardMove:
 class BoardDecoder:
     """The board's command interpreter. ``feed(bytes)`` returns the moves they make."""
 
-    def __init__(self) -> None:
+    def __init__(self, slope: float = M_MEASURED) -> None:
+        """slope : the board's timer slope (the real one by default: moves at ≈ 92 % of the
+        codes' nominal speed, as meerk40t measured it)."""
+        self.slope = slope
         self.pos = (0, 0)
         self.cutting = False  # the compact (cutting) mode
         self.finished = False
@@ -43,6 +48,7 @@ class BoardDecoder:
         self.returning_cutting = True
         self.left = self.top = False
         self.x_on = self.y_on = False
+        self.horizontal_major = False  # set by S1E: the axis its last direction letter named
         self.beam = False
         self.small_jump = False
         self.dx = self.dy = 0
@@ -83,7 +89,7 @@ class BoardDecoder:
         self.digits = ""
         slow = c == "C"
         try:
-            self.speed = speed_of_code(code + ("C" if slow else "")) / 60.0
+            self.speed = speed_of_code(code + ("C" if slow else ""), self.slope) / 60.0
         except ValueError:
             self.unknown += 1
         return slow
@@ -149,8 +155,13 @@ class BoardDecoder:
             if self.mode is None:
                 self.cutting = self.returning_cutting
                 self.finished = self.returning_finished
+                if self.horizontal_major:  # SE reverses the major axis (what meerk40t's jog undoes)
+                    self.left, self.x_on, self.y_on = not self.left, True, False
+                else:
+                    self.top, self.x_on, self.y_on = not self.top, False, True
             elif self.mode == 1:
                 self.cutting = True
+                self.horizontal_major = self.x_on
             self.returning_finished, self.returning_cutting = False, True
             self.beam = False
         elif c == "P":

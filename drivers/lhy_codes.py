@@ -5,9 +5,11 @@ growing away from its home corner (top left, where the K40 homes). Commands are 
 letters; a distance follows a direction letter as ``a``…``y`` (1–25 steps), ``|a``…``|z``
 (26–51), three digits (52–254) and ``z`` for each further 255. The speed code
 ``CV…`` sets the period of the step timer: value = 65536 − (b + m·T) for a step period T
-in ms, with the board's constants (the M2 equation, as measured and published by the
-meerk40t project: m = 12120, b by acceleration class; below 7 mm/s the ``C``-suffixed
-slow form with b = 8, m = 12120/12).
+in ms, with the board's constants (the M2 equation of the board's own software, as
+published by the meerk40t project: m = 12120, b by acceleration class; below 7 mm/s, or
+at every speed in the "twitchless" form, the ``C``-suffixed form with b = 8, m = 12120/12).
+meerk40t measured the real timer's slope at 11148: a code runs at ≈ 92 % of its nominal
+speed, which is what the time estimates and the emulated board credit it with.
 
 Data goes to the board in packets of 30 command bytes, framed by the CH341 as
 ``A6 00 <30 bytes> A6 <crc>`` (two EPP writes); the CRC is the 1-Wire CRC-8 of the 30
@@ -21,7 +23,8 @@ import math
 from sfs.errors import InputError
 
 __all__ = ["STEP_MM", "MIN_FEED", "MAX_FEED", "OK", "BUSY", "CRC_ERROR", "FINISHED", "POWER_LOW", "BAD_STATE",
-           "M3_FINISHED", "PAUSE", "is_finished", "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets"]
+           "M3_FINISHED", "PAUSE", "is_finished", "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets",
+           "M", "M_MEASURED"]
 
 STEP_MM = 25.4 / 1000.0  #: one board step (1/1000 inch) in mm
 MIN_FEED = 24.0  #: mm/min: the slow speed code's floor (0.4 mm/s)
@@ -119,19 +122,27 @@ def _enc16(v: int) -> str:
     return f"{(v >> 8) & 0xFF:03d}{v & 0xFF:03d}"
 
 
-M = 12120.0
+M = 12120.0  #: the slope the board's own software computes speed codes with (nominal speeds)
+#: the slope of the board's real timer, as meerk40t measured it (its ``fix_speeds``): a code
+#: made with :data:`M` runs at M_MEASURED / M ≈ 92 % of its nominal speed
+M_MEASURED = 11148.0
 D_RATIO = 0.261199033289  # the diagonal correction the board's own software uses
 
 
-def speed_code(feed_mm_min: float, source: str = "job") -> str:
-    """The board's speed code for a vector feed. Refused outside what the board runs."""
+def speed_code(feed_mm_min: float, source: str = "job", twitchless: bool = False) -> str:
+    """The board's speed code for a vector feed. Refused outside what the board runs.
+
+    twitchless : the ``C``-suffixed form at every speed (meerk40t's default; the board does not
+        pause to "twitch" at direction changes), not only below 7 mm/s. The codes are the
+        nominal ones the board's own software and meerk40t send (slope :data:`M`).
+    """
     if not MIN_FEED <= feed_mm_min <= MAX_FEED:
         raise InputError(f"feed {feed_mm_min:g} mm/min is outside the M2-Nano's {MIN_FEED:g}–{MAX_FEED:g} mm/min",
                          source=source)
     v = feed_mm_min / 60.0
     period = 1.0 / (v / 25.4)  # ms per step, in the order meerk40t works it out (25.4 / v rounds apart)
     accel = _accel(v)
-    slow = v < 7.0
+    slow = twitchless or v < 7.0
     b, m = (8.0, M / 12.0) if slow else (_b(accel), M)
     value = int(65536 - (b + m * period))
     step = min(int(math.floor(v) + 1), 128)
@@ -139,14 +150,15 @@ def speed_code(feed_mm_min: float, source: str = "job") -> str:
     return f"CV{_enc16(value)}{1 if slow else accel}{step:03d}{_enc16(diag)}" + ("C" if slow else "")
 
 
-def speed_of_code(code: str) -> float:
-    """The feed (mm/min) a speed code from :func:`speed_code` runs at: the board's reading."""
+def speed_of_code(code: str, slope: float = M) -> float:
+    """The feed (mm/min) a speed code from :func:`speed_code` runs at on a board whose timer
+    has ``slope``: the nominal feed with :data:`M`, the measured real one with :data:`M_MEASURED`."""
     slow = code.endswith("C")
     digits = code[2:-1] if slow else code[2:]
     if not code.startswith("CV") or not digits.isdigit() or len(digits) != 16:
         raise ValueError(f"not an M2 speed code: {code!r}")
     value = int(digits[0:3]) * 256 + int(digits[3:6])
     accel = int(digits[6])
-    b, m = (8.0, M / 12.0) if slow else (_b(accel), M)
+    b, m = (8.0, slope / 12.0) if slow else (_b(accel), slope)
     period = (65536 - value - b) / m
     return 60.0 * 25.4 / period

@@ -25,7 +25,7 @@ from sfs.errors import InputError
 
 from .gcode_lines import Program, words
 from .gcode_state import ParserState, execute_block, motion_points
-from .lhy_codes import PACKET, PAD, STEP_MM, distance, speed_code
+from .lhy_codes import M_MEASURED, PACKET, PAD, STEP_MM, M, distance, speed_code, speed_of_code
 
 __all__ = ["PanelStep", "LhyJob", "encode_job", "step_runs", "board_point", "job_point"]
 
@@ -149,6 +149,7 @@ class _Writer:
         self.speed: str | None = None  # the speed code of the cutting mode, None in the default mode
         self.left = False
         self.top = False
+        self.x_engaged = self.y_engaged = False  # the axes the last direction letter (or M) set stepping
         self.laser = False
         self.pos = (0, 0)
         self.true = (0.0, 0.0)  # the job's point the head stands for, in steps
@@ -170,12 +171,51 @@ class _Writer:
         self.flush()
         self.pos, self.true = (0, 0), (0.0, 0.0)
 
+    def x_letter(self, left: bool) -> None:
+        self.out += b"T" if left else b"B"
+        self.left, self.x_engaged, self.y_engaged = left, True, False
+
+    def y_letter(self, top: bool) -> None:
+        self.out += b"L" if top else b"R"
+        self.top, self.x_engaged, self.y_engaged = top, False, True
+
     def rapid(self, true: tuple[float, float]) -> None:
         to = (int(round(true[0])), int(round(true[1])))
         self.true = true
         dx, dy = to[0] - self.pos[0], to[1] - self.pos[1]
         if dx == 0 and dy == 0:
             return
+        if self.speed is not None:
+            self.jog(dx, dy)
+        else:
+            self.default_move(dx, dy)
+        self.pos = to
+
+    def jog(self, dx: int, dy: int) -> None:
+        """A travel inside the cutting mode, as meerk40t jogs by default: ``N``, the move at the
+        board's own speed, ``SE`` back into the cutting mode, the directions declared again. The
+        cutting mode is horizontal-major here (``S1E`` after an X letter), so ``E`` reverses the X
+        direction: meerk40t sets it against the move first, and so do we."""
+        self.beam(False)
+        x_only = self.x_engaged and not self.y_engaged
+        if not (x_only and self.left) and dx >= 0:  # letters only: the directions are declared after
+            self.out += b"T"
+        if not (x_only and not self.left) and dx <= 0:
+            self.out += b"B"
+        self.out += b"N"
+        if dx:
+            self.x_letter(dx < 0)
+            self.out += distance(abs(dx))
+        if dy:
+            self.y_letter(dy < 0)
+            self.out += distance(abs(dy))
+        self.out += b"SE"
+        top, left = self.top, self.left  # what the E flipped, said again: Y then X (X major)
+        self.y_letter(top)
+        self.x_letter(left)
+
+    def default_move(self, dx: int, dy: int) -> None:
+        """A travel in the default mode: ``I``, the move, ``S1P``, and the packet ends."""
         self.default_mode()
         self.out += b"I"
         if dx:
@@ -184,13 +224,16 @@ class _Writer:
             self.out += (b"L" if dy < 0 else b"R") + distance(abs(dy))
         self.out += b"S1P"
         self.flush()  # as meerk40t does: the packet ends after a default-mode move, never two P in one
-        self.pos = to
 
     def cutting_mode(self, code: str) -> None:
         if self.speed == code:
             return
         self.default_mode()
-        self.out += b"I" + code.encode() + b"N" + (b"L" if self.top else b"R") + (b"T" if self.left else b"B") + b"S1E"
+        self.out += b"I" + code.encode() + b"N"
+        top, left = self.top, self.left
+        self.y_letter(top)
+        self.x_letter(left)  # X last: the cutting mode is horizontal-major
+        self.out += b"S1E"
         self.speed = code
         self.laser = False
 
@@ -210,18 +253,15 @@ class _Writer:
         for diag, n in step_runs(dx, dy, *rel):
             if diag:
                 if self.left != want_left:
-                    self.out += b"T" if want_left else b"B"
-                    self.left = want_left
+                    self.x_letter(want_left)
                 if self.top != want_top:
-                    self.out += b"L" if want_top else b"R"
-                    self.top = want_top
+                    self.y_letter(want_top)
                 self.out += b"M"
+                self.x_engaged = self.y_engaged = True
             elif x_major:
-                self.out += b"T" if want_left else b"B"
-                self.left = want_left
+                self.x_letter(want_left)
             else:
-                self.out += b"L" if want_top else b"R"
-                self.top = want_top
+                self.y_letter(want_top)
             self.out += distance(n)
         self.pos = to
 
@@ -232,12 +272,19 @@ class _Writer:
 
 
 def encode_job(program: Program, lines: list[str], bed_height: float, max_s: float, rapid: float,
-               start: int = 0, source: str = "job") -> LhyJob:
+               start: int = 0, source: str = "job", *, twitchless: bool = False,
+               board_speed: str = "measured") -> LhyJob:
     """The board's bytes for ``program`` from command ``start`` (homing first, then a travel
     to where the job is at ``start``, beam off: the board's home is the job's (0, bed height)). ``lines`` are the job file's lines (the
     contour kinds for the panel steps); ``rapid`` mm/min is the board's travel speed, for
-    the time per command. Refuses feeds the board cannot run and points off the bed's
-    near edges."""
+    the time per command. ``twitchless``: speed codes in the C form at every speed;
+    ``board_speed``: what the times credit a speed code with, "measured" (the board's real
+    ≈ 92 % of nominal, meerk40t's measurement) or "nominal". Refuses feeds the board cannot
+    run and points off the bed's near edges."""
+    if board_speed not in ("measured", "nominal"):
+        raise ValueError(f"board_speed is 'measured' or 'nominal', not {board_speed!r}")
+    slope = M_MEASURED if board_speed == "measured" else M
+    real_feed: dict[str, float] = {}
     kinds: dict[int, str] = {}
     for c, ln in program.marker_line.items():
         m = _KIND.match(lines[ln - 1]) if 0 < ln <= len(lines) else None
@@ -260,6 +307,7 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
             continue
         here = _steps(st.pos[0], st.pos[1], bed_height, source, obj)
         if w.true != here:  # the head is elsewhere (at home, at the start, on resuming): travel there
+            secs[i] += 60.0 * STEP_MM * math.dist(w.true, here) / rapid
             w.rapid(here)
         for m in ms:
             fire = m.kind != "rapid" and m.power > 0
@@ -280,11 +328,14 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
             else:
                 if m.feed <= 0:
                     raise InputError("a feed move before any F word", source=source, obj=obj)
-                w.cutting_mode(speed_code(m.feed, source))
+                code = speed_code(m.feed, source, twitchless)
+                if code not in real_feed:
+                    real_feed[code] = speed_of_code(code, slope)
+                w.cutting_mode(code)
                 w.beam(fire)
                 for p in pts:
                     w.line(_steps(p[0], p[1], bed_height, source, obj))
-                secs[i] += 60.0 * length / m.feed
+                secs[i] += 60.0 * length / real_feed[code]
         ends[i] = len(w.out)
         at[i] = nxt.pos
         st = nxt

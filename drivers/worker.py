@@ -31,7 +31,8 @@ class JobNeeds:
     feed : the fastest feed it asks for (mm/min); bounds : ((x0, y0), (x1, y1)) mm;
     acceleration : the profile's (mm/s²), for the estimate; bed : (width, height) mm of the
     machine's bed and rapid : its travel speed (mm/min), which a USB laser's commands need;
-    rx_buffer : the bytes its controller holds (for a USB laser, the bound of the resume point)
+    rx_buffer : the bytes its controller holds (for a USB laser, the bound of the resume point);
+    twitchless, board_speed : a USB laser's speed codes (see :func:`.lhy_encode.encode_job`)
     """
 
     machine: str
@@ -42,16 +43,19 @@ class JobNeeds:
     bed: tuple[float, float] | None = None
     rapid: float = 6000.0
     rx_buffer: int = 128
+    twitchless: bool = False
+    board_speed: str = "measured"
 
 
 def job_needs(program: Program, machine: str, max_s: int, acceleration: float,
-              bed: tuple[float, float] | None = None, rapid: float = 6000.0, rx_buffer: int = 128) -> JobNeeds:
+              bed: tuple[float, float] | None = None, rapid: float = 6000.0, rx_buffer: int = 128,
+              twitchless: bool = False, board_speed: str = "measured") -> JobNeeds:
     ms = moves(list(program.commands))
     pts = [m.end for m in ms] or [(0.0, 0.0)]
     feed = max((m.feed for m in ms if not m.rapid), default=0.0)
     return JobNeeds(machine, max_s, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),
                                            (max(p[0] for p in pts), max(p[1] for p in pts))), acceleration,
-                    bed, rapid, rx_buffer)
+                    bed, rapid, rx_buffer, twitchless, board_speed)
 
 
 def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
@@ -198,7 +202,8 @@ def run_board(port_url: str, text_lines: list[str], program: Program, *, start_l
                               "bed (pass --machine lihuiyu-m2nano)")
     start = program.index_at_line(start_line) if start_line > 1 else 0
     job = encoded if encoded is not None and encoded.start == start else \
-        encode_job(program, text_lines, needs.bed[1], needs.max_s, needs.rapid, start, source)
+        encode_job(program, text_lines, needs.bed[1], needs.max_s, needs.rapid, start, source,
+                   twitchless=needs.twitchless, board_speed=needs.board_speed)
     note = ("the board cannot say where it stopped: resuming at the recorded line " f"{start_line}"
             if after_restart is not None else "")
     with LhyLink.open(port_url, backend) as link:

@@ -96,7 +96,8 @@ def run_send(args: argparse.Namespace) -> int:
         if needs is None:
             raise InputError(f"{args.port} is a USB laser: pass --machine (e.g. lihuiyu-m2nano)", source=str(path))
         start = program.index_at_line(args.resume_line) if args.resume_line > 1 else 0
-        encoded = encode_job(program, lines, needs.bed[1], needs.max_s, needs.rapid, start, str(path))
+        encoded = encode_job(program, lines, needs.bed[1], needs.max_s, needs.rapid, start, str(path),
+                             twitchless=needs.twitchless, board_speed=needs.board_speed)
         steps = encoded.panel
         if steps:
             print(f"set the laser's panel to {panel_text(steps)}" + (" (sfs-cam stops and asks at each change)"

@@ -63,7 +63,8 @@ def needs_of(program: Program, machine: MachineProfile | None) -> JobNeeds | Non
     if machine is None:
         return None
     return job_needs(program, machine.name, machine.max_s, machine.acceleration,
-                     (machine.bed_width, machine.bed_height), machine.rapid, machine.rx_buffer)
+                     (machine.bed_width, machine.bed_height), machine.rapid, machine.rx_buffer,
+                     machine.twitchless, machine.board_speed)
 
 
 def check_bed(program: Program, machine: MachineProfile | None, source: str) -> None:

@@ -105,6 +105,10 @@ def record_against_job(lines, record, sample=0.5):
         return np.vstack(out)
 
     def worst(pts, segs):
+        if len(pts) == 0:
+            return 0.0  # nothing to stray or miss
+        if len(segs) == 0:
+            return math.inf  # everything missed: no segment to be near
         geoms = shapely.linestrings(segs)
         tree = shapely.STRtree(geoms)
         p = shapely.points(pts)

@@ -1,6 +1,7 @@
 """The M2-Nano's language: codes, the encoder, and the emulated board's record of a job."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -134,17 +135,40 @@ def test_every_default_mode_move_ends_its_packet():
     """meerk40t ends the packet after a default-mode move (``S1P``): a board that does not
     clear its state at ``I`` could take two ``P`` in one packet for a home, and offset every
     cut after it. Only the job's home (``IPP``) holds two; every ``S1P`` is followed by
-    padding alone; and the board still cuts the job's path."""
+    padding alone; travels between cuts are jogs inside the cutting mode (``N…SE``, no
+    ``P`` at all), as meerk40t and K40 Whisperer travel; and the board still cuts the job's path."""
     lines = job(n_contours=30, seg=6) + ["G0 X250 Y150", "G1 X260 Y150 S500 F3000", "G0 X0 Y0"]
     prog = read_program(lines, 79, 512)
     enc = encode_job(prog, lines, 200.0, 1000, 6000.0)
     pk = [enc.data[k:k + 30] for k in range(0, len(enc.data), 30)]
     travels = [p for p in pk if b"S1P" in p]
-    assert len(travels) > 30
-    assert all(p.count(b"P") == 1 and set(p[p.index(b"S1P") + 3:]) <= {ord("F")} for p in travels)
+    assert travels and all(p.count(b"P") == 1 and set(p[p.index(b"S1P") + 3:]) <= {ord("F")} for p in travels)
     assert [p for p in pk if p.count(b"P") > 1] == [pk[0]] and pk[0].startswith(b"IPP")
+    assert enc.data.count(b"@NSE") == enc.data.count(b"@NSEFNSE") == 1 and len(re.findall(rb"N[BTLR][a-z|0-9]+(?:[LR][a-z|0-9]+)?SE", enc.data)) > 30
     be = EmulatedBackend(board=BoardConfig(time_scale=1e-4))
     run_board("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0),
                                                             6000.0, 512), backend=be)
     be.boards[0].run_out()
     assert max(record_against_job(lines, be.boards[0].laser)) <= STEP_MM
+
+
+def test_the_estimate_is_the_emulated_boards_time_at_the_measured_speed():
+    """The board runs a speed code at ≈ 92 % of its nominal speed (meerk40t's measurement):
+    the job's estimate says so, and equals the time the emulated board takes; the nominal
+    estimate is the option, short by 8 % of the cutting time (here about half the job). The
+    travel from home to the job's first point counts too."""
+    from drivers.lhy_codes import PACKET
+    from drivers.lhy_machine import EmulatedBoard
+
+    lines = job(n_contours=12, seg=6)
+    prog = read_program(lines, 79, 512)
+    for tw in (False, True):
+        enc = encode_job(prog, lines, 200.0, 1000, 6000.0, twitchless=tw)
+        board = EmulatedBoard(BoardConfig(buffer_packets=10 ** 6, rapid=100.0))
+        for k in range(0, len(enc.data), PACKET):
+            board.receive(b"\0" + frame(enc.data[k:k + PACKET])[2:32] + bytes([crc8(enc.data[k:k + PACKET])]))
+        board.run_out()
+        assert board.accepted == enc.packets
+        assert float(enc.seconds.sum()) == pytest.approx(board.machine_time, rel=0.01)
+        nominal = encode_job(prog, lines, 200.0, 1000, 6000.0, twitchless=tw, board_speed="nominal")
+        assert float(nominal.seconds.sum()) < 0.97 * board.machine_time

@@ -5,6 +5,7 @@ none of the job's cuts missing, and no travel lit."""
 
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.gcode_lines import read_program
-from drivers.lhy_codes import STEP_MM, crc8, speed_code
+from drivers.lhy_codes import M_MEASURED, STEP_MM, M, crc8, speed_code, speed_of_code
 from drivers.lhy_encode import encode_job
 from tests.drivers.jobs import job, record_against_job
 
@@ -64,6 +65,8 @@ def synthetic_job() -> list[str]:
         a = math.radians(ang)
         out += [f"; contour {c} outline line", "G0 X150 Y120",
                 f"G1 X{150 + 40 * math.cos(a):.3f} Y{120 + 40 * math.sin(a):.3f} S600 F{feed}"]
+    for k in range(4):  # 45-degree cuts after travels: a diagonal takes the direction the board holds
+        out += [f"; contour {8 + k} outline diagonal", f"G0 X{200 + 20 * k} Y20", f"G1 X{210 + 20 * k} Y30 S600 F1200"]
     return out + ["M5", "G0 X0 Y0"]
 
 
@@ -88,6 +91,24 @@ def test_speed_codes_equal_meerk40ts_at_every_feed():
     differ = [(f, speed_code(f), LaserSpeed(board="M2", speed=f / 60.0, raster_step=0).speedcode) for f in feeds
               if speed_code(f) != LaserSpeed(board="M2", speed=f / 60.0, raster_step=0).speedcode]
     assert differ == [], differ[:5]
+    # the twitchless form, meerk40t's driver default
+    twitchless = [(f, speed_code(f, twitchless=True)) for f in feeds[::3] if speed_code(f, twitchless=True) !=
+                  LaserSpeed(board="M2", speed=f / 60.0, raster_step=0, suffix_c=True).speedcode]
+    assert twitchless == [], twitchless[:5]
+
+
+def test_the_board_runs_a_code_at_meerk40ts_measured_speed():
+    """The speed a code runs at, as meerk40t's reader of speed codes works it out with the
+    measured slope, is the speed our estimate and emulated board credit it with."""
+    _meerk40t()
+    from meerk40t.lihuiyu.laserspeed import get_speed_from_code
+
+    for feed in (24.0, 300.0, 1500.0, 6000.0, 14400.0):
+        for tw in (False, True):
+            code = speed_code(feed, twitchless=tw)
+            theirs = 60.0 * get_speed_from_code(code, board="M2", fix_speeds=True)
+            assert speed_of_code(code, M_MEASURED) == pytest.approx(theirs, rel=1e-9)
+            assert speed_of_code(code, M_MEASURED) == pytest.approx(feed * M_MEASURED / M, rel=0.01)
 
 
 @settings(max_examples=200, deadline=None)
@@ -97,3 +118,31 @@ def test_the_packet_crc_is_meerk40ts(payload):
     from meerk40t.lihuiyu.controller import onewire_crc_lookup
 
     assert crc8(payload) == onewire_crc_lookup(payload)
+
+
+def meerk40t_path(data: bytes) -> list[tuple[int, int]]:
+    """Every point meerk40t's parser moves the head to (board steps), travels and homes included."""
+    _meerk40t()
+    from meerk40t.lihuiyu.parser import LihuiyuParser
+
+    parser = LihuiyuParser()
+    path: list[tuple[int, int]] = []
+    parser.position = lambda p: p is not None and path.append((int(p[2]), int(p[3])))
+    parser.write(data)
+    return path
+
+
+@pytest.mark.parametrize("lines", [synthetic_job(), job(n_contours=30, seg=6)], ids=["shapes", "sheet"])
+def test_meerk40ts_parser_moves_the_head_where_our_board_does(lines):
+    """The whole path, travels included: the jogs between cuts (``N…SE`` in the cutting mode)
+    land where our decoder, and so the emulated board, puts the head."""
+    from drivers.lhy_board import BoardDecoder
+
+    enc = encode_job(read_program(lines, 79, 512), lines, 200.0, 1000, 6000.0)
+    ours = [m.end for m in BoardDecoder().feed(enc.data)]
+    assert len(ours) > 50 and meerk40t_path(enc.data) == ours
+    if lines[3:4] == ["G0 X10 Y10"]:  # the shapes have 45-degree cuts right after travels
+        # the mutation: without the directions declared again after SE, the board's reversal
+        # of the X direction at E sends the diagonal after a travel the wrong way
+        bare = re.sub(rb"SE[LR][TB]", b"SE", enc.data)
+        assert meerk40t_path(bare) != ours
