@@ -28,9 +28,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cam.gcode import motion_time  # noqa: E402
-from drivers.connection import open_port  # noqa: E402
 from drivers.gcode_lines import moves, read_program  # noqa: E402
-from drivers.grbl import GrblStreamer  # noqa: E402
+from drivers.grbl.connection import open_port  # noqa: E402
+from drivers.grbl.streamer import GrblStreamer  # noqa: E402
 
 
 def perforation_job(n: int, feed: float) -> list[str]:
@@ -94,14 +94,15 @@ def run(url: str, lines: list[str], send_response: bool) -> tuple[float, float, 
 
 def run_usb(lines: list[str], latency_ms: float) -> tuple[float, float, int, int]:
     """Wall and board motion time (s), dry buffers with the beam on, packets."""
-    from drivers.lhy_machine import BoardConfig
-    from drivers.usb_emulator import EmulatedBackend, EmulatorConfig
-    from drivers.worker import job_needs, run_board
+    from drivers.device import job_needs
+    from drivers.lihuiyu.emulator.backend import EmulatedBackend, EmulatorConfig
+    from drivers.lihuiyu.emulator.board import BoardConfig
+    from drivers.registry import open_device
 
     be = EmulatedBackend(EmulatorConfig(latency_ms=latency_ms), BoardConfig(time_scale=1.0))
     program = read_program(lines, 79, 512)
     needs = job_needs(program, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0), 6000.0, 512)
-    res = run_board("usb://lihuiyu", lines, program, needs=needs, backend=be)  # returns once the board has finished
+    res = open_device("usb://lihuiyu", needs, backend=be).run(lines, program=program)  # returns once the board has finished
     wall = res.seconds  # from the first packet (after encoding, as the serial figures are after reading)
     board = be.boards[0]
     return wall, board.machine_time, board.starved_lit, board.accepted

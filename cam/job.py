@@ -8,6 +8,7 @@ from typing import Callable
 
 from shapely.geometry import Polygon
 
+from drivers.registry import dialect_family
 from sfs.errors import InputError
 from sfs.record import Record
 
@@ -108,7 +109,7 @@ def check_feeds(material: MaterialProfile, machine: MachineProfile) -> None:
     """Refuse an operation's speed the machine's controller cannot run, from the machine
     profile's ``min_feed``/``max_feed`` (the M2-Nano's speed codes span 24–14,400 mm/min;
     GRBL caps a feed at its ``$110`` itself, which ``send`` checks against the controller)."""
-    if machine.dialect != "lihuiyu-m2":
+    if dialect_family(machine.dialect).console:  # GRBL caps a feed itself (send checks $110)
         return
     for op in ("cut", "perforate", "engrave"):
         speed = getattr(material, op).speed

@@ -14,10 +14,10 @@ program into straight moves with the laser power each one fires at.
 from __future__ import annotations
 
 import bisect
-import math
 import re
 from dataclasses import dataclass, replace
 
+from drivers.gcode_state import ARC_TOLERANCE, BlockRefused, ParserState, arc_points, execute_block, motion_points
 from sfs.errors import InputError
 
 __all__ = ["other_format", "GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Modal", "Move", "Program", "arc_points", "split_program",
@@ -166,36 +166,11 @@ class Move:
 
 
 #: mm: the most an arc's chords stray from it (GRBL's own $12 arc tolerance)
-ARC_TOLERANCE = 0.002
-
-
-def arc_points(start: tuple[float, float], end: tuple[float, float], centre: tuple[float, float],
-               clockwise: bool) -> list[tuple[float, float]]:
-    """Points along the arc from ``start`` to ``end`` about ``centre`` (G2 clockwise, G3 not),
-    ``end`` last, chords within :data:`ARC_TOLERANCE`; a full circle when end is start."""
-    cx, cy = centre
-    r = math.hypot(start[0] - cx, start[1] - cy)
-    a0 = math.atan2(start[1] - cy, start[0] - cx)
-    a1 = math.atan2(end[1] - cy, end[0] - cx)
-    sweep = (a0 - a1) if clockwise else (a1 - a0)
-    sweep %= 2 * math.pi
-    if sweep < 1e-9:  # GRBL: an arc that ends where it starts is a full circle
-        sweep = 2 * math.pi
-    step = 2 * math.acos(max(-1.0, 1 - ARC_TOLERANCE / r)) if r > ARC_TOLERANCE else math.pi / 2
-    n = max(1, math.ceil(sweep / step))
-    sign = -1.0 if clockwise else 1.0
-    pts = [(cx + r * math.cos(a0 + sign * sweep * k / n), cy + r * math.sin(a0 + sign * sweep * k / n))
-           for k in range(1, n)]
-    return pts + [end]
-
-
 def moves(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Move]:
     """The straight moves of a program (raw or stripped lines) as GRBL executes it
     (:func:`~drivers.gcode_state.execute_block`: inches scaled, offsets applied, ``G92``
     moving nothing), machine mm from zero offsets at ``start``; arcs as their chords.
     Raises :class:`~drivers.gcode_state.BlockRefused` for a block it cannot follow."""
-    from .gcode_state import ParserState, execute_block, motion_points
-
     st = ParserState(pos=start)
     out: list[Move] = []
     for raw in lines:
@@ -298,7 +273,6 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     contour: list[int | None] = []
     marker_line: dict[int, int] = {}
     current: int | None = None
-    from .gcode_state import BlockRefused, ParserState, execute_block
 
     state = ParserState()
     for n, raw in enumerate(lines, 1):

@@ -16,9 +16,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .gcode_lines import arc_points
+__all__ = ["ARC_TOLERANCE", "arc_points", "MM_PER_INCH", "Offsets", "ParserState", "Motion", "BlockRefused", "execute_block", "motion_points"]
 
-__all__ = ["MM_PER_INCH", "Offsets", "ParserState", "Motion", "BlockRefused", "execute_block", "motion_points"]
+ARC_TOLERANCE = 0.002
+
+
+def arc_points(start: tuple[float, float], end: tuple[float, float], centre: tuple[float, float],
+               clockwise: bool) -> list[tuple[float, float]]:
+    """Points along the arc from ``start`` to ``end`` about ``centre`` (G2 clockwise, G3 not),
+    ``end`` last, chords within :data:`ARC_TOLERANCE`; a full circle when end is start."""
+    cx, cy = centre
+    r = math.hypot(start[0] - cx, start[1] - cy)
+    a0 = math.atan2(start[1] - cy, start[0] - cx)
+    a1 = math.atan2(end[1] - cy, end[0] - cx)
+    sweep = (a0 - a1) if clockwise else (a1 - a0)
+    sweep %= 2 * math.pi
+    if sweep < 1e-9:  # GRBL: an arc that ends where it starts is a full circle
+        sweep = 2 * math.pi
+    step = 2 * math.acos(max(-1.0, 1 - ARC_TOLERANCE / r)) if r > ARC_TOLERANCE else math.pi / 2
+    n = max(1, math.ceil(sweep / step))
+    sign = -1.0 if clockwise else 1.0
+    pts = [(cx + r * math.cos(a0 + sign * sweep * k / n), cy + r * math.sin(a0 + sign * sweep * k / n))
+           for k in range(1, n)]
+    return pts + [end]
+
 
 MM_PER_INCH = 25.4
 XY = tuple[float, float]

@@ -4,7 +4,7 @@ same volume per cell and the same boundary (so shared faces were split alike).""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
@@ -13,10 +13,23 @@ from .errors import GeometryError
 from .force import Face, ForceDiagram, cell_volumes, face_areas
 from .record import Record
 
-if TYPE_CHECKING:  # tets imports this module to check what it builds
-    from .tets import TetComplex
+__all__ = ["TetMesh", "TetChecks", "check_tet_complex"]
 
-__all__ = ["TetChecks", "check_tet_complex"]
+
+class TetMesh(Protocol):
+    """What the checks read of a tet complex (:class:`sfs.tets.TetComplex`, which imports
+    this module to check what it builds)."""
+
+    @property
+    def vertices(self) -> np.ndarray: ...  # (n, 3)
+
+    @property
+    def tets(self) -> np.ndarray: ...  # (t, 4) vertex indices, positively oriented
+
+    @property
+    def tet_cell(self) -> np.ndarray: ...  # (t,) the force diagram's cell of each tet
+
+    def volumes(self) -> np.ndarray: ...  # (t,)
 
 
 @dataclass(frozen=True)
@@ -29,7 +42,7 @@ class TetChecks(Record):
     volume_error: float | None = None
 
 
-def check_tet_complex(tc: TetComplex, force: ForceDiagram | None = None) -> TetChecks:
+def check_tet_complex(tc: TetMesh, force: ForceDiagram | None = None) -> TetChecks:
     """Check a geometric tet complex; return its measures.
 
     Checks: every tet positive and not degenerate, every triangle on at most two tets,

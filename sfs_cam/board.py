@@ -9,7 +9,7 @@ from sfs.errors import InputError
 
 if TYPE_CHECKING:
     from cam.profiles import MachineProfile, MaterialProfile
-    from drivers.lhy_encode import PanelStep
+    from drivers.device import PanelStep
 
 __all__ = ["panel_powers", "panel_asker", "refuse_unattended_panel_changes"]
 

@@ -4,7 +4,7 @@ status (every field of the report explained), home (``$H``), unlock (``$X``, onl
 asked, naming the alarm it clears), jog (``$J=`` with a step and a feed; Ctrl-C cancels
 it with the jog-cancel byte), and an interactive console: one line at a time, each reply
 shown, and the lines ``?``, ``!``, ``~`` and Ctrl-X as GRBL's real-time keys. Every motion
-is checked as ``sfs-cam send`` checks a job (see :mod:`drivers.machine`).
+is checked as ``sfs-cam send`` checks a job (see :mod:`drivers.grbl.session`).
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_machine(args: argparse.Namespace) -> int:
     from cam.profiles import load_machine
-    from drivers.machine import Bed, Machine, describe_report
-    from drivers.usb_link import is_usb_url
+    from drivers.grbl.session import Bed, Machine, describe_report
+    from drivers.registry import url_family
     from sfs.errors import InputError
 
-    if is_usb_url(args.port):
+    if not url_family(args.port).console:
         raise InputError("the M2-Nano takes no console commands: 'sfs-cam machine' speaks GRBL (serial ports)")
     profile = load_machine(args.machine) if args.machine else None
     bed = Bed(profile.name, profile.bed_width, profile.bed_height) if profile else None
@@ -51,7 +51,7 @@ def run_machine(args: argparse.Namespace) -> int:
             for k, v in describe_report(raw or f"<{st.state}>"):
                 print(f"{k:<14} {v}")
             if m.link.alarms:
-                from drivers.codes import alarm_text
+                from drivers.grbl.codes import alarm_text
 
                 print(f"{'last alarm':<14} {alarm_text(m.link.alarms[-1])}")
         elif args.action == "home":
@@ -84,8 +84,8 @@ def run_machine(args: argparse.Namespace) -> int:
     return 0
 
 
-def _console(m) -> int:  # noqa: ANN001 - a drivers.machine.Machine
-    from drivers.machine import NeedsConfirmation
+def _console(m) -> int:  # noqa: ANN001 - a drivers.grbl.session.Machine
+    from drivers.grbl.session import NeedsConfirmation
     from sfs.errors import ControllerError
 
     print(f"{m.info.welcome or 'GRBL'} on {m.url}: {CONSOLE_HELP}", flush=True)

@@ -26,8 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_queue_cmd(args: argparse.Namespace) -> int:
-    from drivers.jobqueue import JobQueue
-    from drivers.worker import run_queue
+    from drivers.shop.queue import JobQueue
+    from drivers.shop.worker import run_queue
 
     q = JobQueue(args.db)
     try:

@@ -67,30 +67,25 @@ def _check_before_work(args: argparse.Namespace, material: MaterialProfile, mach
                        step: Callable[[str], None]) -> None:
     """What would stop the run at its end, checked before its first stage: the sheet against
     the bed, and a real laser's port, controller state, laser mode and settings."""
-    from drivers.worker import JobNeeds, probe_controller
-    from sfs.errors import ConnectionFailed, InputError
+    from drivers.device import JobNeeds
+    from drivers.registry import dialect_family, open_device
+    from sfs.errors import InputError
 
     w, h = args.sheet or (material.sheet.width, material.sheet.height)
     if w > machine.bed_width + 1e-9 or h > machine.bed_height + 1e-9:
         raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "
                          f"{machine.bed_height:g} mm bed of {machine.name}")
-    if machine.dialect == "lihuiyu-m2":
-        from drivers.usb_link import LhyLink
-
+    if not machine.power_control:
         from .board import refuse_unattended_panel_changes
 
         refuse_unattended_panel_changes(material, machine)
-        if args.port:
-            step(f"checking the laser on {args.port}")
-            with LhyLink.open(args.port) as link:
-                if not link.status():
-                    raise ConnectionFailed(f"{args.port}: the board does not answer")
-        return
     if args.port:
         step(f"checking the laser on {args.port}")
         feed = min(max(op.speed for op in (material.cut, material.perforate, material.engrave)), machine.max_feed)
-        needs = JobNeeds(machine.name, machine.max_s, feed, ((0.0, 0.0), (w, h)), machine.acceleration)
-        probe_controller(args.port, machine.baud, needs)
+        needs = JobNeeds(machine.name, machine.max_s, feed, ((0.0, 0.0), (w, h)), machine.acceleration,
+                         (machine.bed_width, machine.bed_height), machine.rapid, machine.rx_buffer)
+        baud = machine.baud if dialect_family(machine.dialect).console else 115200
+        open_device(args.port, needs, baud=baud).probe()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -98,9 +93,10 @@ def run(args: argparse.Namespace) -> int:
     from cam.parts import parts_from_data
     from cam.profiles import load_machine
     from cam.sheet_files import write_job
+    from drivers.device import StreamOptions
     from drivers.gcode_lines import read_program
-    from drivers.grbl import describe_stop
-    from drivers.worker import run_gcode
+    from drivers.grbl.streamer import describe_stop
+    from drivers.registry import dialect_family, open_device, stand_in
     from sfs.design import design, solution_problem
     from sfs.design_files import form_json, write_design
     from sfs.errors import InputError, StreamError
@@ -155,23 +151,20 @@ def run(args: argparse.Namespace) -> int:
     step("writing nest/")
     with staged_folder(out / "nest") as tmp:
         write_job(job, tmp)
-    backend = None
-    if machine.dialect == "lihuiyu-m2" and not args.port:  # the built-in emulated K40 board
-        from drivers.lhy_machine import BoardConfig
-        from drivers.usb_emulator import EmulatedBackend
-
-        backend = EmulatedBackend(board=BoardConfig(time_scale=args.time_scale, bed_height=machine.bed_height))
-    url = "usb://lihuiyu" if backend else args.port or (f"sim://?time_scale={args.time_scale}&baud=8000000&status_mask=3&rx_size={machine.rx_buffer}"
-                        f"&accel={machine.acceleration}&max_feed={machine.max_feed}&rapid={machine.rapid}")
+    family = dialect_family(machine.dialect)
+    url, backend = (args.port, None) if args.port else stand_in(
+        machine.dialect, args.time_scale, bed_height=machine.bed_height, rx_buffer=machine.rx_buffer,
+        acceleration=machine.acceleration, max_feed=machine.max_feed, rapid=machine.rapid)
     results = []
     for sj in job.sheets if not args.no_stream else ():
         step(f"streaming sheet {sj.sheet.index + 1} to {'the simulated laser' if not args.port else args.port}")
         name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
         try:
-            usb = machine.dialect == "lihuiyu-m2"  # the board's commands need the bed and travel speed
-            needs = needs_of(read_program(sj.gcode, machine.line_length, machine.rx_buffer), machine) if usb else None
-            res = run_gcode(url, sj.gcode, source=name, needs=needs, rx_buffer=machine.rx_buffer if usb else 128,
-                            backend=backend)
+            program = read_program(sj.gcode, machine.line_length, machine.rx_buffer, name)
+            # a board without a console needs the bed and travel speed; GRBL's settings are the simulator's own
+            needs = needs_of(program, machine) if not family.console else None
+            res = open_device(url, needs, rx_buffer=machine.rx_buffer, backend=backend).run(
+                sj.gcode, StreamOptions(source=name), program=program)
         except StreamError as exc:
             close()
             raise StreamError(describe_stop(exc, str(out / name)) + "; then stream the later sheets with "

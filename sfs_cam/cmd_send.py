@@ -50,14 +50,14 @@ def _bar(done: int, total: int, width: int = 30) -> str:
 
 def run_send(args: argparse.Namespace) -> int:
     from cam.gcode import motion_time
+    from drivers.device import StreamOptions
     from drivers.gcode_lines import moves
-    from drivers.grbl import describe_stop
-    from drivers.usb_link import is_usb_url as port_is_usb
-    from drivers.worker import run_gcode
+    from drivers.grbl.streamer import describe_stop
+    from drivers.registry import open_device, url_family
     from sfs.errors import StreamError
 
     path = Path(args.job)
-    if args.check and port_is_usb(args.port):
+    if args.check and not url_family(args.port).console:
         raise InputError("--check is GRBL's check mode ($C); the M2-Nano has none", source=str(path))
     if args.check and args.frame:
         raise InputError("--frame moves the machine and --check moves nothing: use one at a time", source=str(path))
@@ -80,28 +80,26 @@ def run_send(args: argparse.Namespace) -> int:
         (x0, y0), (x1, y1) = box
         frame = ["G21G90", "M5S0"] + [f"G0X{x:.3f}Y{y:.3f}" for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1),
                                                                        (x0, y0))]
-        run_gcode(args.port, frame, baud=baud, source="frame", needs=needs_of(program, machine))
+        open_device(args.port, needs_of(program, machine), baud=baud).run(frame, StreamOptions(source="frame"))
         print(f"framed the parts with the laser off: X {x0:.1f}..{x1:.1f} Y {y0:.1f}..{y1:.1f} mm")
         if not args.yes and not _ask("cut the job now?"):
             print("not sent")
             return 1
     needs = needs_of(program, machine)
-    on_panel, encoded = None, None
-    if port_is_usb(args.port):
-        from drivers.lhy_encode import encode_job
-        from drivers.lhy_stream import panel_text
+    if needs is None and url_family(args.port).default_machine:
+        raise InputError(f"{args.port} is a USB laser: pass --machine (e.g. {url_family(args.port).default_machine})",
+                         source=str(path))
+    device = open_device(args.port, needs, baud=baud, line_length=machine.line_length if machine else 79,
+                         rx_buffer=machine.rx_buffer if machine else 128)
+    on_panel = None
+    steps = device.panel_steps(program, lines, args.resume_line, str(path))
+    if steps:
+        from drivers.device import panel_text
 
         from .board import panel_asker
 
-        if needs is None:
-            raise InputError(f"{args.port} is a USB laser: pass --machine (e.g. lihuiyu-m2nano)", source=str(path))
-        start = program.index_at_line(args.resume_line) if args.resume_line > 1 else 0
-        encoded = encode_job(program, lines, needs.bed[1], needs.max_s, needs.rapid, start, str(path),
-                             twitchless=needs.twitchless, board_speed=needs.board_speed)
-        steps = encoded.panel
-        if steps:
-            print(f"set the laser's panel to {panel_text(steps)}" + (" (sfs-cam stops and asks at each change)"
-                                                                    if len(steps) > 1 else ""))
+        print(f"set the laser's panel to {panel_text(steps)}" + (" (sfs-cam stops and asks at each change)"
+                                                                if len(steps) > 1 else ""))
         on_panel = None if args.yes else panel_asker()
     tty = sys.stderr.isatty()
     t0 = time.monotonic()
@@ -119,11 +117,9 @@ def run_send(args: argparse.Namespace) -> int:
                   end="", file=sys.stderr, flush=True)
 
     try:
-        res = run_gcode(args.port, lines, check=args.check, start_line=args.resume_line, on_progress=progress,
-                        baud=baud, source=str(path), needs=needs,
-                        line_length=machine.line_length if machine else 79,
-                        rx_buffer=machine.rx_buffer if machine else 128, stall=args.stall_timeout, on_panel=on_panel,
-                        encoded=encoded)
+        res = device.run(lines, StreamOptions(start_line=args.resume_line, check=args.check, source=str(path),
+                                              stall=args.stall_timeout, on_progress=progress, on_panel=on_panel),
+                         program=program)
     except StreamError as exc:
         raise StreamError(describe_stop(exc), exc.progress, exc.kind) from None
     finally:

@@ -47,7 +47,8 @@ def run_serve(args: argparse.Namespace) -> int:
 
     import uvicorn
 
-    from drivers.jobqueue import default_db
+    from drivers.registry import url_family
+    from drivers.shop.queue import default_db
 
     from .console_app import console_app
     from .console_guard import allowed_hosts
@@ -64,7 +65,7 @@ def run_serve(args: argparse.Namespace) -> int:
 
     default = load_material("stainless-0.5").machine  # what 'sfs-cam run' and 'nest' make jobs for by default
     for name, url in machines.items():  # a USB laser is the M2-Nano unless told otherwise
-        profiles.setdefault(name, "lihuiyu-m2nano" if url.startswith("usb://") else default)
+        profiles.setdefault(name, url_family(url).default_machine or default)
     token = args.token or secrets.token_urlsafe(18)
     if not token.isascii() or not token.isprintable() or " " in token:
         raise InputError("--token: use printable ASCII without spaces (it travels in a header)")

@@ -22,8 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_sim(args: argparse.Namespace) -> int:
-    from drivers.pty_sim import PtySim
-    from drivers.sim_config import config_from_url
+    from drivers.grbl.sim.config import config_from_url
+    from drivers.grbl.sim.pty import PtySim
 
     query = "&".join([f"time_scale={args.time_scale}"] + args.set)
     try:
@@ -52,8 +52,8 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 def run_ports(args: argparse.Namespace) -> int:
-    from drivers.connection import list_serial_ports
-    from drivers.usb_link import list_usb_lasers
+    from drivers.grbl.connection import list_serial_ports
+    from drivers.lihuiyu.usb import list_usb_lasers
     from sfs.errors import ConnectionFailed
 
     ports = list_serial_ports()

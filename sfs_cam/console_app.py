@@ -60,7 +60,7 @@ def console_app(lasers: dict[str, Laser], db: Path, token: str, hosts: frozenset
 def console_routes(lasers: dict[str, Laser], db: Path, token: str,
                    closing: threading.Event | None = None) -> Starlette:
     """The console's page and API with no guard in front (:func:`console_app` adds it)."""
-    from drivers.jobqueue import JobQueue
+    from drivers.shop.queue import JobQueue
     from sfs.errors import SfsCamError
 
     def queue() -> JobQueue:
@@ -276,7 +276,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
     async def too_large(request: Request, exc: Exception) -> Response:
         return JSONResponse({"error": str(exc)}, status_code=413)
 
-    from drivers.machine import NeedsConfirmation
+    from drivers.grbl.session import NeedsConfirmation
 
     routes = [Route("/", index), Route("/static/{name}", asset), Route("/api/state", api_state),
               Route("/api/events", events), Route("/api/jobs", upload, methods=["POST"]),

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from cam.profiles import MachineProfile
     from drivers.gcode_lines import Program
-    from drivers.jobqueue import JobQueue
+    from drivers.shop.queue import JobQueue
 
 __all__ = ["job_details", "stored_details", "checked_job", "checker"]
 

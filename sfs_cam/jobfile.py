@@ -11,8 +11,8 @@ from sfs.errors import InputError
 
 if TYPE_CHECKING:
     from cam.profiles import MachineProfile
+    from drivers.device import JobNeeds
     from drivers.gcode_lines import Program
-    from drivers.worker import JobNeeds
 
 __all__ = ["job_machine", "read_job", "cut_bounds", "needs_of", "check_bed"]
 
@@ -58,7 +58,7 @@ def cut_bounds(program: Program) -> tuple[tuple[float, float], tuple[float, floa
 
 def needs_of(program: Program, machine: MachineProfile | None) -> JobNeeds | None:
     """What the job asks of the controller, when its machine is known."""
-    from drivers.worker import job_needs
+    from drivers.device import job_needs
 
     if machine is None:
         return None

@@ -25,14 +25,16 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:
-    from drivers.grbl import Progress
+    from drivers.device import Progress
 
 __all__ = ["LaserState", "Laser", "queue_key"]
 
 
 def queue_key(name: str, url: str) -> str:
     """The port under which a laser's jobs are queued (a simulator's URL names no device)."""
-    return f"sim://{name}" if url.startswith("sim://") else url
+    from drivers.registry import is_simulated
+
+    return f"sim://{name}" if is_simulated(url) else url
 
 
 @dataclass
@@ -76,24 +78,25 @@ class Laser:
 
     def __init__(self, name: str, url: str, db: Path, machine: str = "grbl-1.1-laser"):
         from cam.profiles import load_machine
-        from drivers.connection import open_port
-        from drivers.jobqueue import JobQueue
+        from drivers.grbl.connection import open_port
+        from drivers.registry import is_simulated, url_family
+        from drivers.shop.queue import JobQueue
 
         self.name, self.url, self.db = name, url, db
         self.profile = load_machine(machine)
         self.key = queue_key(name, url)
         self.sim = None
         device = url
-        if url.startswith("sim://"):
-            from drivers.pty_sim import PtySim
-            from drivers.sim_config import config_from_url
+        if is_simulated(url):
+            from drivers.grbl.sim.config import config_from_url
+            from drivers.grbl.sim.pty import PtySim
 
             cfg = config_from_url(url)
             cfg.max_s, cfg.max_feed, cfg.rapid = self.profile.max_s, self.profile.max_feed, self.profile.rapid
             cfg.accel = self.profile.acceleration
             self.sim = PtySim(cfg)
             device = self.sim.device
-        self.usb = url.startswith("usb://")  # a Lihuiyu board: opened per job by its streamer, no console
+        self.usb = not url_family(url).console  # a Lihuiyu board: opened per job by its streamer, no console
         self.port = None if self.usb else open_port(device, baud=self.profile.baud)
         self.lock = threading.Lock()  # who reads the port: the worker's job, one command, or the stop
         self.halt = threading.Event()  # STOP: the job in progress stops; set until the queue is released
@@ -126,8 +129,8 @@ class Laser:
         return needs_of(read_program(lines, p.line_length, p.rx_buffer), p)
 
     def _loop(self) -> None:
-        from drivers.jobqueue import JobQueue
-        from drivers.worker import run_queue
+        from drivers.shop.queue import JobQueue
+        from drivers.shop.worker import run_queue
 
         q = JobQueue(self.db)
         try:
@@ -190,7 +193,7 @@ class Laser:
         v.state, v.pos, v.feed, v.planner_free = st.state, st.pos, st.feed, st.planner_free
 
     def _poll(self) -> None:
-        from drivers.grbl_link import GrblLink
+        from drivers.grbl.link import GrblLink
 
         if not self.lock.acquire(blocking=False):
             if self._commanding and time.monotonic() - self._last_ask >= 0.2:
@@ -210,8 +213,8 @@ class Laser:
 
     def _poll_board(self) -> None:
         """A USB board between jobs: open, ask its status, release (it keeps no state to lose)."""
-        from drivers.lhy_codes import BUSY, FINISHED, OK, status_name
-        from drivers.usb_link import LhyLink
+        from drivers.lihuiyu.codes import BUSY, FINISHED, OK, status_name
+        from drivers.lihuiyu.usb import LhyLink
         from sfs.errors import ConnectionFailed
 
         try:
@@ -236,7 +239,7 @@ class Laser:
         """STOP, at once, in any state: the queue is held, the feed hold written, and the
         port's holder gives way to the stop (see the module docstring). Returns at once;
         what the stop found comes on the card (``view.notice``)."""
-        from drivers.jobqueue import JobQueue
+        from drivers.shop.queue import JobQueue
 
         reason = f"STOP at {time.strftime('%H:%M:%S')}: release the queue to run the next job"
         q = JobQueue(self.db)
@@ -259,7 +262,7 @@ class Laser:
     def _stop_idle(self) -> None:
         """The rest of a STOP with no job running: once the command in progress (if any) has
         given the port up, hold, rest, reset, beam off confirmed."""
-        from drivers.grbl import GrblStreamer
+        from drivers.grbl.streamer import GrblStreamer
 
         if not self.lock.acquire(timeout=15.0):
             if not self.running:  # a job that started anyway stops itself (halt is set)
@@ -274,7 +277,7 @@ class Laser:
 
     def release(self) -> bool:
         """The operator releases the queue held by STOP; whether it was held."""
-        from drivers.jobqueue import JobQueue
+        from drivers.shop.queue import JobQueue
 
         q = JobQueue(self.db)
         try:
@@ -291,7 +294,7 @@ class Laser:
 
     def command(self, fn: Callable[[Any], Any]) -> Any:
         """Run ``fn(machine)`` with the port, refused while a job runs; a STOP ends it."""
-        from drivers.machine import Bed, Machine
+        from drivers.grbl.session import Bed, Machine
         from sfs.errors import ControllerError
 
         if self.usb:

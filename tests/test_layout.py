@@ -2,6 +2,7 @@
 ``__all__`` everywhere, a library that never prints."""
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -149,3 +150,46 @@ def test_no_installed_distribution_claims_our_top_level_names():
     assert _clashes(owners) == {}
     # the check is not blind: a distribution that also ships a 'cam' package shows
     assert _clashes({**owners, "cam": ["sfs-cam", "opencam"]}) == {"cam": ["opencam"]}
+
+
+def test_no_module_imports_back_one_that_imports_it():
+    """Not even inside a function or under TYPE_CHECKING: two modules that need each other
+    are one concept split in two, or a shared type in the wrong place."""
+    known = modules()
+    uses = {n: {m for m in _ours(imports(n, p, top_level_only=False)) if m != n and not n.startswith(m + ".")}
+            for n, p in known.items()}
+    both = sorted({tuple(sorted((a, b))) for a, ms in uses.items() for b in ms if a in uses.get(b, set())})
+    assert both == [], both
+
+
+FAMILIES = ("drivers.grbl", "drivers.lihuiyu")
+
+
+def test_device_families_stand_apart():
+    """A GRBL module never uses a Lihuiyu one or the other way round; what both report in is
+    drivers.device; the shop's worker reaches a device only through the registry."""
+    bad = []
+    for name, path in modules().items():
+        mine = next((f for f in FAMILIES if name == f or name.startswith(f + ".")), None)
+        for m in _ours(imports(name, path, top_level_only=False)):
+            other = next((f for f in FAMILIES if m == f or m.startswith(f + ".")), None)
+            if mine and other and other != mine:
+                bad.append(f"{name} imports {m}")
+            if name.startswith("drivers.shop") and other:
+                bad.append(f"{name} imports {m}: the shop opens devices through drivers.registry")
+    assert bad == [], bad
+
+
+#: what telling a device family by its URL scheme or a profile's dialect looks like in source
+FAMILY_TESTS = re.compile(r"""startswith\(\s*["'](?:usb|sim)://|["'](?:usb|sim)://["']\s+in\b|"""
+                          r"""\.dialect\s*[!=]=|[!=]=\s*["'](?:lihuiyu-m2|grbl-1\.1|grblhal)["']""")
+
+
+def test_only_the_registry_tells_device_families_apart():
+    bad = [f"{name}:{k}: {line.strip()}" for name, path in modules().items() if name != "drivers.registry"
+           for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if FAMILY_TESTS.search(line)]
+    assert bad == [], "ask drivers.registry (url_family, dialect_family, is_simulated) instead:\n" + "\n".join(bad)
+    # the check is not blind: the tests it replaced are caught
+    for line in ('if url.startswith("usb://"):', "usb = machine.dialect == 'lihuiyu-m2'", 'if "sim://" in url:',
+                 'if machine.dialect != "lihuiyu-m2":'):
+        assert FAMILY_TESTS.search(line), line

@@ -343,7 +343,7 @@ def test_feeds_the_usb_board_cannot_run_are_refused_by_name():
     slow = replace(m, cut=replace(m.cut, speed=20.0))
     with pytest.raises(InputError, match=r"\[cut\] speed = 20 mm/min, but the board of lihuiyu-m2nano runs 24–14400"):
         check_feeds(slow, board)
-    from drivers.lhy_codes import MAX_FEED, MIN_FEED
+    from drivers.lihuiyu.codes import MAX_FEED, MIN_FEED
 
     assert (board.min_feed, board.max_feed) == (MIN_FEED, MAX_FEED)  # the profile says what the codec can encode
 

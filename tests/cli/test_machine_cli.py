@@ -10,9 +10,9 @@ import time
 
 import pytest
 
-from drivers.machine import describe_report
-from drivers.pty_sim import PtySim
-from drivers.sim_config import SimConfig
+from drivers.grbl.session import describe_report
+from drivers.grbl.sim.config import SimConfig
+from drivers.grbl.sim.pty import PtySim
 
 
 def run(*args):

@@ -165,8 +165,8 @@ def test_waiting_jobs_are_reordered_from_the_api(server):
 def test_a_usb_laser_in_the_console(tmp_path, monkeypatch):
     """The M2-Nano as one of the console's lasers: its jobs run through the emulated board,
     STOP aborts it with the beam off, and console commands are refused by name."""
-    from drivers.lhy_codes import STEP_MM
-    from drivers.usb_link import usb_backend
+    from drivers.lihuiyu.codes import STEP_MM
+    from drivers.lihuiyu.usb import usb_backend
     from tests.drivers.jobs import record_against_job
 
     monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.05&serials=console-k40")

@@ -100,7 +100,7 @@ def k40_run(tmp_path_factory):
     """The whole pipeline onto the emulated M2-Nano over usb:// (the issue's own command), in
     this process so that the board's record can be read: one record per sheet, split where
     the board homed for it."""
-    from drivers.usb_link import usb_backend
+    from drivers.lihuiyu.usb import usb_backend
     from sfs_cam.cli import main
 
     out = tmp_path_factory.mktemp("k40") / "card"
@@ -124,8 +124,8 @@ def test_every_written_sheet_cuts_as_its_toolpath(k40_run):
     """Each sheet's stretch of the board's record is its G-code's lit moves within one step,
     every packet's CRC good, no byte the board does not know."""
     from drivers.gcode_lines import read_program, split_program
-    from drivers.lhy_codes import STEP_MM
-    from drivers.lhy_encode import encode_job
+    from drivers.lihuiyu.codes import STEP_MM
+    from drivers.lihuiyu.encode import encode_job
     from tests.drivers.jobs import record_against_job
 
     out, board = k40_run

@@ -131,3 +131,12 @@ def lit_runs(segments):
         first = a if first is None else first
         end = b
     return runs + ([float(np.linalg.norm(end - first))] if end is not None else [])
+
+
+def run_job(url, lines, program=None, *, needs=None, backend=None, baud=115200, port=None, **options):
+    """A job run on the device the registry opens for ``url``, options as StreamOptions'."""
+    from drivers.device import StreamOptions
+    from drivers.registry import open_device
+
+    return open_device(url, needs, backend=backend, baud=baud, port=port).run(lines, StreamOptions(**options),
+                                                                              program=program)

@@ -7,8 +7,8 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.console_rules import console_verdict
 from drivers.gcode_state import Offsets, ParserState
+from drivers.grbl.console_rules import console_verdict
 
 BED = (600.0, 400.0)
 ON = {32: 1}

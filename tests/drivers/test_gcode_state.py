@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.connection import open_port
 from drivers.gcode_lines import moves, read_program, strip, words
 from drivers.gcode_state import BlockRefused, ParserState, execute_block
-from drivers.grbl_link import GrblLink
+from drivers.grbl.connection import open_port
+from drivers.grbl.link import GrblLink
 from sfs.errors import InputError
 
 num = st.floats(-40, 40).map(lambda v: round(v, 3))

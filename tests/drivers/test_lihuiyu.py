@@ -8,15 +8,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drivers.device import job_needs
 from drivers.gcode_lines import read_program
-from drivers.lhy_board import BoardDecoder
-from drivers.lhy_codes import MAX_FEED, MIN_FEED, STEP_MM, crc8, distance, frame, packets, speed_code, speed_of_code
-from drivers.lhy_encode import encode_job, step_runs
-from drivers.lhy_machine import BoardConfig
-from drivers.usb_emulator import EmulatedBackend
-from drivers.worker import job_needs, run_board
+from drivers.lihuiyu.codes import MAX_FEED, MIN_FEED, STEP_MM, crc8, distance, frame, packets, speed_code, speed_of_code
+from drivers.lihuiyu.emulator.backend import EmulatedBackend
+from drivers.lihuiyu.emulator.board import BoardConfig
+from drivers.lihuiyu.emulator.decoder import BoardDecoder
+from drivers.lihuiyu.encode import encode_job, step_runs
 from sfs.errors import InputError
-from tests.drivers.jobs import job, lit_moves, lit_runs, record_against_job
+from tests.drivers.jobs import job, lit_moves, lit_runs, record_against_job, run_job
 
 BED = (300.0, 200.0)
 
@@ -25,7 +25,7 @@ def stream(lines, board=None, **kw):
     """Stream ``lines`` to one emulated board through pyusb; the backend, its board and the result."""
     be = EmulatedBackend(board=board or BoardConfig(time_scale=1e-4))
     prog = read_program(lines, 79, 512)
-    res = run_board("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512),
+    res = run_job("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512),
                     backend=be, **kw)
     be.boards[0].run_out()
     return be, be.boards[0], res
@@ -146,7 +146,7 @@ def test_every_default_mode_move_ends_its_packet():
     assert [p for p in pk if p.count(b"P") > 1] == [pk[0]] and pk[0].startswith(b"IPP")
     assert enc.data.count(b"@NSE") == enc.data.count(b"@NSEFNSE") == 1 and len(re.findall(rb"N[BTLR][a-z|0-9]+(?:[LR][a-z|0-9]+)?SE", enc.data)) > 30
     be = EmulatedBackend(board=BoardConfig(time_scale=1e-4))
-    run_board("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0),
+    run_job("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0),
                                                             6000.0, 512), backend=be)
     be.boards[0].run_out()
     assert max(record_against_job(lines, be.boards[0].laser)) <= STEP_MM
@@ -157,8 +157,8 @@ def test_the_estimate_is_the_emulated_boards_time_at_the_measured_speed():
     the job's estimate says so, and equals the time the emulated board takes; the nominal
     estimate is the option, short by 8 % of the cutting time (here about half the job). The
     travel from home to the job's first point counts too."""
-    from drivers.lhy_codes import PACKET
-    from drivers.lhy_machine import EmulatedBoard
+    from drivers.lihuiyu.codes import PACKET
+    from drivers.lihuiyu.emulator.board import EmulatedBoard
 
     lines = job(n_contours=12, seg=6)
     prog = read_program(lines, 79, 512)

@@ -13,8 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.gcode_lines import read_program
-from drivers.lhy_codes import M_MEASURED, STEP_MM, M, crc8, speed_code, speed_of_code
-from drivers.lhy_encode import encode_job
+from drivers.lihuiyu.codes import M_MEASURED, STEP_MM, M, crc8, speed_code, speed_of_code
+from drivers.lihuiyu.encode import encode_job
 from tests.drivers.jobs import job, record_against_job
 
 
@@ -136,7 +136,7 @@ def meerk40t_path(data: bytes) -> list[tuple[int, int]]:
 def test_meerk40ts_parser_moves_the_head_where_our_board_does(lines):
     """The whole path, travels included: the jogs between cuts (``N…SE`` in the cutting mode)
     land where our decoder, and so the emulated board, puts the head."""
-    from drivers.lhy_board import BoardDecoder
+    from drivers.lihuiyu.emulator.decoder import BoardDecoder
 
     enc = encode_job(read_program(lines, 79, 512), lines, 200.0, 1000, 6000.0)
     ours = [m.end for m in BoardDecoder().feed(enc.data)]

@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from drivers.jobqueue import JobQueue, QueueError
-from drivers.worker import run_queue
+from drivers.shop.queue import JobQueue, QueueError
+from drivers.shop.worker import run_queue
 from tests.drivers.jobs import FAST, Worker, eventually, job
 
 
@@ -96,8 +96,8 @@ def test_pause_holds_a_running_job_where_it_is_and_resume_goes_on(tmp_path):
     """Pausing a running job is a feed hold, not a stop: the machine rests with the beam
     off, nothing else starts, and resume (``~``) goes on from the very point it stopped,
     with no reset and nothing cut twice."""
-    from drivers.pty_sim import PtySim
-    from drivers.sim import SimConfig
+    from drivers.grbl.sim.controller import SimConfig
+    from drivers.grbl.sim.pty import PtySim
     from tests.drivers.jobs import lit_segments
 
     pty = PtySim(SimConfig(time_scale=0.02, baud=1000000, status_mask=3))
@@ -131,8 +131,8 @@ def test_after_kill_9_the_resume_starts_where_the_controller_stopped(tmp_path):
     """The worker dies mid-job; the controller runs on through its buffer and rests. The
     next worker asks it where it is and resumes after what it finished: nothing finished is
     cut again but the one contour that was cut short."""
-    from drivers.pty_sim import PtySim
-    from drivers.sim import SimConfig
+    from drivers.grbl.sim.controller import SimConfig
+    from drivers.grbl.sim.pty import PtySim
     from tests.drivers.jobs import lit_segments, seg_key
 
     pty = PtySim(SimConfig(time_scale=0.05, baud=115200, status_mask=3))
@@ -169,8 +169,8 @@ def test_after_kill_9_the_resume_starts_where_the_controller_stopped(tmp_path):
 def test_one_device_one_worker_whatever_its_name(tmp_path):
     """A symlink to the device (as /dev/serial/by-id/... is) is the same device: its lock is
     refused, and so is opening the device itself while another program has it open."""
-    from drivers.connection import open_port
-    from drivers.pty_sim import PtySim
+    from drivers.grbl.connection import open_port
+    from drivers.grbl.sim.pty import PtySim
     from sfs.errors import ConnectionFailed
 
     pty = PtySim()

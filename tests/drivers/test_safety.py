@@ -8,12 +8,13 @@ import threading
 
 import pytest
 
-from drivers.connection import open_port
+from drivers.device import JobNeeds
 from drivers.gcode_lines import Modal, modal_at, read_program, strip, words
-from drivers.grbl import GrblStreamer
-from drivers.worker import JobNeeds, check_controller, run_gcode
+from drivers.grbl.connection import open_port
+from drivers.grbl.device import check_controller
+from drivers.grbl.streamer import GrblStreamer
 from sfs.errors import ControllerError, StreamError
-from tests.drivers.jobs import FAST, job, lit_segments, seg_key
+from tests.drivers.jobs import FAST, job, lit_segments, run_job, seg_key
 
 
 def _stream(url, lines, **kw):
@@ -194,7 +195,7 @@ def test_controller_settings_checked_against_the_job():
         check_controller(info, JobNeeds("m", 1000, 9000.0, ((0, 0), (100, 100)), 500.0))
     assert "time estimate" in check_controller(info, JobNeeds("m", 1000, 3000.0, ((0, 0), (1, 1)), 2000.0))[0]
     with pytest.raises(ControllerError, match=r"\$30"):  # and refused before anything moves
-        run_gcode(f"sim://?{FAST}", job(2), needs=JobNeeds("m", 255, 3000.0, ((0, 0), (100, 100)), 500.0))
+        run_job(f"sim://?{FAST}", job(2), needs=JobNeeds("m", 255, 3000.0, ((0, 0), (100, 100)), 500.0))
 
 
 def test_every_g0_of_a_program_is_dark_by_its_own_words():

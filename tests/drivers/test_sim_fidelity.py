@@ -5,8 +5,8 @@ import time
 
 import pytest
 
-from drivers.connection import open_port
-from drivers.grbl_link import GrblLink
+from drivers.grbl.connection import open_port
+from drivers.grbl.link import GrblLink
 
 # (lines sent before, line, GRBL 1.1h's reply)
 TABLE = [

@@ -4,14 +4,13 @@ import math
 
 import pytest
 
-from drivers.connection import open_port
 from drivers.gcode_lines import modal_at, read_program
-from drivers.grbl import GrblStreamer
-from drivers.pty_sim import PtySim
-from drivers.sim import SimConfig
-from drivers.worker import run_gcode
+from drivers.grbl.connection import open_port
+from drivers.grbl.sim.controller import SimConfig
+from drivers.grbl.sim.pty import PtySim
+from drivers.grbl.streamer import GrblStreamer
 from sfs.errors import ControllerError, InputError, StreamError
-from tests.drivers.jobs import FAST, cut_length, job, lit_segments, seg_key
+from tests.drivers.jobs import FAST, cut_length, job, lit_segments, run_job, seg_key
 
 
 def stream(url, lines):
@@ -110,14 +109,14 @@ def test_bad_gcode_refused_before_sending(line, match):
         assert read_program(["G21", line]).commands[-1] == "G1X1Y1"
         return
     with pytest.raises(InputError, match=match) as exc:
-        run_gcode("sim://?nosuchoption=1", ["G21", line])  # the port is never opened
+        run_job("sim://?nosuchoption=1", ["G21", line])  # the port is never opened
     assert "line 2" in str(exc.value)
 
 
 def test_pseudo_terminal():
     pty = PtySim(SimConfig(time_scale=0.0002, baud=2000000))
     try:
-        res = run_gcode(pty.device, job(10))
+        res = run_job(pty.device, job(10))
         assert res.progress.acked == len(read_program(job(10)))
         assert pty.sim.dropped == 0 and len(pty.sim.laser) > 0
     finally:

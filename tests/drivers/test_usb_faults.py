@@ -6,17 +6,18 @@ import math
 import numpy as np
 import pytest
 
+from drivers.device import job_needs
 from drivers.gcode_lines import moves, read_program
-from drivers.jobqueue import JobQueue
-from drivers.lhy_codes import FINISHED, STEP_MM
-from drivers.lhy_encode import encode_job
-from drivers.lhy_machine import BoardConfig
-from drivers.lhy_stream import BoardStreamer
-from drivers.usb_emulator import EmulatedBackend, EmulatorConfig
-from drivers.usb_link import UDEV_RULE, LhyLink, list_usb_lasers
-from drivers.worker import job_needs, run_board, run_queue
+from drivers.lihuiyu.codes import FINISHED, STEP_MM
+from drivers.lihuiyu.emulator.backend import EmulatedBackend, EmulatorConfig
+from drivers.lihuiyu.emulator.board import BoardConfig
+from drivers.lihuiyu.encode import encode_job
+from drivers.lihuiyu.stream import BoardStreamer
+from drivers.lihuiyu.usb import UDEV_RULE, LhyLink, list_usb_lasers
+from drivers.shop.queue import JobQueue
+from drivers.shop.worker import run_queue
 from sfs.errors import ConnectionFailed, ControllerError, StreamError
-from tests.drivers.jobs import job, lit_segments, record_against_job
+from tests.drivers.jobs import job, lit_segments, record_against_job, run_job
 
 BED = (300.0, 200.0)
 LINES = job(n_contours=20, seg=6)
@@ -37,7 +38,7 @@ def cut_before(lines, line):
 
 def test_a_crc_error_is_resent_and_the_job_completes():
     be = backend(crc_error_at=4)
-    res = run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+    res = run_job("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
     b = be.boards[0]
     b.run_out()
     assert b.crc_errors == 1 and res.warnings == ("1 packet(s) resent after a CRC error",)
@@ -56,7 +57,7 @@ def test_a_crc_error_is_resent_and_the_job_completes():
 
 def test_a_busy_board_is_waited_for():
     be = backend(busy_at=3, busy_polls=60, buffer_packets=2)
-    res = run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+    res = run_job("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
     b = be.boards[0]
     b.run_out()
     assert res.progress.acked == len(PROG) and b.overruns == 0
@@ -72,7 +73,7 @@ def test_a_stop_turns_the_beam_off_and_the_resume_finishes_the_job():
         return calls[0] > 40
 
     with pytest.raises(StreamError) as err:
-        run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be, should_stop=stop_soon)
+        run_job("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be, should_stop=stop_soon)
     b = be.boards[0]
     assert err.value.kind == "aborted" and "beam off confirmed" in str(err.value)
     assert not b.decoder.beam and not b.decoder.cutting and b.status() == FINISHED
@@ -83,7 +84,7 @@ def test_a_stop_turns_the_beam_off_and_the_resume_finishes_the_job():
     done = cut_before(LINES, p.resume_line)
     if any(m.power > 0 for m in moves(done)):
         assert record_against_job(done, first)[1] <= STEP_MM
-    run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be, start_line=p.resume_line)
+    run_job("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be, start_line=p.resume_line)
     b.run_out()
     assert b.homed == 2  # the resume homes before it goes on
     assert max(record_against_job(LINES, b.laser)) <= STEP_MM
@@ -95,7 +96,7 @@ def test_a_stop_turns_the_beam_off_and_the_resume_finishes_the_job():
 def test_an_unplugged_laser_is_reported_with_its_resume_point():
     be = backend(unplug_at=12)
     with pytest.raises(StreamError) as err:
-        run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+        run_job("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
     b = be.boards[0]
     assert err.value.kind == "disconnect" and "gone from USB" in str(err.value) and "check that the beam is off" \
         in str(err.value)
@@ -136,14 +137,14 @@ def test_opening_names_what_is_wrong_and_always_releases():
         LhyLink.open("usb://lihuiyu?index=0", two).close()  # the other laser is free
     be = backend(unplug_at=3)
     with pytest.raises(StreamError):
-        run_board("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
+        run_job("usb://lihuiyu", LINES, PROG, needs=NEEDS, backend=be)
     assert all(d.claimed_by is None for d in be._devices)  # released on the way out
     LhyLink.open("usb://lihuiyu?index=1", two).close()  # and after the with block
 
 
 def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
     monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.0001&serials=queue-test")
-    from drivers.usb_link import usb_backend
+    from drivers.lihuiyu.usb import usb_backend
 
     q = JobQueue(tmp_path / "q.db")
     text = "\n".join(LINES) + "\n"
@@ -174,7 +175,7 @@ def test_the_queue_pauses_a_usb_job_in_place_and_resumes_it(tmp_path, monkeypatc
     from tests.drivers.jobs import Worker, eventually
 
     monkeypatch.setenv("SFS_CAM_USB_EMULATOR", "time_scale=0.01&serials=queue-pause")
-    from drivers.usb_link import usb_backend
+    from drivers.lihuiyu.usb import usb_backend
 
     lines = job(n_contours=40, seg=6)
     prog = read_program(lines, 79, 512)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .lhy_codes import M_MEASURED, speed_of_code
+from drivers.lihuiyu.codes import M_MEASURED, speed_of_code
 
 __all__ = ["BoardMove", "BoardDecoder"]
 

@@ -8,18 +8,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-__all__ = ["Block", "LaserSegment", "block_time", "decelerate"]
-
-
-@dataclass(frozen=True)
-class LaserSegment:
-    """A stretch the simulated beam cut: start, end (x, y) mm at S ``power``, ending at
-    machine time ``t`` s."""
-
-    start: tuple[float, float]
-    end: tuple[float, float]
-    power: float
-    t: float  # machine time at the end
+__all__ = ["Block", "block_time", "decelerate"]
 
 
 @dataclass

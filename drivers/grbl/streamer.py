@@ -20,36 +20,18 @@ import threading
 import time
 from collections import deque
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
 import serial
 
+from drivers.device import ControllerInfo, Progress
+from drivers.gcode_lines import Program, words
+from drivers.grbl.codes import ALARMS_LOSING_POSITION, alarm_text, error_text
+from drivers.grbl.link import GrblLink, Status
 from sfs.errors import ConnectionFailed, ControllerError, StreamError
 
-from .codes import ALARMS_LOSING_POSITION, alarm_text, error_text
-from .gcode_lines import Program, words
-from .grbl_link import GrblLink, Status
-
-__all__ = ["Progress", "StopReport", "ControllerInfo", "GrblStreamer", "describe_stop"]
-
-
-@dataclass
-class Progress:
-    """How far a stream got. Indices count the program's commands; ``resume_line`` is the
-    file line to pass to ``--resume-line`` (the start of the contour in progress)."""
-
-    total: int = 0
-    sent: int = 0
-    acked: int = 0
-    executing: int = 0
-    resume_line: int = 1
-    resume_contour: int | None = None
-    state: str = ""
-    pos: tuple[float, float] = (0.0, 0.0)
-    started: float = field(default_factory=time.monotonic)
-    feed: float | None = None  # mm/min, from the last status report
-    planner_free: int | None = None  # blocks free in the planner, from the last status report
+__all__ = ["StopReport", "GrblStreamer", "describe_stop"]
 
 
 @dataclass(frozen=True)
@@ -76,21 +58,6 @@ class StopReport:
         if self.note:
             out += f"; {self.note}"
         return out
-
-
-@dataclass(frozen=True)
-class ControllerInfo:
-    """What the handshake learnt: welcome, buffer sizes, settings (``$$``)."""
-
-    welcome: str
-    rx_size: int
-    planner: int
-    settings: dict[int, float]
-    warnings: tuple[str, ...] = ()
-
-    @property
-    def laser_mode(self) -> bool:
-        return self.settings.get(32) == 1
 
 
 @contextmanager

@@ -13,9 +13,8 @@ import serial
 from serial.serialutil import SerialException
 from serial.tools import list_ports
 
+from drivers.grbl.sim import urlhandler  # noqa: F401  (registers the sim:// scheme)
 from sfs.errors import ConnectionFailed
-
-from . import urlhandler  # noqa: F401  (registers the sim:// scheme)
 
 try:
     import fcntl

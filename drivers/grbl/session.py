@@ -17,15 +17,14 @@ from typing import Callable
 
 import serial
 
+from drivers.gcode_lines import strip
+from drivers.gcode_state import MM_PER_INCH, Offsets, ParserState
+from drivers.grbl.codes import ALARMS_LOSING_POSITION, alarm_text
+from drivers.grbl.connection import open_port
+from drivers.grbl.console_rules import console_verdict
+from drivers.grbl.link import Status
+from drivers.grbl.streamer import GrblStreamer, StopReport
 from sfs.errors import ControllerError
-
-from .codes import ALARMS_LOSING_POSITION, alarm_text
-from .connection import open_port
-from .console_rules import console_verdict
-from .gcode_lines import strip
-from .gcode_state import MM_PER_INCH, Offsets, ParserState
-from .grbl import GrblStreamer, StopReport
-from .grbl_link import Status
 
 __all__ = ["STATES", "PINS", "ACCESSORIES", "describe_report", "Bed", "Machine", "NeedsConfirmation"]
 
@@ -238,7 +237,7 @@ class Machine:
 
     def console_line(self, text: str, confirmed: bool = False) -> list[str]:
         """One line as the operator typed it; the controller's answers. Read as GRBL reads
-        it (:func:`~drivers.console_rules.console_verdict`): what it may not do is refused,
+        it (:func:`~drivers.grbl.console_rules.console_verdict`): what it may not do is refused,
         what moves, fires, unlocks or changes settings or offsets needs ``confirmed``
         (else :class:`NeedsConfirmation` says why), and what moves waits for rest first."""
         s = strip(text)

@@ -1,7 +1,7 @@
 """pyserial URL handler for ``sim://``: a simulated GRBL controller in this process.
 
 ``sim://?baud=115200&rx=128&planner=15&time_scale=0.01&error_line=40`` — every
-:class:`~drivers.sim_config.SimConfig` field can be set in the query. The opened port's ``sim``
+:class:`~drivers.grbl.sim.config.SimConfig` field can be set in the query. The opened port's ``sim``
 attribute is the engine (its laser record, counters and state), for tests and for users
 trying the tool without a machine.
 """
@@ -12,14 +12,14 @@ import time
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
-from ..sim import GrblSim
-from ..sim_config import config_from_url
+from drivers.grbl.sim.config import config_from_url
+from drivers.grbl.sim.controller import GrblSim
 
 __all__ = ["Serial"]
 
 
 class Serial(SerialBase):
-    """A serial port whose other end is a :class:`~drivers.sim.GrblSim`."""
+    """A serial port whose other end is a :class:`~drivers.grbl.sim.controller.GrblSim`."""
 
     sim: GrblSim | None = None
 

@@ -5,7 +5,7 @@ Ports are URLs as for serial: ``usb://lihuiyu`` (the first board found),
 (where the CH341 has a serial string); ``timeout`` (s) bounds each transfer. The
 interface is claimed (no other program can drive the laser meanwhile) and released on
 every way out, including errors. The backend is pyusb's default (libusb), or the
-emulator of :mod:`drivers.usb_emulator` when ``SFS_CAM_USB_EMULATOR`` is set.
+emulator of :mod:`drivers.lihuiyu.emulator.backend` when ``SFS_CAM_USB_EMULATOR`` is set.
 """
 
 from __future__ import annotations
@@ -18,21 +18,16 @@ from dataclasses import dataclass
 import usb.core
 import usb.util
 
+from drivers.lihuiyu.codes import frame
 from sfs.errors import ConnectionFailed
 
-from .lhy_codes import frame
-
-__all__ = ["UsbTarget", "LhyLink", "parse_usb_url", "usb_backend", "list_usb_lasers", "is_usb_url", "UDEV_RULE"]
+__all__ = ["UsbTarget", "LhyLink", "parse_usb_url", "usb_backend", "list_usb_lasers", "UDEV_RULE"]
 
 VENDOR, PRODUCT = 0x1A86, 0x5512
 EP_OUT, EP_IN = 0x02, 0x82
 UDEV_RULE = 'SUBSYSTEM=="usb", ATTRS{idVendor}=="1a86", ATTRS{idProduct}=="5512", MODE="0660", GROUP="plugdev"'
 
 _shared: dict[str, object] = {}
-
-
-def is_usb_url(url: str) -> bool:
-    return url.startswith("usb://")
 
 
 @dataclass(frozen=True)
@@ -69,7 +64,7 @@ def usb_backend() -> object | None:
     if query is None:
         return None
     if query not in _shared:
-        from .usb_emulator import EmulatedBackend, config_from_query
+        from drivers.lihuiyu.emulator.backend import EmulatedBackend, config_from_query
 
         try:
             _shared[query] = EmulatedBackend(*config_from_query(query))

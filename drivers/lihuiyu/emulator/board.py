@@ -20,10 +20,10 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable
 
-from .lhy_board import BoardDecoder, BoardMove
-from .lhy_codes import BUSY, CRC_ERROR, FINISHED, OK, PAUSE, STEP_MM, crc8
-from .lhy_encode import job_point
-from .sim import LaserSegment
+from drivers.device import LaserSegment
+from drivers.lihuiyu.codes import BUSY, CRC_ERROR, FINISHED, OK, PAUSE, STEP_MM, crc8
+from drivers.lihuiyu.emulator.decoder import BoardDecoder, BoardMove
+from drivers.lihuiyu.encode import job_point
 
 __all__ = ["BoardConfig", "Unplugged", "EmulatedBoard"]
 

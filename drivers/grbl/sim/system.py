@@ -4,12 +4,7 @@ mode, unlock, homing, sleep, jogging, restoring defaults and storing settings, w
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-from .sim_interpreter import gcode_block
-
-if TYPE_CHECKING:
-    from .sim import GrblSim
+from drivers.grbl.sim.interpreter import SimController, gcode_block
 
 __all__ = ["default_settings", "system_command", "status_report", "apply_override"]
 
@@ -29,7 +24,7 @@ def default_settings(max_s: float, laser: bool, feed: float, accel: float, statu
     return s
 
 
-def system_command(sim: GrblSim, s: str) -> str | None:
+def system_command(sim: SimController, s: str) -> str | None:
     """GRBL's answer to a ``$`` line (None: it comes later, as ``$H``'s at the end of the cycle)."""
     st = sim.state
     rest = s[1:]
@@ -130,7 +125,7 @@ def system_command(sim: GrblSim, s: str) -> str | None:
     return _store_setting(sim, int(k), v)
 
 
-def _store_setting(sim: GrblSim, k: int, v: float) -> str:
+def _store_setting(sim: SimController, k: int, v: float) -> str:
     if v < 0:
         return "error:4"
     if k not in sim.settings:
@@ -145,7 +140,7 @@ def _store_setting(sim: GrblSim, k: int, v: float) -> str:
     return "ok"
 
 
-def status_report(sim: GrblSim) -> str:
+def status_report(sim: SimController) -> str:
     """The ``<…>`` answer to ``?``: state, position, Bf (``$10``), FS, Pn, and WCO / Ov every
     few reports, as ``report.c`` does."""
     x, y = sim.position()

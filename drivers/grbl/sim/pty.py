@@ -6,7 +6,7 @@ import os
 import threading
 import tty
 
-from .sim import GrblSim, SimConfig
+from drivers.grbl.sim.controller import GrblSim, SimConfig
 
 __all__ = ["PtySim"]
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import urllib.parse
 from dataclasses import dataclass, fields
 
-from .gcode_lines import GRBL_LINE
+from drivers.gcode_lines import GRBL_LINE
 
 __all__ = ["SimConfig", "config_from_url"]
 

@@ -8,9 +8,9 @@ byte and its data: ``A6`` carries bytes for the board (which arrive as 32-byte f
 ``A0`` asks for a status that endpoint 0x82 then answers in 6 bytes. The parallel mode
 is set with the vendor request ``B1``; data sent before it is lost (and counted).
 
-``SFS_CAM_USB_EMULATOR`` makes :func:`drivers.usb_link.usb_backend` hand out one shared
+``SFS_CAM_USB_EMULATOR`` makes :func:`drivers.lihuiyu.usb.usb_backend` hand out one shared
 emulator per process: ``1`` or a query of :class:`EmulatorConfig` and
-:class:`~drivers.lhy_machine.BoardConfig` fields, e.g.
+:class:`~drivers.lihuiyu.emulator.board.BoardConfig` fields, e.g.
 ``devices=2&serials=A1,B2&time_scale=0.001&crc_error_at=5``.
 """
 
@@ -25,7 +25,7 @@ from types import SimpleNamespace
 import usb.backend
 from usb.core import USBError, USBTimeoutError
 
-from .lhy_machine import BoardConfig, EmulatedBoard, Unplugged
+from drivers.lihuiyu.emulator.board import BoardConfig, EmulatedBoard, Unplugged
 
 __all__ = ["EmulatorConfig", "EmulatedBackend", "config_from_query", "VENDOR", "PRODUCT"]
 

@@ -21,30 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.device import PanelStep
+from drivers.gcode_lines import Program, words
+from drivers.gcode_state import ParserState, execute_block, motion_points
+from drivers.lihuiyu.codes import M_MEASURED, PACKET, PAD, STEP_MM, M, distance, speed_code, speed_of_code
 from sfs.errors import InputError
 
-from .gcode_lines import Program, words
-from .gcode_state import ParserState, execute_block, motion_points
-from .lhy_codes import M_MEASURED, PACKET, PAD, STEP_MM, M, distance, speed_code, speed_of_code
-
-__all__ = ["PanelStep", "LhyJob", "encode_job", "step_runs", "board_point", "job_point"]
+__all__ = ["LhyJob", "encode_job", "step_runs", "board_point", "job_point"]
 
 _KIND = re.compile(r";\s*contour\s+\d+\s+(\S+)")
-
-
-@dataclass(frozen=True)
-class PanelStep:
-    """A power the operator sets on the panel before command ``command`` runs.
-
-    power : % of the machine's maximum (from the job's S over ``max_s``); kinds : the
-    contour kinds cut at it; offset : byte offset in the job where it starts (a packet
-    boundary)
-    """
-
-    command: int
-    power: float
-    kinds: tuple[str, ...]
-    offset: int
 
 
 @dataclass(frozen=True)

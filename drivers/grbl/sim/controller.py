@@ -18,14 +18,15 @@ import threading
 import time
 from collections import deque
 
-from .gcode_lines import strip
-from .sim_config import SimConfig
-from .sim_interpreter import Modal, Segment, gcode_block
-from .sim_motion import Block, LaserSegment, block_time, decelerate
-from .sim_system import apply_override, default_settings, status_report, system_command
-from .sim_wire import Wire
+from drivers.device import LaserSegment
+from drivers.gcode_lines import strip
+from drivers.grbl.sim.config import SimConfig
+from drivers.grbl.sim.interpreter import Modal, Segment, gcode_block
+from drivers.grbl.sim.motion import Block, block_time, decelerate
+from drivers.grbl.sim.system import apply_override, default_settings, status_report, system_command
+from drivers.grbl.sim.wire import Wire
 
-__all__ = ["SimConfig", "LaserSegment", "GrblSim", "WELCOME"]
+__all__ = ["SimConfig", "GrblSim", "WELCOME"]
 
 WELCOME = "Grbl 1.1h ['$' for help]"
 

@@ -1,21 +1,21 @@
 """What the simulated GRBL does with one line: G-code blocks with GRBL 1.1h's modal
 groups, checks and error codes (``gcode.c``), turned into planner segments for the engine
-in :mod:`drivers.sim`; ``$`` lines go to :mod:`drivers.sim_system`. Lines arrive stripped
+in :mod:`drivers.grbl.sim.controller`; ``$`` lines go to :mod:`drivers.grbl.sim.system`. Lines arrive stripped
 as GRBL strips them (``gcode_lines.strip``).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-from .gcode_lines import words
+from drivers.gcode_lines import words
+from drivers.grbl.sim.config import SimConfig
+from drivers.grbl.sim.motion import Block
 
-if TYPE_CHECKING:
-    from .sim import GrblSim
-
-__all__ = ["Modal", "Segment", "gcode_block"]
+__all__ = ["Modal", "Segment", "SimController", "gcode_block"]
 
 MM_PER_INCH = 25.4
 
@@ -56,6 +56,36 @@ class Segment:
     dwell: float = 0.0
 
 
+class SimController(Protocol):
+    """What a line's interpreter (here and in :mod:`drivers.grbl.sim.system`) uses of the
+    simulated controller, :class:`drivers.grbl.sim.controller.GrblSim`."""
+
+    cfg: SimConfig
+    settings: dict[int, float]
+    overrides: dict[str, int]
+    modal: Modal
+    state: str
+    alarm: int
+    planner: deque[Block]
+    rx: bytearray
+    reports: int
+    reset_after_reply: bool
+    stalled: bool
+    homing_left: float
+
+    def emit(self, text: str) -> None: ...
+
+    def planned_end(self) -> tuple[float, float]: ...
+
+    def position(self) -> tuple[float, float]: ...
+
+    def queue(self, segs: list[Segment]) -> None: ...
+
+    def home(self) -> None: ...
+
+    def restore_defaults(self, what: str) -> None: ...
+
+
 _GROUPS = {0: "motion", 1: "motion", 2: "motion", 3: "motion", 38: "motion", 80: "motion", 17: "plane", 18: "plane",
            19: "plane", 90: "distance", 91: "distance", 93: "feedmode", 94: "feedmode", 20: "units", 21: "units",
            40: "cutter", 43: "tlo", 49: "tlo", 54: "wcs", 55: "wcs", 56: "wcs", 57: "wcs", 58: "wcs", 59: "wcs",
@@ -65,7 +95,7 @@ _M_GROUPS = {0: "stop", 1: "stop", 2: "stop", 30: "stop", 3: "spindle", 4: "spin
              9: "coolant"}
 
 
-def gcode_block(sim: GrblSim, line: str, jog: bool = False) -> tuple[str, list[Segment]]:
+def gcode_block(sim: SimController, line: str, jog: bool = False) -> tuple[str, list[Segment]]:
     ws = words(line)
     if ws is None:
         return ("error:1" if line and not line[0].isalpha() else "error:2"), []
@@ -80,7 +110,7 @@ def gcode_block(sim: GrblSim, line: str, jog: bool = False) -> tuple[str, list[S
     return _block(sim, md, ws, jog=False)
 
 
-def _block(sim: GrblSim, md: Modal, ws: list[tuple[str, float]], jog: bool) -> tuple[str, list[Segment]]:
+def _block(sim: SimController, md: Modal, ws: list[tuple[str, float]], jog: bool) -> tuple[str, list[Segment]]:
     groups: set[str] = set()
     vals: dict[str, float] = {}
     motion, nonmodal = None, None
@@ -234,7 +264,7 @@ def _set_modal(md: Modal, code: int) -> None:
         md.wcs = code - 54
 
 
-def _target(sim: GrblSim, md: Modal, axes: dict[str, float], g53: bool) -> tuple[float, float]:
+def _target(sim: SimController, md: Modal, axes: dict[str, float], g53: bool) -> tuple[float, float]:
     cur = sim.planned_end()
     wco = (0.0, 0.0) if g53 else md.wco()
     out = list(cur)

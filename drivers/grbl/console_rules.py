@@ -14,8 +14,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from .gcode_lines import strip, words
-from .gcode_state import BlockRefused, ParserState, execute_block, motion_points
+from drivers.gcode_lines import strip, words
+from drivers.gcode_state import BlockRefused, ParserState, execute_block, motion_points
 
 __all__ = ["Verdict", "console_verdict", "jog_verdict"]
 

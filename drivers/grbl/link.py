@@ -1,6 +1,6 @@
 """One GRBL controller on an open port: bytes out, lines in, status reports, commands.
 
-The streamer (:mod:`drivers.grbl`) and the machine commands build on this. Lines GRBL
+The streamer (:mod:`drivers.grbl.streamer`) and the machine commands build on this. Lines GRBL
 sends that are not answers — status reports, ``[MSG:…]``, the welcome, ``$N=value`` —
 never free a line of the receive buffer; they are parsed or kept in ``messages``.
 """
@@ -15,9 +15,8 @@ from typing import Callable
 import serial
 from serial.serialutil import SerialException
 
+from drivers.grbl.codes import alarm_text, error_text
 from sfs.errors import ConnectionFailed, ControllerError
-
-from .codes import alarm_text, error_text
 
 __all__ = ["Status", "parse_status", "GrblLink", "MOVING", "STOPPED"]
 

@@ -33,22 +33,16 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from drivers.device import Progress, panel_text
+from drivers.gcode_lines import Program
+from drivers.lihuiyu.codes import CRC_ERROR, FINISHED, M3_FINISHED, OK, PACKET, PAD, PAUSE, is_finished, status_name
+from drivers.lihuiyu.encode import LhyJob, PanelStep
+from drivers.lihuiyu.usb import LhyLink
 from sfs.errors import ConnectionFailed, ControllerError, StreamError
 
-from .gcode_lines import Program
-from .grbl import Progress
-from .lhy_codes import CRC_ERROR, FINISHED, M3_FINISHED, OK, PACKET, PAD, PAUSE, is_finished, status_name
-from .lhy_encode import LhyJob, PanelStep
-from .usb_link import LhyLink
-
-__all__ = ["ABORT", "StopResult", "BoardStreamer", "panel_text"]
+__all__ = ["ABORT", "StopResult", "BoardStreamer"]
 
 ABORT = (b"IUFNSE" + bytes([PAD]) * PACKET)[:PACKET]
-
-
-def panel_text(steps: tuple[PanelStep, ...]) -> str:
-    """What the operator sets on the panel, in order."""
-    return "; then ".join(f"{s.power:.0f} % for {', '.join(s.kinds)}" for s in steps)
 
 
 @dataclass(frozen=True)

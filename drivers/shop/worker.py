@@ -1,0 +1,110 @@
+"""The queue worker for a port: the port's queued jobs run in order on its device, each one's
+progress, stop, hold and end recorded in the queue."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import serial
+
+from drivers.device import JobNeeds, Progress, StreamOptions
+from drivers.gcode_lines import split_program
+from drivers.registry import open_device
+from drivers.shop.queue import JobQueue
+from sfs.errors import QueueError, StreamError
+
+__all__ = ["run_queue"]
+
+
+def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable[[str], None] | None = None,
+              baud: int = 115200, needs_for: Callable[[str, list[str]], JobNeeds | None] | None = None,
+              port: serial.SerialBase | None = None, stop_now: Callable[[], bool] | None = None,
+              on_progress: Callable[[int, Progress], None] | None = None) -> int:
+    """Stream the port's queued jobs in order; returns how many ran. Holds the device lock.
+
+    needs_for : (machine name, job lines) → what the job asks of the controller (checked
+    before it moves), or None; port : the port already open (kept open); stop_now : the
+    operator's STOP (checked with the queue's pause and cancel): the job stops at once and
+    is marked interrupted with its resume line; on_progress : (job id, progress), live.
+    A held job (``queue pause``) waits in place until resumed (GRBL: a feed hold; a USB
+    board: its pause); a port whose queue is held (STOP) starts no job."""
+    ran = 0
+    with q.port_lock(port_url):
+        for jid in q.recover():
+            if on_event:
+                on_event(f"job {jid} was left running by a stopped worker: marked interrupted")
+        while True:
+            rec = None if q.held(port_url) else q.next_for(port_url)
+            if rec is None:
+                return ran
+            after_crash = rec.after_crash  # the controller may have run on after the last record
+            try:
+                rec = q.claim(rec.id)
+            except QueueError:
+                continue
+            if on_event:
+                on_event(f"job {rec.id} {rec.name}: running")
+            text = split_program(q.gcode(rec.id))
+            last = [0.0]
+            seen = [0.0]
+            asked: list[str] = []
+            holding = [False]
+
+            def progress(p: Progress, jid: int = rec.id) -> None:
+                if on_progress is not None:
+                    on_progress(jid, p)
+                now = time.monotonic()
+                if now - last[0] >= 0.2:
+                    q.progress(jid, p.acked, p.resume_line, p.resume_contour)
+                    last[0] = now
+
+            def should_stop(jid: int = rec.id) -> bool:
+                if stop_now is not None and stop_now() and not asked:
+                    asked.append("interrupted")
+                now = time.monotonic()
+                if now - seen[0] >= 0.2:  # the operator may hold, resume or cancel from another shell
+                    seen[0] = now
+                    state = q.get(jid).state
+                    holding[0] = state == "held"
+                    if state == "cancelled":
+                        asked.append(state)
+                return bool(asked)
+
+            def should_hold() -> bool:
+                return holding[0]
+
+            try:
+                needs = needs_for(rec.machine, text) if needs_for else None
+                device = open_device(port_url, needs, baud=baud, port=port,
+                                     rx_buffer=needs.rx_buffer if needs is not None else 128)
+                res = device.run(text, StreamOptions(
+                    start_line=rec.resume_line, source=rec.name, after_restart=rec.acked if after_crash else None,
+                    wait_busy=600.0, on_progress=progress, should_stop=should_stop, should_hold=should_hold))
+                if res.note:
+                    q.note(rec.id, res.note)
+                    if on_event:
+                        on_event(f"job {rec.id} {rec.name}: {res.note}")
+            except StreamError as exc:
+                p = exc.progress
+                q.progress(rec.id, p.acked, p.resume_line, p.resume_contour)
+                if asked:
+                    why = "stopped by the operator (STOP)" if asked[0] == "interrupted" else f"{asked[0]} while running"
+                    q.set_state(rec.id, asked[0], f"{why} ({exc}); resume from line {p.resume_line}")
+                else:
+                    lost = exc.kind in ("disconnect", "timeout")  # no stop could run: it may have gone on
+                    q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",
+                                str(exc), after_crash=int(lost))
+                if on_event:
+                    on_event(f"job {rec.id} {rec.name}: {exc}")
+            except Exception as exc:  # noqa: BLE001 - recorded, then re-raised
+                q.set_state(rec.id, "failed", f"{type(exc).__name__}: {exc}")
+                raise
+            else:
+                q.progress(rec.id, rec.lines, len(text) + 1, None)
+                q.set_state(rec.id, "done", f"done in {res.seconds:.1f} s")
+                if on_event:
+                    on_event(f"job {rec.id} {rec.name}: done in {res.seconds:.1f} s")
+            ran += 1
+            if once:
+                return ran
