@@ -182,7 +182,7 @@ def _glyphs(text: str, at: np.ndarray, height: float, part: str, angle_deg: floa
     from matplotlib.textpath import TextPath
 
     path = TextPath((0, 0), text, size=height, prop=FontProperties(family="DejaVu Sans"))
-    polys = [np.asarray(q) for q in path.to_polygons(closed_only=True) if len(q) >= 4]
+    polys = [q for q in map(np.asarray, path.to_polygons(closed_only=True)) if len(q) >= 4]
     if not polys:
         return []
     allp = np.vstack(polys)

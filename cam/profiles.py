@@ -204,7 +204,7 @@ def _table(cls: type[T], data: dict[str, Any], src: str, prefix: str = "") -> T:
             if f.default is MISSING:
                 raise ProfileError(f"{src}: missing key {name!r}")
             out[f.name] = f.default
-        elif is_dataclass(typ):
+        elif isinstance(typ, type) and is_dataclass(typ):
             if not isinstance(value, dict):
                 raise ProfileError(f"{src}: {name!r} must be a table")
             out[f.name] = _table(typ, value, src, name + ".")
@@ -299,7 +299,12 @@ def load_profile(name_or_path: str) -> MaterialProfile | MachineProfile:
             raise ProfileError(f"{src}: 'tab_width' = {m.tab_width} must be wider than the kerf ({m.kerf})")
         return replace(m, source=src)
     if kind == "machine":
-        return replace(_table(MachineProfile, data, src), source=src)
+        machine = _table(MachineProfile, data, src)
+        if not machine.laser_mode:  # sfs-cam's jobs fire only on feed moves: M4 with G0 beam-off
+            raise ProfileError(f"{src}: 'laser_mode' = false, but sfs-cam's jobs need a controller in laser mode "
+                               "($32=1: the beam off on every G0 and scaled to the speed): in spindle mode M4 would "
+                               "burn along every travel; set $32=1 on the controller and laser_mode = true")
+        return replace(machine, source=src)
     raise ProfileError(f"{src}: 'kind' must be \"material\" or \"machine\", got {kind!r}")
 
 

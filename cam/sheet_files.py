@@ -79,8 +79,8 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
     w, h = sj.sheet.width, sj.sheet.height
     doc.header.custom_vars.append("sfs-cam kerf", f"{KERF_NOTE} ({kerf:g} mm)")
     for name, (colour, rgb) in SHEET_LAYERS.items():
-        layer = doc.layers.add(name, color=colour)
-        layer.rgb = tuple(int(rgb[k:k + 2], 16) for k in (1, 3, 5))
+        entry = doc.layers.add(name, color=colour)
+        entry.rgb = (int(rgb[1:3], 16), int(rgb[3:5], 16), int(rgb[5:7], 16))
     sheet_layer = doc.layers.add(SHEET_OUTLINE[0], color=SHEET_OUTLINE[1])
     sheet_layer.off()
     sheet_layer.dxf.plot = 0

@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
-from drivers.gcode_lines import Program, moves
+from drivers.gcode_lines import Program
 
 __all__ = ["Progress", "ControllerInfo", "JobResult", "JobNeeds", "job_needs", "PanelStep", "panel_text", "LaserSegment",
            "StreamOptions", "Device"]
@@ -89,7 +89,7 @@ class JobNeeds:
 def job_needs(program: Program, machine: str, max_s: int, acceleration: float,
               bed: tuple[float, float] | None = None, rapid: float = 6000.0, rx_buffer: int = 128,
               twitchless: bool = False, board_speed: str = "measured") -> JobNeeds:
-    ms = moves(list(program.commands))
+    ms = program.moves
     pts = [m.end for m in ms] or [(0.0, 0.0)]
     feed = max((m.feed for m in ms if not m.rapid), default=0.0)
     return JobNeeds(machine, max_s, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),

@@ -155,7 +155,8 @@ class Modal:
 class Move:
     """One straight move: rapid (G0) or feed (G1) with the power it fires at (0: off).
 
-    start, end : (x, y) mm; feed : mm/min; power : S value
+    start, end : (x, y) mm; feed : mm/min; power : S value; command : the index of the
+    program's command it belongs to (-1 where it was read from bare lines)
     """
 
     start: tuple[float, float]
@@ -163,6 +164,7 @@ class Move:
     rapid: bool
     feed: float
     power: float
+    command: int = -1
 
 
 #: mm: the most an arc's chords stray from it (GRBL's own $12 arc tolerance)
@@ -208,12 +210,16 @@ class Program:
     file_line : 1-based line in the file of each command
     contour : the contour marker in force at each command (None before the first)
     marker_line : contour → 1-based file line of its ``; contour N`` comment
+    moves : the straight moves the commands make as GRBL executes them, machine mm (arcs
+        as chords), each with its command: worked out once, when the file is read, for
+        every check, drawing and estimate after it
     """
 
     commands: tuple[str, ...]
     file_line: tuple[int, ...]
     contour: tuple[int | None, ...]
     marker_line: dict[int, int]
+    moves: tuple[Move, ...] = ()
 
     def __len__(self) -> int:
         return len(self.commands)
@@ -273,6 +279,7 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     contour: list[int | None] = []
     marker_line: dict[int, int] = {}
     current: int | None = None
+    found: list[Move] = []
 
     state = ParserState()
     for n, raw in enumerate(lines, 1):
@@ -302,10 +309,15 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
         if ws is None or any(letter not in GRBL_LETTERS for letter, _ in ws):
             raise InputError(f"not a command GRBL knows: {raw.strip()[:40]!r}", source=source, obj=obj)
         try:
-            state, _ = execute_block(state, ws)
+            state, motions = execute_block(state, ws)
         except BlockRefused as exc:
             raise InputError(f"{s[:40]!r}: {exc}", source=source, obj=obj) from None
+        for m in motions:
+            at = m.start
+            for p in motion_points(m):
+                found.append(Move(at, p, m.kind == "rapid", m.feed, m.power, len(commands)))
+                at = p
         commands.append(s)
         where.append(n)
         contour.append(current)
-    return Program(tuple(commands), tuple(where), tuple(contour), marker_line)
+    return Program(tuple(commands), tuple(where), tuple(contour), marker_line, tuple(found))

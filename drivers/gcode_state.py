@@ -234,7 +234,7 @@ def _set_offsets(st: ParserState, g: float, vals: dict[str, float], axes: dict[s
     if g == 92.1:
         return replace(st, offsets=replace(o, g92=(0.0, 0.0)))
     if g in (28.1, 30.1):
-        return replace(st, offsets=replace(o, **{"g28" if g == 28.1 else "g30": st.pos}))
+        return replace(st, offsets=replace(o, g28=st.pos) if g == 28.1 else replace(o, g30=st.pos))
     if g == 92:
         if not axes:
             raise BlockRefused("G92 with no axis words (error:26)")

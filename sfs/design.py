@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, fields
-from typing import Any, Callable, Mapping, TypeVar
+from typing import Any, Callable, Mapping, TypeVar, cast
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from .record import Record
 from .subdivision import anticlastic_subdivision, catmull_clark
 from .surface import Surface, SurfaceReport, shellular_surface, surface_report
 from .tet_checks import check_tet_complex
-from .tets import TetComplex, tetrahedralise
+from .tets import TetComplex, TetMethod, tetrahedralise
 
 __all__ = ["DesignOptions", "Solution", "Design", "design", "DesignReport", "SolutionReport", "ForceReport",
            "TetReport", "LabyrinthReport", "ReciprocalReport", "SingularTet", "form_problem"]
@@ -205,7 +205,8 @@ def design(force: ForceDiagram, options: DesignOptions = DesignOptions(),
            progress: Progress | None = None) -> Design:
     """Run the design step on a validated force diagram."""
     timings: dict[str, float] = {}
-    tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, options.method, options.apex))
+    method = cast(TetMethod, options.method)  # tetrahedralise refuses a method it does not know
+    tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, method, options.apex))
     checks = _timed(progress, timings, "tet checks", lambda: check_tet_complex(tc, force))
     forms: dict[bytes, tuple] = {}  # splits that give the same complex share its reciprocal
     solutions = [_solution(force, tc, split, options, progress, forms) for split in options.splits]

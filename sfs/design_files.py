@@ -64,16 +64,17 @@ def write_design(d: Design, outdir: str | Path, preview: bool = True) -> list[Pa
     form_units = "mm" if d.report.options.get("size") else force_units
     for sol in d.solutions:
         folder = out / f"labyrinth-{sol.split}" if many else out
-        files: dict[str, Callable[[Path], None]] = {
-            "force.json": lambda p, s=sol: write_json(p, {"units": force_units, **force_json(s)}),
-            "form.json": lambda p, s=sol: write_json(p, {"units": form_units, **form_json(s)}),
-            "surface.obj": lambda p, s=sol: write_obj(p, s.surface, f"sfs-cam shellular surface, units: {form_units}"),
-            "surface.ply": lambda p, s=sol: write_ply(p, s.surface, form_units),
+        # each writer runs in this iteration (below), so it may use this iteration's sol
+        files: dict[str, Callable[[Path], object]] = {
+            "force.json": lambda p: write_json(p, {"units": force_units, **force_json(sol)}),
+            "form.json": lambda p: write_json(p, {"units": form_units, **form_json(sol)}),
+            "surface.obj": lambda p: write_obj(p, sol.surface, f"sfs-cam shellular surface, units: {form_units}"),
+            "surface.ply": lambda p: write_ply(p, sol.surface, form_units),
         }
-        if sol.smooth is not None:
-            files["surface_smooth.obj"] = lambda p, s=sol: write_obj(p, s.smooth,
-                                                                   f"Catmull-Clark smoothed, units: {form_units}")
-            files["surface_smooth.ply"] = lambda p, s=sol: write_ply(p, s.smooth, form_units)
+        smooth = sol.smooth
+        if smooth is not None:
+            files["surface_smooth.obj"] = lambda p: write_obj(p, smooth, f"Catmull-Clark smoothed, units: {form_units}")
+            files["surface_smooth.ply"] = lambda p: write_ply(p, smooth, form_units)
         for name, fn in files.items():
             fn(folder / name)
             written.append(folder / name)

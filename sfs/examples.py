@@ -273,7 +273,7 @@ EXAMPLES: dict[str, tuple[str, Callable[..., ForceDiagram]]] = {
               "620 x 620 x 308 mm, 4 patterns x 7 parts within 760 x 700 mm (the default of 'run')",
               lambda a, seed: piece(*_ints(a, 2, (2, 2), "piece"))),
     "voronoi": ("N random convex cells in a box (default 20; --seed sets the points)",
-                lambda a, seed: voronoi(*_ints(a, 1, (20,), "voronoi"), seed=seed)),
+                lambda a, seed: voronoi(_ints(a, 1, (20,), "voronoi")[0], seed=seed)),
 }
 
 #: design defaults an example brings (the command line wins): the form's diagonal in mm and

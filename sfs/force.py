@@ -298,9 +298,9 @@ def _check_cells(verts: np.ndarray, cells: list[list[Face]], diag: float, names:
     ccen /= cnt[:, None]
     if orient:  # formats without orientation: turn every face away from its cell centre
         flip = np.einsum("ij,ij->i", normal, fcen - ccen[ff.cell]) < 0
-        for r in np.flatnonzero(flip):
-            c, k = ff.cell[r], ff.local[r]
-            cells[c][k] = tuple(reversed(cells[c][k]))
+        for row in np.flatnonzero(flip).tolist():
+            ci, fk = int(ff.cell[row]), int(ff.local[row])
+            cells[ci][fk] = tuple(reversed(cells[ci][fk]))
         ff = _flatten(cells)
         p = verts[ff.idx]
         normal, area = _newell(p)

@@ -170,7 +170,7 @@ def _singularities(tc: TetComplex, colours: np.ndarray, adj: TetAdjacency) -> li
     out = []
     for t in bad.tolist():
         fids = adj.tet_faces[t]
-        monos = tuple(tuple(int(v) for v in adj.faces[f]) for f in fids if mono[f])
+        monos = tuple((int(adj.faces[f, 0]), int(adj.faces[f, 1]), int(adj.faces[f, 2])) for f in fids if mono[f])
         eids = adj.tet_edges[t]
         odd = tuple((int(adj.edges[e, 0]), int(adj.edges[e, 1]), int(adj.edge_valence[e]))
                     for e in eids if odd_mixed[e])

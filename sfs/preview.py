@@ -9,6 +9,7 @@ figure 9.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,7 +37,7 @@ def _labyrinth_points(sol: Solution) -> np.ndarray:
     return acc / np.maximum(cnt, 1)[:, None]
 
 
-def _draw(ax: "object", sol: Solution, title: str, elev: float = 24, azim: float = -58) -> None:
+def _draw(ax: Any, sol: Solution, title: str, elev: float = 24, azim: float = -58) -> None:
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     s = sol.smooth if sol.smooth is not None and sol.smooth.n_faces <= MAX_FACES else sol.surface

@@ -25,7 +25,7 @@ R = TypeVar("R", bound="Record")
 
 def jsonable(obj: Any) -> Any:
     """``obj`` with records, numpy values, tuples and non-string keys turned into JSON values."""
-    if isinstance(obj, Record):
+    if isinstance(obj, Record) and dataclasses.is_dataclass(obj):
         return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, np.ndarray):
         return obj.tolist()

@@ -31,7 +31,7 @@ from .errors import InputError
 from .force import Cell, Face, ForceDiagram, face_normal_area
 from .tet_checks import check_tet_complex
 
-__all__ = ["TetComplex", "tetrahedralise", "orient_tets", "METHODS", "APEX_RULES"]
+__all__ = ["TetMethod", "TetComplex", "tetrahedralise", "orient_tets", "METHODS", "APEX_RULES"]
 
 METHODS = ("fan", "five", "barycentric")
 APEX_RULES = ("lowest", "valence")
@@ -72,7 +72,11 @@ class TetComplex:
 def _fan(face: Face, pivot: int) -> frozenset[tuple[int, int, int]]:
     k = face.index(pivot)
     f = face[k:] + face[:k]
-    return frozenset(tuple(sorted((f[0], f[i], f[i + 1]))) for i in range(1, len(f) - 1))
+    out: set[tuple[int, int, int]] = set()
+    for i in range(1, len(f) - 1):
+        a, b, c = sorted((f[0], f[i], f[i + 1]))
+        out.add((a, b, c))
+    return frozenset(out)
 
 
 def _cell_order(cells: tuple[Cell, ...]) -> list[int]:
@@ -94,9 +98,9 @@ def _cell_order(cells: tuple[Cell, ...]) -> list[int]:
         seen[root] = True
         q = deque([root])
         while q:
-            c = q.popleft()
-            order.append(c)
-            for d in nbrs[c]:
+            at = q.popleft()
+            order.append(at)
+            for d in nbrs[at]:
                 if not seen[d]:
                     seen[d] = True
                     q.append(d)
@@ -130,9 +134,12 @@ def _hex_classes(cell: Cell) -> tuple[list[int], list[int]] | None:
     return a, b
 
 
+TetMethod = Literal["fan", "five", "barycentric"]
+
+
 def tetrahedralise(
     force: ForceDiagram,
-    method: Literal["fan", "five", "barycentric"] = "fan",
+    method: TetMethod = "fan",
     apex: str | Mapping[int, int] = "lowest",
 ) -> TetComplex:
     """Split every cell of ``force`` into tets, conforming across shared faces.
@@ -172,8 +179,8 @@ def _apex_candidates(force: ForceDiagram, apex: str | Mapping[int, int]) -> Call
         return lambda ci: sorted({u for f in cells[ci] for u in f})
     if apex == "valence":
         nbr: dict[int, set[int]] = {}
-        for c in cells:
-            for f in c:
+        for cell in cells:
+            for f in cell:
                 for k in range(len(f)):
                     u, v = f[k], f[(k + 1) % len(f)]
                     nbr.setdefault(u, set()).add(v)

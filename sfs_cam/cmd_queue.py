@@ -5,10 +5,15 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sfs.errors import InputError
 
 from .jobfile import check_bed, job_machine, needs_of, read_job
+
+if TYPE_CHECKING:
+    from drivers.device import JobNeeds
+    from drivers.shop.queue import JobQueue
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--profile", default="", help="material profile name (add)")
     q.add_argument("--once", action="store_true", help="run: stop after one job")
     q.add_argument("--db", metavar="FILE", help="queue database (default: the user data folder)")
+    q.add_argument("--log", metavar="FILE", help="run: the shop's log (default: sfs-cam.log next to the database)")
     q.set_defaults(run=run_queue_cmd)
 
 
@@ -59,6 +65,11 @@ def run_queue_cmd(args: argparse.Namespace) -> int:
         elif args.action == "run":
             if not args.port:
                 raise InputError("queue run needs --port")
+            from drivers.shop.queue import default_db
+
+            from .logfile import shop_log
+
+            shop_log(Path(args.log) if args.log else Path(args.db or default_db()).parent / "sfs-cam.log")
             n = run_queue(q, args.port, once=args.once, on_event=print, needs_for=_needs_for)
             print(f"{n} job(s) run on {args.port}")
         else:
@@ -70,13 +81,13 @@ def run_queue_cmd(args: argparse.Namespace) -> int:
     return 0
 
 
-def _recover(q: object) -> None:
+def _recover(q: JobQueue) -> None:
     """A job left ``running`` by a worker that is gone is shown, and resumed, as interrupted."""
-    for jid in q.recover():  # type: ignore[attr-defined]
+    for jid in q.recover():
         print(f"job {jid} was left running by a worker that stopped: marked interrupted")
 
 
-def _needs_for(machine: str, gcode_lines: list[str]) -> object:
+def _needs_for(machine: str, gcode_lines: list[str]) -> JobNeeds | None:
     """What a queued job asks of the controller, from the machine profile it was queued for."""
     from cam.profiles import load_machine
     from drivers.gcode_lines import read_program

@@ -204,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
     split = halving_note(urep)
+    assert urep.fold_back is not None  # write_unfolding measures it on the files it wrote
     print(f"unfold: {len(u.patterns)} patterns{split}, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
           f"folded back from parts.json within {urep.fold_back.worst_mm:.1e} mm, "
           f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding "

@@ -51,7 +51,6 @@ def _bar(done: int, total: int, width: int = 30) -> str:
 def run_send(args: argparse.Namespace) -> int:
     from cam.gcode import motion_time
     from drivers.device import StreamOptions
-    from drivers.gcode_lines import moves
     from drivers.grbl.streamer import describe_stop
     from drivers.registry import open_device, url_family
     from sfs.errors import StreamError
@@ -63,7 +62,7 @@ def run_send(args: argparse.Namespace) -> int:
         raise InputError("--frame moves the machine and --check moves nothing: use one at a time", source=str(path))
     machine = job_machine(path, args.machine)
     lines, program = read_job(path, machine)
-    ms = moves(list(program.commands))
+    ms = list(program.moves)
     box = cut_bounds(program)
     check_bed(program, machine, str(path))
     est = motion_time(ms, machine.acceleration if machine else 500.0, machine.rapid if machine else 6000.0)

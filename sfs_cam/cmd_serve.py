@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import secrets
 import threading
+from types import FrameType
 
 from sfs.errors import InputError
 
@@ -27,6 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
                    help="another host name the page is opened by (the shop PC's name on the network); repeat")
     p.add_argument("--db", help="queue database (default: the queue's, as 'sfs-cam queue')")
+    p.add_argument("--log", metavar="FILE", help="the shop's log (default: sfs-cam.log next to the database; "
+                   "rolls over at 1 MB, five kept)")
     p.set_defaults(run=run_serve)
 
 
@@ -53,6 +57,7 @@ def run_serve(args: argparse.Namespace) -> int:
     from .console_app import console_app
     from .console_guard import allowed_hosts
     from .lasers import Laser
+    from .logfile import shop_log
 
     machines = _pairs(args.machine, "--machine")
     if not machines:
@@ -71,19 +76,24 @@ def run_serve(args: argparse.Namespace) -> int:
         raise InputError("--token: use printable ASCII without spaces (it travels in a header)")
     hosts = allowed_hosts(args.host, tuple(args.allow_host))
     db = Path(args.db) if args.db else default_db()
+    log_path = Path(args.log) if args.log else db.parent / "sfs-cam.log"
+    shop_log(log_path)
+    refusals = logging.getLogger("sfs_cam.console")
     lasers = {}
     try:
         for name, url in machines.items():
             lasers[name] = Laser(name, url, db, profiles[name])
         closing = threading.Event()
-        app = console_app(lasers, db, token, hosts, closing=closing)
+        app = console_app(lasers, db, token, hosts, closing=closing,
+                          on_refused=lambda path, why: refusals.warning("refused %s: %s", path, why))
         shown = args.host if args.host not in ("0.0.0.0", "::") else "127.0.0.1"
         where = f"http://{shown}:{args.port}/?token={token}"
         print(f"sfs-cam console on {where} ({len(lasers)} laser(s): "
-              + ", ".join(f"{n}={u}" for n, u in machines.items()) + "); Ctrl-C stops it", flush=True)
+              + ", ".join(f"{n}={u}" for n, u in machines.items()) + f"); log {log_path}; Ctrl-C stops it", flush=True)
+        refusals.info("console on %s:%s for %s", args.host, args.port, ", ".join(machines))
 
         class Server(uvicorn.Server):
-            def handle_exit(self, sig: int, frame: object) -> None:
+            def handle_exit(self, sig: int, frame: FrameType | None) -> None:
                 closing.set()  # open event streams end: the server stops at once
                 super().handle_exit(sig, frame)
 

@@ -80,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
           f"Tachi's tuck-angle condition ({'imposed, --tuck-angles paper' if r.tuck_angles == 'paper' else 'measured; --tuck-angles paper imposes it'}): median {r.tuck_angle_residual_median_deg:.1f} deg, "
           f"worst {r.tuck_angle_residual_max_deg:.1f} deg at vertex {r.tuck_angle_worst_vertex}")
     fb = r.fold_back
+    assert fb is not None  # write_unfolding measures it on the files it wrote
     print(f"folded back from parts.json: {fb.faces} faces within {fb.max_vertex_deviation_mm:.1e} mm of the surface, "
           f"{fb.hole_pairs} bolted hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm; "
           + (f"{fb.flaps} tucks and flanges folded into their {r.flap_planes} planes clear each other and the faces "

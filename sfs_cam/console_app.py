@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from starlette.applications import Starlette
+from starlette.datastructures import UploadFile
 from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import JSONResponse, Response, StreamingResponse
@@ -148,7 +149,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         try:
             lz = laser(str(form.get("laser", "")))
             start = str(form.get("start", "")) == "1"  # else each job waits for the operator's Start
-            files = [f for f in form.getlist("files") if hasattr(f, "read")]
+            files = [f for f in form.getlist("files") if isinstance(f, UploadFile)]
             if not files:
                 raise _Refused(400, "no files: upload a .gcode file or a job folder's files")
             names = [_safe_name(f.filename or "job.gcode") for f in files]
@@ -170,7 +171,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         if not gcode:
             raise _Refused(400, "no G-code among the files (.gcode, .nc or .gc)")
         sidecars = {n: t for n, t in texts.items() if n.lower().endswith(".json")}
-        checked = []
+        checked: list[tuple[str, list[str], int, str]] = []
         loop = asyncio.get_running_loop()
         for name, data in sorted(gcode.items()):
             side = sidecars.get(name.rsplit(".", 1)[0] + ".json")
@@ -183,9 +184,9 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
                     raise _Refused(400, f"{name} was made for {made_for}; laser {lz.name} is {lz.profile.name}")
             async with checking:  # one upload at a time, in its own process: the lasers' threads keep the GIL
                 verdict = await loop.run_in_executor(checker(), checked_job, name, data, lz.profile.name)
-            if verdict[0] != "ok":
+            if len(verdict) == 2:  # ("refused", why)
                 raise _Refused(400, verdict[1])
-            checked.append((name, *verdict[1:]))
+            checked.append((name, verdict[1], verdict[2], verdict[3]))
 
         def store() -> list[int]:
             q = queue()
@@ -262,6 +263,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         return JSONResponse({"result": await asyncio.to_thread(lz.command, fn)})
 
     async def refused(request: Request, exc: Exception) -> Response:
+        assert isinstance(exc, _Refused)
         return JSONResponse({"error": exc.reason}, status_code=exc.status)
 
     async def needs_confirmation(request: Request, exc: Exception) -> Response:

@@ -64,26 +64,18 @@ def checked_job(name: str, data: bytes, machine: str) -> tuple[str, list[str], i
 def job_details(lines: list[str], program: Program, machine: MachineProfile) -> dict[str, Any]:
     """path : [x0, y0, x1, y1, lit, command index] per move (arcs as chords), machine mm;
     cut_box : [[x0, y0], [x1, y1]] around what fires, or None; estimate : s; contours : count"""
-    from cam.gcode import estimate_gcode_time
-    from drivers.gcode_lines import contour_marker, strip, words
-    from drivers.gcode_state import ParserState, execute_block, motion_points
+    from cam.gcode import motion_time
+    from drivers.gcode_lines import contour_marker
 
-    st, path = ParserState(), []
-    for i, cmd in enumerate(program.commands):
-        st, ms = execute_block(st, words(strip(cmd)) or [])
-        for m in ms:
-            lit = int(m.kind != "rapid" and m.power > 0)
-            at = m.start
-            for p in motion_points(m):
-                path.append([round(at[0], 3), round(at[1], 3), round(p[0], 3), round(p[1], 3), lit, i])
-                at = p
+    path = [[round(m.start[0], 3), round(m.start[1], 3), round(m.end[0], 3), round(m.end[1], 3),
+             int(not m.rapid and m.power > 0), m.command] for m in program.moves]
     lit_pts = [(x, y) for seg in path if seg[4] for x, y in ((seg[0], seg[1]), (seg[2], seg[3]))]
     box = None
     if lit_pts:
         xs, ys = [p[0] for p in lit_pts], [p[1] for p in lit_pts]
         box = [[min(xs), min(ys)], [max(xs), max(ys)]]
     try:
-        estimate = estimate_gcode_time(list(program.commands), machine)
+        estimate = motion_time(list(program.moves), machine.acceleration, machine.rapid)
     except ValueError:
         estimate = 0.0
     return {"path": path, "cut_box": box, "estimate": estimate,

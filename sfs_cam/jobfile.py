@@ -48,9 +48,8 @@ def read_job(path: Path, machine: MachineProfile | None) -> tuple[list[str], Pro
 
 def cut_bounds(program: Program) -> tuple[tuple[float, float], tuple[float, float]] | None:
     """The box around every move that fires the laser (the parts), or None."""
-    from drivers.gcode_lines import moves
 
-    pts = [p for m in moves(list(program.commands)) if m.power > 0 for p in (m.start, m.end)]
+    pts = [p for m in program.moves if m.power > 0 for p in (m.start, m.end)]
     if not pts:
         return None
     return (min(p[0] for p in pts), min(p[1] for p in pts)), (max(p[0] for p in pts), max(p[1] for p in pts))
@@ -69,11 +68,10 @@ def needs_of(program: Program, machine: MachineProfile | None) -> JobNeeds | Non
 
 def check_bed(program: Program, machine: MachineProfile | None, source: str) -> None:
     """Refuse a job whose moves leave the machine's bed (nothing to check without a machine)."""
-    from drivers.gcode_lines import moves
 
     if machine is None:
         return
-    pts = [m.end for m in moves(list(program.commands))]
+    pts = [m.end for m in program.moves]
     if pts and (min(min(p) for p in pts) < 0 or max(p[0] for p in pts) > machine.bed_width
                 or max(p[1] for p in pts) > machine.bed_height):
         raise InputError(f"the job leaves the {machine.bed_width:g} x {machine.bed_height:g} mm bed of "

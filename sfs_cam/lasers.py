@@ -18,6 +18,7 @@ its own pseudo-terminal, alive as long as the server.
 from __future__ import annotations
 
 import json
+import logging
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -25,9 +26,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:
-    from drivers.device import Progress
+    from drivers.device import JobNeeds, Progress
+    from drivers.shop.queue import JobQueue
 
 __all__ = ["LaserState", "Laser", "queue_key"]
+
+log = logging.getLogger(__name__)
 
 
 def queue_key(name: str, url: str) -> str:
@@ -118,7 +122,7 @@ class Laser:
         self.thread.start()
 
     # the worker -------------------------------------------------------------------------------------
-    def _needs(self, machine: str, lines: list[str]) -> object:
+    def _needs(self, machine: str, lines: list[str]) -> JobNeeds | None:
         """What a queued job asks of the controller: its own machine profile's, else this laser's."""
         from cam.profiles import load_machine
         from drivers.gcode_lines import read_program
@@ -163,10 +167,12 @@ class Laser:
             q.close()
 
     def notify(self, text: str) -> None:
+        """A notice on the laser's card, and in the shop's log."""
+        log.info("%s: %s", self.name, text)
         v = self.view
         v.notice, v.notice_id = text, v.notice_id + 1
 
-    def _start(self, q: object, jid: int) -> None:
+    def _start(self, q: JobQueue, jid: int) -> None:
         from .job_details import stored_details
 
         try:
@@ -201,7 +207,7 @@ class Laser:
                 self._last_ask = time.monotonic()
             return
         try:
-            if self.usb:
+            if self.port is None:  # a USB board: no console port, its streamer reports
                 self._poll_board()
                 return
             st = GrblLink(self.port, on_status=self._show_status).query_status(0.5)
@@ -228,6 +234,8 @@ class Laser:
     def _write_now(self, data: bytes) -> bool:
         """Real-time bytes straight to the port, whoever holds it (GRBL takes them off the
         wire anywhere, even inside a line)."""
+        if self.port is None:
+            return False
         try:
             self.port.write(data)
             return True
@@ -269,6 +277,7 @@ class Laser:
                 self.notify("STOP: feed hold sent, but the port stayed busy: check the machine")
             return
         try:
+            assert self.port is not None  # a USB board stops through its streamer (above)
             self.notify(f"STOP: {GrblStreamer(self.port).stop().text()}")
         except Exception as exc:  # noqa: BLE001 - said on the card
             self.notify(f"STOP: the stop could not be completed ({exc}): check the machine")

@@ -38,20 +38,22 @@ def progress_printer(prefix: str, quiet: bool = False) -> tuple[Callable[[str], 
     terminal, one plain line per finished stage elsewhere (a log, CI, a pipe); nothing when
     ``quiet``."""
     tty = sys.stderr.isatty()
-    state: dict[str, object] = {"name": None, "t": 0.0}
+    current: list[str] = []  # the stage in progress, if any
+    began = [0.0]
 
     def close() -> None:
-        if state["name"] is not None and not quiet:
-            dt = time.perf_counter() - float(state["t"])
+        if current and not quiet:
+            dt = time.perf_counter() - began[0]
             if tty:
                 print(f" {dt:.2f} s", file=sys.stderr, flush=True)
             else:
-                print(f"{prefix}: {state['name']} {dt:.2f} s", file=sys.stderr, flush=True)
-        state["name"] = None
+                print(f"{prefix}: {current[0]} {dt:.2f} s", file=sys.stderr, flush=True)
+        current.clear()
 
     def step(name: str) -> None:
         close()
-        state["name"], state["t"] = name, time.perf_counter()
+        current.append(name)
+        began[0] = time.perf_counter()
         if tty and not quiet:
             print(f"{prefix}: {name} ...", end="", file=sys.stderr, flush=True)
 

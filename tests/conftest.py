@@ -16,3 +16,19 @@ def _own_device_locks(tmp_path_factory, monkeypatch):
     """Each test its own folder of device locks (processes it starts share it): tests that
     run side by side on one emulated device must not take each other's port lock."""
     monkeypatch.setenv("SFS_CAM_LOCK_DIR", str(tmp_path_factory.mktemp("locks")))
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: minutes, not seconds (a fresh install); CI runs it")
+    config.addinivalue_line("markers", "browser: drives Debian's headless Chromium; CI runs it")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Locally the slow and browser tests are skipped unless asked for (``-m slow``,
+    ``-m browser``, or ``CI=1``): CI runs every test."""
+    if os.environ.get("CI") or config.getoption("-m"):
+        return
+    for item in items:
+        for mark in ("slow", "browser"):
+            if mark in item.keywords:
+                item.add_marker(pytest.mark.skip(reason=f"{mark}: CI runs it (CI=1, or -m {mark})"))

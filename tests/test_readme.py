@@ -35,6 +35,7 @@ def _fresh_copy(dest: Path) -> None:
             shutil.copy2(ROOT / name, dest / name)
 
 
+@pytest.mark.slow
 def test_the_readme_commands_run_unedited(tmp_path):
     copy = tmp_path / "sfs-cam"
     _fresh_copy(copy)

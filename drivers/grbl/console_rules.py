@@ -58,7 +58,7 @@ def _off_bed(points: list[XY], bed: tuple[float, float] | None) -> XY | None:
 def _motion_verdict(line: str, before: ParserState, after: ParserState, pts: list[XY], fired: float,
                     z: bool, laser_mode: bool, bed: tuple[float, float] | None, what: str) -> Verdict:
     off = _off_bed(pts, bed)
-    if off is not None:
+    if off is not None and bed is not None:
         return Verdict("motion", refused=f"{line}: it would reach X{off[0]:.3f} Y{off[1]:.3f} (machine), off "
                                          f"the {bed[0]:g} x {bed[1]:g} mm bed", points=tuple(pts), moves=True)
     if after.firing and not laser_mode:

@@ -214,9 +214,9 @@ class Machine:
             if ln.startswith("[GC:"):
                 for tok in ln[4:-1].split():
                     letter, value = tok[0], float(tok[1:])
-                    key = letter if letter != "G" else {0: "motion", 1: "motion", 2: "motion", 3: "motion", 80: "motion",
-                                                        20: "units", 21: "units", 90: "dist", 91: "dist"}.get(
-                        value, "wcs" if 54 <= value <= 59 else f"G{value:g}")
+                    groups: dict[float, str] = {0: "motion", 1: "motion", 2: "motion", 3: "motion", 80: "motion",
+                                                20: "units", 21: "units", 90: "dist", 91: "dist"}
+                    key = letter if letter != "G" else groups.get(value, "wcs" if 54 <= value <= 59 else f"G{value:g}")
                     modal[key] = value
         found: dict[str, tuple[float, float]] = {}
         inch = MM_PER_INCH if self.info.settings.get(13) == 1 else 1.0  # $13=1: reports in inches

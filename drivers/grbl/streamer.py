@@ -227,10 +227,11 @@ class GrblStreamer:
                     if in_flight + len(data) > self.rx_size:
                         break
                     link.write(data)
-                    pending.append((queue[i][0], len(data)))
+                    index = queue[i][0]
+                    pending.append((index, len(data)))
                     in_flight += len(data)
-                    if queue[i][0] is not None:
-                        prog.sent = queue[i][0] + 1
+                    if index is not None:
+                        prog.sent = index + 1
                     i += 1
                 now = time.monotonic()
                 if now - self._last_poll >= self.poll:
@@ -330,7 +331,7 @@ class GrblStreamer:
                 if st.state.startswith("Alarm"):
                     # GRBL halted on its own; a reset (safe: nothing moves) clears a critical
                     # alarm's lock-up and leaves it in Alarm for the operator to home or unlock
-                    alarm = link.alarms[-1] if link.alarms else 0
+                    alarm: int | None = link.alarms[-1] if link.alarms else 0
                     link.write(b"\x18")
                     sent.append("soft reset")
                     link.wait_welcome(3.0)

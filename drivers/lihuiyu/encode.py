@@ -22,8 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.device import PanelStep
-from drivers.gcode_lines import Program, words
-from drivers.gcode_state import ParserState, execute_block, motion_points
+from drivers.gcode_lines import Program
 from drivers.lihuiyu.codes import M_MEASURED, PACKET, PAD, STEP_MM, M, distance, speed_code, speed_of_code
 from sfs.errors import InputError
 
@@ -272,8 +271,8 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
     real_feed: dict[str, float] = {}
     kinds: dict[int, str] = {}
     for c, ln in program.marker_line.items():
-        m = _KIND.match(lines[ln - 1]) if 0 < ln <= len(lines) else None
-        kinds[c] = m.group(1) if m else "contour"
+        found = _KIND.match(lines[ln - 1]) if 0 < ln <= len(lines) else None
+        kinds[c] = found.group(1) if found else "contour"
     w = _Writer()
     w.home()
     n = len(program)
@@ -282,20 +281,22 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
     at = np.zeros((n, 2), dtype=np.float64)
     panel: list[PanelStep] = []
     panel_kinds: list[set[str]] = []
-    st = ParserState()
-    for i, cmd in enumerate(program.commands):
-        nxt, ms = execute_block(st, words(cmd) or [])  # as GRBL reads it: inches, offsets, G92
+    moves, k, pos = program.moves, 0, (0.0, 0.0)  # the moves as the file was read (inches, offsets, G92 applied)
+    for i in range(n):
         obj = f"line {program.file_line[i]}"
+        first = k
+        while k < len(moves) and moves[k].command == i:
+            k += 1
+        before, pos = pos, (moves[k - 1].end if k > first else pos)
         if i < start:
-            at[i] = nxt.pos
-            st = nxt
+            at[i] = pos
             continue
-        here = _steps(st.pos[0], st.pos[1], bed_height, source, obj)
+        here = _steps(before[0], before[1], bed_height, source, obj)
         if w.true != here:  # the head is elsewhere (at home, at the start, on resuming): travel there
             secs[i] += 60.0 * STEP_MM * math.dist(w.true, here) / rapid
             w.rapid(here)
-        for m in ms:
-            fire = m.kind != "rapid" and m.power > 0
+        for m in moves[first:k]:
+            fire = not m.rapid and m.power > 0
             if fire:
                 power = 100.0 * m.power / max_s
                 if not panel or abs(panel[-1].power - power) > 1e-9:
@@ -303,12 +304,12 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
                         w.finish()
                     panel.append(PanelStep(i, power, (), len(w.out)))
                     panel_kinds.append(set())
-                c = program.contour[i]
-                panel_kinds[-1].add(kinds.get(c, "contour") if c is not None else "contour")
-            pts = motion_points(m)
-            length = float(np.hypot(*np.diff(np.array([m.start] + pts), axis=0).T).sum())
-            if m.kind == "rapid":
-                w.rapid(_steps(pts[-1][0], pts[-1][1], bed_height, source, obj))
+                contour = program.contour[i]
+                panel_kinds[-1].add(kinds.get(contour, "contour") if contour is not None else "contour")
+            end = _steps(m.end[0], m.end[1], bed_height, source, obj)
+            length = math.dist(m.start, m.end)
+            if m.rapid:
+                w.rapid(end)
                 secs[i] += 60.0 * length / rapid
             else:
                 if m.feed <= 0:
@@ -318,12 +319,10 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
                     real_feed[code] = speed_of_code(code, slope)
                 w.cutting_mode(code)
                 w.beam(fire)
-                for p in pts:
-                    w.line(_steps(p[0], p[1], bed_height, source, obj))
+                w.line(end)
                 secs[i] += 60.0 * length / real_feed[code]
         ends[i] = len(w.out)
-        at[i] = nxt.pos
-        st = nxt
+        at[i] = pos
     w.finish()
     if len(ends):
         ends[-1] = len(w.out)  # the last command is done when the board has finished

@@ -16,6 +16,7 @@ readable by its owner only.
 
 from __future__ import annotations
 
+import builtins
 import hashlib
 import json
 import os
@@ -183,7 +184,8 @@ class JobQueue:
             cur = db.execute("INSERT INTO jobs (name, hash, port, machine, profile, state, lines, created, updated) "
                              "VALUES (?, ?, ?, ?, ?, 'queued', ?, ?, ?)",
                              (name, digest, port, machine, profile, lines, now, now))
-            job = int(cur.lastrowid)
+            assert cur.lastrowid is not None  # an INSERT always has one
+            job = cur.lastrowid
             db.execute("UPDATE jobs SET position = ? WHERE id = ?", (job, job))
             if details is not None:
                 db.execute("INSERT INTO details (job, data) VALUES (?, ?)", (job, details))
@@ -230,7 +232,7 @@ class JobQueue:
     def down(self, job: int) -> None:
         self._move(job, +1)
 
-    def events(self, job: int) -> list[tuple[float, str, str]]:
+    def events(self, job: int) -> builtins.list[tuple[float, str, str]]:
         return [(r["time"], r["kind"], r["detail"])
                 for r in self.db.execute("SELECT * FROM events WHERE job = ? ORDER BY id", (job,))]
 
@@ -308,7 +310,7 @@ class JobQueue:
         with self._tx():
             self._event(job, "note", text)
 
-    def recover(self) -> list[int]:
+    def recover(self) -> builtins.list[int]:
         """Jobs left ``running`` (or ``held``) by a worker that is gone become ``interrupted``."""
         found = []
         for rec in self.list():

@@ -3,6 +3,7 @@ progress, stop, hold and end recorded in the queue."""
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Callable
 
@@ -15,6 +16,8 @@ from drivers.shop.queue import JobQueue
 from sfs.errors import QueueError, StreamError
 
 __all__ = ["run_queue"]
+
+log = logging.getLogger(__name__)
 
 
 def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable[[str], None] | None = None,
@@ -30,10 +33,15 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
     A held job (``queue pause``) waits in place until resumed (GRBL: a feed hold; a USB
     board: its pause); a port whose queue is held (STOP) starts no job."""
     ran = 0
+
+    def event(text: str, level: int = logging.INFO) -> None:
+        log.log(level, "%s: %s", port_url, text)
+        if on_event:
+            on_event(text)
+
     with q.port_lock(port_url):
         for jid in q.recover():
-            if on_event:
-                on_event(f"job {jid} was left running by a stopped worker: marked interrupted")
+            event(f"job {jid} was left running by a stopped worker: marked interrupted", logging.WARNING)
         while True:
             rec = None if q.held(port_url) else q.next_for(port_url)
             if rec is None:
@@ -43,8 +51,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 rec = q.claim(rec.id)
             except QueueError:
                 continue
-            if on_event:
-                on_event(f"job {rec.id} {rec.name}: running")
+            event(f"job {rec.id} {rec.name}: running")
             text = split_program(q.gcode(rec.id))
             last = [0.0]
             seen = [0.0]
@@ -83,8 +90,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     wait_busy=600.0, on_progress=progress, should_stop=should_stop, should_hold=should_hold))
                 if res.note:
                     q.note(rec.id, res.note)
-                    if on_event:
-                        on_event(f"job {rec.id} {rec.name}: {res.note}")
+                    event(f"job {rec.id} {rec.name}: {res.note}")
             except StreamError as exc:
                 p = exc.progress
                 q.progress(rec.id, p.acked, p.resume_line, p.resume_contour)
@@ -95,16 +101,15 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     lost = exc.kind in ("disconnect", "timeout")  # no stop could run: it may have gone on
                     q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",
                                 str(exc), after_crash=int(lost))
-                if on_event:
-                    on_event(f"job {rec.id} {rec.name}: {exc}")
+                event(f"job {rec.id} {rec.name}: {exc}", logging.WARNING)
             except Exception as exc:  # noqa: BLE001 - recorded, then re-raised
                 q.set_state(rec.id, "failed", f"{type(exc).__name__}: {exc}")
+                log.exception("%s: job %s %s failed", port_url, rec.id, rec.name)
                 raise
             else:
                 q.progress(rec.id, rec.lines, len(text) + 1, None)
                 q.set_state(rec.id, "done", f"done in {res.seconds:.1f} s")
-                if on_event:
-                    on_event(f"job {rec.id} {rec.name}: done in {res.seconds:.1f} s")
+                event(f"job {rec.id} {rec.name}: done in {res.seconds:.1f} s")
             ran += 1
             if once:
                 return ran

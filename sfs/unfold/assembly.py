@@ -84,7 +84,8 @@ def _order(members: list[str], seams: dict[frozenset[str], list[tuple[str, int]]
 
     left = set(members)
     start = max(sorted(members), key=lambda a: count(a, left - {a}))
-    placed, out = {start}, [(start, [], [])]
+    placed = {start}
+    out: list[tuple[str, list[str], list[tuple[str, int]]]] = [(start, [], [])]
     left.discard(start)
     while left:
         touching = [a for a in sorted(left) if links(a, placed)]

@@ -44,10 +44,10 @@ def _fit(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions)
         return _Fit(np.inf, 0.0, {})
     if overlapping_vertices(s, topo, lay):
         return _Fit(np.inf, 0.0, {})
-    faces, etms = pattern_polygons(s, lay)
-    shape = unary_union(faces + etms).buffer(opts.min_width / 2)
+    polys, etms = pattern_polygons(s, lay)
+    shape = unary_union(polys + etms).buffer(opts.min_width / 2)
     excess, turn = box_excess(shape, opts.max_size)
-    return _Fit(excess, turn, {int(f): np.asarray(p.centroid.coords[0]) for f, p in zip(lay.faces.tolist(), faces)})
+    return _Fit(excess, turn, {int(f): np.asarray(p.centroid.coords[0]) for f, p in zip(lay.faces.tolist(), polys)})
 
 
 def _connected(faces: set[int], nb: list[list[tuple[int, int]]]) -> bool:

@@ -42,7 +42,7 @@ Prepared = tuple[list[tuple[float, float, float]], tuple[float, float, float], f
 def prepare(P: np.ndarray) -> Prepared | None:
     """Corners (as plain floats: these polygons have a handful of corners, and plain Python is
     faster than numpy on them), unit Newell normal and offset; None if degenerate."""
-    pts = [tuple(map(float, p)) for p in P]
+    pts = [(float(p[0]), float(p[1]), float(p[2])) for p in P]
     nx = ny = nz = 0.0
     for (x0, y0, z0), (x1, y1, z1) in zip(pts, pts[1:] + pts[:1]):
         nx += (y0 - y1) * (z0 + z1)
@@ -53,7 +53,7 @@ def prepare(P: np.ndarray) -> Prepared | None:
         return None
     n = (nx / norm, ny / norm, nz / norm)
     k = len(pts)
-    c = (sum(p[0] for p in pts) / k, sum(p[1] for p in pts) / k, sum(p[2] for p in pts) / k)
+    c = (sum(p[0] for p in pts) / k, sum(p[1] for p in pts) / k, sum(p[2] for p in pts) / k)  # the centroid
     return pts, n, n[0] * c[0] + n[1] * c[1] + n[2] * c[2]
 
 

@@ -77,9 +77,10 @@ class _Ends:
         self.mid = np.array(valley).reshape(-1, 2, 2).copy()  # the mid-line U_m, V_m
         self.t = np.tile([0.0, 1.0], (len(self.keys), 1))  # valley ends, as fractions along U_m → V_m
         for i, (li, k) in enumerate(self.keys):
-            if layouts[li].valley is not None:
+            ends = layouts[li].valley
+            if ends is not None:
                 m0, m1 = self.mid[i]
-                self.t[i] = (layouts[li].valley[k] - m0) @ (m1 - m0) / np.dot(m1 - m0, m1 - m0)
+                self.t[i] = (ends[k] - m0) @ (m1 - m0) / np.dot(m1 - m0, m1 - m0)
 
     def layouts(self, layouts: list[PatternLayout]) -> list[PatternLayout]:
         """``layouts`` with the valley ends as cut now."""

@@ -148,7 +148,9 @@ def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: Un
     the region give separate patterns. A whole region (no ``tucked`` given) is looked up in
     ``cache`` by its faces and the ``opts.slit_edges`` inside it."""
     if (tucked is None or slits is None) and cache is not None:
-        inside = np.isin(topo.edge_faces[list(opts.slit_edges)], faces).all(axis=1) if opts.slit_edges else []
+        inside: list[bool] = []
+        if opts.slit_edges:
+            inside = np.isin(topo.edge_faces[list(opts.slit_edges)], faces).all(axis=1).astype(bool).tolist()
         key = (faces.tobytes(), tuple(e for e, i in zip(opts.slit_edges, inside) if i))
         if key not in cache:
             try:

@@ -46,7 +46,7 @@ def _extent_by_glyphs(text: str) -> tuple[float, float] | None:
     from matplotlib.ft2font import LoadFlags
     from matplotlib.textpath import text_to_path
 
-    font = text_to_path._get_font(FontProperties(family=FONT))
+    font = text_to_path._get_font(FontProperties(family=FONT))  # type: ignore[attr-defined]  # private; guarded
     lo, hi = [np.inf, np.inf], [-np.inf, -np.inf]
     for item in font._layout(text, LoadFlags.NO_HINTING):
         if item.ft_object is not font:

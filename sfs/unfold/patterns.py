@@ -53,8 +53,8 @@ def partition_faces(topo: PolyTopology, k: int, faces: np.ndarray | None = None,
     cen = topo.centroids
     # farthest-point seeds, one per connected piece first
     comp = np.full(nf, -1)
-    pieces = []
-    for f in ids:
+    pieces: list[list[int]] = []
+    for f in ids.tolist():
         if comp[f] >= 0:
             continue
         comp[f] = len(pieces)
@@ -70,7 +70,7 @@ def partition_faces(topo: PolyTopology, k: int, faces: np.ndarray | None = None,
         pieces.append(piece)
     if len(pieces) > k:
         raise TopologyError(f"the faces form {len(pieces)} separate pieces, more than the {k} patterns asked for")
-    seeds = [max(p, key=lambda f: topo.areas[f]) for p in pieces]
+    seeds = [max(p, key=lambda f: float(topo.areas[f])) for p in pieces]
     if first is not None and len(pieces) == 1 and member[first]:
         seeds = [int(first)]
     while len(seeds) < k:

@@ -239,7 +239,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
     face_N, face_D = _planes(face_prep)
     todo = set(range(len(flaps)))
 
-    def cost_at(k: int) -> Callable[[np.ndarray, Prepared, float], float]:
+    def cost_at(k: int) -> Callable[..., float]:  # (P3, P, bound=inf) -> the summed overlap
         """Flap k's summed overlap, beyond the clearance, with what it can reach as they lie
         now; the sum stops once it reaches ``bound`` (it cannot beat the best then), and
         what the flap ran into last is tried first."""
@@ -265,7 +265,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
                 order.sort(key=lambda i: i not in hits)
             total = 0.0
             for i in order:
-                depth = penetration_prepared(P, others[i], above=clearance) - clearance  # type: ignore[arg-type]
+                depth = penetration_prepared(P, others[i], above=clearance) - clearance
                 if depth > 0.0:
                     total += depth
                     hits.add(i)

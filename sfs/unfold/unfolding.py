@@ -8,7 +8,7 @@ the size limit, and splits every pattern into parts along face edges (:mod:`.par
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from shapely.geometry import Polygon
@@ -156,7 +156,7 @@ def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopolog
         width_range_mm=[float(layout.widths.min()), float(layout.widths.max())] if len(layout.tucks) else None)
 
 
-def _tuck_angle_summary(s: Surface, layouts: list[PatternLayout]) -> dict[str, float | int]:
+def _tuck_angle_summary(s: Surface, layouts: list[PatternLayout]) -> dict[str, Any]:
     res = tuck_angle_residuals(s, layouts)
     if not res:
         return {}

@@ -83,3 +83,17 @@ def test_fastener_table(tmp_path):
         load_material(str(_write(tmp_path, "hole_diameter = 3.0\n" + BASE, "both.toml")))
     with pytest.raises(ProfileError, match="unknown key 'fastener.thread'"):
         load_material(str(_write(tmp_path, BASE.replace("spacing = 40.0", "spacing = 40.0\nthread = 0.5"), "k.toml")))
+
+
+def test_a_machine_in_spindle_mode_is_refused(tmp_path):
+    """laser_mode is read: sfs-cam's jobs (M4, G0 with the beam off) are for laser mode only."""
+    from cam.profiles import load_profile
+    from sfs.errors import ProfileError
+
+    text = (__import__("profiles").SHIPPED / "grbl-1.1-laser.toml").read_text()
+    assert "laser_mode = true" in text
+    ok = _write(tmp_path, text, "ok.toml")
+    assert load_profile(str(ok)).laser_mode  # the mutation below is the only change
+    p = _write(tmp_path, text.replace("laser_mode = true", "laser_mode = false"), "spindle.toml")
+    with pytest.raises(ProfileError, match=r"spindle\.toml: 'laser_mode' = false.*\$32=1"):
+        load_profile(str(p))

@@ -51,6 +51,8 @@ async function run() {{
 run();
 </script>"""
 
+pytestmark = pytest.mark.browser  # Chromium drives the page (CI runs it; locally -m browser)
+
 
 class _Quiet(http.server.SimpleHTTPRequestHandler):
     def log_message(self, *args):

@@ -16,6 +16,8 @@ from tests.drivers.jobs import eventually, job
 
 ROOT = Path(__file__).resolve().parents[2]
 
+pytestmark = pytest.mark.browser  # Chromium drives the page (CI runs it; locally -m browser)
+
 
 @pytest.fixture
 def page(tmp_path):

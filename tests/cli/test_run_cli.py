@@ -101,6 +101,7 @@ def test_run_report_is_self_contained(bridge):
     assert all(f'alt="pattern {k}"' in html for k in range(1, 5))
 
 
+@pytest.mark.browser
 def test_report_renders_in_headless_chromium(bridge, tmp_path):
     from tests.browser import chromium, flags
 

@@ -91,6 +91,8 @@ def test_queue_cli(tmp_path):
     assert run("queue", "add", str(g), "--port", url, "--db", db).returncode == 0
     r = run("queue", "run", "--port", url, "--db", db)
     assert r.returncode == 0 and "done" in r.stdout
+    log = (tmp_path / "sfs-cam.log").read_text()  # the worker's trail, next to the database
+    assert "drivers.shop.worker" in log and "job 1 job.gcode: running" in log and "job 1 job.gcode: done" in log
     r = run("queue", "list", "--db", db)
     assert "done" in r.stdout
     r = run("queue", "cancel", "1", "--db", db)

@@ -274,6 +274,7 @@ class GrblSim:
         """Execute the waiting line and move its segments into the planner; False while full."""
         if self._ready is not None:
             line = self._ready
+            segs: list[Segment]
             if line.startswith("$"):
                 reply, segs = system_command(self, line), []
             elif self.state in ("Alarm", "Sleep"):

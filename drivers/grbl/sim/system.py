@@ -113,7 +113,7 @@ def system_command(sim: SimController, s: str) -> str | None:
         return "error:3" if "=" not in rest else ("ok" if st == "Idle" else "error:8")
     key, eq, value = rest.partition("=")
     try:
-        k = float(key)
+        number = float(key)
     except ValueError:
         return "error:2"
     if not eq:
@@ -122,7 +122,7 @@ def system_command(sim: SimController, s: str) -> str | None:
         v = float(value)
     except ValueError:
         return "error:2"
-    return _store_setting(sim, int(k), v)
+    return _store_setting(sim, int(number), v)
 
 
 def _store_setting(sim: SimController, k: int, v: float) -> str:

@@ -97,6 +97,7 @@ def _sheet_holds(pages, parts):
     return True
 
 
+@pytest.mark.browser
 def test_the_assembly_sheet_prints_a_picture_and_a_table_per_pattern(written, tmp_path):
     out, parts = written
     print_pdf(out / "assembly.html", tmp_path / "sheet.pdf", tmp_path / "profile")

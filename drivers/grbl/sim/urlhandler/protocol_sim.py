@@ -24,12 +24,12 @@ class Serial(SerialBase):
     sim: GrblSim | None = None
 
     def open(self) -> None:
-        if self._port is None:
+        if self.port is None:
             raise SerialException("port must be set before opening")
         if self.is_open:
             raise SerialException("port already open")
         try:
-            cfg = config_from_url(self._port)
+            cfg = config_from_url(self.port)
         except ValueError as exc:
             raise SerialException(str(exc)) from None
         self.sim = GrblSim(cfg)
@@ -59,7 +59,7 @@ class Serial(SerialBase):
         if not self.is_open or self.sim is None:
             raise PortNotOpenError()
         out = bytearray()
-        deadline = None if self._timeout is None else time.monotonic() + self._timeout
+        deadline = None if self.timeout is None else time.monotonic() + self.timeout
         try:
             while len(out) < size:
                 remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
@@ -73,7 +73,7 @@ class Serial(SerialBase):
             raise SerialException(str(exc)) from None
         return bytes(out)
 
-    def write(self, data: bytes) -> int:
+    def write(self, data: bytes) -> int:  # type: ignore[override]  # pyserial takes bytes-like
         if not self.is_open or self.sim is None:
             raise PortNotOpenError()
         try:
