@@ -13,6 +13,8 @@ import shapely
 from shapely import affinity
 from shapely.geometry import Polygon
 
+from sfs_base.tol import ZERO
+
 __all__ = ["bottom_left_fit", "FREE_ANGLES"]
 
 #: angles tried for "free" rotation
@@ -36,7 +38,7 @@ def bottom_left_fit(free, shape: Polygon, angles: tuple[float, ...] | list[float
         span_x, span_y = (fx1 - fx0) - (gx1 - gx0), (fy1 - fy0) - (gy1 - gy0)
         if span_x < 0 or span_y < 0:
             continue
-        h = max(step, np.sqrt(max(span_x, 1e-9) * max(span_y, 1e-9) / MAX_CANDIDATES))
+        h = max(step, np.sqrt(max(span_x, ZERO) * max(span_y, ZERO) / MAX_CANDIDATES))
         xs = fx0 - gx0 + np.linspace(0.0, span_x, max(2, int(span_x / h) + 1))
         ys = fy0 - gy0 + np.linspace(0.0, span_y, max(2, int(span_y / h) + 1))
         if best is not None:

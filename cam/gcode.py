@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from drivers.gcode_lines import Move, bad_character, fmt, moves
-from sfs.errors import InputError
+from sfs_base.errors import InputError
+from sfs_base.tol import EDGE_MM, FLOOR
 
 from .prepare import Contour
 from .profiles import MachineProfile, MaterialProfile
@@ -32,12 +33,12 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
                 title: str = "") -> list[str]:
     """G-code for one sheet. Raises :class:`InputError` when anything leaves the bed."""
     bw, bh = machine.bed_width, machine.bed_height
-    if sheet_size[0] > bw + 1e-9 or sheet_size[1] > bh + 1e-9:
+    if sheet_size[0] > bw + EDGE_MM or sheet_size[1] > bh + EDGE_MM:
         raise InputError(f"a {sheet_size[0]:g} x {sheet_size[1]:g} mm sheet does not fit the "
                          f"{bw:g} x {bh:g} mm bed of {machine.name}")
     for c in tp.contours:
         xy = c.path()[0]
-        if xy.min() < -1e-9 or xy[:, 0].max() > bw + 1e-9 or xy[:, 1].max() > bh + 1e-9:
+        if xy.min() < -EDGE_MM or xy[:, 0].max() > bw + EDGE_MM or xy[:, 1].max() > bh + EDGE_MM:
             raise InputError(f"a contour of part {c.part} leaves the {bw:g} x {bh:g} mm bed")
     ops = {"cut": material.cut, "perforate": material.perforate, "engrave": material.engrave}
     width = machine.line_length
@@ -116,14 +117,14 @@ def motion_time(moves: list[Move], accel: float, rapid_feed: float,
     p1 = np.array([m.end for m in moves])
     d = p1 - p0
     L = np.linalg.norm(d, axis=1)
-    u = d / np.maximum(L, 1e-12)[:, None]
+    u = d / np.maximum(L, FLOOR)[:, None]
     v = np.array([(rapid_feed if m.rapid else max(m.feed, 1.0)) / 60.0 for m in moves])
     # junction speed limits between consecutive moves
     cos_t = -np.einsum("ij,ij->i", u[:-1], u[1:])  # angle between reversed incoming and outgoing
     cos_t = np.clip(cos_t, -1.0, 1.0)
     sin_half = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos_t)))
     with np.errstate(divide="ignore", invalid="ignore"):
-        vj = np.sqrt(accel * junction_deviation * sin_half / np.maximum(1.0 - sin_half, 1e-12))
+        vj = np.sqrt(accel * junction_deviation * sin_half / np.maximum(1.0 - sin_half, FLOOR))
     vj = np.minimum(vj, np.minimum(v[:-1], v[1:]))
     # rapids start and end at rest
     rapid = np.array([m.rapid for m in moves])
@@ -141,7 +142,7 @@ def motion_time(moves: list[Move], accel: float, rapid_feed: float,
     acc_d = (v ** 2 - vi ** 2) / (2 * accel)
     dec_d = (v ** 2 - vo ** 2) / (2 * accel)
     cruise = L - acc_d - dec_d
-    t = np.where(cruise >= 0, (v - vi) / accel + (v - vo) / accel + cruise / np.maximum(v, 1e-12), 0.0)
+    t = np.where(cruise >= 0, (v - vi) / accel + (v - vo) / accel + cruise / np.maximum(v, FLOOR), 0.0)
     tri = cruise < 0
     if tri.any():
         vp = np.sqrt(np.maximum((2 * accel * L[tri] + vi[tri] ** 2 + vo[tri] ** 2) / 2, 0.0))

@@ -9,8 +9,9 @@ from typing import Callable
 from shapely.geometry import Polygon
 
 from drivers.registry import dialect_family
-from sfs.errors import InputError
-from sfs.record import Record
+from sfs_base.errors import InputError
+from sfs_base.record import Record
+from sfs_base.tol import EDGE_MM
 
 from .gcode import estimate_gcode_time, gcode_lines
 from .nesting import NestedSheet, nest_sheets, rotation_angles
@@ -126,7 +127,7 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
     write G-code for every sheet; ``summary`` holds the job's numbers."""
     check_feeds(material, machine)
     size = sheet or (material.sheet.width, material.sheet.height)
-    if size[0] > machine.bed_width + 1e-9 or size[1] > machine.bed_height + 1e-9:
+    if size[0] > machine.bed_width + EDGE_MM or size[1] > machine.bed_height + EDGE_MM:
         raise InputError(f"a {size[0]:g} x {size[1]:g} mm sheet does not fit the {machine.bed_width:g} x "
                          f"{machine.bed_height:g} mm bed of {machine.name}")
     if progress:

@@ -21,7 +21,8 @@ import numpy as np
 from shapely import affinity
 from shapely.geometry import Polygon
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
+from sfs_base.tol import EDGE_MM, ZERO
 
 from .placement import Placement, place
 from .sheet_rooms import pack_sheets
@@ -133,7 +134,7 @@ def _one_sheet(remaining: list[str], shapes: dict[str, Polygon], width: float, w
         if progress:
             progress(f"sheet {n}: packing {len(keep)} parts, {len(remaining) - len(keep)} left for later sheets")
         w2, placed = solve(keep, shapes, h_use, gap, rot, budget, seed + 31 * (attempt + 1))
-        if w2 <= w_use + 1e-6:
+        if w2 <= w_use + EDGE_MM:
             return keep, placed
     return None
 
@@ -151,7 +152,7 @@ def sheet_plan(width: float, w_use: float, area: float) -> tuple[int, float]:
     full = int(area // target)
     if full < 1:
         return 0, area
-    count = math.ceil(width / w_use - 1e-9)  # the sheets the strip says
+    count = math.ceil(width / w_use - ZERO)  # the sheets the strip says
     whole = math.floor(width / w_use)
     if whole >= 1 and width <= (1.0 + STRIP_SLACK) * whole * w_use:
         count = whole
@@ -207,7 +208,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
     first = t_end - now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: the whole budget
     width, placed = solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
-    if width <= w_use + 1e-6:
+    if width <= w_use + EDGE_MM:
         add_sheet(placed)
         return sheets
     full, _ = sheet_plan(width, w_use, sum(shapes[i].area for i in remaining))
@@ -233,7 +234,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
         if progress:
             progress(f"sheet {len(sheets) + 1}: packing {len(remaining)} parts")
         width, placed = solve(remaining, shapes, h_use, gap, rot, per, seed + len(sheets))
-        fits = width <= w_use + 1e-6
+        fits = width <= w_use + EDGE_MM
         probe = None if fits else _one_sheet(remaining, shapes, width, w_use, h_use, gap, rot, seed,
                                                     deadline, progress, len(sheets) + 1)
         if fits:
@@ -245,7 +246,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
             placement = placement + extra
         else:
             by_id = {p.part: p for p in placed}
-            inside = [i for i in remaining if place(shapes[i], by_id[i]).bounds[2] <= w_use + 1e-6]
+            inside = [i for i in remaining if place(shapes[i], by_id[i]).bounds[2] <= w_use + EDGE_MM]
             if not inside:  # the largest part alone then
                 inside = [remaining[0]]
                 _, placement = solve(inside, shapes, h_use, gap, rot, 1.0, seed)
@@ -271,7 +272,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
                 if progress:
                     progress(f"sheet {len(sheets) + 1}: refilling with {cand}")
                 w2, p2 = solve(chosen + [cand], shapes, h_use, gap, rot, refill_s, seed + tries)
-                if w2 <= w_use + 1e-6:
+                if w2 <= w_use + EDGE_MM:
                     chosen = chosen + [cand]
                     placement = p2
                     free_area -= shapes[cand].area
@@ -332,10 +333,10 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
                     progress(f"moving {pl.part} from sheet {len(sheets)} to sheet {k + 1}")
                 width, placed, raw = solve_from(ids, shapes, h_use, gap, rot, budget, seed + 101 + k)
                 more = min(budget, t_end - now() - 0.5)
-                if w_use + 1e-6 < width <= NEARLY * w_use and more >= 1.0:
+                if w_use + EDGE_MM < width <= NEARLY * w_use and more >= 1.0:
                     # a hair too long: sparrow carries on shrinking this layout
                     width, placed, _ = solve_from(ids, shapes, h_use, gap, rot, more, seed + 101 + k, start=raw)
-                if width <= w_use + 1e-6:
+                if width <= w_use + EDGE_MM:
                     final = tuple(Placement(p.part, p.rotation, (p.translation[0] + margin, p.translation[1] + margin))
                                   for p in placed)
                     used = max(place(shapes[p.part], p).bounds[2] for p in final) + margin

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from shapely.geometry import Polygon
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 __all__ = ["CamFold", "CamLabel", "CamPart", "read_parts", "parts_from_data"]
 

@@ -20,7 +20,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 from .parts import CamPart
 from .profiles import MaterialProfile, Perforation

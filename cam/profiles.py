@@ -14,7 +14,7 @@ from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, TypeVar, get_type_hints
 
-from sfs.errors import InputError, ProfileError
+from sfs_base.errors import InputError, ProfileError
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -9,7 +9,7 @@ from typing import Iterator
 
 import numpy as np
 
-from sfs.io import atomic_write, write_json
+from sfs_base.files import atomic_write, write_json
 
 from .job import Job, SheetJob
 from .prepare import Contour

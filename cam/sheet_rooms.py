@@ -20,6 +20,8 @@ from __future__ import annotations
 import spyrrow
 from shapely.geometry import Polygon, box
 
+from sfs_base.tol import EDGE_MM
+
 from .placement import Placement, place
 from .strip import separation, sparrow_config
 
@@ -73,7 +75,7 @@ def pack_sheets(ids: list[str], shapes: dict[str, Polygon], room: tuple[float, f
     left: list[str] = []
     y0 = cy + tooth - g - h  # every room's bottom: a gap below the spine, a room high
     pitch = w + 2 * g + TOOTH
-    frame = box(-1e-6, -1e-6, w + 1e-6, h + 1e-6)
+    frame = box(-EDGE_MM, -EDGE_MM, w + EDGE_MM, h + EDGE_MM)
     for i in ids:
         p = at[i]
         rot, (tx, ty) = float(p.rotation), (float(p.translation[0]), float(p.translation[1]))

@@ -18,6 +18,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from shapely.geometry import MultiPoint
 
+from sfs_base.tol import ZERO
+
 from .nesting import NestedSheet
 from .placement import Placement, place_points
 from .prepare import KIND_ORDER, STAGE, Contour, PreparedPart
@@ -223,7 +225,7 @@ def _two_opt(pts: np.ndarray, max_rounds: int = 50) -> list[int]:
             after = np.linalg.norm(j0 - i0, axis=1) + np.nan_to_num(np.linalg.norm(i1 - j1, axis=1))
             gain = before - after
             k = int(np.argmax(gain)) if len(gain) else -1
-            if k >= 0 and gain[k] > 1e-9:
+            if k >= 0 and gain[k] > ZERO:
                 bb = b[k]
                 idx[a:bb] = idx[a:bb][::-1]
                 improved = True

@@ -18,7 +18,7 @@ import re
 from dataclasses import dataclass, replace
 
 from drivers.gcode_state import ARC_TOLERANCE, BlockRefused, ParserState, arc_points, execute_block, motion_points
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 __all__ = ["other_format", "GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Modal", "Move", "Program", "arc_points", "split_program",
            "strip", "words",

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from sfs_base.tol import ZERO
+
 __all__ = ["ARC_TOLERANCE", "arc_points", "MM_PER_INCH", "Offsets", "ParserState", "Motion", "BlockRefused", "execute_block", "motion_points"]
 
 ARC_TOLERANCE = 0.002
@@ -31,7 +33,7 @@ def arc_points(start: tuple[float, float], end: tuple[float, float], centre: tup
     a1 = math.atan2(end[1] - cy, end[0] - cx)
     sweep = (a0 - a1) if clockwise else (a1 - a0)
     sweep %= 2 * math.pi
-    if sweep < 1e-9:  # GRBL: an arc that ends where it starts is a full circle
+    if sweep < ZERO:  # GRBL: an arc that ends where it starts is a full circle
         sweep = 2 * math.pi
     step = 2 * math.acos(max(-1.0, 1 - ARC_TOLERANCE / r)) if r > ARC_TOLERANCE else math.pi / 2
     n = max(1, math.ceil(sweep / step))

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import cKDTree
 
-from .errors import InputError
+from sfs_base.errors import InputError
 
 __all__ = ["check_shared_faces", "check_overlaps", "overlap_depth"]
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import TopologyError
+from sfs_base.errors import TopologyError
 
 __all__ = ["LOCAL_EDGES", "TetAdjacency", "tet_adjacency", "edge_rings", "tet_volumes", "unique_rows",
            "unique_edges"]

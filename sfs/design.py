@@ -15,11 +15,12 @@ from typing import Any, Callable, Mapping, TypeVar, cast
 
 import numpy as np
 
+from sfs_base.record import Record
+
 from .complex import tet_adjacency
 from .force import ForceDiagram
 from .labyrinth import Labyrinths, labyrinth_edges, labyrinths
 from .reciprocal import FormChecks, FormDiagram, form_checks, reciprocal
-from .record import Record
 from .subdivision import anticlastic_subdivision, catmull_clark
 from .surface import Surface, SurfaceReport, shellular_surface, surface_report
 from .tet_checks import check_tet_complex

@@ -10,8 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+from sfs_base.files import write_json
+
 from .design import Design, Solution
-from .io import write_json, write_obj, write_ply
+from .io import write_obj, write_ply
 from .labyrinth import labyrinth_edges
 from .preview import write_preview
 

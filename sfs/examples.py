@@ -12,7 +12,8 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputError
+from sfs_base.errors import InputError
+
 from .force import ForceDiagram, build_force_diagram
 from .tets import TetComplex
 

@@ -12,9 +12,10 @@ from typing import Sequence
 
 import numpy as np
 
+from sfs_base.errors import InputError
+
 from .cell_checks import check_overlaps, check_shared_faces
 from .coplanar import merge_coplanar_faces
-from .errors import InputError
 
 __all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area", "LENGTH_UNITS"]
 

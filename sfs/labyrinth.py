@@ -23,8 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sfs_base.errors import InputError, TopologyError
+
 from .complex import LOCAL_EDGES, TetAdjacency, tet_adjacency
-from .errors import InputError, TopologyError
 from .tets import KIND_REFINE, TetComplex, orient_tets
 
 __all__ = ["Labyrinths", "Singularity", "SEED_SPLITS", "labyrinth_colouring", "resolve_singular",

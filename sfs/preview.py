@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from sfs_base.files import atomic_write
+
 from .design import Design, Solution
-from .io import atomic_write
 from .labyrinth import labyrinth_edges
 
 __all__ = ["write_preview", "write_views", "frame_view", "save_figure", "VIEWS"]

@@ -25,9 +25,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import linprog
 
+from sfs_base.errors import InputError, ReciprocalError, TopologyError
+from sfs_base.record import Record
+
 from .complex import TetAdjacency, tet_adjacency
-from .errors import InputError, ReciprocalError, TopologyError
-from .record import Record
 from .tets import TetComplex
 
 __all__ = ["FormDiagram", "WeightsInfo", "FormChecks", "power_centres", "reciprocal", "signed_lengths", "form_checks"]

@@ -17,8 +17,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from sfs_base.errors import InputError, TopologyError
+
 from .complex import unique_edges
-from .errors import InputError, TopologyError
 from .surface import Surface, face_corners
 from .tets import KIND_REFINE, TetComplex
 

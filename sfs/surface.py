@@ -15,10 +15,11 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from sfs_base.errors import TopologyError
+from sfs_base.record import Record
+
 from .complex import TetAdjacency, edge_rings, tet_adjacency, unique_edges
-from .errors import TopologyError
 from .reciprocal import FormDiagram
-from .record import Record
 from .tets import TetComplex
 
 __all__ = ["Surface", "SurfaceReport", "shellular_surface", "surface_report", "face_corners"]

@@ -8,10 +8,11 @@ from typing import Protocol
 
 import numpy as np
 
+from sfs_base.errors import GeometryError
+from sfs_base.record import Record
+
 from .complex import tet_adjacency
-from .errors import GeometryError
 from .force import Face, ForceDiagram, cell_volumes, face_areas
-from .record import Record
 
 __all__ = ["TetMesh", "TetChecks", "check_tet_complex"]
 

@@ -26,8 +26,9 @@ from typing import Callable, Literal, Mapping
 
 import numpy as np
 
+from sfs_base.errors import InputError
+
 from .complex import tet_volumes
-from .errors import InputError
 from .force import Cell, Face, ForceDiagram, face_normal_area
 from .tet_checks import check_tet_complex
 

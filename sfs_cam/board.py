@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from typing import TYPE_CHECKING, Callable
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 if TYPE_CHECKING:
     from cam.profiles import MachineProfile, MaterialProfile

@@ -9,7 +9,7 @@ import sys
 from typing import NoReturn, Sequence
 
 from sfs import __version__
-from sfs.errors import SfsCamError
+from sfs_base.errors import SfsCamError
 
 from . import cmd_design, cmd_machine, cmd_nest, cmd_queue, cmd_run, cmd_send, cmd_serve, cmd_sim, cmd_unfold
 

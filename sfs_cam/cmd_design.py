@@ -36,9 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from sfs.design import design, solution_problem
     from sfs.design_files import write_design
-    from sfs.errors import InputError
     from sfs.examples import example, example_design
     from sfs.io import read_force_diagram
+    from sfs_base.errors import InputError
 
     t0 = time.perf_counter()
     force = example(args.example, seed=args.seed) if args.example else read_force_diagram(args.force_file)

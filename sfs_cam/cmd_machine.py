@@ -38,7 +38,7 @@ def run_machine(args: argparse.Namespace) -> int:
     from cam.profiles import load_machine
     from drivers.grbl.session import Bed, Machine, describe_report
     from drivers.registry import url_family
-    from sfs.errors import InputError
+    from sfs_base.errors import InputError
 
     if not url_family(args.port).console:
         raise InputError("the M2-Nano takes no console commands: 'sfs-cam machine' speaks GRBL (serial ports)")
@@ -86,7 +86,7 @@ def run_machine(args: argparse.Namespace) -> int:
 
 def _console(m) -> int:  # noqa: ANN001 - a drivers.grbl.session.Machine
     from drivers.grbl.session import NeedsConfirmation
-    from sfs.errors import ControllerError
+    from sfs_base.errors import ControllerError
 
     print(f"{m.info.welcome or 'GRBL'} on {m.url}: {CONSOLE_HELP}", flush=True)
     while True:

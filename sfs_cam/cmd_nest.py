@@ -7,8 +7,9 @@ from pathlib import Path
 
 from cam.profile_toml import profile_toml
 from cam.profiles import MaterialProfile, list_profiles, load_machine, load_profile, user_profile_dir
-from sfs.errors import InputError
-from sfs.io import read_json
+from sfs_base.errors import InputError
+from sfs_base.files import read_json
+from sfs_base.tol import ZERO
 
 from .options import add_nest_options, material_from
 from .output import progress_printer, staged_folder
@@ -43,7 +44,7 @@ def profile_mismatch(made_for: dict | None, material: MaterialProfile) -> str:
     want = {"sheet": (made_for.get("thickness_mm"), material.thickness),
             "screw holes": (made_for.get("hole_mm"), material.fastener.hole)}
     bad = [f"{what} {a:g} mm, the profile's {b:g} mm" for what, (a, b) in want.items()
-           if isinstance(a, (int, float)) and abs(a - b) > 1e-9]
+           if isinstance(a, (int, float)) and abs(a - b) > ZERO]
     return f"the parts were unfolded for other material ({'; '.join(bad)}; profile {material.name})" if bad else ""
 
 

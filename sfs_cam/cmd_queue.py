@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 from .jobfile import check_bed, job_machine, needs_of, read_job
 

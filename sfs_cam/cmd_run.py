@@ -17,6 +17,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
+from sfs_base.tol import EDGE_MM
+
 from .argtypes import positive
 from .options import (
     EXAMPLE_SIZE,
@@ -69,10 +71,10 @@ def _check_before_work(args: argparse.Namespace, material: MaterialProfile, mach
     the bed, and a real laser's port, controller state, laser mode and settings."""
     from drivers.device import JobNeeds
     from drivers.registry import dialect_family, open_device
-    from sfs.errors import InputError
+    from sfs_base.errors import InputError
 
     w, h = args.sheet or (material.sheet.width, material.sheet.height)
-    if w > machine.bed_width + 1e-9 or h > machine.bed_height + 1e-9:
+    if w > machine.bed_width + EDGE_MM or h > machine.bed_height + EDGE_MM:
         raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "
                          f"{machine.bed_height:g} mm bed of {machine.name}")
     if not machine.power_control:
@@ -99,13 +101,14 @@ def run(args: argparse.Namespace) -> int:
     from drivers.registry import dialect_family, open_device, stand_in
     from sfs.design import design, solution_problem
     from sfs.design_files import form_json, write_design
-    from sfs.errors import InputError, StreamError
     from sfs.examples import example, example_design
-    from sfs.io import read_force_diagram, write_json
+    from sfs.io import read_force_diagram
     from sfs.preview import write_preview, write_views
     from sfs.unfold.files import part_record, write_unfolding
     from sfs.unfold.member_forces import with_force_widths
     from sfs.unfold.unfolding import unfold
+    from sfs_base.errors import InputError, StreamError
+    from sfs_base.files import write_json
 
     from .jobfile import needs_of
     from .report import SheetStream, StreamResult, write_run_report

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 from .argtypes import positive
 from .jobfile import check_bed, cut_bounds, job_machine, needs_of, read_job
@@ -53,7 +53,7 @@ def run_send(args: argparse.Namespace) -> int:
     from drivers.device import StreamOptions
     from drivers.grbl.streamer import describe_stop
     from drivers.registry import open_device, url_family
-    from sfs.errors import StreamError
+    from sfs_base.errors import StreamError
 
     path = Path(args.job)
     if args.check and not url_family(args.port).console:

@@ -8,7 +8,7 @@ import secrets
 import threading
 from types import FrameType
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

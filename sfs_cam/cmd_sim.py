@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -54,7 +54,7 @@ def run_sim(args: argparse.Namespace) -> int:
 def run_ports(args: argparse.Namespace) -> int:
     from drivers.grbl.connection import list_serial_ports
     from drivers.lihuiyu.usb import list_usb_lasers
-    from sfs.errors import ConnectionFailed
+    from sfs_base.errors import ConnectionFailed
 
     ports = list_serial_ports()
     if not ports:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 from .argtypes import positive
 from .options import add_unfold_options, unfold_options
@@ -44,8 +44,8 @@ def run(args: argparse.Namespace) -> int:
 
     opts = unfold_options(args, load_material(args.profile))
     if args.tuck_width == "force":
-        from sfs.io import read_json
         from sfs.unfold.member_forces import with_force_widths
+        from sfs_base.files import read_json
 
         if args.scale != 1.0:
             raise InputError("--tuck-width force takes the surface as the design wrote it: drop --scale")

@@ -62,7 +62,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
                    closing: threading.Event | None = None) -> Starlette:
     """The console's page and API with no guard in front (:func:`console_app` adds it)."""
     from drivers.shop.queue import JobQueue
-    from sfs.errors import SfsCamError
+    from sfs_base.errors import SfsCamError
 
     def queue() -> JobQueue:
         return JobQueue(db)

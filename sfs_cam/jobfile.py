@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 if TYPE_CHECKING:
     from cam.profiles import MachineProfile

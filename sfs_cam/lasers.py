@@ -221,7 +221,7 @@ class Laser:
         """A USB board between jobs: open, ask its status, release (it keeps no state to lose)."""
         from drivers.lihuiyu.codes import BUSY, FINISHED, OK, status_name
         from drivers.lihuiyu.usb import LhyLink
-        from sfs.errors import ConnectionFailed
+        from sfs_base.errors import ConnectionFailed
 
         try:
             with LhyLink.open(self.url) as link:
@@ -304,7 +304,7 @@ class Laser:
     def command(self, fn: Callable[[Any], Any]) -> Any:
         """Run ``fn(machine)`` with the port, refused while a job runs; a STOP ends it."""
         from drivers.grbl.session import Bed, Machine
-        from sfs.errors import ControllerError
+        from sfs_base.errors import ControllerError
 
         if self.usb:
             raise ControllerError(f"{self.name} is a Lihuiyu M2-Nano: it takes jobs and STOP, no console commands")

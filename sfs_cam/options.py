@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cam.profiles import MaterialProfile, load_material
-from sfs.errors import InputError
 from sfs.tets import APEX_RULES, METHODS
 from sfs.unfold.options import BOLT_SPACING, M3_WASHER, UnfoldOptions, default_tuck_width
+from sfs_base.errors import InputError
 
 if TYPE_CHECKING:
     from sfs.design import DesignOptions

@@ -17,10 +17,10 @@ from typing import Any
 
 from cam.job import JobSummary
 from sfs.design import DesignReport
-from sfs.errors import InputError
-from sfs.io import atomic_write
-from sfs.record import Record
 from sfs.unfold.unfolding import UnfoldReport
+from sfs_base.errors import InputError
+from sfs_base.files import atomic_write
+from sfs_base.record import Record
 
 __all__ = ["SheetStream", "StreamResult", "write_run_report"]
 

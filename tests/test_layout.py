@@ -8,9 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("sfs", "cam", "drivers", "sfs_cam")
-#: what cam and drivers may use of the design core
-CORE_SHARED = {"sfs", "sfs.errors", "sfs.io", "sfs.record"}
+PACKAGES = ("sfs_base", "sfs", "cam", "drivers", "sfs_cam")
 MAX_LINES = 400
 
 
@@ -77,8 +75,10 @@ def test_layers():
                 bad.append(f"{name} imports {m}: the design core imports nothing downstream")
             if top == "sfs" and not name.startswith("sfs.unfold") and m.startswith("sfs.unfold"):
                 bad.append(f"{name} imports {m}: the design core does not use unfolding")
-            if top in ("cam", "drivers") and mt == "sfs" and m not in CORE_SHARED:
-                bad.append(f"{name} imports {m}: cam and drivers use only {sorted(CORE_SHARED)} of sfs")
+            if top in ("cam", "drivers") and mt == "sfs":
+                bad.append(f"{name} imports {m}: cam and drivers stand on sfs_base, not on the design core")
+            if top == "sfs_base" and mt != "sfs_base":
+                bad.append(f"{name} imports {m}: sfs_base is what every package stands on; it imports none")
             if top == "drivers" and mt in ("cam", "sfs_cam"):
                 bad.append(f"{name} imports {m}: drivers sit below cam and the CLI")
             if top == "cam" and mt == "sfs_cam":
@@ -135,7 +135,7 @@ def test_module_rules(name):
 
 def _clashes(owners: dict[str, list[str]]) -> dict[str, list[str]]:
     """Our top-level names that a distribution other than sfs-cam also claims."""
-    ours = ("sfs", "cam", "drivers", "profiles", "sfs_cam")
+    ours = ("sfs_base", "sfs", "cam", "drivers", "profiles", "sfs_cam")
     return {n: sorted(set(owners.get(n, [])) - {"sfs-cam"}) for n in ours if set(owners.get(n, [])) - {"sfs-cam"}}
 
 
@@ -146,7 +146,7 @@ def test_no_installed_distribution_claims_our_top_level_names():
     import importlib.metadata as md
 
     owners = md.packages_distributions()
-    assert all("sfs-cam" in owners.get(n, []) for n in ("sfs", "cam", "drivers", "profiles", "sfs_cam"))
+    assert all("sfs-cam" in owners.get(n, []) for n in ("sfs_base", "sfs", "cam", "drivers", "profiles", "sfs_cam"))
     assert _clashes(owners) == {}
     # the check is not blind: a distribution that also ships a 'cam' package shows
     assert _clashes({**owners, "cam": ["sfs-cam", "opencam"]}) == {"cam": ["opencam"]}

@@ -14,7 +14,7 @@ from serial.serialutil import SerialException
 from serial.tools import list_ports
 
 from drivers.grbl.sim import urlhandler  # noqa: F401  (registers the sim:// scheme)
-from sfs.errors import ConnectionFailed
+from sfs_base.errors import ConnectionFailed
 
 try:
     import fcntl

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from drivers.gcode_lines import strip, words
 from drivers.gcode_state import BlockRefused, ParserState, execute_block, motion_points
+from sfs_base.tol import EDGE_MM
 
 __all__ = ["Verdict", "console_verdict", "jog_verdict"]
 
@@ -50,7 +51,7 @@ def _off_bed(points: list[XY], bed: tuple[float, float] | None) -> XY | None:
     if bed is None:
         return None
     for x, y in points:
-        if not (-1e-6 <= x <= bed[0] + 1e-6 and -1e-6 <= y <= bed[1] + 1e-6):
+        if not (-EDGE_MM <= x <= bed[0] + EDGE_MM and -EDGE_MM <= y <= bed[1] + EDGE_MM):
             return (x, y)
     return None
 

@@ -13,7 +13,8 @@ from drivers.device import ControllerInfo, JobNeeds, JobResult, PanelStep, Strea
 from drivers.gcode_lines import GRBL_LINE, Program, modal_at, read_program, words
 from drivers.grbl.connection import open_port
 from drivers.grbl.streamer import GrblStreamer
-from sfs.errors import ControllerError
+from sfs_base.errors import ControllerError
+from sfs_base.tol import EDGE_MM, ZERO
 
 __all__ = ["GrblDevice", "check_controller", "executed_through"]
 
@@ -27,13 +28,13 @@ def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
         refuse.append(f"$30={s[30]:g} but the job's power is scaled to S{needs.max_s} ({needs.machine}): every "
                       "cut would run at the wrong power")
     for k, axis in ((110, "X"), (111, "Y")):
-        if k in s and needs.feed > s[k] + 1e-9:
+        if k in s and needs.feed > s[k] + ZERO:
             refuse.append(f"${k}={s[k]:g} mm/min caps the {axis} feed below the job's {needs.feed:g} mm/min: "
                           "cuts would run slower than set and burn")
     (x0, y0), (x1, y1) = needs.bounds
     if s.get(20) == 1:  # soft limits on: the travel settings are enforced
         for k, hi, axis in ((130, x1, "X"), (131, y1, "Y")):
-            if k in s and hi > s[k] + 1e-9:
+            if k in s and hi > s[k] + EDGE_MM:
                 refuse.append(f"the job reaches {axis}{hi:g} but ${k} allows {s[k]:g} mm of travel")
     for k in (120, 121):
         if k in s and abs(s[k] - needs.acceleration) > 0.2 * needs.acceleration:

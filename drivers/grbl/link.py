@@ -16,7 +16,7 @@ import serial
 from serial.serialutil import SerialException
 
 from drivers.grbl.codes import alarm_text, error_text
-from sfs.errors import ConnectionFailed, ControllerError
+from sfs_base.errors import ConnectionFailed, ControllerError
 
 __all__ = ["Status", "parse_status", "GrblLink", "MOVING", "STOPPED"]
 

@@ -24,7 +24,8 @@ from drivers.grbl.connection import open_port
 from drivers.grbl.console_rules import console_verdict
 from drivers.grbl.link import Status
 from drivers.grbl.streamer import GrblStreamer, StopReport
-from sfs.errors import ControllerError
+from sfs_base.errors import ControllerError
+from sfs_base.tol import EDGE_MM
 
 __all__ = ["STATES", "PINS", "ACCESSORIES", "describe_report", "Bed", "Machine", "NeedsConfirmation"]
 
@@ -84,7 +85,7 @@ class Bed:
     height: float
 
     def check(self, x: float, y: float, what: str) -> None:
-        if not (-1e-9 <= x <= self.width + 1e-9 and -1e-9 <= y <= self.height + 1e-9):
+        if not (-EDGE_MM <= x <= self.width + EDGE_MM and -EDGE_MM <= y <= self.height + EDGE_MM):
             raise ControllerError(f"{what} would go to X{x:g} Y{y:g}, off the {self.width:g} x {self.height:g} mm "
                                   f"bed of {self.name}")
 

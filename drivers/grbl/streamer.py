@@ -29,7 +29,7 @@ from drivers.device import ControllerInfo, Progress
 from drivers.gcode_lines import Program, words
 from drivers.grbl.codes import ALARMS_LOSING_POSITION, alarm_text, error_text
 from drivers.grbl.link import GrblLink, Status
-from sfs.errors import ConnectionFailed, ControllerError, StreamError
+from sfs_base.errors import ConnectionFailed, ControllerError, StreamError
 
 __all__ = ["StopReport", "GrblStreamer", "describe_stop"]
 

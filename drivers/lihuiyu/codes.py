@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 __all__ = ["STEP_MM", "MIN_FEED", "MAX_FEED", "OK", "BUSY", "CRC_ERROR", "FINISHED", "POWER_LOW", "BAD_STATE",
            "M3_FINISHED", "PAUSE", "is_finished", "status_name", "crc8", "frame", "distance", "speed_code", "speed_of_code", "packets",

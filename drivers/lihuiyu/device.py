@@ -11,7 +11,7 @@ from drivers.gcode_lines import Program, read_program
 from drivers.lihuiyu.encode import LhyJob, encode_job
 from drivers.lihuiyu.stream import BoardStreamer
 from drivers.lihuiyu.usb import LhyLink
-from sfs.errors import ConnectionFailed, ControllerError
+from sfs_base.errors import ConnectionFailed, ControllerError
 
 __all__ = ["BoardDevice"]
 

@@ -24,7 +24,8 @@ import numpy as np
 from drivers.device import PanelStep
 from drivers.gcode_lines import Program
 from drivers.lihuiyu.codes import M_MEASURED, PACKET, PAD, STEP_MM, M, distance, speed_code, speed_of_code
-from sfs.errors import InputError
+from sfs_base.errors import InputError
+from sfs_base.tol import ZERO
 
 __all__ = ["LhyJob", "encode_job", "step_runs", "board_point", "job_point"]
 
@@ -90,7 +91,7 @@ def step_runs(dx: int, dy: int, start: tuple[float, float] = (0.0, 0.0),
         return _short_runs(major, minor, u0, v0, u1, v1)
     k = np.arange(major + 1, dtype=np.int64)
     m = None
-    if abs(u1 - u0) > 1e-9:
+    if abs(u1 - u0) > ZERO:
         near = np.floor(v0 + (k - u0) * (v1 - v0) / (u1 - u0) + 0.5).astype(np.int64)
         m = np.clip(near, np.maximum(0, minor - major + k), np.minimum(k, minor))
         if np.any(np.diff(m) < 0) or np.any(np.diff(m) > 1):
@@ -107,7 +108,7 @@ def step_runs(dx: int, dy: int, start: tuple[float, float] = (0.0, 0.0),
 def _short_runs(major: int, minor: int, u0: float, v0: float, u1: float, v1: float) -> list[tuple[bool, int]]:
     """:func:`step_runs` for a short move, step by step (the same choice of points)."""
     m = None
-    if abs(u1 - u0) > 1e-9:
+    if abs(u1 - u0) > ZERO:
         slope = (v1 - v0) / (u1 - u0)
         m = [min(max(math.floor(v0 + (k - u0) * slope + 0.5), max(0, minor - major + k)), min(k, minor))
              for k in range(major + 1)]
@@ -299,7 +300,7 @@ def encode_job(program: Program, lines: list[str], bed_height: float, max_s: flo
             fire = not m.rapid and m.power > 0
             if fire:
                 power = 100.0 * m.power / max_s
-                if not panel or abs(panel[-1].power - power) > 1e-9:
+                if not panel or abs(panel[-1].power - power) > ZERO:
                     if panel:  # the operator changes the panel here: the board finishes, the beam off
                         w.finish()
                     panel.append(PanelStep(i, power, (), len(w.out)))

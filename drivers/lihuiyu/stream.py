@@ -38,7 +38,7 @@ from drivers.gcode_lines import Program
 from drivers.lihuiyu.codes import CRC_ERROR, FINISHED, M3_FINISHED, OK, PACKET, PAD, PAUSE, is_finished, status_name
 from drivers.lihuiyu.encode import LhyJob, PanelStep
 from drivers.lihuiyu.usb import LhyLink
-from sfs.errors import ConnectionFailed, ControllerError, StreamError
+from sfs_base.errors import ConnectionFailed, ControllerError, StreamError
 
 __all__ = ["ABORT", "StopResult", "BoardStreamer"]
 

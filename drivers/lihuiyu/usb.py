@@ -19,7 +19,7 @@ import usb.core
 import usb.util
 
 from drivers.lihuiyu.codes import frame
-from sfs.errors import ConnectionFailed
+from sfs_base.errors import ConnectionFailed
 
 __all__ = ["UsbTarget", "LhyLink", "parse_usb_url", "usb_backend", "list_usb_lasers", "UDEV_RULE"]
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from sfs.errors import QueueError
+from sfs_base.errors import QueueError
 
 __all__ = ["QueueError", "JobRecord", "JobQueue", "default_db", "device_key", "lock_dir", "STATES", "WAITING_FOR_START"]
 

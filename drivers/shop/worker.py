@@ -13,7 +13,7 @@ from drivers.device import JobNeeds, Progress, StreamOptions
 from drivers.gcode_lines import split_program
 from drivers.registry import open_device
 from drivers.shop.queue import JobQueue
-from sfs.errors import QueueError, StreamError
+from sfs_base.errors import QueueError, StreamError
 
 __all__ = ["run_queue"]
 

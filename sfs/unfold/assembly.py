@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..record import Record
+from sfs_base.record import Record
 
 __all__ = ["AssemblyStep", "PatternAssembly", "Bill", "Assembly", "assembly_plan", "bolt_length"]
 

@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from ..io import atomic_write
+from sfs_base.files import atomic_write
+
 from ..preview import frame_view
 from .assembly import Assembly
 from .foldback import folded_polygons

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.ops import unary_union
 
-from ..errors import GeometryError
+from sfs_base.errors import GeometryError
+
 from ..surface import Surface
 from .boxes import box_excess
 from .options import UnfoldOptions

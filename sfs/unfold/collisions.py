@@ -19,7 +19,7 @@ import numpy as np
 from shapely.geometry import Polygon
 from shapely.ops import polylabel
 
-from ..record import Record
+from sfs_base.record import Record
 
 __all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "penetration_prepared",
            "collisions", "shared_stretches"]

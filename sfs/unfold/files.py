@@ -15,8 +15,9 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from ..errors import GeometryError
-from ..io import atomic_write, write_json
+from sfs_base.errors import GeometryError
+from sfs_base.files import atomic_write, write_json
+
 from .assembly import Assembly, assembly_plan
 from .assembly_sheet import write_assembly_sheet
 from .foldback import TOLERANCE_MM, fold_back
@@ -24,7 +25,7 @@ from .folded_files import write_folded_glb, write_folded_views
 from .parts import Part
 from .unfolding import Unfolding, UnfoldReport
 
-__all__ = ["LAYERS", "part_record", "write_parts_json", "write_part_dxf", "write_part_svg", "write_overview",
+__all__ = ["LAYERS", "CREASE_COLOURS", "part_record", "write_parts_json", "write_part_dxf", "write_part_svg", "write_overview",
            "write_assembly", "write_unfolding"]
 
 #: layer → (DXF colour index, SVG colour)
@@ -147,8 +148,15 @@ def write_part_svg(path: str | Path, p: Part, hole: float) -> None:
         fh.write(svg)
 
 
+#: the creases' colours in the overviews (valley blue, mountain green)
+CREASE_COLOURS = {"valley": "#1f4fd0", "mountain": "#16a016"}
+
+
 def _draw_pattern(ax: Any, mine: list[Part], k: int) -> None:
-    """One pattern's parts: shaded, creases by kind, holes, each part's name; with a legend."""
+    """One pattern's parts: shaded, creases by kind, holes, each part's name; with a legend.
+    The creases of each kind are one collection and the holes one marker set: a kit has
+    over a thousand creases, and a line each made this the slowest file of the run."""
+    from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
     shades = ["#f4c27a", "#e89fa3", "#c9b2d9", "#d9c89b", "#f2a477", "#b9b9b9", "#e6d370", "#d7a7c9"]
@@ -156,19 +164,22 @@ def _draw_pattern(ax: Any, mine: list[Part], k: int) -> None:
         ax.fill(*p.outline.T, color=shades[i % len(shades)], alpha=0.55, ec="#d00", lw=0.6)
         for c in p.cutouts:
             ax.fill(*c.T, color="white", ec="#d00", lw=0.4)
-        for f in p.folds:
-            ax.plot(*f.points.T, color="#1f4fd0" if f.kind == "valley" else "#16a016", lw=0.35)
-        if len(p.screws):
-            ax.plot(*p.screws.T, "o", ms=1.2, color="#b000b0")
         ax.text(*p.labels[0].at, p.id, ha="center", va="center", fontsize=8, weight="bold")
+    for kind, colour in (("valley", CREASE_COLOURS["valley"]), ("mountain", CREASE_COLOURS["mountain"])):
+        lines = [f.points for p in mine for f in p.folds if f.kind == kind]
+        if lines:
+            ax.add_collection(LineCollection(lines, colors=colour, linewidths=0.35))
+    screws = [p.screws for p in mine if len(p.screws)]
+    if screws:
+        ax.plot(*np.vstack(screws).T, "o", ms=1.2, color="#b000b0", ls="none")
     ax.set_aspect("equal")
     ax.set_title(f"pattern {k}: {len(mine)} parts", fontsize=9)
     ax.tick_params(labelsize=7)
     ax.legend(handles=[Line2D([], [], color="#d00", lw=1, label="cut"),
-                       Line2D([], [], color="#1f4fd0", lw=1, label="valley fold"),
-                       Line2D([], [], color="#16a016", lw=1, label="mountain fold"),
+                       Line2D([], [], color=CREASE_COLOURS["valley"], lw=1, label="valley fold"),
+                       Line2D([], [], color=CREASE_COLOURS["mountain"], lw=1, label="mountain fold"),
                        Line2D([], [], color="#b000b0", marker="o", lw=0, ms=3, label="screw hole")],
-              fontsize=7, loc="best", framealpha=0.8)
+              fontsize=7, loc="upper right", framealpha=0.8)  # "best" scans every line drawn
 
 
 def write_overview(path: str | Path, u: Unfolding) -> None:
@@ -180,19 +191,20 @@ def write_overview(path: str | Path, u: Unfolding) -> None:
     import matplotlib.pyplot as plt
 
     patterns = sorted({p.pattern for p in u.parts})
+    png = {"compress_level": 1}  # pictures for a screen: zlib's fastest level, a few % larger
     fig, axes = plt.subplots(1, len(patterns), figsize=(6 * len(patterns), 6.5), dpi=110, squeeze=False)
     for ax, k in zip(axes[0], patterns):
         _draw_pattern(ax, [p for p in u.parts if p.pattern == k], k)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.05, top=0.95, wspace=0.12)  # tight_layout measures text
     with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png")
+        fig.savefig(fh, format="png", pil_kwargs=png)
     plt.close(fig)
     for k in patterns:
         fig, ax = plt.subplots(figsize=(9, 8), dpi=110)
         _draw_pattern(ax, [p for p in u.parts if p.pattern == k], k)
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.06, top=0.95)
         with atomic_write(Path(path).with_name(f"overview-{k}.png"), "wb") as fh:
-            fig.savefig(fh, format="png")
+            fig.savefig(fh, format="png", pil_kwargs=png)
         plt.close(fig)
 
 

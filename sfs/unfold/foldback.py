@@ -22,8 +22,9 @@ import numpy as np
 from shapely import STRtree, points
 from shapely.geometry import Polygon
 
-from ..errors import InputError
-from ..record import Record
+from sfs_base.errors import InputError
+from sfs_base.record import Record
+
 from .collisions import Collision, collisions
 from .creases import Pose, cross3, face_pose, rotation_about
 
@@ -142,28 +143,45 @@ def _halfway(flaps3: dict[str, tuple[np.ndarray, tuple[int, int]]],
              faces3: dict[str, tuple[np.ndarray, tuple[int, ...]]], vertices: np.ndarray
              ) -> dict[str, tuple[np.ndarray, tuple[int, int]]]:
     """Every folded flap (k, 3) swung about its edge into the plane halfway through the
-    wedge behind its two surface faces — the wedge it was folded into."""
-    centre: dict[tuple[int, int], list[np.ndarray]] = {}  # edge → the centroids of its faces
+    wedge behind its two surface faces (against their normals: where the writer folds every
+    flap). The wedge is found from the faces, not from the flap: a flap written flat against
+    the back of a face lies on the wedge's edge, where the sign of a 1e-9 rad angle would
+    otherwise pick the wedge in front."""
+    sides: dict[tuple[int, int], list[tuple[np.ndarray, np.ndarray]]] = {}  # edge → (centroid, normal) per face
     for _, vs in faces3.values():
         ring = np.asarray(vs, int)
-        c = vertices[ring].mean(axis=0)
+        pts = vertices[ring]
+        n = np.cross(pts - pts.mean(axis=0), np.roll(pts, -1, axis=0) - pts.mean(axis=0)).sum(axis=0)  # Newell
         for a, b in zip(ring.tolist(), np.roll(ring, -1).tolist()):
-            centre.setdefault((min(a, b), max(a, b)), []).append(c)
+            sides.setdefault((min(a, b), max(a, b)), []).append((pts.mean(axis=0), n / np.linalg.norm(n)))
     out = dict(flaps3)
     for key, (P, (u, v)) in flaps3.items():
-        cs = centre.get((min(u, v), max(u, v)), [])
-        if len(cs) != 2:
+        two = sides.get((min(u, v), max(u, v)), [])
+        if len(two) != 2:
             continue  # an edge of one face: no wedge
         X = vertices[u]
         e = vertices[v] - X
         e /= np.linalg.norm(e)
-        tf, tg, dw = (_across(e, x - X) for x in (cs[0], cs[1], P.mean(axis=0)))
-        span, at = _angle_about(e, tf, tg), _angle_about(e, tf, dw)
-        if not (0 < at < span or span < at < 0):  # the flap sits in the wedge the other way round
-            span -= np.copysign(2 * np.pi, span)
+        tf, tg, dw = (_across(e, x - X) for x in (two[0][0], two[1][0], P.mean(axis=0)))
+        span = _angle_about(e, tf, tg)
+        back = -(two[0][1] + two[1][1])
+        back = back - np.dot(back, e) * e
+        if np.linalg.norm(back) > 1e-12:
+            mid = _angle_about(e, tf, back / np.linalg.norm(back))
+            if not (0 < mid < span or span < mid < 0):  # the back wedge is the other way round
+                span -= np.copysign(2 * np.pi, span)
+        at = _angle_about(e, tf, dw)
+        if span > 0 and at < -_FLAT_RAD:  # the flap's angle, counted the way the wedge runs
+            at += 2 * np.pi
+        elif span < 0 and at > _FLAT_RAD:
+            at -= 2 * np.pi
         R = rotation_about(e, span / 2 - at)
         out[key] = (X + (P - X) @ R.T, (u, v))
     return out
+
+
+#: rad: a flap this close to a face's plane lies flat against it (the writer's fraction 0 or 1)
+_FLAT_RAD = 1e-6
 
 
 def _across(e: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from ..io import atomic_write
+from sfs_base.files import atomic_write
+
 from ..preview import frame_view, save_figure
 from .foldback import folded_polygons
 

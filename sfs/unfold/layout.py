@@ -13,7 +13,8 @@ from typing import Callable, NamedTuple
 import numpy as np
 from shapely.ops import unary_union
 
-from ..errors import GeometryError, NeedsCut
+from sfs_base.errors import GeometryError, NeedsCut
+
 from ..surface import Surface, face_corners
 from .balance import fitted_partition
 from .boxes import fit

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from sfs_base.errors import InputError
+
 from ..surface import Surface
 from .options import UnfoldOptions
 from .polymesh import PolyTopology, poly_topology

@@ -16,8 +16,9 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from ..errors import GeometryError
-from ..record import Record
+from sfs_base.errors import GeometryError
+from sfs_base.record import Record
+
 from ..surface import Surface, face_corners
 from .bolts import etm_bolts, flange, flange_bolts
 from .creases import Pose, crease_angle, face_pose, flap_pose

@@ -15,7 +15,8 @@ from collections import deque
 
 import numpy as np
 
-from ..errors import TopologyError
+from sfs_base.errors import TopologyError
+
 from .polymesh import PolyTopology
 
 __all__ = ["face_neighbours", "partition_faces", "disk_cut"]

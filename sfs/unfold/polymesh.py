@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sfs_base.errors import InputError
+
 from ..complex import unique_edges
-from ..errors import InputError
 from ..surface import Surface, face_corners
 
 __all__ = ["PolyTopology", "poly_topology", "check_fabricable"]

@@ -29,7 +29,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from ..errors import GeometryError, NeedsCut
+from sfs_base.errors import GeometryError, NeedsCut
+
 from ..surface import Surface, face_corners
 from .polymesh import PolyTopology
 from .tuck_turns import tuck_turns

@@ -32,7 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from ..errors import GeometryError
+from sfs_base.errors import GeometryError
+
 from ..surface import Surface
 from .polymesh import PolyTopology
 from .vertex_axes import fit_vertex_axes, tangent_basis

@@ -14,8 +14,9 @@ import numpy as np
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from ..errors import GeometryError, InputError
-from ..record import Record
+from sfs_base.errors import GeometryError, InputError
+from sfs_base.record import Record
+
 from ..surface import Surface
 from .collisions import Collision
 from .corner_cuts import cut_crossing_corners, cut_vertex_corners

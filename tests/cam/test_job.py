@@ -15,7 +15,7 @@ from cam.profiles import load_machine, load_material
 from cam.sheet_files import SHEET_LAYERS, write_job
 from drivers.gcode_lines import Modal, Move, strip, words
 from drivers.gcode_lines import moves as parse_gcode
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 import pytest
 
 from cam.parts import parts_from_data
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 from tests.cam.conftest import part_record
 
 

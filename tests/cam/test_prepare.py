@@ -8,7 +8,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from cam.prepare import perforate, prepare_part
 from cam.profiles import Perforation, load_material
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 
 @given(st.floats(10, 400), st.floats(0.8, 4.0), st.floats(0.1, 0.9))

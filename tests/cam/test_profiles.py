@@ -88,7 +88,7 @@ def test_fastener_table(tmp_path):
 def test_a_machine_in_spindle_mode_is_refused(tmp_path):
     """laser_mode is read: sfs-cam's jobs (M4, G0 with the beam off) are for laser mode only."""
     from cam.profiles import load_profile
-    from sfs.errors import ProfileError
+    from sfs_base.errors import ProfileError
 
     text = (__import__("profiles").SHIPPED / "grbl-1.1-laser.toml").read_text()
     assert "laser_mode = true" in text

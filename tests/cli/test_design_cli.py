@@ -115,7 +115,7 @@ def test_units_are_checked_and_recorded(tmp_path):
     """A force diagram's "units" must be a length unit; the outputs say theirs: the force
     diagram's, or mm where --size scaled the form."""
     from sfs import examples as ex
-    from sfs.io import write_json
+    from sfs_base.files import write_json
 
     f = ex.lattice(1, 1, 1)
     src = tmp_path / "cube.json"

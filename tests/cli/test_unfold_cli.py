@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+
 from sfs.io import write_obj
 from tests.surfaces import hardware_clearance, saddle
 
@@ -18,6 +20,18 @@ def _saddle_obj(folder, n=8, size=400.0):
     return src
 
 
+def _shows_both_crease_kinds(png, folds):
+    """The picture a user gets has blue (valley) and green (mountain) creases, in proportion
+    to the pattern's creases — read from the file's pixels, not from the drawing code. The
+    legend alone is a few dozen pixels of each; the part shades are neither blue nor green."""
+    import matplotlib.image as mpimg
+
+    rgb = (mpimg.imread(png)[..., :3] * 255).astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    blue, green = int(((b - np.maximum(r, g)) > 40).sum()), int(((g - np.maximum(r, b)) > 40).sum())
+    assert blue > 5 * folds and green > 5 * folds, (png.name, blue, green, folds)
+
+
 def test_unfold_writes_parts(tmp_path):
     src = tmp_path / "saddle.obj"
     write_obj(src, saddle(8, 400.0))
@@ -30,6 +44,9 @@ def test_unfold_writes_parts(tmp_path):
     for p in data["parts"]:
         assert (out / "dxf" / f"{p['id']}.dxf").is_file() and (out / "svg" / f"{p['id']}.svg").is_file()
     assert (out / "overview.png").read_bytes()[:4] == b"\x89PNG"
+    first = min(p["pattern"] for p in data["parts"])  # patterns count from 1
+    _shows_both_crease_kinds(out / f"overview-{first}.png",
+                             sum(len(p["folds"]) for p in data["parts"] if p["pattern"] == first))
     rep = json.loads((out / "report.json").read_text())
     assert rep["fold_back"]["max_vertex_deviation_mm"] < 1e-3 and rep["fold_back"]["hole_pairs"] > 0
     assembly = json.loads((out / "assembly.json").read_text())

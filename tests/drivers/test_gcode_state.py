@@ -13,7 +13,7 @@ from drivers.gcode_lines import moves, read_program, strip, words
 from drivers.gcode_state import BlockRefused, ParserState, execute_block
 from drivers.grbl.connection import open_port
 from drivers.grbl.link import GrblLink
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 
 num = st.floats(-40, 40).map(lambda v: round(v, 3))
 block = st.one_of(

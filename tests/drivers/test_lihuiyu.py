@@ -15,7 +15,7 @@ from drivers.lihuiyu.emulator.backend import EmulatedBackend
 from drivers.lihuiyu.emulator.board import BoardConfig
 from drivers.lihuiyu.emulator.decoder import BoardDecoder
 from drivers.lihuiyu.encode import encode_job, step_runs
-from sfs.errors import InputError
+from sfs_base.errors import InputError
 from tests.drivers.jobs import job, lit_moves, lit_runs, record_against_job, run_job
 
 BED = (300.0, 200.0)

@@ -171,7 +171,7 @@ def test_one_device_one_worker_whatever_its_name(tmp_path):
     refused, and so is opening the device itself while another program has it open."""
     from drivers.grbl.connection import open_port
     from drivers.grbl.sim.pty import PtySim
-    from sfs.errors import ConnectionFailed
+    from sfs_base.errors import ConnectionFailed
 
     pty = PtySim()
     link = tmp_path / "by-id-laser"

@@ -13,7 +13,7 @@ from drivers.gcode_lines import Modal, modal_at, read_program, strip, words
 from drivers.grbl.connection import open_port
 from drivers.grbl.device import check_controller
 from drivers.grbl.streamer import GrblStreamer
-from sfs.errors import ControllerError, StreamError
+from sfs_base.errors import ControllerError, StreamError
 from tests.drivers.jobs import FAST, job, lit_segments, run_job, seg_key
 
 

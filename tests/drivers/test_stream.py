@@ -9,7 +9,7 @@ from drivers.grbl.connection import open_port
 from drivers.grbl.sim.controller import SimConfig
 from drivers.grbl.sim.pty import PtySim
 from drivers.grbl.streamer import GrblStreamer
-from sfs.errors import ControllerError, InputError, StreamError
+from sfs_base.errors import ControllerError, InputError, StreamError
 from tests.drivers.jobs import FAST, cut_length, job, lit_segments, run_job, seg_key
 
 

@@ -16,7 +16,7 @@ from drivers.lihuiyu.stream import BoardStreamer
 from drivers.lihuiyu.usb import UDEV_RULE, LhyLink, list_usb_lasers
 from drivers.shop.queue import JobQueue
 from drivers.shop.worker import run_queue
-from sfs.errors import ConnectionFailed, ControllerError, StreamError
+from sfs_base.errors import ConnectionFailed, ControllerError, StreamError
 from tests.drivers.jobs import job, lit_segments, record_against_job, run_job
 
 BED = (300.0, 200.0)

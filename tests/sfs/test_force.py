@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from sfs import examples as ex
-from sfs.errors import InputError
 from sfs.force import build_force_diagram, cell_volume
 from sfs.io import read_force_diagram, write_force_json
+from sfs_base.errors import InputError
 
 CUBE_V = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1]]
 CUBE_F = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
@@ -249,8 +249,8 @@ def test_the_voronoi_example_passes_its_own_checks_where_scipy_gives_a_tiny_face
     import numpy as np
 
     from sfs import examples
-    from sfs.errors import InputError
     from sfs.force import build_force_diagram
+    from sfs_base.errors import InputError
 
     rng = np.random.default_rng(0)
     pts = rng.uniform(0.05, 0.95, size=(200, 3))

@@ -73,7 +73,7 @@ def _tets_or_reject(f, method="fan"):
     the design core's own check) and is not an input these properties are about."""
     from hypothesis import reject
 
-    from sfs.errors import GeometryError
+    from sfs_base.errors import GeometryError
 
     try:
         return tetrahedralise(f, method)

@@ -56,7 +56,7 @@ def test_open_surfaces_are_planar_manifolds(name, method):
 def test_random_resolved_complexes_give_manifolds(seed, cells, split):
     from hypothesis import reject
 
-    from sfs.errors import GeometryError
+    from sfs_base.errors import GeometryError
 
     f = ex.voronoi(cells, seed=seed)
     try:

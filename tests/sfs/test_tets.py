@@ -7,10 +7,10 @@ from hypothesis import strategies as st
 
 from sfs import examples as ex
 from sfs.complex import tet_adjacency
-from sfs.errors import InputError
 from sfs.force import cell_volume
 from sfs.tet_checks import check_tet_complex
 from sfs.tets import tetrahedralise
+from sfs_base.errors import InputError
 
 
 @pytest.mark.parametrize("method", ["fan", "five", "barycentric"])
@@ -72,7 +72,7 @@ def test_random_voronoi_tetrahedralises(seed, cells):
     with the cell named (a known limit of the fan, see issue 12), and is then not tested."""
     from hypothesis import reject
 
-    from sfs.errors import GeometryError
+    from sfs_base.errors import GeometryError
 
     f = ex.voronoi(cells, seed=seed)
     check_tet_complex(tetrahedralise(f, "barycentric"), f)

@@ -25,6 +25,7 @@ from drivers.grbl.sim.interpreter import Modal, Segment, gcode_block
 from drivers.grbl.sim.motion import Block, block_time, decelerate
 from drivers.grbl.sim.system import apply_override, default_settings, status_report, system_command
 from drivers.grbl.sim.wire import Wire
+from sfs_base.tol import FLOOR, ZERO
 
 __all__ = ["SimConfig", "GrblSim", "WELCOME"]
 
@@ -311,7 +312,7 @@ class GrblSim:
         self.emit(msg)
 
     def _execute(self, dt: float) -> None:
-        budget = dt / max(self.cfg.time_scale, 1e-9)
+        budget = dt / max(self.cfg.time_scale, ZERO)
         if self.state == "Home":  # a hold does not stop homing; only a reset does
             self.homing_left -= budget
             if self.homing_left <= 0:
@@ -328,11 +329,11 @@ class GrblSim:
         while budget > 0 and self.planner:
             b = self.planner[0]
             if b.duration == 0.0:
-                b.duration = max(b.dwell or self._block_time(b), 1e-9)
+                b.duration = max(b.dwell or self._block_time(b), ZERO)
             take = min(budget, b.duration - b.elapsed)
             b.elapsed += take
             budget -= take
-            if b.elapsed < b.duration - 1e-12:
+            if b.elapsed < b.duration - FLOOR:
                 break
             self.planner.popleft()
             self.pos = b.end

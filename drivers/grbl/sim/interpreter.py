@@ -14,6 +14,7 @@ from typing import Protocol
 from drivers.gcode_lines import words
 from drivers.grbl.sim.config import SimConfig
 from drivers.grbl.sim.motion import Block
+from sfs_base.tol import FLOOR
 
 __all__ = ["Modal", "Segment", "SimController", "gcode_block"]
 
@@ -313,6 +314,6 @@ def _arc(start: tuple[float, float], end: tuple[float, float], vals: dict[str, f
         sweep -= 2 * math.pi
     elif not cw and sweep <= 1e-7:
         sweep += 2 * math.pi
-    n = max(1, int(abs(0.5 * sweep * r) / math.sqrt(max(tolerance * (2 * r - tolerance), 1e-12))))
+    n = max(1, int(abs(0.5 * sweep * r) / math.sqrt(max(tolerance * (2 * r - tolerance), FLOOR))))
     pts = [(cx + r * math.cos(a0 + sweep * k / n), cy + r * math.sin(a0 + sweep * k / n)) for k in range(1, n)]
     return pts + [end]

@@ -8,6 +8,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from sfs_base.tol import FLOOR, ZERO
+
 __all__ = ["Block", "block_time", "decelerate"]
 
 
@@ -50,7 +52,7 @@ def decelerate(planner: deque[Block], speed: float, accel: float, budget: float
         p = (b.start[0] + f * (b.end[0] - b.start[0]), b.start[1] + f * (b.end[1] - b.start[1]))
         planner[0] = Block(p, b.end, b.feed, b.rapid, b.power, b.line, b.jog, b.dwell)
         dist = 0.0
-    if speed <= 1e-9 or not planner:
+    if speed <= ZERO or not planner:
         speed = 0.0
     return speed, t, passed
 
@@ -72,7 +74,7 @@ def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, o
                   (p.end[1] - p.start[1]) * (q.end[1] - q.start[1])) / (L1 * L2)
         sin_half = math.sqrt(max(0.0, 0.5 * (1 - cos_t)))
         vmax = min(p.feed, q.feed) / 60.0 * ovr
-        if sin_half >= 1 - 1e-12:
+        if sin_half >= 1 - FLOOR:
             return vmax
         return min(vmax, math.sqrt(a * jd * sin_half / (1 - sin_half)))
 

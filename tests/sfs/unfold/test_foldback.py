@@ -8,12 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sfs.errors import GeometryError
 from sfs.surface import Surface
 from sfs.unfold.files import part_record, write_parts_json, write_unfolding
 from sfs.unfold.foldback import TOLERANCE_MM, fold_back
 from sfs.unfold.options import UnfoldOptions
 from sfs.unfold.unfolding import unfold
+from sfs_base.errors import GeometryError
 from tests.surfaces import hardware_clearance, saddle
 
 
@@ -219,3 +219,32 @@ def test_m3_hardware_fits_by_default(hp):
     with pytest.raises(GeometryError, match=r"screw holes leave.*P1-\d: screw hole at .* closer than 4.50 mm to a "
                                             r"crease.*--tuck-width"):
         unfold(saddle(6, 300.0), UnfoldOptions(patterns=1, parts=2, tuck_width=10.8, max_size=(2000, 2000)))
+
+
+def test_a_flap_flat_against_a_face_is_folded_halfway_behind_it(bridge):
+    """The halfway check swings every flap into the bisector of the wedge behind its faces.
+    A flap written flat against the back of a face (fraction 0 or 1) lies on the wedge's edge;
+    1e-9 rad either side of it, it is still behind the faces, and halfway is the back
+    bisector — never the one in front, where it would hit nothing (issue 31)."""
+    from sfs.unfold.creases import rotation_about
+    from sfs.unfold.foldback import _halfway
+    from sfs.unfold.polymesh import poly_topology
+    from sfs.unfold.tuck_planes import wedge_direction
+
+    topo = poly_topology(bridge)
+    V = bridge.vertices
+    inner = np.flatnonzero(topo.edge_faces[:, 1] >= 0)
+    fo, fv = bridge.face_offsets, bridge.face_vertices
+    for edge in np.random.default_rng(5).choice(inner, 12).tolist():
+        a, b = (int(x) for x in topo.edges[edge])
+        e = (V[b] - V[a]) / np.linalg.norm(V[b] - V[a])
+        faces3 = {f"f{f}": (V[fv[fo[f]:fo[f + 1]]], tuple(fv[fo[f]:fo[f + 1]].tolist()))
+                  for f in topo.edge_faces[edge].tolist()}
+        half = wedge_direction(bridge, topo, edge, 0.5)
+        for x, tilt in ((0.0, 1e-9), (0.0, -1e-9), (1.0, 1e-9), (1.0, -1e-9), (0.3, 0.0)):
+            d = rotation_about(e, tilt) @ wedge_direction(bridge, topo, edge, x)
+            P = np.array([V[a], V[b], V[b] + 5 * d, V[a] + 5 * d])
+            out = _halfway({"t": (P, (a, b))}, faces3, V)["t"][0]
+            got = out.mean(axis=0) - (V[a] + V[b]) / 2
+            got = got - np.dot(got, e) * e
+            assert got / np.linalg.norm(got) == pytest.approx(half, abs=1e-6), (edge, x, tilt)

@@ -8,13 +8,13 @@ import pytest
 from sfs import examples as ex
 from sfs.design import DesignOptions, design
 from sfs.design_files import form_json
-from sfs.errors import InputError
-from sfs.io import read_json, write_json
 from sfs.unfold.files import write_parts_json
 from sfs.unfold.member_forces import edge_forces, force_widths, with_force_widths
 from sfs.unfold.options import UnfoldOptions
 from sfs.unfold.polymesh import poly_topology
 from sfs.unfold.unfolding import unfold
+from sfs_base.errors import InputError
+from sfs_base.files import read_json, write_json
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,6 @@ import pytest
 from shapely.ops import unary_union
 
 from sfs import examples as ex
-from sfs.errors import InputError
 from sfs.labyrinth import labyrinths
 from sfs.reciprocal import reciprocal
 from sfs.surface import Surface, shellular_surface
@@ -16,6 +15,7 @@ from sfs.unfold.foldback import fold_back
 from sfs.unfold.options import UnfoldOptions
 from sfs.unfold.tuck import _convex
 from sfs.unfold.unfolding import unfold
+from sfs_base.errors import InputError
 from tests.surfaces import saddle
 
 
