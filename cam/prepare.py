@@ -5,7 +5,8 @@
 - **Holes**: screw centres become circles of the profile's diameter.
 - **Perforation** (the paper's dash-line folds): slots of (1 − ρ)·p and bridges of ρ·p
   along every fold, a bridge at both ends, no slot within the clearance of a cut contour;
-  slots as wide as the kerf are one pass, wider ones thin closed contours.
+  slots under twice the kerf wide are one pass (as wide as the kerf), wider ones closed
+  contours traced round.
 - **Engraving**: labels as glyph outlines (matplotlib's text paths).
 Features the profile cannot make (a hole or slot below the minimum feature, a bridge
 shorter than the kerf, a cut-out that vanishes under the kerf) are rejected by name.
@@ -162,7 +163,10 @@ def perforate(line: np.ndarray, keep_out, perf: Perforation, kerf: float, part: 
         starts = end + np.arange(n) * p
         # the beam adds half a kerf at both ends of a slot: program it shorter
         a0, a1 = starts + kerf / 2, starts + s - kerf / 2
-        if perf.dash_width <= kerf * 1.01:
+        # a slot is traced round only when its two sides can be a kerf apart: narrower, the
+        # loop would run back over its own cut (a 0.05 mm dash with a 0.04 mm kerf is a loop
+        # 0.01 mm wide, four times the path): one pass, the slot the kerf wide
+        if perf.dash_width < 2 * kerf:
             dists = np.ravel(np.column_stack([a0, a1]))
             pts = np.array([piece.interpolate(d).coords[0] for d in dists])
             off = np.zeros(len(pts) - 1, dtype=bool)

@@ -52,7 +52,7 @@ class Perforation:
 
     period: float = spec(0.1, 50.0)  # mm
     density: float = spec(0.05, 0.95)  # fraction of the line left uncut
-    dash_width: float = spec(0.0, 5.0)  # mm; equal to the kerf: one pass per slot
+    dash_width: float = spec(0.0, 5.0)  # mm; under twice the kerf: one pass per slot, the kerf wide; wider: traced round
     clearance: float = spec(0.0, 20.0)  # mm kept free of slots next to cut contours
 
     @property

@@ -112,3 +112,17 @@ def test_a_perforation_clipped_to_its_part_ends_a_bridge_short_of_the_edge():
     square = Polygon([(0, -10), (40, -10), (40, 10), (0, 10)])
     (c,) = perforate(np.array([[-30.0, 0.0], [70.0, 0.0]]), None, perf, 0.05, "p", square)
     assert c.points[:, 0].min() >= perf.bridge - 1e-9 and c.points[:, 0].max() <= 40 - perf.bridge + 1e-9
+
+
+@pytest.mark.parametrize("kerf, closed", [(0.05, False), (0.04, False), (0.026, False), (0.025, True), (0.02, True)])
+def test_a_dash_is_traced_round_only_when_it_is_twice_the_kerf(kerf, closed):
+    """A 0.05 mm dash with a 0.04 mm kerf (a profile copied and its kerf tuned) is one pass,
+    not a loop 0.01 mm wide round each dash: the crease stays one contour (issue 32)."""
+    perf = Perforation(period=1.5, density=0.4, dash_width=0.05, clearance=1.0)
+    contours = perforate(np.array([[0.0, 0.0], [100.0, 0.0]]), None, perf, kerf, "p")
+    if closed:
+        assert len(contours) == 66 and all(c.closed for c in contours)
+        assert all(Polygon(c.points).area == pytest.approx((0.05 - kerf) * (perf.slot - kerf), rel=1e-6)
+                   for c in contours)
+    else:
+        assert len(contours) == 1 and not contours[0].closed and len(contours[0].points) == 2 * 66
