@@ -45,6 +45,8 @@ def bad_character(raw: str) -> str | None:
     Non-ASCII bytes are real-time commands to GRBL; control characters other than a tab
     end a line for one reader and not for another (``\\r``, ``\\x0b``, ``\\x0c``, ``\\x1c``…).
     """
+    if raw.isascii() and raw.isprintable():  # 0x20–0x7E only: nearly every line, at C speed
+        return None
     for c in raw:
         if ord(c) > 0x7E:
             return f"non-ASCII or DEL character {c!r} (GRBL takes bytes above 0x7F as real-time commands)"
@@ -56,6 +58,8 @@ def bad_character(raw: str) -> str | None:
 def strip(raw: str) -> str:
     """What GRBL keeps of a line: no whitespace, control characters, ``/`` or comments,
     upper case."""
+    if raw.isascii() and raw.isprintable() and "(" not in raw and ";" not in raw:
+        return raw.replace(" ", "").replace("/", "").upper()  # the same, at C speed, for a plain line
     out = []
     paren = False
     for c in raw:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 from sfs_base.tol import ZERO
 
@@ -164,29 +165,34 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
     nonmodal = next((g for g in gs if g in _NONMODAL_G), None)
     motion_g = next((g for g in gs if _MODAL_G.get(g) == "motion"), None)
 
-    st = state
-    units = 20 if 20 in gs else 21 if 21 in gs else st.units
+    # the modal changes, gathered and applied at once: a job is ~100,000 blocks, and a
+    # dataclasses.replace per word was half the time of reading one
+    ch: dict[str, Any] = {}
+    units = 20 if 20 in gs else 21 if 21 in gs else state.units
+    if units != state.units:
+        ch["units"] = units
     scale = MM_PER_INCH if units == 20 else 1.0
     if "F" in vals:
-        st = replace(st, feed=vals["F"] * scale)
+        ch["feed"] = vals["F"] * scale
     if "S" in vals:
-        st = replace(st, s=vals["S"])
+        ch["s"] = vals["S"]
     for m in ms:
         if m in (3, 4, 5):
-            st = replace(st, laser=m)
+            ch["laser"] = m
         elif m in (7, 8, 9):
-            st = replace(st, coolant=m)
+            ch["coolant"] = m
         elif m in (0, 1):
             raise BlockRefused(f"M{m} pauses the program until a cycle start: a queued job would wait unattended")
         else:  # M2/M30, program end: GRBL's reset of the modal state
-            st = replace(st, motion=1, absolute=True, wcs=0, laser=5, coolant=9)
-    st = replace(st, units=units)
-    wcs = next((int(g) - 54 for g in gs if _MODAL_G.get(g) == "wcs"), st.wcs)
-    st = replace(st, wcs=wcs)
+            ch.update(motion=1, absolute=True, wcs=0, laser=5, coolant=9)
+    wcs = next((int(g) - 54 for g in gs if _MODAL_G.get(g) == "wcs"), None)
+    if wcs is not None:
+        ch["wcs"] = wcs
     if 90 in gs or 91 in gs:
-        st = replace(st, absolute=90 in gs)
+        ch["absolute"] = 90 in gs
     if motion_g is not None:
-        st = replace(st, motion=int(motion_g))
+        ch["motion"] = int(motion_g)
+    st = replace(state, **ch) if ch else state
 
     axes = {k: vals[k] * scale for k in "XY" if k in vals}
     aimed = st  # GRBL works out an axis target before the non-modal command runs (G92.1 X5: the old offset)

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.gcode_lines import moves, read_program, strip, words
+from drivers.gcode_lines import bad_character, moves, read_program, strip, words
 from drivers.gcode_state import BlockRefused, ParserState, execute_block
 from drivers.grbl.connection import open_port
 from drivers.grbl.link import GrblLink
@@ -124,3 +124,29 @@ def test_blocks_grbl_refuses_or_the_checks_cannot_follow_are_named_by_line():
         with pytest.raises(InputError, match=why) as e:
             read_program(["G21", bad], source="stranger.gcode")
         assert "stranger.gcode" in str(e.value) and "line 2" in str(e.value)
+
+
+def _grbl_strip(raw: str) -> str:
+    """protocol.c's reading of a line, character by character: comments in ( ) and after ;
+    dropped, whitespace, control characters and '/' dropped, the rest upper case."""
+    out, paren = [], False
+    for c in raw:
+        if paren:
+            paren = c != ")"
+        elif c == ";":
+            break
+        elif c == "(":
+            paren = True
+        elif not (c <= " " or c == "/"):
+            out.append(c.upper())
+    return "".join(out)
+
+
+@settings(max_examples=400)
+@given(st.text(alphabet=st.sampled_from(list("G1X0.5Y-3;()/ \tfF") + ["\x7f", "\xe9", "\x01", "\r", "ß"]),
+               max_size=30))
+def test_the_line_reader_is_grbls_character_by_character(raw):
+    """The reader's fast path for plain ASCII lines reads them as the char-by-char rule."""
+    assert strip(raw) == _grbl_strip(raw)
+    plain = all(0x20 <= ord(c) <= 0x7E or c == "\t" for c in raw)
+    assert (bad_character(raw) is None) == plain
