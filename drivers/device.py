@@ -34,6 +34,7 @@ class Progress:
     started: float = field(default_factory=time.monotonic)
     feed: float | None = None  # mm/min, from the last status report
     planner_free: int | None = None  # blocks free in the planner, from the last status report
+    origin: tuple[float, float] | None = None  # the work origin the job runs at, machine mm (GRBL)
 
 
 @dataclass(frozen=True)
@@ -154,6 +155,7 @@ class StreamOptions:
     should_stop: Callable[[], bool] | None = None
     should_hold: Callable[[], bool] | None = None
     on_panel: Callable[[PanelStep], bool] | None = None
+    origin: tuple[float, float] | None = None
 
 
 class Device(Protocol):

@@ -7,22 +7,23 @@ is ``error:11``. A job file is read more strictly than GRBL reads the wire, beca
 file that two readers could split differently must not run at all: lines end at ``\\n``
 only (a ``\\r`` before it is dropped) and any other control character is refused.
 
-The modal state (:class:`Modal`) follows a program line by line; :func:`moves` turns a
-program into straight moves with the laser power each one fires at.
+:func:`read_program` checks a job and executes it once with the one model of GRBL's parser
+(:mod:`drivers.gcode_state`), from the state a controller starts it in; :func:`moves`
+turns bare lines into straight moves with the laser power each one fires at.
 """
 
 from __future__ import annotations
 
 import bisect
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from drivers.gcode_state import ARC_TOLERANCE, BlockRefused, ParserState, arc_points, execute_block, motion_points
 from sfs_base.errors import InputError
 
-__all__ = ["other_format", "GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Modal", "Move", "Program", "arc_points", "split_program",
+__all__ = ["other_format", "GRBL_LINE", "GRBL_LETTERS", "ARC_TOLERANCE", "Move", "Program", "arc_points", "split_program",
            "strip", "words",
-           "contour_marker", "bad_character", "fmt", "moves", "modal_at", "read_program"]
+           "contour_marker", "bad_character", "fmt", "moves", "read_program"]
 
 #: characters GRBL 1.1 takes in a line after stripping (LINE_BUFFER_SIZE 80, minus the end)
 GRBL_LINE = 79
@@ -99,63 +100,6 @@ def fmt(v: float) -> str:
 
 
 @dataclass(frozen=True)
-class Modal:
-    """GRBL's modal state as far as a laser job uses it, and the position (mm or inch, as
-    ``units`` says)."""
-
-    units: int = 21  # G20 | G21
-    absolute: bool = True  # G90 | G91
-    motion: int = 0  # G0 | G1 | G2 | G3
-    laser: int = 5  # M3 | M4 | M5
-    coolant: int = 9  # M7 | M8 | M9
-    feed: float = 0.0
-    s: float = 0.0
-    x: float = 0.0
-    y: float = 0.0
-
-    def apply(self, ws: list[tuple[str, float]]) -> Modal:
-        """The state after one line of words."""
-        st = self
-        x, y = st.x, st.y
-        for letter, v in ws:
-            if letter == "G":
-                if v in (0, 1, 2, 3):
-                    st = replace(st, motion=int(v))
-                elif v in (20, 21):
-                    st = replace(st, units=int(v))
-                elif v in (90, 91):
-                    st = replace(st, absolute=v == 90)
-            elif letter == "M":
-                if v in (3, 4, 5):
-                    st = replace(st, laser=int(v))
-                elif v in (7, 8, 9):
-                    st = replace(st, coolant=int(v))
-            elif letter == "F":
-                st = replace(st, feed=v)
-            elif letter == "S":
-                st = replace(st, s=v)
-            elif letter == "X":
-                x = v if st.absolute else x + v
-            elif letter == "Y":
-                y = v if st.absolute else y + v
-        return replace(st, x=x, y=y)
-
-    def preamble(self) -> list[str]:
-        """Lines that bring a freshly reset controller to this state: units and distance
-        mode, the laser mode with the beam off, air, a travel to the position with the
-        beam off, then the motion mode, feed and power in force (no motion)."""
-        out = [f"G{self.units}G90", f"M{self.laser}S0", f"M{self.coolant}", f"G0X{fmt(self.x)}Y{fmt(self.y)}S0"]
-        if self.feed > 0:
-            out.append(f"G1F{fmt(self.feed)}")  # a lone G1 without a feed would be error:22
-        if self.motion == 0 or self.feed <= 0:
-            out.append("G0")  # arcs carry their own G2/G3
-        if not self.absolute:
-            out.append("G91")
-        out.append(f"S{fmt(self.s)}")
-        return out
-
-
-@dataclass(frozen=True)
 class Move:
     """One straight move: rapid (G0) or feed (G1) with the power it fires at (0: off).
 
@@ -192,16 +136,6 @@ def moves(lines: list[str], start: tuple[float, float] = (0.0, 0.0)) -> list[Mov
     return out
 
 
-def modal_at(lines: list[str], upto: int) -> Modal:
-    """The modal state in force before ``lines[upto]``."""
-    st = Modal()
-    for raw in lines[:upto]:
-        ws = words(strip(raw))
-        if ws:
-            st = st.apply(ws)
-    return st
-
-
 #: the letters GRBL 1.1 accepts in a block (any other is error:20)
 GRBL_LETTERS = frozenset("FGIJKLMNPRSTXYZ")
 
@@ -217,6 +151,14 @@ class Program:
     moves : the straight moves the commands make as GRBL executes them, machine mm (arcs
         as chords), each with its command: worked out once, when the file is read, for
         every check, drawing and estimate after it
+    initial : the parser state the moves were worked out from (GRBL's reset state unless
+        the program was placed on a controller's, see :func:`drivers.program_state.placed`)
+    shifts : whether the moves after command ``first_axis`` follow the work origin by a
+        plain shift: no command sets an offset, selects a coordinate system, moves in
+        machine coordinates or incrementally, and command ``first_axis`` (the first with an
+        axis word) names both X and Y
+    sets : the modal fields (``ParserState`` names) the program sets up to ``first_axis``,
+        whose value before it does not change its moves
     """
 
     commands: tuple[str, ...]
@@ -224,6 +166,10 @@ class Program:
     contour: tuple[int | None, ...]
     marker_line: dict[int, int]
     moves: tuple[Move, ...] = ()
+    initial: ParserState = ParserState()
+    shifts: bool = False
+    sets: frozenset[str] = frozenset()
+    first_axis: int = -1
 
     def __len__(self) -> int:
         return len(self.commands)
@@ -264,7 +210,7 @@ def other_format(lines: list[str]) -> str | None:
 
 
 def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int = 128,
-                 source: str = "job") -> Program:
+                 source: str = "job", initial: ParserState = ParserState()) -> Program:
     """Read and check a job's lines (from :func:`split_program`) before anything is sent.
 
     Refused, naming the file line: characters GRBL would read differently (see
@@ -273,7 +219,7 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     commands longer than ``line_length`` after stripping or than the receive buffer,
     anything that is not G-code words GRBL accepts, and blocks the one model of GRBL's
     execution refuses (:func:`~drivers.gcode_state.execute_block`: probing, two words of a
-    modal group, an arc with no centre, program pauses ...).
+    modal group, an arc with no centre, program pauses ...), executed from ``initial``.
     """
     kind = other_format(lines)
     if kind:
@@ -285,7 +231,10 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
     current: int | None = None
     found: list[Move] = []
 
-    state = ParserState()
+    state = initial
+    first_move: list[tuple[str, float]] | None = None
+    sets: set[str] = set()
+    first_axis = -1
     for n, raw in enumerate(lines, 1):
         obj = f"line {n}"
         why = bad_character(raw)
@@ -316,6 +265,10 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
             state, motions = execute_block(state, ws)
         except BlockRefused as exc:
             raise InputError(f"{s[:40]!r}: {exc}", source=source, obj=obj) from None
+        if first_move is None:
+            sets.update(_SETS.get((letter, v), letter.lower() if letter in "FS" else "") for letter, v in ws)
+            if any(letter in "XY" for letter, _ in ws):
+                first_move, first_axis = ws, len(commands)
         for m in motions:
             at = m.start
             for p in motion_points(m):
@@ -324,4 +277,19 @@ def read_program(lines: list[str], line_length: int = GRBL_LINE, rx_buffer: int 
         commands.append(s)
         where.append(n)
         contour.append(current)
-    return Program(tuple(commands), tuple(where), tuple(contour), marker_line, tuple(found))
+    shifts = (first_move is not None and {"X", "Y"} <= {letter for letter, _ in first_move}
+              and _PLACING.search("\n".join(commands[:found[-1].command + 1] if found else ())) is None)
+    sets.discard("")
+    sets = {"feed" if k == "f" else k for k in sets}
+    return Program(tuple(commands), tuple(where), tuple(contour), marker_line, tuple(found), initial, shifts,
+                   frozenset(sets), first_axis)
+
+
+_SETS = {("G", 20.0): "units", ("G", 21.0): "units", ("G", 90.0): "absolute", ("G", 91.0): "absolute",
+         **{("G", float(g)): "motion" for g in (0, 1, 2, 3, 80)}, **{("M", float(m)): "laser" for m in (3, 4, 5)},
+         **{("M", float(m)): "coolant" for m in (7, 8, 9)}}
+
+#: commands after which a job's moves are not its moves from zero shifted by the work origin:
+#: offsets (G10, G92, G92.1), stored positions (G28, G30 and .1), machine moves (G53), a
+#: coordinate system chosen (G54-G59), increments (G91), a program end (M2, M30: G54 again)
+_PLACING = re.compile(r"G0*(?:10|28|30|53|92|5[4-9]|91)(?![\d])|M0*(?:2|30)(?![\d.])")

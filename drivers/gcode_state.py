@@ -210,8 +210,10 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
             at = mid
         moves.append(Motion("rapid", at, stored))
         return replace(st, pos=stored), [m for m in moves if m.start != m.end]
-    if not axes:
-        if st.motion in (2, 3) and any(k in vals for k in "IJR"):
+    if not axes:  # GRBL checks a motion command given in the block even with nothing to move
+        if motion_g in (1, 2, 3) and st.feed <= 0:
+            raise BlockRefused(f"G{motion_g:g} with no feed rate set (error:22)")
+        if motion_g in (2, 3) or (st.motion in (2, 3) and any(k in vals for k in "IJR")):
             raise BlockRefused("an arc needs an X or Y word (error:26)")
         return st, []
     if st.motion == 80:

@@ -3,20 +3,30 @@ checks, a job streamed from any line, and a restart that asks the controller whe
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Sequence
 
 import serial
 
-from drivers.device import ControllerInfo, JobNeeds, JobResult, PanelStep, StreamOptions
-from drivers.gcode_lines import GRBL_LINE, Program, modal_at, read_program, words
+from drivers.device import ControllerInfo, JobNeeds, JobResult, PanelStep, StreamOptions, job_needs
+from drivers.gcode_lines import GRBL_LINE, Program, read_program
+from drivers.gcode_state import ParserState
 from drivers.grbl.connection import open_port
+from drivers.grbl.parser_report import controller_state
 from drivers.grbl.streamer import GrblStreamer
-from sfs_base.errors import ControllerError
+from drivers.program_state import (
+    check_resume,
+    executed_through,
+    off_bed,
+    origin_text,
+    placed,
+    restore_lines,
+    state_before,
+)
+from sfs_base.errors import ControllerError, InputError
 from sfs_base.tol import EDGE_MM, ZERO
 
-__all__ = ["GrblDevice", "check_controller", "executed_through"]
+__all__ = ["GrblDevice", "check_controller", "check_placement"]
 
 
 def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
@@ -45,19 +55,31 @@ def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
     return warn
 
 
-def executed_through(program: Program, pos: tuple[float, float], lower: int, tol: float = 0.01) -> int | None:
-    """The last command a controller now resting at ``pos`` ran: the first command at or
-    after ``lower`` whose move ends there (the first, so that nothing uncut is skipped).
-    None when no command ends there: then what ran cannot be known from the controller."""
-    cmds = list(program.commands)
-    lower = max(0, lower)
-    st = modal_at(cmds, lower)
-    for k in range(lower, len(cmds)):
-        ws = words(cmds[k]) or []
-        st = st.apply(ws)
-        if any(letter in "XY" for letter, _ in ws) and math.dist((st.x, st.y), pos) <= tol:
-            return k
-    return None
+def check_placement(program: Program, state: ParserState, needs: JobNeeds | None, origin: tuple[float, float] | None,
+                    source: str) -> Program:
+    """The program placed on the controller's ``state`` (see :func:`~drivers.program_state.placed`),
+    refused (:class:`ControllerError`) when it would leave the bed there, or when the job
+    must run at ``origin`` (a resume: where its first part was cut) and the controller's work
+    origin is elsewhere."""
+    if origin is not None:
+        x, y = state.work_offset
+        if abs(x - origin[0]) > EDGE_MM or abs(y - origin[1]) > EDGE_MM:
+            raise ControllerError(f"{source} was started with its work origin at X{origin[0]:.3f} Y{origin[1]:.3f} "
+                                  f"(machine mm) and the controller's {origin_text(state)}: the rest would be cut "
+                                  "elsewhere on the sheet (a reset clears G92); set the origin back, then resume")
+    try:
+        here = placed(program, state, source)
+    except InputError as exc:
+        raise ControllerError(str(exc)) from None
+    if needs is not None and needs.bed is not None:
+        out = off_bed(here, needs.bed)
+        if out is not None:
+            m, p = out
+            raise ControllerError(f"from the controller's {origin_text(state)}, line {program.file_line[m.command]} of "
+                                  f"{source} would take the head to X{p[0]:.1f} Y{p[1]:.1f}, off the "
+                                  f"{needs.bed[0]:g} x {needs.bed[1]:g} mm bed of {needs.machine}: move the origin "
+                                  "(G10 L20 at the sheet's corner) or the job")
+    return here
 
 
 class GrblDevice:
@@ -104,17 +126,30 @@ class GrblDevice:
             if longest + 1 > info.rx_size:
                 raise ControllerError(f"the controller's receive buffer is {info.rx_size} bytes; the job has a "
                                       f"{longest + 1}-byte line")
-            warnings = check_controller(info, self.needs) if self.needs is not None else []
             start = program.index_at_line(o.start_line) if o.start_line > 1 else 0
             note = ""
-            if o.after_restart is not None:
-                start, note = self._restart_point(program, st.status.pos, o.after_restart, o.start_line, start)
+            state = controller_state(st.link, st.link.query_status(), info.settings)
+            if o.after_restart is not None:  # the controller stopped inside the job: its state is the job's own
+                start, note = self._restart_point(program, state.pos, o.after_restart, o.start_line, start)
+            else:
+                program = check_placement(program, state, self.needs, o.origin, o.source)
+            needs = self.needs
+            if needs is not None and program.initial != ParserState():
+                needs = job_needs(program, needs.machine, needs.max_s, needs.acceleration, needs.bed, needs.rapid,
+                                  needs.rx_buffer, needs.twitchless, needs.board_speed)
+            warnings = check_controller(info, needs) if needs is not None else []
             if o.check:
                 st.check_mode(True)
             t0 = time.monotonic()
-            pre = modal_at(list(program.commands), start).preamble() if start > 0 else []
+            pre = restore_lines(state_before(program, start), state) if start > 0 else []
+            bad = check_resume(program, start, pre, state) if start > 0 else None
+            if bad is not None:
+                raise ControllerError(f"{o.source} cannot be resumed at line {program.file_line[start]}: from there "
+                                      f"line {program.file_line[bad]} would not move as in one pass (it continues a "
+                                      "mode set earlier that cannot be restored alone, such as an arc's G2/G3): "
+                                      "resume at an earlier line")
             prog = st.stream(program, start, pre, on_progress=o.on_progress, should_stop=o.should_stop,
-                             should_hold=o.should_hold)
+                             should_hold=o.should_hold, origin=state.work_offset)
             if o.check:
                 st.check_mode(False)
             return JobResult(prog, time.monotonic() - t0, info, tuple(warnings), note)

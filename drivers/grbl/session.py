@@ -10,19 +10,19 @@ position is kept.
 
 from __future__ import annotations
 
-import re
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import serial
 
 from drivers.gcode_lines import strip
-from drivers.gcode_state import MM_PER_INCH, Offsets, ParserState
+from drivers.gcode_state import ParserState
 from drivers.grbl.codes import ALARMS_LOSING_POSITION, alarm_text
 from drivers.grbl.connection import open_port
 from drivers.grbl.console_rules import console_verdict
 from drivers.grbl.link import Status
+from drivers.grbl.parser_report import controller_state
 from drivers.grbl.streamer import GrblStreamer, StopReport
 from sfs_base.errors import ControllerError
 from sfs_base.tol import EDGE_MM
@@ -208,33 +208,8 @@ class Machine:
         raise ValueError(f"not a console key: {key!r}")
 
     def parser_state(self, st: Status) -> ParserState:
-        """The controller's parser state as GRBL reports it: ``$G`` (modal words), ``$#``
-        (work offsets, G92, stored positions) and the position of ``st`` in machine mm."""
-        modal: dict[str, float] = {}
-        for ln in self.link.command("$G"):
-            if ln.startswith("[GC:"):
-                for tok in ln[4:-1].split():
-                    letter, value = tok[0], float(tok[1:])
-                    groups: dict[float, str] = {0: "motion", 1: "motion", 2: "motion", 3: "motion", 80: "motion",
-                                                20: "units", 21: "units", 90: "dist", 91: "dist"}
-                    key = letter if letter != "G" else groups.get(value, "wcs" if 54 <= value <= 59 else f"G{value:g}")
-                    modal[key] = value
-        found: dict[str, tuple[float, float]] = {}
-        inch = MM_PER_INCH if self.info.settings.get(13) == 1 else 1.0  # $13=1: reports in inches
-        for ln in self.link.command("$#"):
-            m = re.fullmatch(r"\[(G\d+(?:\.\d)?):([-\d.]+),([-\d.]+)[^\]]*\]", ln)
-            if m:
-                found[m.group(1)] = (float(m.group(2)) * inch, float(m.group(3)) * inch)
-        wcs = tuple(found.get(f"G{54 + k}", (0.0, 0.0)) for k in range(6))
-        offsets = Offsets(wcs, found.get("G92", (0.0, 0.0)), found.get("G28", (0.0, 0.0)), found.get("G30", (0.0, 0.0)))
-        state = ParserState((0.0, 0.0), int(modal.get("units", 21)), modal.get("dist", 90) == 90,
-                            int(modal.get("motion", 0)), int(modal.get("M", 5)) if modal.get("M") in (3, 4, 5) else 5,
-                            9, modal.get("F", 0.0), modal.get("S", 0.0), int(modal.get("wcs", 54)) - 54, offsets)
-        pos = (st.pos[0] * inch, st.pos[1] * inch)
-        if int(self.info.settings.get(10, 1)) & 1 == 0:  # $10 bit 0 off: the report gives the work position
-            wo = state.work_offset
-            pos = (pos[0] + wo[0], pos[1] + wo[1])
-        return replace(state, pos=pos)
+        """The controller's parser state (see :func:`~drivers.grbl.parser_report.controller_state`)."""
+        return controller_state(self.link, st, self.info.settings)
 
     def console_line(self, text: str, confirmed: bool = False) -> list[str]:
         """One line as the operator typed it; the controller's answers. Read as GRBL reads

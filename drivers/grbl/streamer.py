@@ -166,7 +166,8 @@ class GrblStreamer:
     def stream(self, program: Program, start: int = 0, preamble: Sequence[str] = (),
                on_progress: Callable[[Progress], None] | None = None,
                should_stop: Callable[[], bool] | None = None,
-               should_hold: Callable[[], bool] | None = None) -> Progress:
+               should_hold: Callable[[], bool] | None = None,
+               origin: tuple[float, float] | None = None) -> Progress:
         """Send ``preamble`` then ``program`` from command ``start``; return when the
         machine is Idle after the last ``ok``. Raises :class:`StreamError` (laser stopped).
         ``should_hold``: while it says so the machine is kept in feed hold (``!``: the beam
@@ -175,7 +176,7 @@ class GrblStreamer:
         queue: list[tuple[int | None, str]] = [(None, p) for p in preamble]
         queue += [(k, program.commands[k]) for k in range(start, len(program))]
         prog = Progress(total=len(program), sent=start, acked=start, executing=start,
-                        resume_line=program.resume_line(start))
+                        resume_line=program.resume_line(start), origin=origin)
         pending: deque[tuple[int | None, int]] = deque()  # (command index, bytes)
         in_flight = 0
         motion_acked: list[int] = []

@@ -59,6 +59,15 @@ class JobRecord:
     updated: float
     after_crash: int = 0  # 1: the worker died or lost the link; the controller may have run on
     position: float = 0.0  # the order its port's jobs run in (ascending)
+    origin: str = ""  # "x,y": the work origin (machine mm) the job started at, once it has (GRBL)
+
+    @property
+    def work_origin(self) -> tuple[float, float] | None:
+        """Where the job's first part was cut from (machine mm): a resume must run there."""
+        if not self.origin:
+            return None
+        x, y = self.origin.split(",")
+        return (float(x), float(y))
 
 
 def default_db() -> Path:
@@ -82,7 +91,7 @@ CREATE TABLE IF NOT EXISTS jobs (
     lines INTEGER NOT NULL DEFAULT 0, acked INTEGER NOT NULL DEFAULT 0, resume_line INTEGER NOT NULL DEFAULT 1,
     resume_contour INTEGER, message TEXT NOT NULL DEFAULT '', worker_pid INTEGER,
     created REAL NOT NULL, updated REAL NOT NULL, after_crash INTEGER NOT NULL DEFAULT 0,
-    position REAL NOT NULL DEFAULT 0);
+    position REAL NOT NULL DEFAULT 0, origin TEXT NOT NULL DEFAULT '');
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT, job INTEGER NOT NULL REFERENCES jobs(id), time REAL NOT NULL,
     kind TEXT NOT NULL, detail TEXT NOT NULL DEFAULT '');
@@ -153,6 +162,8 @@ class JobQueue:
         if "position" not in cols:  # before jobs could be reordered: the order they were added in
             self.db.execute("ALTER TABLE jobs ADD COLUMN position REAL NOT NULL DEFAULT 0")
             self.db.execute("UPDATE jobs SET position = id")
+        if "origin" not in cols:  # before jobs were placed on the controller's work origin
+            self.db.execute("ALTER TABLE jobs ADD COLUMN origin TEXT NOT NULL DEFAULT ''")
         self.db.row_factory = sqlite3.Row
 
     def close(self) -> None:
@@ -254,6 +265,11 @@ class JobQueue:
             db.execute("UPDATE jobs SET acked = ?, resume_line = ?, resume_contour = ?, updated = ? WHERE id = ?",
                        (acked, resume_line, resume_contour, time.time(), job))
 
+    def set_origin(self, job: int, origin: tuple[float, float]) -> None:
+        """Record the work origin the job started at (kept until it is retried from the start)."""
+        with self._tx() as db:
+            db.execute("UPDATE jobs SET origin = ? WHERE id = ? AND origin = ''", (f"{origin[0]!r},{origin[1]!r}", job))
+
     def cancel(self, job: int) -> None:
         """A running job's worker sees this within a fraction of a second and stops safely."""
         self.set_state(job, "cancelled", "cancelled by the operator",
@@ -303,7 +319,7 @@ class JobQueue:
 
     def retry(self, job: int) -> None:
         self.set_state(job, "queued", "retry from the start", allowed_from=("failed", "interrupted", "cancelled"),
-                       acked=0, resume_line=1, resume_contour=None, after_crash=0)
+                       acked=0, resume_line=1, resume_contour=None, after_crash=0, origin="")
 
     def note(self, job: int, text: str) -> None:
         """An event for the job's log that changes nothing else."""

@@ -13,7 +13,7 @@ from drivers.device import JobNeeds, Progress, StreamOptions
 from drivers.gcode_lines import split_program
 from drivers.registry import open_device
 from drivers.shop.queue import JobQueue
-from sfs_base.errors import QueueError, StreamError
+from sfs_base.errors import ControllerError, QueueError, StreamError
 
 __all__ = ["run_queue"]
 
@@ -58,9 +58,14 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
             asked: list[str] = []
             holding = [False]
 
+            placed_at = [rec.work_origin]
+
             def progress(p: Progress, jid: int = rec.id) -> None:
                 if on_progress is not None:
                     on_progress(jid, p)
+                if p.origin is not None and placed_at[0] is None:  # where a resume must cut the rest
+                    q.set_origin(jid, p.origin)
+                    placed_at[0] = p.origin
                 now = time.monotonic()
                 if now - last[0] >= 0.2:
                     q.progress(jid, p.acked, p.resume_line, p.resume_contour)
@@ -87,6 +92,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                                      rx_buffer=needs.rx_buffer if needs is not None else 128)
                 res = device.run(text, StreamOptions(
                     start_line=rec.resume_line, source=rec.name, after_restart=rec.acked if after_crash else None,
+                    origin=rec.work_origin if rec.resume_line > 1 else None,
                     wait_busy=600.0, on_progress=progress, should_stop=should_stop, should_hold=should_hold))
                 if res.note:
                     q.note(rec.id, res.note)
@@ -94,6 +100,8 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
             except StreamError as exc:
                 p = exc.progress
                 q.progress(rec.id, p.acked, p.resume_line, p.resume_contour)
+                if p.origin is not None:
+                    q.set_origin(rec.id, p.origin)
                 if asked:
                     why = "stopped by the operator (STOP)" if asked[0] == "interrupted" else f"{asked[0]} while running"
                     q.set_state(rec.id, asked[0], f"{why} ({exc}); resume from line {p.resume_line}")
@@ -102,6 +110,9 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",
                                 str(exc), after_crash=int(lost))
                 event(f"job {rec.id} {rec.name}: {exc}", logging.WARNING)
+            except ControllerError as exc:  # refused before anything moved: the job keeps its resume point
+                q.set_state(rec.id, "interrupted" if rec.resume_line > 1 else "failed", f"refused: {exc}")
+                event(f"job {rec.id} {rec.name}: refused: {exc}", logging.WARNING)
             except Exception as exc:  # noqa: BLE001 - recorded, then re-raised
                 q.set_state(rec.id, "failed", f"{type(exc).__name__}: {exc}")
                 log.exception("%s: job %s %s failed", port_url, rec.id, rec.name)

@@ -13,8 +13,9 @@ from cam.placement import place
 from cam.prepare import STAGE
 from cam.profiles import load_machine, load_material
 from cam.sheet_files import SHEET_LAYERS, write_job
-from drivers.gcode_lines import Modal, Move, strip, words
+from drivers.gcode_lines import Move, strip, words
 from drivers.gcode_lines import moves as parse_gcode
+from drivers.gcode_state import ParserState, execute_block
 from sfs_base.errors import InputError
 
 
@@ -100,9 +101,9 @@ def test_gcode_reparses(job):
     assert all(m.power == 0 for m in moves if m.rapid)
     # the beam is off on every travel even where G0 would fire (a controller with $32=0):
     # S0 is in force on every G0 line
-    st = Modal()
+    st = ParserState()
     for ln in lines:
-        st = st.apply(words(strip(ln)) or [])
+        st, _ = execute_block(st, words(strip(ln)) or [])
         if strip(ln).startswith("G0"):
             assert st.s == 0, ln
     cut = sum(np.hypot(m.end[0] - m.start[0], m.end[1] - m.start[1]) for m in moves if m.power > 0)
@@ -249,16 +250,15 @@ def test_route_improvement_never_lengthens_and_keeps_every_contour():
 
 def _arcs(lines):
     """(centre, radius, clockwise) of every G2/G3 line, re-read from the G-code."""
-    from drivers.gcode_lines import Modal
-
-    st, out = Modal(), []
+    st, out = ParserState(), []
     for ln in lines:
         ws = words(strip(ln)) or []
-        nxt = st.apply(ws)
+        nxt, _ = execute_block(st, ws)
         ij = dict((k, v) for k, v in ws if k in "IJ")
         if nxt.motion in (2, 3) and ij:
-            c = (st.x + ij["I"], st.y + ij["J"])
-            out.append((c, float(np.hypot(st.x - c[0], st.y - c[1])), nxt.motion == 2, (st.x, st.y) == (nxt.x, nxt.y)))
+            (x, y) = st.pos
+            c = (x + ij["I"], y + ij["J"])
+            out.append((c, float(np.hypot(x - c[0], y - c[1])), nxt.motion == 2, st.pos == nxt.pos))
         st = nxt
     return out
 

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from cam.job import JobSummary
-from drivers.gcode_lines import Modal, read_program, split_program, words
 from drivers.gcode_lines import moves as gcode_moves
+from drivers.gcode_lines import read_program, split_program, words
+from drivers.gcode_state import ParserState, execute_block
 from sfs.design import DesignReport, SolutionReport
 from sfs.unfold.unfolding import UnfoldReport
 from sfs_cam.report import StreamResult
@@ -101,9 +102,9 @@ def check_nest(out: Path, part_ids: list[str]) -> JobSummary:
         assert all(len(line) <= 79 for line in lines)
         moves = gcode_moves(lines)
         assert all(m.power == 0 for m in moves if m.rapid)  # laser off on every travel
-        st = Modal()
+        st = ParserState()
         for cmd in program.commands:  # ... even on a controller whose G0 would fire ($32=0)
-            st = st.apply(words(cmd) or [])
+            st, _ = execute_block(st, words(cmd) or [])
             assert not cmd.startswith("G0") or st.s == 0, cmd
         cut = sum(float(np.hypot(*np.subtract(m.end, m.start))) for m in moves if m.power > 0)
         side = _json(stem.with_suffix(".json"))

@@ -2,7 +2,7 @@
 
 import math
 
-from drivers.gcode_lines import Modal, moves, read_program, words
+from drivers.gcode_lines import moves, read_program
 
 #: a fast simulated laser: motion 5000x faster, a quick wire, Bf: in status reports
 FAST = "time_scale=0.0002&baud=2000000&status_mask=3"
@@ -28,14 +28,7 @@ def cut_length(lines):
 def lit_segments(lines):
     """(rounded start, rounded end) of every segment the job fires → its contour."""
     prog = read_program(lines)
-    out = {}
-    st = Modal()
-    for cmd, c in zip(prog.commands, prog.contour):
-        nxt = st.apply(words(cmd))
-        if (nxt.x, nxt.y) != (st.x, st.y) and nxt.motion == 1 and nxt.laser in (3, 4) and nxt.s > 0:
-            out[(tuple(round(v, 3) for v in (st.x, st.y)), tuple(round(v, 3) for v in (nxt.x, nxt.y)))] = c
-        st = nxt
-    return out
+    return {seg_key(m): prog.contour[m.command] for m in prog.moves if not m.rapid and m.power > 0}
 
 
 def seg_key(s):

@@ -45,7 +45,7 @@ def test_arcs_are_checked_along_their_sweep():
     # ends on the bed, the circle through (-50, 100) off it
     assert "off the 600 x 400 mm bed" in verdict("G2 X100 Y100 I-75 J0").refused
     assert verdict("G2 X100 Y100 I-50 J0").refused is None  # touches X0 only
-    assert "error:26" in verdict("G2 Z0 I-150 J0").refused  # no in-plane axis word, as GRBL says
+    assert "error:22" in verdict("G2 Z0 I-150 J0").refused  # no feed set yet: gvalidate says error:22 too
     assert "off the" in verdict("G2 X300 Y350 R100", ParserState(pos=(100.0, 350.0))).refused  # over the top
     assert verdict("G3 X300 Y350 R100", ParserState(pos=(100.0, 350.0))).refused is None  # under it
 

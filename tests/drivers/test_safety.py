@@ -9,10 +9,12 @@ import threading
 import pytest
 
 from drivers.device import JobNeeds
-from drivers.gcode_lines import Modal, modal_at, read_program, strip, words
+from drivers.gcode_lines import read_program, strip, words
+from drivers.gcode_state import ParserState, execute_block
 from drivers.grbl.connection import open_port
 from drivers.grbl.device import check_controller
 from drivers.grbl.streamer import GrblStreamer
+from drivers.program_state import restore_lines, state_before
 from sfs_base.errors import ControllerError, StreamError
 from tests.drivers.jobs import FAST, job, lit_segments, run_job, seg_key
 
@@ -159,14 +161,14 @@ def test_resume_mid_contour_travels_there_dark():
         st = GrblStreamer(port)
         st.connect()
         start = program.index_at_line(start_line)
-        st.stream(program, start, modal_at(list(program.commands), start).preamble())
+        st.stream(program, start, restore_lines(state_before(program, start), ParserState()))
         lit = lit_segments(lines)
         assert res_port.sim.laser and all(seg_key(s) in lit for s in res_port.sim.laser)
         # and the preamble itself is what removes the stray cut: without its travel there is one
         port2 = open_port(f"sim://?{FAST}")
         st2 = GrblStreamer(port2)
         st2.connect()
-        pre = [p for p in modal_at(list(program.commands), start).preamble() if not p.startswith("G0X")]
+        pre = [p for p in restore_lines(state_before(program, start), ParserState()) if not p.startswith("G53G0")]
         st2.stream(program, start, pre)
         assert any(seg_key(s) not in lit for s in port2.sim.laser)
         port2.close()
@@ -199,10 +201,10 @@ def test_controller_settings_checked_against_the_job():
 
 
 def test_every_g0_of_a_program_is_dark_by_its_own_words():
-    """The property the streamer relies on, on the reader: Modal.apply keeps S in force."""
-    st = Modal()
+    """The property the streamer relies on, on the reader: the parser state keeps S in force."""
+    st = ParserState()
     for ln in ["M4 S0", "G1 X1 S800 F100", "G0 X5 S0", "G1 X6 S800"]:
-        st = st.apply(words(strip(ln)))
+        st, _ = execute_block(st, words(strip(ln)))
         if ln.startswith("G0"):
             assert st.s == 0
     assert math.isclose(st.s, 800)

@@ -4,11 +4,13 @@ import math
 
 import pytest
 
-from drivers.gcode_lines import modal_at, read_program
+from drivers.gcode_lines import read_program
+from drivers.gcode_state import ParserState
 from drivers.grbl.connection import open_port
 from drivers.grbl.sim.controller import SimConfig
 from drivers.grbl.sim.pty import PtySim
 from drivers.grbl.streamer import GrblStreamer
+from drivers.program_state import restore_lines, state_before
 from sfs_base.errors import ControllerError, InputError, StreamError
 from tests.drivers.jobs import FAST, cut_length, job, lit_segments, run_job, seg_key
 
@@ -77,7 +79,7 @@ def test_resume_recuts_nothing_finished():
     port2 = open_port(f"sim://?{FAST}")
     st = GrblStreamer(port2)
     st.connect()
-    st.stream(program, start, modal_at(list(program.commands), start).preamble())
+    st.stream(program, start, restore_lines(state_before(program, start), ParserState()))
     second = list(port2.sim.laser)
     port2.close()
     key = seg_key

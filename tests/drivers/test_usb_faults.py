@@ -16,7 +16,7 @@ from drivers.lihuiyu.stream import BoardStreamer
 from drivers.lihuiyu.usb import UDEV_RULE, LhyLink, list_usb_lasers
 from drivers.shop.queue import JobQueue
 from drivers.shop.worker import run_queue
-from sfs_base.errors import ConnectionFailed, ControllerError, StreamError
+from sfs_base.errors import ConnectionFailed, StreamError
 from tests.drivers.jobs import job, lit_segments, record_against_job, run_job
 
 BED = (300.0, 200.0)
@@ -157,10 +157,10 @@ def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
     board.run_out()
     assert board.homed == 2 and len(board.laser) > 0
     assert max(record_against_job(LINES, board.laser)) <= STEP_MM  # both runs, on the same lines
-    # a queued USB job without its machine profile fails with the reason, nothing sent
+    # a queued USB job without its machine profile fails with the reason, nothing sent, and
+    # the worker goes on (a refusal is the job's, not the worker's)
     c = q.add(text, "c.gcode", "usb://lihuiyu", "", lines=len(PROG))
-    with pytest.raises(ControllerError, match="machine profile is needed"):
-        run_queue(q, "usb://lihuiyu")
+    assert run_queue(q, "usb://lihuiyu") == 1
     assert q.get(c).state == "failed" and "machine profile is needed" in q.get(c).message
     assert board.accepted == 2 * encode_job(PROG, LINES, BED[1], 1000, 6000.0).packets
     np.testing.assert_equal(board.crc_errors, 0)
