@@ -2,7 +2,8 @@
 
 status (every field of the report explained), home (``$H``), unlock (``$X``, only when
 asked, naming the alarm it clears), jog (``$J=`` with a step and a feed; Ctrl-C cancels
-it with the jog-cancel byte), and an interactive console: one line at a time, each reply
+it with the jog-cancel byte), origin (the work origin jobs are cut from, at the sheet's
+corner: ``G10 L2``, kept by the controller), and an interactive console: one line at a time, each reply
 shown, and the lines ``?``, ``!``, ``~`` and Ctrl-X as GRBL's real-time keys. Every motion
 is checked as ``sfs-cam send`` checks a job (see :mod:`drivers.grbl.session`).
 """
@@ -23,14 +24,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Commands to a GRBL laser for the operator. Motion is refused in Alarm, while the "
                                    "machine runs, off the machine profile's bed (with --machine) and, for a line that "
                                    "fires, with laser mode off.")
-    p.add_argument("action", choices=("status", "home", "unlock", "jog", "console"))
+    p.add_argument("action", choices=("status", "home", "unlock", "jog", "origin", "console"))
     p.add_argument("--port", required=True, metavar="URL", help="serial port or URL (as for 'sfs-cam send')")
     p.add_argument("--baud", type=int, default=None, help="baud rate (default: the machine profile's, else 115200)")
     p.add_argument("--machine", help="machine profile: its bed bounds every motion")
-    p.add_argument("--x", type=float, default=0.0, metavar="MM", help="jog: step in X (mm, signed)")
-    p.add_argument("--y", type=float, default=0.0, metavar="MM", help="jog: step in Y (mm, signed)")
+    p.add_argument("--x", type=float, default=None, metavar="MM",
+                   help="jog: step in X (mm, signed); origin: the origin's machine X (default: where the head is)")
+    p.add_argument("--y", type=float, default=None, metavar="MM",
+                   help="jog: step in Y (mm, signed); origin: the origin's machine Y (default: where the head is)")
     p.add_argument("--feed", type=positive, default=1000.0, metavar="MM/MIN", help="jog feed (default 1000)")
-    p.add_argument("--yes", action="store_true", help="unlock without asking")
+    p.add_argument("--yes", action="store_true", help="unlock or set the origin without asking")
     p.set_defaults(run=run_machine)
 
 
@@ -67,10 +70,12 @@ def run_machine(args: argparse.Namespace) -> int:
                     print("not unlocked")
                     return 1
             print(m.unlock())
+        elif args.action == "origin":
+            return _origin(m, args)
         elif args.action == "jog":
             if not (args.x or args.y):
                 raise InputError("jog needs a step: --x MM and/or --y MM")
-            m.jog(args.x, args.y, args.feed)
+            m.jog(args.x or 0.0, args.y or 0.0, args.feed)
             try:
                 st = m.wait_idle()
             except KeyboardInterrupt:
@@ -81,6 +86,26 @@ def run_machine(args: argparse.Namespace) -> int:
             print(f"jogged to X{st.pos[0]:.3f} Y{st.pos[1]:.3f} ({st.state})")
         else:
             return _console(m)
+    return 0
+
+
+def _origin(m, args: argparse.Namespace) -> int:  # noqa: ANN001 - a drivers.grbl.session.Machine
+    """Put the work origin at the head (or at --x/--y, machine mm), asking first."""
+    from drivers.program_state import origin_text
+    from sfs_base.errors import InputError
+
+    here = m.parser_state(m.status()[0])
+    x = here.pos[0] if args.x is None else args.x
+    y = here.pos[1] if args.y is None else args.y
+    ask = (f"put the work origin of G{54 + here.wcs} at X{x:.3f} Y{y:.3f} machine mm (now: {origin_text(here)}); "
+           "every job is cut from there")
+    if not args.yes:
+        if not sys.stdin.isatty():
+            raise InputError("not a terminal: pass --yes to set the origin without confirmation")
+        if input(f"{ask}? [y/N] ").strip().lower() not in ("y", "yes"):
+            print("origin not changed")
+            return 1
+    print(f"{origin_text(m.set_origin(x, y))}")
     return 0
 
 

@@ -126,5 +126,8 @@ def run_send(args: argparse.Namespace) -> int:
             print(file=sys.stderr)
     for w in res.warnings:
         print(f"warning: {w}")
-    print(f"done: {res.progress.acked} commands acknowledged in {res.seconds:.1f} s; controller {res.info.welcome}")
+    at = res.progress.origin
+    origin = f", work origin X{at[0]:.3f} Y{at[1]:.3f} machine mm" if at is not None and (at[0] or at[1]) else ""
+    print(f"done: {res.progress.acked} commands acknowledged in {res.seconds:.1f} s{origin}; controller "
+          f"{res.info.welcome}")
     return 0

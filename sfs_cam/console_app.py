@@ -237,8 +237,9 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
             lz.dismiss(int(body.get("notice", 0)))
             return JSONResponse({"result": "dismissed"})
         confirmed = body.get("confirm") is True
-        if action in ("home", "unlock", "jog", "frame") and not confirmed:
-            raise _Refused(428, f"{action} moves the machine or clears an alarm: it needs confirm: true")
+        if action in ("home", "unlock", "jog", "frame", "origin") and not confirmed:
+            raise _Refused(428, f"{action} moves the machine, clears an alarm or places the jobs: it needs "
+                                "confirm: true")
         if action == "home":
             fn = lambda m: f"homed: {m.home().state}"
         elif action == "unlock":
@@ -246,6 +247,14 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         elif action == "jog":
             dx, dy, feed = float(body.get("dx", 0)), float(body.get("dy", 0)), float(body.get("feed", 1000))
             fn = lambda m: f"jogging to X{m.jog(dx, dy, feed).pos[0]:.2f}"
+        elif action == "origin":  # the work origin at the head: the sheet's corner, jogged to
+            def fn(m: Any) -> str:
+                from drivers.program_state import origin_text
+
+                here = m.parser_state(m.status()[0]).pos
+                done = m.set_origin(*here)
+                lz.view.origin = done.work_offset
+                return f"{origin_text(done)}: jobs are cut from there"
         elif action == "frame":
             jid = int(body.get("job", 0))
             box = await asyncio.to_thread(_job_box, queue, jid, _profile_for)

@@ -65,6 +65,7 @@ class LaserState:
     held: str = ""  # why the queue is held (STOP), until the operator releases it
     notice: str = ""  # what the last STOP or job ending found, until dismissed
     notice_id: int = 0  # counts notices, so the page tells a new one from the same one
+    origin: tuple[float, float] = (0.0, 0.0)  # the work origin (machine mm): jobs are cut from there
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -190,6 +191,7 @@ class Laser:
         v.contour = p.resume_contour
         v.state, v.pos = p.state or v.state, p.pos
         v.feed, v.planner_free = p.feed, p.planner_free
+        v.origin = p.origin if p.origin is not None else v.origin
         v.elapsed = time.monotonic() - self._live.started
         if p.total:
             v.left = max(0.0, self._live.estimate * (1 - p.acked / p.total))
@@ -197,6 +199,8 @@ class Laser:
     def _show_status(self, st: Any) -> None:
         v = self.view
         v.state, v.pos, v.feed, v.planner_free = st.state, st.pos, st.feed, st.planner_free
+        if st.wco is not None:  # GRBL reports the work offset every few reports and when it changes
+            v.origin = st.wco
 
     def _poll(self) -> None:
         from drivers.grbl.link import GrblLink

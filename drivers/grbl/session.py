@@ -16,7 +16,7 @@ from typing import Callable
 
 import serial
 
-from drivers.gcode_lines import strip
+from drivers.gcode_lines import fmt, strip
 from drivers.gcode_state import ParserState
 from drivers.grbl.codes import ALARMS_LOSING_POSITION, alarm_text
 from drivers.grbl.connection import open_port
@@ -210,6 +210,21 @@ class Machine:
     def parser_state(self, st: Status) -> ParserState:
         """The controller's parser state (see :func:`~drivers.grbl.parser_report.controller_state`)."""
         return controller_state(self.link, st, self.info.settings)
+
+    def set_origin(self, x: float, y: float) -> ParserState:
+        """Put the work origin of the coordinate system in force at machine (x, y) mm, and
+        clear a G92 offset, so that jobs are cut from exactly there (``G10 L2``: the controller
+        keeps it through resets and power cycles). Refused off the bed, in Alarm or while
+        the machine runs; returns the parser state after it."""
+        self.wait_idle()
+        st = self._ready_for_motion("setting the origin")
+        if self.bed is not None:
+            self.bed.check(x, y, "the work origin")
+        state = self.parser_state(st)
+        self.link.command(f"G10L2P{state.wcs + 1}X{fmt(x)}Y{fmt(y)}")
+        if any(state.offsets.g92):
+            self.link.command("G92.1")
+        return self.parser_state(self.status()[0])
 
     def console_line(self, text: str, confirmed: bool = False) -> list[str]:
         """One line as the operator typed it; the controller's answers. Read as GRBL reads

@@ -366,4 +366,8 @@ def describe_stop(exc: StreamError, job: str = "") -> str:
     where = f" of {job}" if job else ""
     text = (f"{exc}. {p.acked} of {p.total} commands{where} acknowledged, last position "
             f"X{p.pos[0]:.1f} Y{p.pos[1]:.1f}; resume with --resume-line {p.resume_line}")
-    return text + (f" (contour {p.resume_contour})" if p.resume_contour is not None else "")
+    text += f" (contour {p.resume_contour})" if p.resume_contour is not None else ""
+    if p.origin is not None and (p.origin[0] or p.origin[1]):  # a reset clears G92: say where to set it back
+        text += (f", with the work origin at X{p.origin[0]:.3f} Y{p.origin[1]:.3f} machine mm as it was (a stop "
+                 "clears a G92 origin)")
+    return text

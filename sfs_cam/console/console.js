@@ -71,8 +71,9 @@ function machineCard(m) {
     const step = el("select", { id: "step-" + m.name }, ...[0.1, 1, 10, 50].map((s) =>
       el("option", { value: s, text: s + " mm" })));
     step.value = "10";
-    const jog = (dx, dy) => motion(`jog X${dx} Y${dy} × step`, { action: "jog", dx: dx * step.value,
-                                    dy: dy * step.value, feed: 1500 });
+    // the step is read at the click, not when the card is built
+    const jog = (dx, dy) => () => motion(`jog X${dx * step.value} Y${dy * step.value} mm`,
+                                         { action: "jog", dx: dx * step.value, dy: dy * step.value, feed: 1500 })();
     const cons = el("input", { id: "console-" + m.name, placeholder: "GRBL command (one line), ? ! ~" });
     cons.addEventListener("keydown", (ev) => {
       if (ev.key !== "Enter") return;
@@ -96,6 +97,11 @@ function machineCard(m) {
          el("button", { class: "motion", text: "unlock", onclick: () => {
            if (confirm(`unlock ${m.name} without homing ($X)? Its position may be wrong.`))
              say(post(`/api/machines/${m.name}/unlock`, { confirm: true }));
+         } }),
+         el("button", { class: "motion", id: "origin-" + m.name, text: "origin here", onclick: () => {
+           if (confirm(`put ${m.name}'s work origin at the head (X${m.pos[0].toFixed(1)} Y${m.pos[1].toFixed(1)})? ` +
+                       "Every job is then cut from there: the sheet's corner."))
+             say(post(`/api/machines/${m.name}/origin`, { confirm: true }));
          } }),
          el("button", { class: "motion", id: "frame-" + m.name, text: "frame", onclick: () => {
            const jid = (last.queue.find((j) => j.laser === m.name) || {}).id;
@@ -129,7 +135,8 @@ function machineCard(m) {
   document.getElementById("state-" + m.name).className = "state " + m.state.split(":")[0];
   document.getElementById("where-" + m.name).textContent =
     `X ${m.pos[0].toFixed(2)} Y ${m.pos[1].toFixed(2)} mm · feed ${m.feed ?? "–"} mm/min · planner free ` +
-    `${m.planner_free ?? "–"}` + (m.error ? ` · ${m.error}` : "");
+    `${m.planner_free ?? "–"}` + (m.origin[0] || m.origin[1] ?
+    ` · work origin X ${m.origin[0].toFixed(2)} Y ${m.origin[1].toFixed(2)}` : "") + (m.error ? ` · ${m.error}` : "");
   const pct = m.total ? (100 * m.acked / m.total) : 0;
   document.getElementById("job-" + m.name).textContent = busy ?
     `job ${m.job}: ${m.acked}/${m.total} lines (${pct.toFixed(1)} %), contour ` +
@@ -150,7 +157,10 @@ function draw(m) {
     paths[view.job] = { path: [], box: null };
     api(`/api/jobs/${view.job}`).then((d) => { paths[view.job] = { path: d.path, box: d.cut_box }; });
   }
-  const { path, box } = view ? paths[view.job] : { path: [], box: null };
+  const { path, box: jobBox } = view ? paths[view.job] : { path: [], box: null };
+  // the job's moves are read from GRBL's reset state; the controller cuts them from its work origin
+  const [wx, wy] = m.origin;
+  const box = jobBox && [[jobBox[0][0] + wx, jobBox[0][1] + wy], [jobBox[1][0] + wx, jobBox[1][1] + wy]];
   // the whole bed, or the job's cuts filling the drawing
   let [ox, oy, w, h] = [0, 0, bw, bh];
   if (zoomed[m.name] && box) [ox, oy, w, h] = [box[0][0], box[0][1], Math.max(box[1][0] - box[0][0], 1),
@@ -167,7 +177,12 @@ function draw(m) {
   for (const [x0, y0, x1, y1, lit, i] of path) {
     if (!lit) continue;
     g.strokeStyle = i < view.done ? "#d50000" : "#bbb";  // run by the controller, not only acknowledged
-    g.beginPath(); g.moveTo(X(x0), Y(y0)); g.lineTo(X(x1), Y(y1)); g.stroke();
+    g.beginPath(); g.moveTo(X(x0 + wx), Y(y0 + wy)); g.lineTo(X(x1 + wx), Y(y1 + wy)); g.stroke();
+  }
+  if (wx || wy) {  // the work origin, where the sheet's corner goes
+    g.strokeStyle = "#2e7d32";
+    g.beginPath(); g.moveTo(X(wx) - 8, Y(wy)); g.lineTo(X(wx) + 8, Y(wy)); g.moveTo(X(wx), Y(wy) - 8);
+    g.lineTo(X(wx), Y(wy) + 8); g.stroke();
   }
   g.fillStyle = "#1565c0";
   g.beginPath(); g.arc(X(m.pos[0]), Y(m.pos[1]), 4, 0, 2 * Math.PI); g.fill();

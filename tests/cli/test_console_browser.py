@@ -185,3 +185,59 @@ def test_unlock_and_home_from_the_page(tmp_path):
     finally:
         driver.quit()
         server.close()
+
+
+def test_the_work_origin_is_set_from_the_page_and_jobs_are_cut_from_it(tmp_path):
+    """Jog to the sheet's corner (X100 Y100), "origin here" (asked first): the card shows the
+    origin, a job's cuts land there; a job that would leave the bed from there is refused before it
+    moves, and says why."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    server = ConsoleServer(tmp_path / "q.db", {"c": "sim://?time_scale=0.002&baud=2000000&status_mask=3"})
+    driver = webdriver(tmp_path / "profile")
+    try:
+        sim = server.lasers["c"].sim.sim
+        driver.get(f"{server.base}/?token={server.token}")
+        wait_for(driver, "#state-c", lambda e: e.text == "Idle")
+        Select(driver.find_element(By.ID, "step-c")).select_by_value("50")
+        for arrow in ("→", "→", "↑", "↑"):
+            at = sim.position()
+            [b for b in driver.find_elements(By.CSS_SELECTOR, "#m-c button.motion") if b.text == arrow][0].click()
+            driver.switch_to.alert.accept()
+            eventually(lambda at=at: sim.position() != at and sim.state == "Idle", what=f"the jog {arrow}")
+        assert sim.position() == pytest.approx((100.0, 100.0))
+        click(driver, "#origin-c")
+        driver.switch_to.alert.dismiss()  # not confirmed: nothing changes
+        time.sleep(0.3)
+        assert sim.modal.offsets[0] == [0.0, 0.0]
+        click(driver, "#origin-c")
+        driver.switch_to.alert.accept()
+        wait_for(driver, "#reply-c", lambda e: "work origin G54 at X100.000 Y100.000" in e.text)
+        wait_for(driver, "#where-c", lambda e: "work origin X 100.00 Y 100.00" in e.text)
+
+        small = tmp_path / "small.gcode"
+        small.write_text("\n".join(job(8)) + "\n")  # squares over 230 x 20 mm from its own zero
+        Select(driver.find_element(By.ID, "upload-laser")).select_by_value("c")
+        driver.find_element(By.ID, "upload-files").send_keys(str(small))
+        click(driver, "#upload-start")
+        click(driver, "#upload-button")
+        wait_for(driver, "#job-row-1 .job-state", lambda e: e.text == "done", what="the job cut from the origin")
+        xs = [p[0] for s in sim.laser for p in (s.start, s.end)]
+        ys = [p[1] for s in sim.laser for p in (s.start, s.end)]
+        assert min(xs) == pytest.approx(100.0) and min(ys) == pytest.approx(100.0)
+        assert max(xs) == pytest.approx(330.0)
+
+        wide = tmp_path / "wide.gcode"  # 550 mm from its own zero: on the bed, but not from X100
+        wide.write_text("\n".join(["G21 G90", "M4 S0 F1000", "G0 X0 Y0", "G1 X550 Y0 S500", "M5"]) + "\n")
+        cut = len(sim.laser)
+        driver.find_element(By.ID, "upload-files").send_keys(str(wide))
+        click(driver, "#upload-button")  # on the bed from machine zero, so the upload takes it
+        wait_for(driver, "#upload-result", lambda e: e.text.startswith("queued: job"))
+        wait_for(driver, "#job-row-2 .job-state", lambda e: e.text == "failed", what="the wide job refused")
+        msg = driver.find_element(By.CSS_SELECTOR, "#job-row-2 .message").text
+        assert "work origin G54 at X100.000 Y100.000" in msg and "X650.0 Y100.0, off the" in msg, msg
+        assert len(sim.laser) == cut  # nothing cut
+    finally:
+        driver.quit()
+        server.close()

@@ -113,3 +113,27 @@ def test_the_console_at_a_terminal(laser):
     assert p.wait(30) == 0
     os.close(master)
     assert laser.sim.position() == pytest.approx((20.0, 10.0))
+
+
+def test_the_work_origin_is_set_at_the_head_and_send_cuts_from_it(laser, tmp_path):
+    """``machine origin`` at the sheet's corner: ``send`` then cuts there, and refuses a job
+    that would leave the bed from there (before anything moves)."""
+    run("jog", "--port", laser.device, "--x", "100", "--y", "50", "--machine", "grbl-1.1-laser")
+    r = run("origin", "--port", laser.device)  # not a terminal, not --yes: nothing changes
+    assert r.returncode == 1 and "pass --yes" in r.stderr
+    assert laser.sim.modal.offsets[0] == [0.0, 0.0]
+    r = run("origin", "--port", laser.device, "--yes", "--machine", "grbl-1.1-laser")
+    assert r.returncode == 0 and "work origin G54 at X100.000 Y50.000 machine mm" in r.stdout, r.stderr
+    job = tmp_path / "j.gcode"
+    job.write_text("G21 G90\nM4 S0 F1000\nG0 X0 Y0\nG1 X30 Y0 S500\nM5\n")
+    send = [sys.executable, "-m", "sfs_cam", "send", str(job), "--port", laser.device, "--yes", "--machine",
+            "grbl-1.1-laser"]
+    r = subprocess.run(send, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "work origin X100.000 Y50.000 machine mm" in r.stdout, r.stderr
+    assert [(s.start, s.end) for s in laser.sim.laser] == [((100.0, 50.0), (130.0, 50.0))]
+    job.write_text("G21 G90\nM4 S0 F1000\nG0 X0 Y0\nG1 X550 Y0 S500\nM5\n")
+    r = subprocess.run(send, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "line 4 of" in r.stderr and "X650.0 Y50.0, off the 600 x 400 mm bed" in r.stderr
+    assert len(laser.sim.laser) == 1
+    r = run("origin", "--port", laser.device, "--yes", "--x", "0", "--y", "0")
+    assert r.returncode == 0 and "work origin G54 at X0.000 Y0.000" in r.stdout
