@@ -13,7 +13,8 @@ from .jobfile import check_bed, job_machine, needs_of, read_job
 
 if TYPE_CHECKING:
     from drivers.device import JobNeeds
-    from drivers.shop.queue import JobQueue
+    from drivers.gcode_lines import Program
+    from drivers.shop.queue import JobQueue, JobRecord
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,7 +71,7 @@ def run_queue_cmd(args: argparse.Namespace) -> int:
             from .logfile import shop_log
 
             shop_log(Path(args.log) if args.log else Path(args.db or default_db()).parent / "sfs-cam.log")
-            n = run_queue(q, args.port, once=args.once, on_event=print, needs_for=_needs_for)
+            n = run_queue(q, args.port, once=args.once, on_event=print, read_job=_read_for)
             print(f"{n} job(s) run on {args.port}")
         else:
             _recover(q)
@@ -87,15 +88,17 @@ def _recover(q: JobQueue) -> None:
         print(f"job {jid} was left running by a worker that stopped: marked interrupted")
 
 
-def _needs_for(machine: str, gcode_lines: list[str]) -> JobNeeds | None:
-    """What a queued job asks of the controller, from the machine profile it was queued for."""
+def _read_for(rec: JobRecord, gcode_lines: list[str]) -> tuple[Program, JobNeeds | None]:
+    """A queued job's program, read once for the machine profile it was queued for, and what
+    it asks of the controller."""
     from cam.profiles import load_machine
     from drivers.gcode_lines import read_program
 
-    if not machine:
-        return None
-    m = load_machine(machine)
-    return needs_of(read_program(gcode_lines, m.line_length, m.rx_buffer), m)
+    if not rec.machine:
+        return read_program(gcode_lines, source=rec.name), None
+    m = load_machine(rec.machine)
+    program = read_program(gcode_lines, m.line_length, m.rx_buffer, rec.name)
+    return program, needs_of(program, m)
 
 
 def _job(args: argparse.Namespace) -> int:

@@ -17,7 +17,7 @@ import re
 import threading
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from starlette.applications import Starlette
 from starlette.datastructures import UploadFile
@@ -28,6 +28,9 @@ from starlette.routing import Route
 
 from .console_guard import BodyTooLarge, ConsoleGuard, allowed_hosts
 from .lasers import Laser
+
+if TYPE_CHECKING:
+    from drivers.gcode_lines import Program
 
 __all__ = ["MAX_UPLOAD", "MAX_FILES", "console_app", "console_routes"]
 
@@ -171,7 +174,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         if not gcode:
             raise _Refused(400, "no G-code among the files (.gcode, .nc or .gc)")
         sidecars = {n: t for n, t in texts.items() if n.lower().endswith(".json")}
-        checked: list[tuple[str, list[str], int, str]] = []
+        checked: list[tuple[str, list[str], Program, str]] = []
         loop = asyncio.get_running_loop()
         for name, data in sorted(gcode.items()):
             side = sidecars.get(name.rsplit(".", 1)[0] + ".json")
@@ -191,8 +194,13 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         def store() -> list[int]:
             q = queue()
             try:
-                return [q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=n, details=details,
-                              wait_for_start=not start) for name, lines, n, details in checked]
+                ids = []
+                for name, lines, program, details in checked:
+                    jid = q.add("\n".join(lines) + "\n", name, lz.key, lz.profile.name, "", lines=len(program),
+                                details=details, wait_for_start=not start)
+                    lz.keep_program(jid, program)  # before the worker can see the job: it is read once
+                    ids.append(jid)
+                return ids
             finally:
                 q.close()
         return await asyncio.to_thread(store)

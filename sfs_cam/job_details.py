@@ -35,9 +35,9 @@ def checker() -> ProcessPoolExecutor:
     return _CHECKER
 
 
-def checked_job(name: str, data: bytes, machine: str) -> tuple[str, list[str], int, str] | tuple[str, str]:
+def checked_job(name: str, data: bytes, machine: str) -> tuple[str, list[str], Program, str] | tuple[str, str]:
     """An uploaded file read as a job for ``machine`` (a profile name): ("ok", its lines,
-    its command count, its details as JSON text) or ("refused", why). Runs in :func:`checker`
+    the program they hold, its details as JSON text) or ("refused", why). Runs in :func:`checker`
     (so it returns plain values, never a project exception)."""
     from cam.profiles import load_machine
     from drivers.gcode_lines import read_program, split_program
@@ -58,7 +58,7 @@ def checked_job(name: str, data: bytes, machine: str) -> tuple[str, list[str], i
         details = job_details(lines, program, profile)
     except ValueError as exc:
         return ("refused", str(exc) if name in str(exc) else f"{name}: {exc}")
-    return ("ok", lines, len(program), json.dumps(details))
+    return ("ok", lines, program, json.dumps(details))
 
 
 def job_details(lines: list[str], program: Program, machine: MachineProfile) -> dict[str, Any]:

@@ -27,11 +27,15 @@ from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:
     from drivers.device import JobNeeds, Progress
-    from drivers.shop.queue import JobQueue
+    from drivers.gcode_lines import Program
+    from drivers.shop.queue import JobQueue, JobRecord
 
 __all__ = ["LaserState", "Laser", "queue_key"]
 
 log = logging.getLogger(__name__)
+
+#: uploads' programs kept for the worker at once (the oldest is read again when it runs)
+KEPT_PROGRAMS = 4
 
 
 def queue_key(name: str, url: str) -> str:
@@ -118,20 +122,34 @@ class Laser:
         if self.view.held:
             self.halt.set()
         self._live = _Live()
+        self._programs: dict[int, Program] = {}  # job id → its upload's reading, until it runs
+        self._programs_lock = threading.Lock()
         self._closing = threading.Event()
         self.thread = threading.Thread(target=self._loop, name=f"laser {name}", daemon=True)
         self.thread.start()
 
     # the worker -------------------------------------------------------------------------------------
-    def _needs(self, machine: str, lines: list[str]) -> JobNeeds | None:
-        """What a queued job asks of the controller: its own machine profile's, else this laser's."""
+    def keep_program(self, job: int, program: Program) -> None:
+        """Keep the program an upload was read into, for the worker: a job is read once."""
+        with self._programs_lock:
+            self._programs[job] = program
+            while len(self._programs) > KEPT_PROGRAMS:  # a large sheet's moves are tens of MB
+                self._programs.pop(next(iter(self._programs)))
+
+    def _read(self, rec: JobRecord, lines: list[str]) -> tuple[Program, JobNeeds | None]:
+        """A queued job's program (kept from its upload, else read now) for its own machine
+        profile, else this laser's, and what it asks of the controller."""
         from cam.profiles import load_machine
         from drivers.gcode_lines import read_program
 
         from .jobfile import needs_of
 
-        p = self.profile if machine in ("", self.profile.name) else load_machine(machine)
-        return needs_of(read_program(lines, p.line_length, p.rx_buffer), p)
+        p = self.profile if rec.machine in ("", self.profile.name) else load_machine(rec.machine)
+        with self._programs_lock:
+            program = self._programs.pop(rec.id, None) if p is self.profile else None
+        if program is None:
+            program = read_program(lines, p.line_length, p.rx_buffer, rec.name)
+        return program, needs_of(program, p)
 
     def _loop(self) -> None:
         from drivers.shop.queue import JobQueue
@@ -153,7 +171,7 @@ class Laser:
                     self.running = True
                     self._start(q, rec.id)
                     try:
-                        run_queue(q, self.key, once=True, port=self.port, needs_for=self._needs,
+                        run_queue(q, self.key, once=True, port=self.port, read_job=self._read,
                                   stop_now=self.halt.is_set, on_progress=self._progress)
                     except Exception as exc:  # noqa: BLE001 - the job is marked failed; the laser goes on
                         self.view.error = f"{type(exc).__name__}: {exc}"

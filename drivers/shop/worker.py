@@ -10,10 +10,10 @@ from typing import Callable
 import serial
 
 from drivers.device import JobNeeds, Progress, StreamOptions
-from drivers.gcode_lines import split_program
+from drivers.gcode_lines import Program, read_program, split_program
 from drivers.registry import open_device
-from drivers.shop.queue import JobQueue
-from sfs_base.errors import ControllerError, QueueError, StreamError
+from drivers.shop.queue import JobQueue, JobRecord
+from sfs_base.errors import ControllerError, InputError, QueueError, StreamError
 
 __all__ = ["run_queue"]
 
@@ -21,13 +21,14 @@ log = logging.getLogger(__name__)
 
 
 def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable[[str], None] | None = None,
-              baud: int = 115200, needs_for: Callable[[str, list[str]], JobNeeds | None] | None = None,
+              baud: int = 115200, read_job: Callable[[JobRecord, list[str]], tuple[Program, JobNeeds | None]] | None = None,
               port: serial.SerialBase | None = None, stop_now: Callable[[], bool] | None = None,
               on_progress: Callable[[int, Progress], None] | None = None) -> int:
     """Stream the port's queued jobs in order; returns how many ran. Holds the device lock.
 
-    needs_for : (machine name, job lines) → what the job asks of the controller (checked
-    before it moves), or None; port : the port already open (kept open); stop_now : the
+    read_job : (the job's record, its lines) → the program they hold (read once, perhaps
+    already when the job was added) and what it asks of the controller (checked before it
+    moves) or None; without it the lines are read for plain GRBL, with nothing to check; port : the port already open (kept open); stop_now : the
     operator's STOP (checked with the queue's pause and cancel): the job stops at once and
     is marked interrupted with its resume line; on_progress : (job id, progress), live.
     A held job (``queue pause``) waits in place until resumed (GRBL: a feed hold; a USB
@@ -87,10 +88,10 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                 return holding[0]
 
             try:
-                needs = needs_for(rec.machine, text) if needs_for else None
+                program, needs = read_job(rec, text) if read_job else (read_program(text, source=rec.name), None)
                 device = open_device(port_url, needs, baud=baud, port=port,
                                      rx_buffer=needs.rx_buffer if needs is not None else 128)
-                res = device.run(text, StreamOptions(
+                res = device.run(text, program=program, options=StreamOptions(
                     start_line=rec.resume_line, source=rec.name, after_restart=rec.acked if after_crash else None,
                     origin=rec.work_origin if rec.resume_line > 1 else None,
                     wait_busy=600.0, on_progress=progress, should_stop=should_stop, should_hold=should_hold))
@@ -110,7 +111,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",
                                 str(exc), after_crash=int(lost))
                 event(f"job {rec.id} {rec.name}: {exc}", logging.WARNING)
-            except ControllerError as exc:  # refused before anything moved: the job keeps its resume point
+            except (ControllerError, InputError) as exc:  # refused before anything moved: the job keeps its resume point
                 q.set_state(rec.id, "interrupted" if rec.resume_line > 1 else "failed", f"refused: {exc}")
                 event(f"job {rec.id} {rec.name}: refused: {exc}", logging.WARNING)
             except Exception as exc:  # noqa: BLE001 - recorded, then re-raised

@@ -37,7 +37,7 @@ def test_an_upload_is_read_once_for_its_checks_and_its_drawing():
     commands = len(read_program(lines))
     out = []
     n = executions(lambda: out.append(checked_job("sheet.gcode", data, "grbl-1.1-laser")))
-    assert out[0][0] == "ok" and out[0][2] == commands
+    assert out[0][0] == "ok" and len(out[0][2]) == commands
     assert n == commands, (n, commands)
 
 
@@ -52,3 +52,38 @@ def test_a_k40_job_is_encoded_from_that_reading(tmp_path, capsys, monkeypatch):
     n = executions(lambda: main(["send", str(g), "--port", "usb://lihuiyu", "--yes", "--machine", "lihuiyu-m2nano"]))
     assert "done:" in capsys.readouterr().out
     assert n == commands, (n, commands)
+
+
+def test_an_uploaded_job_is_not_read_again_when_the_worker_runs_it(tmp_path, monkeypatch):
+    """Upload to the console (read in its checking process), then Start: the worker streams
+    the program that reading found — no block is executed again in the server's process,
+    however many threads it has (a counting wrapper, not a profiler: the worker is a thread)."""
+    import drivers.gcode_lines as gl
+    import drivers.program_state as ps
+    from tests.cli.console_server import ConsoleServer
+    from tests.drivers.jobs import eventually
+
+    calls = []
+
+    def counted(state, ws):
+        calls.append(1)
+        return execute_block(state, ws)
+
+    monkeypatch.setattr(gl, "execute_block", counted)
+    monkeypatch.setattr(ps, "execute_block", counted)
+    server = ConsoleServer(tmp_path / "q.db", {"a": f"sim://?{FAST}"})
+    try:
+        data = ("\n".join(job(30, seg=6)) + "\n").encode()
+        import httpx
+
+        r = httpx.post(f"{server.base}/api/jobs", data={"laser": "a"}, files=[("files", ("sheet.gcode", data))],
+                       headers=server.headers(), timeout=60)
+        assert r.status_code == 200, r.text
+        jid = r.json()["added"][0]
+        before = len(calls)
+        assert server.post(f"/api/jobs/{jid}/resume").status_code == 200  # Start
+        eventually(lambda: server.get("/api/state").json()["queue"] == [], what="the job done")
+        assert len(server.lasers["a"].sim.sim.laser) > 0
+        assert len(calls) == before == 0, (before, len(calls))
+    finally:
+        server.close()

@@ -151,7 +151,7 @@ def test_the_queue_drives_a_usb_laser(tmp_path, monkeypatch):
     a = q.add(text, "a.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(PROG))
     b = q.add(text, "b.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(PROG))
     events = []
-    assert run_queue(q, "usb://lihuiyu", on_event=events.append, needs_for=lambda m, lines: NEEDS) == 2
+    assert run_queue(q, "usb://lihuiyu", on_event=events.append, read_job=lambda rec, lines: (read_program(lines, 79, 512), NEEDS)) == 2
     assert [q.get(j).state for j in (a, b)] == ["done", "done"] and q.get(a).acked == len(PROG)
     board = usb_backend().boards[0]
     board.run_out()
@@ -182,7 +182,7 @@ def test_the_queue_pauses_a_usb_job_in_place_and_resumes_it(tmp_path, monkeypatc
     needs = job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512)
     q = JobQueue(tmp_path / "q.db")
     jid = q.add("\n".join(lines) + "\n", "p.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(prog))
-    w = Worker(lambda: run_queue(JobQueue(tmp_path / "q.db"), "usb://lihuiyu", needs_for=lambda m, ls: needs))
+    w = Worker(lambda: run_queue(JobQueue(tmp_path / "q.db"), "usb://lihuiyu", read_job=lambda rec, ls: (read_program(ls, 79, 512), needs)))
     eventually(lambda: q.get(jid).acked > len(prog) // 3, what="a third of the job acknowledged")
     q.pause(jid)
     assert q.get(jid).state == "held"
