@@ -10,14 +10,9 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import shutil
-import time
-from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
-
-from sfs_base.tol import EDGE_MM
+from typing import TYPE_CHECKING
 
 from .argtypes import positive
 from .options import (
@@ -29,10 +24,10 @@ from .options import (
     material_from,
     unfold_options,
 )
-from .output import halving_note, progress_printer, staged_folder
+from .output import halving_note, progress_printer
 
 if TYPE_CHECKING:
-    from cam.profiles import MachineProfile, MaterialProfile
+    from .pipeline import RunOptions, RunResult
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -65,133 +60,55 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _check_before_work(args: argparse.Namespace, material: MaterialProfile, machine: MachineProfile,
-                       step: Callable[[str], None]) -> None:
-    """What would stop the run at its end, checked before its first stage: the sheet against
-    the bed, and a real laser's port, controller state, laser mode and settings."""
-    from drivers.device import JobNeeds
-    from drivers.registry import dialect_family, open_device
-    from sfs_base.errors import InputError
-
-    w, h = args.sheet or (material.sheet.width, material.sheet.height)
-    if w > machine.bed_width + EDGE_MM or h > machine.bed_height + EDGE_MM:
-        raise InputError(f"a {w:g} x {h:g} mm sheet does not fit the {machine.bed_width:g} x "
-                         f"{machine.bed_height:g} mm bed of {machine.name}")
-    if not machine.power_control:
-        from .board import refuse_unattended_panel_changes
-
-        refuse_unattended_panel_changes(material, machine)
-    if args.port:
-        step(f"checking the laser on {args.port}")
-        feed = min(max(op.speed for op in (material.cut, material.perforate, material.engrave)), machine.max_feed)
-        needs = JobNeeds(machine.name, machine.max_s, feed, ((0.0, 0.0), (w, h)), machine.acceleration,
-                         (machine.bed_width, machine.bed_height), machine.rapid, machine.rx_buffer)
-        baud = machine.baud if dialect_family(machine.dialect).console else 115200
-        open_device(args.port, needs, baud=baud).probe()
-
-
 def run(args: argparse.Namespace) -> int:
-    from cam.job import make_job
-    from cam.parts import parts_from_data
     from cam.profiles import load_machine
-    from cam.sheet_files import write_job
-    from drivers.device import StreamOptions
-    from drivers.gcode_lines import read_program
-    from drivers.grbl.streamer import describe_stop
-    from drivers.registry import dialect_family, open_device, stand_in
-    from sfs.design import design, solution_problem
-    from sfs.design_files import form_json, write_design
     from sfs.examples import example, example_design
     from sfs.io import read_force_diagram
-    from sfs.preview import write_preview, write_views
-    from sfs.unfold.files import part_record, write_unfolding
-    from sfs.unfold.member_forces import with_force_widths
-    from sfs.unfold.unfolding import unfold
-    from sfs_base.errors import InputError, StreamError
-    from sfs_base.files import write_json
+    from sfs_base.errors import InputError
 
-    from .jobfile import needs_of
-    from .report import SheetStream, StreamResult, write_run_report
+    from .pipeline import RunOptions, run_pipeline
+    from .report import write_run_report
 
     if args.port and args.no_stream:
         raise InputError("--port names a laser to stream to and --no-stream streams nothing: use one of them")
     if args.port and not args.yes:
         raise InputError("streaming to a real laser needs --yes (or use 'sfs-cam send' to confirm per sheet)")
     out = Path(args.output)
-    step, close = progress_printer("run", quiet=args.quiet or args.json)
-    t0 = time.monotonic()
     args.example = None if args.force_file else args.example or "piece"
     force = read_force_diagram(args.force_file) if args.force_file else example(args.example, args.seed)
     size, sub = example_design(args.example) if args.example else (EXAMPLE_SIZE, None)
     args.size = args.size or size
     args.subdivide = args.subdivide or sub
     material = material_from(args)
-    machine = load_machine(args.machine or material.machine)
-    dopts = design_options(args, (args.labyrinth,))
-    opts = unfold_options(args, material)
-    widths_from_forces = args.tuck_width == "force"
-    _check_before_work(args, material, machine, step)
-    d = design(force, dopts, step)
-    why = solution_problem(d.report.solutions[0])
-    if why:  # a folded form is not a result: nothing is written
-        raise InputError(why, source=args.force_file or f"--example {args.example}")
-    step("writing design/")
-    all_three = design(force, replace(dopts, splits=(0, 1, 2)))
-    with staged_folder(out / "design") as tmp:
-        write_design(d, tmp)
-        write_views(tmp, d)
-        write_preview(tmp / "labyrinths.png", all_three)
+    options = RunOptions(
+        design=design_options(args, (args.labyrinth,)), unfold=unfold_options(args, material), material=material,
+        machine=load_machine(args.machine or material.machine), force_widths=args.tuck_width == "force",
+        allow_collisions=args.allow_collisions, sheet=args.sheet, nest_seconds=args.time, seed=args.seed,
+        rotations=args.rotations, part_in_part=args.part_in_part, reproducible=args.reproducible, port=args.port,
+        time_scale=args.time_scale, stream=not args.no_stream, source=args.force_file or f"--example {args.example}")
+    step, close = progress_printer("run", quiet=args.quiet or args.json)
+    try:
+        r = run_pipeline(force, options, out, step)
+        write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example}",
+                         command=shlex.join(["sfs-cam", *args.argv]),
+                         created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    finally:
+        close()
+    _summary(args, options, r, out)
+    return 0
+
+
+def _summary(args: argparse.Namespace, options: RunOptions, r: RunResult, out: Path) -> None:
+    d, u, urep, job, results = r.design, r.unfolding, r.unfold_report, r.job, r.streams
+    machine, material = options.machine, options.material
     sol = d.solutions[0]
-    if widths_from_forces:
-        opts = with_force_widths(sol.surface, form_json(sol), opts, "design/form.json")
-    u = unfold(sol.surface, opts, source="design/surface.obj", progress=step)
-    step("writing unfold/")
-    with staged_folder(out / "unfold") as tmp:
-        urep = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)
-    parts = parts_from_data({"parts": [part_record(p, opts.hole) for p in u.parts]}, "unfold/parts.json")
-    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
-                   part_in_part=args.part_in_part, reproducible=args.reproducible)
-    step("writing nest/")
-    with staged_folder(out / "nest") as tmp:
-        write_job(job, tmp)
-    family = dialect_family(machine.dialect)
-    url, backend = (args.port, None) if args.port else stand_in(
-        machine.dialect, args.time_scale, bed_height=machine.bed_height, rx_buffer=machine.rx_buffer,
-        acceleration=machine.acceleration, max_feed=machine.max_feed, rapid=machine.rapid)
-    results = []
-    for sj in job.sheets if not args.no_stream else ():
-        step(f"streaming sheet {sj.sheet.index + 1} to {'the simulated laser' if not args.port else args.port}")
-        name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
-        try:
-            program = read_program(sj.gcode, machine.line_length, machine.rx_buffer, name)
-            # a board without a console needs the bed and travel speed; GRBL's settings are the simulator's own
-            needs = needs_of(program, machine) if not family.console else None
-            res = open_device(url, needs, rx_buffer=machine.rx_buffer, backend=backend).run(
-                sj.gcode, StreamOptions(source=name), program=program)
-        except StreamError as exc:
-            close()
-            raise StreamError(describe_stop(exc, str(out / name)) + "; then stream the later sheets with "
-                              "'sfs-cam send'", exc.progress, exc.kind) from None
-        results.append(SheetStream(sheet=sj.sheet.index + 1, lines=res.progress.acked, wall_s=res.seconds,
-                                   estimated_machine_s=sj.seconds, ok=res.progress.acked == res.progress.total))
-    if args.no_stream:  # an earlier run's stream/ would tell of sheets this run did not send
-        shutil.rmtree(out / "stream", ignore_errors=True)
-    else:
-        (out / "stream").mkdir(parents=True, exist_ok=True)
-        write_json(out / "stream" / "result.json",
-                   StreamResult(port=args.port or "built-in simulated laser",
-                                time_scale=None if args.port else args.time_scale, sheets=results).to_json())
-    write_run_report(out, title=f"sfs-cam run: {args.force_file or args.example}",
-                     command=shlex.join(["sfs-cam", *args.argv]),
-                     created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
-    close()
     srep = sol.report.surface
     rec = sol.report.reciprocal
     s = job.summary
     if args.json:
         fb = urep.fold_back
         print(json.dumps({
-            "output": str(out), "seconds": round(time.monotonic() - t0, 1),
+            "output": str(out), "seconds": round(r.seconds, 1),
             "design": {"tets": d.report.tets.count, "faces": srep.F, "chi": srep.chi, "manifold": srep.manifold,
                        "max_angle_deg": rec.max_angle_deg},
             "unfold": {"patterns": len(u.patterns), "patterns_requested": urep.patterns_requested,
@@ -201,9 +118,9 @@ def run(args: argparse.Namespace) -> int:
                        "bolts": urep.bolts // 2},
             "nest": {"sheets": s.sheets, "utilisation": s.utilisation_overall, "estimated_seconds": s.estimated_seconds},
             "stream": None if args.no_stream else {"port": args.port or "built-in simulated laser",
-                                                   "lines": sum(r.lines for r in results),
-                                                   "ok": all(r.ok for r in results)}}))
-        return 0
+                                                   "lines": sum(s.lines for s in results),
+                                                   "ok": all(s.ok for s in results)}}))
+        return
     print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
     split = halving_note(urep)
@@ -217,9 +134,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"nest: {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "
           f"{s.utilisation_overall:.0%} used, estimated cut time {s.estimated_seconds / 60:.0f} min"
           + (f", {len(s.part_in_part)} parts nested in cut-outs" if s.part_in_part else ""))
-    sent = sum(r.lines for r in results)
-    wall = sum(r.wall_s for r in results)
-    where = args.port or (f"the built-in emulated K40 (M2-Nano) at {1 / args.time_scale:g}x speed" if backend else
+    sent = sum(s.lines for s in results)
+    wall = sum(s.wall_s for s in results)
+    from drivers.registry import dialect_family
+
+    where = args.port or (f"the built-in emulated K40 (M2-Nano) at {1 / args.time_scale:g}x speed"
+                          if not dialect_family(machine.dialect).console else
                           f"the built-in simulated laser at {1 / args.time_scale:g}x speed")
     panel = ""
     if not machine.power_control:
@@ -229,10 +149,9 @@ def run(args: argparse.Namespace) -> int:
                                                    for p, ops in panel_powers(material).items())
     if args.no_stream:
         print(f"stream: none (--no-stream); send nest/sheet-NN.gcode with 'sfs-cam send'{panel}; everything in "
-              f"{time.monotonic() - t0:.0f} s")
+              f"{r.seconds:.0f} s")
     else:
-        print(f"stream: {sent} lines to {where}, all acknowledged: {all(r.ok for r in results)}, "
-              f"{wall:.1f} s wall; everything in {time.monotonic() - t0:.0f} s{panel}")
+        print(f"stream: {sent} lines to {where}, all acknowledged: {all(s.ok for s in results)}, "
+              f"{wall:.1f} s wall; everything in {r.seconds:.0f} s{panel}")
     print(f"wrote {out}/ (design/, unfold/, nest/{'' if args.no_stream else ', stream/'}, report.html; the assembly "
           "sheet: unfold/assembly.html)")
-    return 0
