@@ -31,6 +31,7 @@ from cam.gcode import motion_time  # noqa: E402
 from drivers.gcode_lines import moves, read_program  # noqa: E402
 from drivers.grbl.connection import open_port  # noqa: E402
 from drivers.grbl.streamer import GrblStreamer  # noqa: E402
+from profiles import load_machine  # noqa: E402
 
 
 def perforation_job(n: int, feed: float) -> list[str]:
@@ -101,7 +102,7 @@ def run_usb(lines: list[str], latency_ms: float) -> tuple[float, float, int, int
 
     be = EmulatedBackend(EmulatorConfig(latency_ms=latency_ms), BoardConfig(time_scale=1.0))
     program = read_program(lines, 79, 512)
-    needs = job_needs(program, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0), 6000.0, 512)
+    needs = job_needs(program, load_machine("lihuiyu-m2nano"))
     res = open_device("usb://lihuiyu", needs, backend=be).run(lines, program=program)  # returns once the board has finished
     wall = res.seconds  # from the first packet (after encoding, as the serial figures are after reading)
     board = be.boards[0]

@@ -17,11 +17,11 @@ from __future__ import annotations
 import numpy as np
 
 from drivers.gcode_lines import Move, bad_character, fmt, moves
+from profiles import MachineProfile, MaterialProfile
 from sfs_base.errors import InputError
 from sfs_base.tol import EDGE_MM, FLOOR
 
 from .prepare import Contour
-from .profiles import MachineProfile, MaterialProfile
 from .toolpath import Toolpath
 
 __all__ = ["gcode_lines", "motion_time", "estimate_gcode_time"]

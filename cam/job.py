@@ -9,6 +9,7 @@ from typing import Callable
 from shapely.geometry import Polygon
 
 from drivers.registry import dialect_family
+from profiles import MachineProfile, MaterialProfile
 from sfs_base.errors import InputError
 from sfs_base.record import Record
 from sfs_base.tol import EDGE_MM
@@ -19,7 +20,6 @@ from .part_in_part import Inlay, fill_cutouts
 from .parts import CamPart
 from .placement import compose, place
 from .prepare import PreparedPart, prepare_part, with_tabs
-from .profiles import MachineProfile, MaterialProfile
 from .toolpath import (
     Toolpath,
     file_order,

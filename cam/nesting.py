@@ -21,6 +21,7 @@ import numpy as np
 from shapely import affinity
 from shapely.geometry import Polygon
 
+from profiles.spec import ROTATIONS, rotation_angles
 from sfs_base.errors import InputError
 from sfs_base.tol import EDGE_MM, ZERO
 
@@ -30,21 +31,6 @@ from .strip import Clock, edge_slack, now, solve, solve_from, use_clock
 
 __all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles", "sheet_plan", "STRIP_SLACK"]
 
-ROTATIONS = {"fixed": [0.0], "90": [0.0, 90.0, 180.0, 270.0], "free": None}
-
-
-def rotation_angles(text: str) -> list[float] | None:
-    """The part rotations a name or list allows: "fixed", "90" (quarter turns), "free"
-    (None: any angle), or angles in degrees like "0,180" (a flip, for grained sheet)."""
-    if text in ROTATIONS:
-        return ROTATIONS[text]
-    try:
-        angles = sorted({float(a) % 360.0 for a in text.split(",") if a.strip()})
-    except ValueError:
-        angles = []
-    if not angles:
-        raise InputError(f"rotations {text!r}: expected fixed, 90, free or a list of angles such as 0,180")
-    return angles
 FIRST_SHARE = 0.15  # of the budget for the first strip, which sees every part
 #: how much longer the first strip (a short solve of every part) may come out than the sheets
 #: it should fill: sparrow given its time packs a few per cent tighter (the 60-part benchmark:

@@ -21,10 +21,10 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
+from profiles import MaterialProfile, Perforation
 from sfs_base.errors import InputError
 
 from .parts import CamPart
-from .profiles import MaterialProfile, Perforation
 
 __all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "with_tabs", "OPS", "KIND_ORDER", "STAGE"]
 

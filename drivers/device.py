@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Protocol, Sequence
 
 from drivers.gcode_lines import Program
+from profiles.spec import MachineProfile
 
 __all__ = ["Progress", "ControllerInfo", "JobResult", "JobNeeds", "job_needs", "PanelStep", "panel_text", "LaserSegment",
            "StreamOptions", "Device"]
@@ -65,37 +66,27 @@ class JobResult:
 
 @dataclass(frozen=True)
 class JobNeeds:
-    """What a job asks of the controller, from its machine profile and its moves.
+    """What a job asks of the controller: its machine profile, as it is, and what its moves
+    need. feed : the fastest feed it asks for (mm/min); bounds : ((x0, y0), (x1, y1)) mm
+    around its moves."""
 
-    machine : profile name; max_s : the ``$30`` the job's powers are scaled to;
-    feed : the fastest feed it asks for (mm/min); bounds : ((x0, y0), (x1, y1)) mm;
-    acceleration : the profile's (mm/s²), for the estimate; bed : (width, height) mm of the
-    machine's bed and rapid : its travel speed (mm/min), which a USB laser's commands need;
-    rx_buffer : the bytes its controller holds (for a USB laser, the bound of the resume point);
-    twitchless, board_speed : a USB laser's speed codes (see :func:`drivers.lihuiyu.encode.encode_job`)
-    """
-
-    machine: str
-    max_s: int
+    machine: MachineProfile
     feed: float
     bounds: tuple[tuple[float, float], tuple[float, float]]
-    acceleration: float
-    bed: tuple[float, float] | None = None
-    rapid: float = 6000.0
-    rx_buffer: int = 128
-    twitchless: bool = False
-    board_speed: str = "measured"
+
+    @property
+    def bed(self) -> tuple[float, float]:
+        """(width, height) mm of the machine's bed."""
+        return (self.machine.bed_width, self.machine.bed_height)
 
 
-def job_needs(program: Program, machine: str, max_s: int, acceleration: float,
-              bed: tuple[float, float] | None = None, rapid: float = 6000.0, rx_buffer: int = 128,
-              twitchless: bool = False, board_speed: str = "measured") -> JobNeeds:
+def job_needs(program: Program, machine: MachineProfile) -> JobNeeds:
+    """What ``program`` asks of ``machine``'s controller."""
     ms = program.moves
     pts = [m.end for m in ms] or [(0.0, 0.0)]
     feed = max((m.feed for m in ms if not m.rapid), default=0.0)
-    return JobNeeds(machine, max_s, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),
-                                           (max(p[0] for p in pts), max(p[1] for p in pts))), acceleration,
-                    bed, rapid, rx_buffer, twitchless, board_speed)
+    return JobNeeds(machine, feed, ((min(p[0] for p in pts), min(p[1] for p in pts)),
+                                    (max(p[0] for p in pts), max(p[1] for p in pts))))
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING, Callable
 from sfs_base.errors import InputError
 
 if TYPE_CHECKING:
-    from cam.profiles import MachineProfile, MaterialProfile
     from drivers.device import PanelStep
+    from profiles import MachineProfile, MaterialProfile
 
 __all__ = ["panel_powers", "panel_asker", "refuse_unattended_panel_changes"]
 

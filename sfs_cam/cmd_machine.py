@@ -38,9 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_machine(args: argparse.Namespace) -> int:
-    from cam.profiles import load_machine
     from drivers.grbl.session import Bed, Machine, describe_report
     from drivers.registry import url_family
+    from profiles import load_machine
     from sfs_base.errors import InputError
 
     if not url_family(args.port).console:

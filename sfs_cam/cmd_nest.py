@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cam.profile_toml import profile_toml
-from cam.profiles import MaterialProfile, list_profiles, load_machine, load_profile, user_profile_dir
+from profiles import MaterialProfile, list_profiles, load_machine, load_profile, profile_toml, user_profile_dir
 from sfs_base.errors import InputError
 from sfs_base.files import read_json
 from sfs_base.tol import ZERO

@@ -91,8 +91,8 @@ def _recover(q: JobQueue) -> None:
 def _read_for(rec: JobRecord, gcode_lines: list[str]) -> tuple[Program, JobNeeds | None]:
     """A queued job's program, read once for the machine profile it was queued for, and what
     it asks of the controller."""
-    from cam.profiles import load_machine
     from drivers.gcode_lines import read_program
+    from profiles import load_machine
 
     if not rec.machine:
         return read_program(gcode_lines, source=rec.name), None

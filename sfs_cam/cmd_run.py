@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cam.profiles import load_machine
+    from profiles import load_machine
     from sfs.examples import example, example_design
     from sfs.io import read_force_diagram
     from sfs_base.errors import InputError

@@ -66,7 +66,7 @@ def run_serve(args: argparse.Namespace) -> int:
     unknown = set(profiles) - set(machines)
     if unknown:
         raise InputError(f"--profile for {sorted(unknown)[0]!r}, which no --machine names")
-    from cam.profiles import load_material
+    from profiles import load_material
 
     default = load_material("stainless-0.5").machine  # what 'sfs-cam run' and 'nest' make jobs for by default
     for name, url in machines.items():  # a USB laser is the M2-Nano unless told otherwise

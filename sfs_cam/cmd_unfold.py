@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     if args.scale != 1.0:
         surface = Surface(surface.vertices * args.scale, surface.face_vertices, surface.face_offsets,
                           surface.face_source, surface.n_nodes)
-    from cam.profiles import load_material
+    from profiles import load_material
 
     opts = unfold_options(args, load_material(args.profile))
     if args.tuck_width == "force":

@@ -124,7 +124,7 @@ def console_routes(lasers: dict[str, Laser], db: Path, token: str,
         rec = q.get(jid)
         lz = by_key.get(rec.port)
         if lz is None:
-            from cam.profiles import load_machine
+            from profiles import load_machine
 
             return load_machine(rec.machine or "grbl-1.1-laser")
         return lz.profile

@@ -16,9 +16,9 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from cam.profiles import MachineProfile
     from drivers.gcode_lines import Program
     from drivers.shop.queue import JobQueue
+    from profiles import MachineProfile
 
 __all__ = ["job_details", "stored_details", "checked_job", "checker"]
 
@@ -39,8 +39,8 @@ def checked_job(name: str, data: bytes, machine: str) -> tuple[str, list[str], P
     """An uploaded file read as a job for ``machine`` (a profile name): ("ok", its lines,
     the program they hold, its details as JSON text) or ("refused", why). Runs in :func:`checker`
     (so it returns plain values, never a project exception)."""
-    from cam.profiles import load_machine
     from drivers.gcode_lines import read_program, split_program
+    from profiles import load_machine
 
     from .jobfile import check_bed
 

@@ -10,16 +10,16 @@ from typing import TYPE_CHECKING
 from sfs_base.errors import InputError
 
 if TYPE_CHECKING:
-    from cam.profiles import MachineProfile
     from drivers.device import JobNeeds
     from drivers.gcode_lines import Program
+    from profiles import MachineProfile
 
 __all__ = ["job_machine", "read_job", "cut_bounds", "needs_of", "check_bed"]
 
 
 def job_machine(path: Path, name: str | None) -> MachineProfile | None:
     """The machine profile named on the command line, else by the job's sidecar, else None."""
-    from cam.profiles import load_machine
+    from profiles import load_machine
 
     if name:
         return load_machine(name)
@@ -61,9 +61,7 @@ def needs_of(program: Program, machine: MachineProfile | None) -> JobNeeds | Non
 
     if machine is None:
         return None
-    return job_needs(program, machine.name, machine.max_s, machine.acceleration,
-                     (machine.bed_width, machine.bed_height), machine.rapid, machine.rx_buffer,
-                     machine.twitchless, machine.board_speed)
+    return job_needs(program, machine)
 
 
 def check_bed(program: Program, machine: MachineProfile | None, source: str) -> None:

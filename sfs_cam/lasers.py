@@ -86,10 +86,10 @@ class Laser:
     """One configured laser: ``NAME=URL`` with its machine profile."""
 
     def __init__(self, name: str, url: str, db: Path, machine: str = "grbl-1.1-laser"):
-        from cam.profiles import load_machine
         from drivers.grbl.connection import open_port
         from drivers.registry import is_simulated, url_family
         from drivers.shop.queue import JobQueue
+        from profiles import load_machine
 
         self.name, self.url, self.db = name, url, db
         self.profile = load_machine(machine)
@@ -139,8 +139,8 @@ class Laser:
     def _read(self, rec: JobRecord, lines: list[str]) -> tuple[Program, JobNeeds | None]:
         """A queued job's program (kept from its upload, else read now) for its own machine
         profile, else this laser's, and what it asks of the controller."""
-        from cam.profiles import load_machine
         from drivers.gcode_lines import read_program
+        from profiles import load_machine
 
         from .jobfile import needs_of
 

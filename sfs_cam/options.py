@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cam.profiles import MaterialProfile, load_material
+from profiles import MaterialProfile, load_material
 from sfs.tets import APEX_RULES, METHODS
 from sfs.unfold.options import BOLT_SPACING, M3_WASHER, UnfoldOptions, default_tuck_width
 from sfs_base.errors import InputError

@@ -25,7 +25,7 @@ from .report import SheetStream, StreamResult
 
 if TYPE_CHECKING:
     from cam.job import Job
-    from cam.profiles import MachineProfile, MaterialProfile
+    from profiles import MachineProfile, MaterialProfile
     from sfs.design import Design, DesignOptions
     from sfs.force import ForceDiagram
     from sfs.unfold.options import UnfoldOptions
@@ -92,8 +92,7 @@ def check_before_work(options: RunOptions, step: Callable[[str], None]) -> None:
     if options.port:
         step(f"checking the laser on {options.port}")
         feed = min(max(op.speed for op in (material.cut, material.perforate, material.engrave)), machine.max_feed)
-        needs = JobNeeds(machine.name, machine.max_s, feed, ((0.0, 0.0), (w, h)), machine.acceleration,
-                         (machine.bed_width, machine.bed_height), machine.rapid, machine.rx_buffer)
+        needs = JobNeeds(machine, feed, ((0.0, 0.0), (w, h)))
         baud = machine.baud if dialect_family(machine.dialect).console else 115200
         open_device(options.port, needs, baud=baud).probe()
 

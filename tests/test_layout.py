@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("sfs_base", "sfs", "cam", "drivers", "sfs_cam")
+PACKAGES = ("sfs_base", "profiles", "sfs", "cam", "drivers", "sfs_cam")
 MAX_LINES = 400
 
 
@@ -81,6 +81,8 @@ def test_layers():
                 bad.append(f"{name} imports {m}: sfs_base is what every package stands on; it imports none")
             if top == "drivers" and mt in ("cam", "sfs_cam"):
                 bad.append(f"{name} imports {m}: drivers sit below cam and the CLI")
+            if top == "profiles" and mt not in ("profiles", "sfs_base"):
+                bad.append(f"{name} imports {m}: profiles are read by every package and stand on sfs_base alone")
             if top == "cam" and mt == "sfs_cam":
                 bad.append(f"{name} imports {m}: the library never imports the CLI")
             if name.startswith("sfs_cam.cmd_") and m.startswith("sfs_cam.cmd_") and m != name:

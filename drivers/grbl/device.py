@@ -34,8 +34,8 @@ def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
     job expects; return warnings for what only changes the time estimate."""
     s = info.settings
     refuse, warn = [], []
-    if 30 in s and int(s[30]) != needs.max_s:
-        refuse.append(f"$30={s[30]:g} but the job's power is scaled to S{needs.max_s} ({needs.machine}): every "
+    if 30 in s and int(s[30]) != needs.machine.max_s:
+        refuse.append(f"$30={s[30]:g} but the job's power is scaled to S{needs.machine.max_s} ({needs.machine.name}): every "
                       "cut would run at the wrong power")
     for k, axis in ((110, "X"), (111, "Y")):
         if k in s and needs.feed > s[k] + ZERO:
@@ -47,8 +47,8 @@ def check_controller(info: ControllerInfo, needs: JobNeeds) -> list[str]:
             if k in s and hi > s[k] + EDGE_MM:
                 refuse.append(f"the job reaches {axis}{hi:g} but ${k} allows {s[k]:g} mm of travel")
     for k in (120, 121):
-        if k in s and abs(s[k] - needs.acceleration) > 0.2 * needs.acceleration:
-            warn.append(f"${k}={s[k]:g} mm/s² differs from the {needs.acceleration:g} of {needs.machine}: the time "
+        if k in s and abs(s[k] - needs.machine.acceleration) > 0.2 * needs.machine.acceleration:
+            warn.append(f"${k}={s[k]:g} mm/s² differs from the {needs.machine.acceleration:g} of {needs.machine.name}: the time "
                         "estimate is off")
     if refuse:
         raise ControllerError("; ".join(refuse))
@@ -71,13 +71,13 @@ def check_placement(program: Program, state: ParserState, needs: JobNeeds | None
         here = placed(program, state, source)
     except InputError as exc:
         raise ControllerError(str(exc)) from None
-    if needs is not None and needs.bed is not None:
+    if needs is not None:
         out = off_bed(here, needs.bed)
         if out is not None:
             m, p = out
             raise ControllerError(f"from the controller's {origin_text(state)}, line {program.file_line[m.command]} of "
                                   f"{source} would take the head to X{p[0]:.1f} Y{p[1]:.1f}, off the "
-                                  f"{needs.bed[0]:g} x {needs.bed[1]:g} mm bed of {needs.machine}: move the origin "
+                                  f"{needs.bed[0]:g} x {needs.bed[1]:g} mm bed of {needs.machine.name}: move the origin "
                                   "(G10 L20 at the sheet's corner) or the job")
     return here
 
@@ -135,8 +135,7 @@ class GrblDevice:
                 program = check_placement(program, state, self.needs, o.origin, o.source)
             needs = self.needs
             if needs is not None and program.initial != ParserState():
-                needs = job_needs(program, needs.machine, needs.max_s, needs.acceleration, needs.bed, needs.rapid,
-                                  needs.rx_buffer, needs.twitchless, needs.board_speed)
+                needs = job_needs(program, needs.machine)
             warnings = check_controller(info, needs) if needs is not None else []
             if o.check:
                 st.check_mode(True)

@@ -22,7 +22,7 @@ class BoardDevice:
     the board holds; ``backend``: the pyusb backend (None: the system's)."""
 
     def __init__(self, url: str, needs: JobNeeds | None, *, backend: object | None = None) -> None:
-        if needs is None or needs.bed is None:
+        if needs is None:
             raise ControllerError(f"{url} is a USB laser: its machine profile is needed to place the job on its "
                                   "bed (pass --machine lihuiyu-m2nano)")
         self.url, self.needs, self.backend = url, needs, backend
@@ -30,7 +30,7 @@ class BoardDevice:
 
     @property
     def info(self) -> ControllerInfo:
-        return ControllerInfo(f"Lihuiyu M2-Nano on {self.url}", self.needs.rx_buffer, 0, {})
+        return ControllerInfo(f"Lihuiyu M2-Nano on {self.url}", self.needs.machine.rx_buffer, 0, {})
 
     def probe(self) -> ControllerInfo:
         """The board is there, claimed and released again, and answers a status request."""
@@ -43,10 +43,9 @@ class BoardDevice:
         """The board's bytes from command ``start`` (kept: the run after it sends the same)."""
         if self._encoded is not None and self._encoded[0] is program and self._encoded[1] == start:
             return self._encoded[2]
-        n = self.needs
-        assert n.bed is not None
-        job = encode_job(program, list(lines), n.bed[1], n.max_s, n.rapid, start, source,
-                         twitchless=n.twitchless, board_speed=n.board_speed)
+        m = self.needs.machine
+        job = encode_job(program, list(lines), m.bed_height, m.max_s, m.rapid, start, source,
+                         twitchless=m.twitchless, board_speed=m.board_speed)
         self._encoded = (program, start, job)
         return job
 
@@ -61,13 +60,13 @@ class BoardDevice:
         board cannot say where it stopped."""
         o = options
         if program is None:
-            program = read_program(list(lines), 79, self.needs.rx_buffer, o.source)
+            program = read_program(list(lines), 79, self.needs.machine.rx_buffer, o.source)
         start = program.index_at_line(o.start_line) if o.start_line > 1 else 0
         job = self.encode(program, lines, start, o.source)
         note = ("the board cannot say where it stopped: resuming at the recorded line " f"{o.start_line}"
                 if o.after_restart is not None else "")
         with LhyLink.open(self.url, self.backend) as link:
-            st = BoardStreamer(link, buffer=self.needs.rx_buffer, stall=o.stall)
+            st = BoardStreamer(link, buffer=self.needs.machine.rx_buffer, stall=o.stall)
             t0 = time.monotonic()
             prog = st.stream(job, program, on_progress=o.on_progress, should_stop=o.should_stop,
                              on_panel=o.on_panel, should_hold=o.should_hold)

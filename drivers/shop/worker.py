@@ -90,7 +90,7 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
             try:
                 program, needs = read_job(rec, text) if read_job else (read_program(text, source=rec.name), None)
                 device = open_device(port_url, needs, baud=baud, port=port,
-                                     rx_buffer=needs.rx_buffer if needs is not None else 128)
+                                     rx_buffer=needs.machine.rx_buffer if needs is not None else 128)
                 res = device.run(text, program=program, options=StreamOptions(
                     start_line=rec.resume_line, source=rec.name, after_restart=rec.acked if after_crash else None,
                     origin=rec.work_origin if rec.resume_line > 1 else None,

@@ -11,11 +11,11 @@ from cam.gcode import gcode_lines, motion_time
 from cam.job import make_job
 from cam.placement import place
 from cam.prepare import STAGE
-from cam.profiles import load_machine, load_material
 from cam.sheet_files import SHEET_LAYERS, write_job
 from drivers.gcode_lines import Move, strip, words
 from drivers.gcode_lines import moves as parse_gcode
 from drivers.gcode_state import ParserState, execute_block
+from profiles import load_machine, load_material
 from sfs_base.errors import InputError
 
 

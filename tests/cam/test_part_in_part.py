@@ -11,7 +11,7 @@ from cam.part_in_part import fill_cutouts
 from cam.parts import parts_from_data
 from cam.placement import Placement, compose, place
 from cam.prepare import prepare_part
-from cam.profiles import load_machine, load_material
+from profiles import load_machine, load_material
 from tests.cam.conftest import star
 
 

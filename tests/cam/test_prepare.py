@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
 from cam.prepare import perforate, prepare_part
-from cam.profiles import Perforation, load_material
+from profiles import Perforation, load_material
 from sfs_base.errors import InputError
 
 

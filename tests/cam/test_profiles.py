@@ -2,7 +2,7 @@
 
 import pytest
 
-from cam.profiles import ProfileError, list_profiles, load_machine, load_material, load_profile
+from profiles import ProfileError, list_profiles, load_machine, load_material, load_profile
 
 
 def test_shipped_profiles_load():
@@ -87,7 +87,7 @@ def test_fastener_table(tmp_path):
 
 def test_a_machine_in_spindle_mode_is_refused(tmp_path):
     """laser_mode is read: sfs-cam's jobs (M4, G0 with the beam off) are for laser mode only."""
-    from cam.profiles import load_profile
+    from profiles import load_profile
     from sfs_base.errors import ProfileError
 
     text = (__import__("profiles").SHIPPED / "grbl-1.1-laser.toml").read_text()

@@ -115,7 +115,7 @@ def test_a_rerun_takes_away_its_own_stale_files_only(tmp_path):
 def test_profiles_show_prints_toml_that_loads_back(tmp_path):
     from dataclasses import replace
 
-    from cam.profiles import load_profile
+    from profiles import load_profile
 
     for name in ("stainless-0.5", "grblhal-fibre"):
         r = run("profiles", "show", name)

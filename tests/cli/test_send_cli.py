@@ -58,7 +58,7 @@ def test_send_takes_the_machine_from_the_sidecar(tmp_path):
     r = run("send", str(g), "--port", f"sim://?{FAST}&max_s=1000", "--yes")
     assert "on grbl-1.1-laser" in r.stdout
     # grbl-1.1-laser scales power to its own $30: a controller with another $30 is refused
-    from cam.profiles import load_machine
+    from profiles import load_machine
 
     s = load_machine("grbl-1.1-laser").max_s
     r = run("send", str(g), "--port", f"sim://?{FAST}&max_s={s + 1}", "--yes")
@@ -127,7 +127,7 @@ def test_queue_add_checks_the_job_against_the_bed_before_queueing(tmp_path):
     db = str(tmp_path / "q.db")
     r = run("queue", "add", str(g), "--port", str(tmp_path / "ttyNOTYET"), "--db", db)
     assert r.returncode == 0 and "is not there now" in r.stdout
-    from cam.profiles import load_machine
+    from profiles import load_machine
 
     wide = load_machine("grbl-1.1-laser").bed_width + 10
     far = tmp_path / "far.gcode"

@@ -15,6 +15,7 @@ from drivers.lihuiyu.emulator.backend import EmulatedBackend
 from drivers.lihuiyu.emulator.board import BoardConfig
 from drivers.lihuiyu.emulator.decoder import BoardDecoder
 from drivers.lihuiyu.encode import encode_job, step_runs
+from profiles import load_machine
 from sfs_base.errors import InputError
 from tests.drivers.jobs import job, lit_moves, lit_runs, record_against_job, run_job
 
@@ -25,7 +26,7 @@ def stream(lines, board=None, **kw):
     """Stream ``lines`` to one emulated board through pyusb; the backend, its board and the result."""
     be = EmulatedBackend(board=board or BoardConfig(time_scale=1e-4))
     prog = read_program(lines, 79, 512)
-    res = run_job("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512),
+    res = run_job("usb://lihuiyu", lines, prog, needs=job_needs(prog, load_machine("lihuiyu-m2nano")),
                     backend=be, **kw)
     be.boards[0].run_out()
     return be, be.boards[0], res
@@ -146,8 +147,7 @@ def test_every_default_mode_move_ends_its_packet():
     assert [p for p in pk if p.count(b"P") > 1] == [pk[0]] and pk[0].startswith(b"IPP")
     assert enc.data.count(b"@NSE") == enc.data.count(b"@NSEFNSE") == 1 and len(re.findall(rb"N[BTLR][a-z|0-9]+(?:[LR][a-z|0-9]+)?SE", enc.data)) > 30
     be = EmulatedBackend(board=BoardConfig(time_scale=1e-4))
-    run_job("usb://lihuiyu", lines, prog, needs=job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, (300.0, 200.0),
-                                                            6000.0, 512), backend=be)
+    run_job("usb://lihuiyu", lines, prog, needs=job_needs(prog, load_machine("lihuiyu-m2nano")), backend=be)
     be.boards[0].run_out()
     assert max(record_against_job(lines, be.boards[0].laser)) <= STEP_MM
 

@@ -15,11 +15,12 @@ from drivers.grbl.connection import open_port
 from drivers.grbl.device import GrblDevice
 from drivers.grbl.link import GrblLink
 from drivers.program_state import check_resume, executed_through, placed, restore_lines, state_before
+from profiles import load_machine
 from sfs_base.errors import ControllerError
 from tests.drivers.jobs import FAST, job, seg_key
 
 BED = (600.0, 400.0)
-NEEDS = JobNeeds("grbl-1.1-laser", 1000, 3000.0, ((0, 0), (300, 200)), 500.0, BED)
+NEEDS = JobNeeds(load_machine("grbl-1.1-laser"), 3000.0, ((0, 0), (300, 200)))
 
 coord = st.floats(-50, 50, allow_nan=False).map(lambda v: round(v, 3))
 

@@ -5,6 +5,7 @@ import math
 import os
 import signal
 import threading
+from dataclasses import replace
 
 import pytest
 
@@ -15,8 +16,11 @@ from drivers.grbl.connection import open_port
 from drivers.grbl.device import check_controller
 from drivers.grbl.streamer import GrblStreamer
 from drivers.program_state import restore_lines, state_before
+from profiles import load_machine
 from sfs_base.errors import ControllerError, StreamError
 from tests.drivers.jobs import FAST, job, lit_segments, run_job, seg_key
+
+GRBL = load_machine("grbl-1.1-laser")
 
 
 def _stream(url, lines, **kw):
@@ -126,8 +130,8 @@ def test_written_gcode_keeps_the_beam_off_on_travel_even_in_spindle_mode():
 
     from cam.gcode import gcode_lines
     from cam.prepare import Contour
-    from cam.profiles import load_machine, load_material
     from cam.toolpath import Toolpath
+    from profiles import load_machine, load_material
 
     squares = tuple(Contour("outline", np.array([[x, 10.0], [x + 10, 10.0], [x + 10, 20.0], [x, 20.0]]), True, "A")
                     for x in (10.0, 40.0, 70.0))
@@ -189,15 +193,15 @@ def test_controller_settings_checked_against_the_job():
         info = GrblStreamer(port).connect()
     finally:
         port.close()
-    ok = JobNeeds("m", 1000, 3000.0, ((0, 0), (100, 100)), 500.0)
+    ok = JobNeeds(GRBL, 3000.0, ((0, 0), (100, 100)))
     assert check_controller(info, ok) == []
     with pytest.raises(ControllerError, match=r"\$30=1000"):
-        check_controller(info, JobNeeds("m", 255, 3000.0, ((0, 0), (100, 100)), 500.0))
+        check_controller(info, JobNeeds(replace(GRBL, max_s=255), 3000.0, ((0, 0), (100, 100))))
     with pytest.raises(ControllerError, match=r"\$110=6000"):
-        check_controller(info, JobNeeds("m", 1000, 9000.0, ((0, 0), (100, 100)), 500.0))
-    assert "time estimate" in check_controller(info, JobNeeds("m", 1000, 3000.0, ((0, 0), (1, 1)), 2000.0))[0]
+        check_controller(info, JobNeeds(GRBL, 9000.0, ((0, 0), (100, 100))))
+    assert "time estimate" in check_controller(info, JobNeeds(replace(GRBL, acceleration=2000.0), 3000.0, ((0, 0), (1, 1))))[0]
     with pytest.raises(ControllerError, match=r"\$30"):  # and refused before anything moves
-        run_job(f"sim://?{FAST}", job(2), needs=JobNeeds("m", 255, 3000.0, ((0, 0), (100, 100)), 500.0))
+        run_job(f"sim://?{FAST}", job(2), needs=JobNeeds(replace(GRBL, max_s=255), 3000.0, ((0, 0), (100, 100))))
 
 
 def test_every_g0_of_a_program_is_dark_by_its_own_words():

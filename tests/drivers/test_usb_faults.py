@@ -16,13 +16,14 @@ from drivers.lihuiyu.stream import BoardStreamer
 from drivers.lihuiyu.usb import UDEV_RULE, LhyLink, list_usb_lasers
 from drivers.shop.queue import JobQueue
 from drivers.shop.worker import run_queue
+from profiles import load_machine
 from sfs_base.errors import ConnectionFailed, StreamError
 from tests.drivers.jobs import job, lit_segments, record_against_job, run_job
 
 BED = (300.0, 200.0)
 LINES = job(n_contours=20, seg=6)
 PROG = read_program(LINES, 79, 512)
-NEEDS = job_needs(PROG, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512)
+NEEDS = job_needs(PROG, load_machine("lihuiyu-m2nano"))
 
 
 def backend(**board):
@@ -179,7 +180,7 @@ def test_the_queue_pauses_a_usb_job_in_place_and_resumes_it(tmp_path, monkeypatc
 
     lines = job(n_contours=40, seg=6)
     prog = read_program(lines, 79, 512)
-    needs = job_needs(prog, "lihuiyu-m2nano", 1000, 500.0, BED, 6000.0, 512)
+    needs = job_needs(prog, load_machine("lihuiyu-m2nano"))
     q = JobQueue(tmp_path / "q.db")
     jid = q.add("\n".join(lines) + "\n", "p.gcode", "usb://lihuiyu", "lihuiyu-m2nano", lines=len(prog))
     w = Worker(lambda: run_queue(JobQueue(tmp_path / "q.db"), "usb://lihuiyu", read_job=lambda rec, ls: (read_program(ls, 79, 512), needs)))

@@ -15,7 +15,7 @@ from shapely.ops import unary_union
 import sfs.unfold.marks as marks
 from cam.parts import read_parts
 from cam.prepare import prepare_part
-from cam.profiles import load_material
+from profiles import load_material
 from sfs.design import DesignOptions, design
 from sfs.examples import example
 from sfs.unfold.files import write_unfolding

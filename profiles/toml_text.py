@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import fields, is_dataclass
 from typing import Any
 
-from .profiles import MachineProfile, MaterialProfile
+from .spec import MachineProfile, MaterialProfile
 
 __all__ = ["profile_toml"]
 
