@@ -15,6 +15,9 @@ __all__ = ["check_shared_faces", "check_overlaps", "overlap_depth"]
 
 Cell = tuple[tuple[int, ...], ...]
 
+#: of the diagram's diagonal: cells may overlap this deep (float noise of shared faces)
+OVERLAP_REL = 1e-6
+
 
 def check_shared_faces(cells: list[Cell], names: list[str], source: str | None) -> None:
     owners: dict[tuple[int, ...], list[int]] = {}
@@ -60,7 +63,7 @@ def check_overlaps(V: np.ndarray, cells: list[Cell], names: list[str], diag: flo
     hi = np.array([V[[v for f in c for v in f]].max(axis=0) for c in cells])
     centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
     pairs = np.array(sorted(cKDTree(centre).query_pairs(2 * radius.max())), dtype=np.int64).reshape(-1, 2)
-    tol = 1e-6 * diag
+    tol = OVERLAP_REL * diag
     i, j = pairs[:, 0], pairs[:, 1]
     boxed = np.all(np.minimum(hi[i], hi[j]) - np.maximum(lo[i], lo[j]) > tol, axis=1)
     spaces: dict[int, tuple[np.ndarray, np.ndarray]] = {}

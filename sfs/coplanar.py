@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sfs_base.tol import REL
+
 __all__ = ["merge_coplanar_faces"]
 
 Face = tuple[int, ...]
@@ -37,7 +39,7 @@ def merge_coplanar_faces(verts: np.ndarray, faces: list[Face], tol: float,
     free = [tuple(sorted(f)) not in shared for f in faces]
     for (a, b), i in edge_face.items():
         j = edge_face.get((b, a))
-        if j is None or not (free[i] and free[j]) or find(i) == find(j) or float(normals[i] @ normals[j]) < 1 - 1e-9:
+        if j is None or not (free[i] and free[j]) or find(i) == find(j) or float(normals[i] @ normals[j]) < 1 - REL:
             continue
         if np.abs((verts[list(faces[j])] - verts[faces[i][0]]) @ normals[i]).max() <= tol:
             parent[find(i)] = find(j)

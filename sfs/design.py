@@ -32,6 +32,9 @@ __all__ = ["DesignOptions", "Solution", "Design", "design", "DesignReport", "Sol
 Progress = Callable[[str], None]
 T = TypeVar("T")
 
+#: the most a solution's nodes may be out of equilibrium (relative) and still be built
+EQUILIBRIUM = 1e-6
+
 
 @dataclass(frozen=True)
 class DesignOptions:
@@ -120,7 +123,7 @@ def form_problem(rec: ReciprocalReport, split: int) -> str | None:
     why = []
     if rec.negative_members:
         why.append(f"{rec.negative_members} of {rec.members} members have the other sign")
-    if rec.equilibrium > 1e-6:
+    if rec.equilibrium > EQUILIBRIUM:
         why.append(f"its nodes are out of equilibrium by {rec.equilibrium:.2g}")
     if not why:
         return None

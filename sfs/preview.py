@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from sfs_base.files import atomic_write
+from sfs_base.tol import REL
 
 from .design import Design, Solution
 from .labyrinth import labyrinth_edges
@@ -70,7 +71,7 @@ def save_figure(fig: object, path: str | Path) -> Path:
 def frame_view(ax: object, lo: np.ndarray, hi: np.ndarray, elev: float, azim: float, title: str,
                zoom: float = 1.25) -> None:
     """A 3D axes fitted to the box lo..hi (3,) with equal scale on every axis, no axes drawn."""
-    ext = np.maximum(hi - lo, 1e-9 * float((hi - lo).max() or 1.0))
+    ext = np.maximum(hi - lo, REL * float((hi - lo).max() or 1.0))
     ax.set_xlim(lo[0], hi[0])  # type: ignore[attr-defined]
     ax.set_ylim(lo[1], hi[1])  # type: ignore[attr-defined]
     ax.set_zlim(lo[2], hi[2])  # type: ignore[attr-defined]

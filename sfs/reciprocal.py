@@ -27,6 +27,7 @@ from scipy.optimize import linprog
 
 from sfs_base.errors import InputError, ReciprocalError, TopologyError
 from sfs_base.record import Record
+from sfs_base.tol import REL, TINY
 
 from .complex import TetAdjacency, tet_adjacency
 from .tets import TetComplex
@@ -307,7 +308,7 @@ def form_checks(form: FormDiagram, tc: TetComplex) -> FormChecks:
     e = form.nodes[form.edges[:, 1]] - form.nodes[form.edges[:, 0]]
     length = np.linalg.norm(e, axis=1)
     # a member shorter than this has no meaningful direction in floating point
-    ok = length > 1e-9 * float(np.linalg.norm(np.ptp(form.nodes, axis=0)))
+    ok = length > REL * float(np.linalg.norm(np.ptp(form.nodes, axis=0)))
     cosang = np.abs(np.einsum("ij,ij->i", e[ok], n[ok])) / length[ok]
     sinang = np.linalg.norm(np.cross(e[ok], n[ok]), axis=1) / length[ok]
     ang = np.degrees(np.arctan2(sinang, cosang))
@@ -325,7 +326,7 @@ def form_checks(form: FormDiagram, tc: TetComplex) -> FormChecks:
     np.add.at(asum, form.edges[:, 0], np.abs(form.force))
     np.add.at(asum, form.edges[:, 1], np.abs(form.force))
     np.add.at(asum, form.ext_nodes, form.ext_force)
-    eq = np.linalg.norm(total, axis=1) / np.maximum(asum, 1e-300)
+    eq = np.linalg.norm(total, axis=1) / np.maximum(asum, TINY)
     return FormChecks(
         max_angle_deg=float(ang.max(initial=0.0)),
         equilibrium=float(eq.max(initial=0.0)),

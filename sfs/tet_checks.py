@@ -10,6 +10,7 @@ import numpy as np
 
 from sfs_base.errors import GeometryError
 from sfs_base.record import Record
+from sfs_base.tol import REL, TINY
 
 from .complex import tet_adjacency
 from .force import Face, ForceDiagram, cell_volumes, face_areas
@@ -55,9 +56,9 @@ def check_tet_complex(tc: TetMesh, force: ForceDiagram | None = None) -> TetChec
     p = tc.vertices[tc.tets]
     edges = p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]]
     longest = np.linalg.norm(edges, axis=2).max(axis=1)
-    quality = vol / np.maximum(longest, 1e-300) ** 3
+    quality = vol / np.maximum(longest, TINY) ** 3
     worst = int(np.argmin(quality))
-    if quality[worst] <= 1e-9:
+    if quality[worst] <= REL:
         raise GeometryError(f"degenerate tet {worst} in cell {tc.tet_cell[worst]} "
                             f"(volume {vol[worst]:.3g})")
     try:
@@ -68,9 +69,9 @@ def check_tet_complex(tc: TetMesh, force: ForceDiagram | None = None) -> TetChec
         return TetChecks(float(quality[worst]), float(vol.sum()))
     per_cell = np.bincount(tc.tet_cell, weights=vol, minlength=len(force.cells))
     expect = cell_volumes(force.vertices, force.cells)
-    err = np.abs(per_cell - expect) / np.maximum(expect, 1e-300)
+    err = np.abs(per_cell - expect) / np.maximum(expect, TINY)
     bad = int(np.argmax(err))
-    if err[bad] > 1e-9:
+    if err[bad] > REL:
         raise GeometryError(f"tets of cell {bad} have volume {per_cell[bad]:.12g}, the cell {expect[bad]:.12g}")
     keys: dict[tuple[int, ...], Face] = {}
     count: dict[tuple[int, ...], int] = {}
@@ -83,7 +84,7 @@ def check_tet_complex(tc: TetMesh, force: ForceDiagram | None = None) -> TetChec
     barea = float(face_areas(force.vertices, boundary).sum()) if boundary else 0.0
     tri = tc.vertices[adj.faces[adj.boundary_faces]]
     tarea = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
-    if abs(tarea - barea) > 1e-9 * max(barea, 1e-300):
+    if abs(tarea - barea) > REL * max(barea, TINY):
         raise GeometryError("tet complex is not conforming: a shared face was triangulated differently "
                             f"from its two sides (boundary area {tarea:.12g} vs {barea:.12g})")
     return TetChecks(float(quality[worst]), float(vol.sum()), float(err.max()))

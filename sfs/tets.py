@@ -26,7 +26,8 @@ from typing import Callable, Literal, Mapping
 
 import numpy as np
 
-from sfs_base.errors import InputError
+from sfs_base.errors import GeometryError, InputError
+from sfs_base.tol import REL
 
 from .complex import tet_volumes
 from .force import Cell, Face, ForceDiagram, face_normal_area
@@ -68,6 +69,11 @@ class TetComplex:
     def volumes(self) -> np.ndarray:
         """(t,) float signed volumes (meaningless for periodic complexes)."""
         return tet_volumes(self.vertices, self.tets)
+
+#: how much thinner (volume over longest edge cubed) the labyrinths' resolution can make a
+#: tet: a 4+0 tet is coned from its centre into 12 tets of 1/12 its volume, no edge longer;
+#: a fan whose tets would then be degenerate is not taken
+REFINE_SHRINK = 12.0
 
 
 def _fan(face: Face, pivot: int) -> frozenset[tuple[int, int, int]]:
@@ -158,8 +164,19 @@ def tetrahedralise(
         tc = _fan_lowest(force) or _fan_or_five(force, method, apex)
     else:
         tc = _fan_or_five(force, method, apex)
-    check_tet_complex(tc, force)
+    checks = check_tet_complex(tc, force)
+    if checks.min_tet_quality <= REFINE_SHRINK * REL and method != "barycentric":
+        worst = int(np.argmin(tc.volumes() / _longest_edges(tc) ** 3))
+        raise GeometryError(f"the {method} tetrahedralisation of cell {tc.tet_cell[worst]} has a tet too thin to "
+                            f"be refined (volume / longest edge³ {checks.min_tet_quality:.2g}): the labyrinths' "
+                            "resolution would make it degenerate; use --tets barycentric")
     return tc
+
+
+def _longest_edges(tc: TetComplex) -> np.ndarray:
+    """(t,) the longest edge of each tet."""
+    p = tc.vertices[tc.tets]
+    return np.linalg.norm(p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]], axis=2).max(axis=1)
 
 
 def _apex_candidates(force: ForceDiagram, apex: str | Mapping[int, int]) -> Callable[[int], list[int]]:
@@ -226,7 +243,7 @@ def _fan_lowest(force: ForceDiagram) -> TetComplex | None:
     vol = tet_volumes(verts, arr)
     p = verts[arr]
     longest = np.linalg.norm(p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]], axis=2).max(axis=1)
-    if np.any(np.abs(vol) <= 1e-9 * longest ** 3):
+    if np.any(np.abs(vol) <= REFINE_SHRINK * REL * longest ** 3):  # thin enough to turn degenerate when resolved
         return None
     return TetComplex(verts, orient_tets(verts, arr), own, np.zeros(len(verts), dtype=np.int8), False, "fan")
 
@@ -243,7 +260,7 @@ def _fan_or_five(force: ForceDiagram, method: str, apex: str | Mapping[int, int]
     def coplanar(v: int, f: Face) -> bool:
         p = verts[list(f)]
         n, _ = face_normal_area(p)
-        return abs(float(np.dot(verts[v] - p.mean(axis=0), n))) <= 1e-9 * diag
+        return abs(float(np.dot(verts[v] - p.mean(axis=0), n))) <= REL * diag
 
     for ci in _cell_order(cells):
         cell = cells[ci]

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sfs_base.record import Record
+from sfs_base.tol import EDGE_MM
 
 __all__ = ["AssemblyStep", "PatternAssembly", "Bill", "Assembly", "assembly_plan", "bolt_length"]
 
@@ -70,7 +71,7 @@ def bolt_length(thickness: float, washer_thickness: float = 0.5, nut_height: flo
     """The shortest stock screw through two sheets, two washers and a nut, with ``protrusion``
     of thread left over (ISO 7089 washer 0.5 mm, ISO 4032 M3 nut 2.4 mm)."""
     need = 2 * thickness + 2 * washer_thickness + nut_height + protrusion
-    return next((L for L in SCREW_LENGTHS if L >= need - 1e-9), SCREW_LENGTHS[-1])
+    return next((L for L in SCREW_LENGTHS if L >= need - EDGE_MM), SCREW_LENGTHS[-1])
 
 
 def _order(members: list[str], seams: dict[frozenset[str], list[tuple[str, int]]]

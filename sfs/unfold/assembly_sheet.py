@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from sfs_base.files import atomic_write
+from sfs_base.tol import ZERO
 
 from ..preview import frame_view
 from .assembly import Assembly
@@ -98,7 +99,7 @@ def _part_svg(part: dict[str, Any], hole: float) -> str:
     for f in part.get("folds", []):
         p = np.asarray(f["points"], float)
         a, b = p[0], p[-1]
-        n = np.array([a[1] - b[1], b[0] - a[0]]) / max(float(np.linalg.norm(b - a)), 1e-9)
+        n = np.array([a[1] - b[1], b[0] - a[0]]) / max(float(np.linalg.norm(b - a)), ZERO)
         n = n if np.dot((a + b) / 2 - centre, n) >= 0 else -n
         m = (a + b) / 2 + 0.75 * text_h * n  # beside the crease, away from the part's middle
         ang = np.degrees(np.arctan2(-(b[1] - a[1]), b[0] - a[0]))

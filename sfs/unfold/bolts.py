@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sfs_base.tol import FLOOR, REL
+
 __all__ = ["bolt_stations", "etm_bolts", "flange", "flange_bolts"]
 
 
@@ -26,7 +28,7 @@ def bolt_stations(ring: np.ndarray, a: np.ndarray, b: np.ndarray, clear: float, 
     p = np.asarray(ring, float)
     d = np.roll(p, -1, axis=0) - p
     length = np.linalg.norm(d, axis=1)
-    ok = length > 1e-12
+    ok = length > FLOOR
     p, d, length = p[ok], d[ok], length[ok]
     area = 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
     inward = np.stack([-d[:, 1], d[:, 0]], axis=1) / length[:, None] * (1.0 if area > 0 else -1.0)
@@ -34,7 +36,7 @@ def bolt_stations(ring: np.ndarray, a: np.ndarray, b: np.ndarray, clear: float, 
     span = float(np.linalg.norm(ab))
     c0 = np.einsum("ij,ij->i", a[None] - p, inward)  # signed distance from each side at t = 0
     c1 = inward @ ab  # its change per unit t
-    crossing = np.abs(c1) > 1e-9 * max(span, 1.0)
+    crossing = np.abs(c1) > REL * max(span, 1.0)
     lo, hi = 0.0, 1.0
     for g0, g1 in zip(c0[crossing], c1[crossing]):
         t = (clear - g0) / g1
@@ -44,7 +46,7 @@ def bolt_stations(ring: np.ndarray, a: np.ndarray, b: np.ndarray, clear: float, 
             hi = min(hi, t)
     if hi < lo:
         return np.zeros(0)
-    n = max(1, int(np.ceil((hi - lo) * span / spacing - 1e-9)))
+    n = max(1, int(np.ceil((hi - lo) * span / spacing - REL)))
     return lo + (np.arange(n) + 0.5) * (hi - lo) / n
 
 

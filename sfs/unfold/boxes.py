@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from shapely.geometry import Polygon
 
+from sfs_base.tol import EDGE_MM
+
 __all__ = ["box_excess", "fit"]
 
 
@@ -25,7 +27,7 @@ def fit(poly: Polygon, limit: tuple[float, float]) -> tuple[float, float, bool]:
     smallest-area box that fits, or, when none does, the smallest-area box (the minimum
     rotated rectangle alone is a proxy that can miss a fit)."""
     _, ex, ey = _extents(poly)
-    ok = (ex <= max(limit) + 1e-9) & (ey <= min(limit) + 1e-9)
+    ok = (ex <= max(limit) + EDGE_MM) & (ey <= min(limit) + EDGE_MM)
     area = ex * ey
     i = int(np.argmin(np.where(ok, area, np.inf))) if ok.any() else int(np.argmin(area))
     return float(max(ex[i], ey[i])), float(min(ex[i], ey[i])), bool(ok.any())

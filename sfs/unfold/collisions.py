@@ -20,9 +20,14 @@ from shapely.geometry import Polygon
 from shapely.ops import polylabel
 
 from sfs_base.record import Record
+from sfs_base.tol import EDGE_MM, FLOOR, ZERO
 
 __all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "penetration_prepared",
            "collisions", "shared_stretches"]
+
+#: planes closer to parallel than this (sine of the angle) are one plane: their flaps
+#: overlap unless each side stops short of the other's
+PARALLEL_SIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,7 @@ def prepare(P: np.ndarray) -> Prepared | None:
         ny += (z0 - z1) * (x0 + x1)
         nz += (x0 - x1) * (y0 + y1)
     norm = (nx * nx + ny * ny + nz * nz) ** 0.5
-    if norm < 1e-12:
+    if norm < FLOOR:
         return None
     n = (nx / norm, ny / norm, nz / norm)
     k = len(pts)
@@ -66,7 +71,7 @@ def _intervals(pts: list[tuple[float, float, float]], n: tuple[float, float, flo
     """What a polygon covers of the line x0 + t u, which lies in its plane and in the plane
     n · x = d: its edges cross that plane at points, taken in pairs along the line."""
     s = [_dot(p, n) - d for p in pts]
-    s = [1e-6 if abs(v) < 1e-6 else v for v in s]  # a corner on the plane (to a micron) counts on one side
+    s = [EDGE_MM if abs(v) < EDGE_MM else v for v in s]  # a corner on the plane (to a nanometre) counts on one side
     ts = []
     for i in range(len(pts)):
         j = (i + 1) % len(pts)
@@ -83,11 +88,11 @@ def _shared(a: Prepared, b: Prepared) -> tuple[list[tuple[float, float]], tuple[
     """The stretches of the two planes' common line both polygons cover: (intervals, x0, u)."""
     (pa, na, da), (pb, nb, db) = a, b
     sa = [_dot(p, nb) - db for p in pa]
-    if min(sa) > 1e-6 or max(sa) < -1e-6:
+    if min(sa) > EDGE_MM or max(sa) < -EDGE_MM:
         return [], (), ()  # a lies wholly on one side of b's plane
     u = (na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0])
     un = _dot(u, u) ** 0.5
-    if un < 1e-6:  # parallel planes (coplanar overlap is not measured here)
+    if un < PARALLEL_SIN:  # parallel planes (coplanar overlap is not measured here)
         return [], (), ()
     u = (u[0] / un, u[1] / un, u[2] / un)
     # the point of both planes nearest the origin: x0 = α na + β nb
@@ -124,7 +129,7 @@ def _coplanar_depth(a: Prepared, b: Prepared) -> float:
     common = Polygon(np.asarray(pa) @ B).intersection(Polygon(np.asarray(pb) @ B))
     pieces = getattr(common, "geoms", [common])
     return max((p.exterior.distance(polylabel(p, COPLANAR_TOLERANCE_MM)) for p in pieces
-                if isinstance(p, Polygon) and p.area > 1e-9), default=0.0)
+                if isinstance(p, Polygon) and p.area > ZERO), default=0.0)
 
 
 def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9, above: float = 0.0) -> float:

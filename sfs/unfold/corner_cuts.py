@@ -22,9 +22,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from sfs_base.tol import EDGE_MM, FLOOR, ZERO
+
 from ..surface import Surface
 from .bolts import etm_bolts
-from .collisions import Collision, collisions, shared_stretches
+from .collisions import PARALLEL_SIN, Collision, collisions, shared_stretches
 from .creases import cross3
 from .flanges import seam_flanges
 from .flaps import flat_corners, pattern_flaps, tucked_edges
@@ -35,15 +37,11 @@ from .tuck_planes import flap_pose_at, wedge_direction
 
 __all__ = ["cut_vertex_corners", "cut_crossing_corners"]
 
-#: planes closer to parallel than this (sine of the angle) are one plane: the flaps there
-#: overlap unless each side stops short of the other's
-PARALLEL_SIN = 1e-6
-
 
 def _cross_line(a: np.ndarray, d: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
     """Parameter t of p + t (q − p) where the flat ray a + s d (s > 0) meets that line."""
     M = np.column_stack([d, p - q])
-    if abs(np.linalg.det(M)) < 1e-12 * max(1.0, float(np.dot(p - q, p - q))):
+    if abs(np.linalg.det(M)) < FLOOR * max(1.0, float(np.dot(p - q, p - q))):
         return float("nan")  # parallel: the ray never meets the valley
     return float(np.linalg.solve(M, p - a)[1])
 
@@ -121,7 +119,7 @@ class _Ends:
         a, b, n = self.flat_frame(i, end)
         t = _cross_line(a, np.cos(angle) * b + np.sin(angle) * n, self.mid[i, 0], self.mid[i, 1])
         lo, hi = (self.t[i, 0], self.t[i, 1]) if end == 0 else (self.t[i, 1], self.t[i, 0])
-        if not (min(lo, hi) - 1e-9 <= t <= max(lo, hi) + 1e-9) or abs(t - self.t[i, 1 - end]) < 0.05:
+        if not (min(lo, hi) - ZERO <= t <= max(lo, hi) + ZERO) or abs(t - self.t[i, 1 - end]) < 0.05:
             return None  # the cut would not land on the valley, or would leave next to none of it
         old, new = self.valley_point(i, self.t[i, end]) - a, self.valley_point(i, t) - a
         return t, abs(old[0] * new[1] - old[1] * new[0])  # two halves of half a cross product
@@ -209,7 +207,7 @@ def _cut_away(ends: _Ends, tucks: list[int], poses: list[tuple[np.ndarray, np.nd
             a, b, n = ends.flat_frame(i, end)
             rel = q - a
             dist = np.linalg.norm(rel, axis=1)
-            if dist.min() < 1e-6:
+            if dist.min() < EDGE_MM:
                 continue  # the stretch reaches this corner's vertex: cut_vertex_corners' case
             phi = np.arctan2(rel @ n, rel @ b) - np.arctan2(opts.thickness, dist)
             got = ends.cut(i, end, float(phi.min()))

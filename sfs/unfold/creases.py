@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sfs_base.tol import FLOOR
+
 from ..surface import Surface
 from .polymesh import PolyTopology
 
@@ -61,7 +63,7 @@ def tuck_plane(s: Surface, topo: PolyTopology, edge: int) -> np.ndarray:
     n = topo.normals[f] + (topo.normals[g] if g >= 0 else topo.normals[f])
     d = -(n - np.dot(n, e) * e)
     norm = np.linalg.norm(d)
-    if norm < 1e-12:  # the faces fold flat onto each other: behind the first one
+    if norm < FLOOR:  # the faces fold flat onto each other: behind the first one
         d = -cross3(e, cross3(topo.normals[f], e))
         norm = np.linalg.norm(d)
     return d / norm

@@ -24,6 +24,7 @@ from shapely.geometry import Polygon
 
 from sfs_base.errors import InputError
 from sfs_base.record import Record
+from sfs_base.tol import FLOOR
 
 from .collisions import Collision, collisions
 from .creases import Pose, cross3, face_pose, rotation_about
@@ -166,7 +167,7 @@ def _halfway(flaps3: dict[str, tuple[np.ndarray, tuple[int, int]]],
         span = _angle_about(e, tf, tg)
         back = -(two[0][1] + two[1][1])
         back = back - np.dot(back, e) * e
-        if np.linalg.norm(back) > 1e-12:
+        if np.linalg.norm(back) > FLOOR:
             mid = _angle_about(e, tf, back / np.linalg.norm(back))
             if not (0 < mid < span or span < mid < 0):  # the back wedge is the other way round
                 span -= np.copysign(2 * np.pi, span)

@@ -17,6 +17,8 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon
 
+from sfs_base.tol import ZERO
+
 __all__ = ["MarkRequest", "text_extent", "place_marks", "mark_box", "FONT"]
 
 #: the font of the engraved text (cam.prepare draws the same glyphs)
@@ -111,7 +113,7 @@ class MarkRequest:
 
 def _upright(d: np.ndarray) -> np.ndarray:
     """The direction, or its reverse, whose text does not read upside down."""
-    return -d if d[0] < -1e-9 or (abs(d[0]) <= 1e-9 and d[1] < 0) else d
+    return -d if d[0] < -ZERO or (abs(d[0]) <= ZERO and d[1] < 0) else d
 
 
 def _candidates(rq: MarkRequest, d: np.ndarray, clearance: float, min_height: float

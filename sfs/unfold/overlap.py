@@ -7,6 +7,8 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
+from sfs_base.tol import REL
+
 from ..surface import Surface
 from .polymesh import PolyTopology
 from .tuck import PatternLayout
@@ -40,7 +42,7 @@ def overlapping_vertices(s: Surface, topo: PolyTopology, layout: PatternLayout) 
     verts: set[int] = set()
     fo, fv = s.face_offsets, s.face_vertices
     for i, j in zip(left.tolist(), right.tolist()):
-        if i >= j or polys[i].intersection(polys[j]).area <= 1e-9 * max(polys[i].area, polys[j].area):
+        if i >= j or polys[i].intersection(polys[j]).area <= REL * max(polys[i].area, polys[j].area):
             continue
         for kind, ref in (owners[i], owners[j]):
             if kind == "f":

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sfs_base.errors import InputError
+from sfs_base.tol import FLOOR, TINY
 
 from ..complex import unique_edges
 from ..surface import Surface, face_corners
@@ -90,7 +91,7 @@ def check_fabricable(s: Surface, topo: PolyTopology, planar_tol: float = 1e-6,
     """Reject what cannot be made from flat sheet: zero-area or non-planar faces."""
     fv = s.face_vertices
     face = topo.corner_face
-    zero = np.flatnonzero(topo.areas <= 1e-12 * max(float(topo.areas.max(initial=0)), 1e-300))
+    zero = np.flatnonzero(topo.areas <= FLOOR * max(float(topo.areas.max(initial=0)), TINY))
     if len(zero):
         raise InputError("zero-area faces cannot be cut", source=source, obj=f"faces {zero[:20].tolist()}")
     p = s.vertices[fv]

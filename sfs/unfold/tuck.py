@@ -30,6 +30,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from sfs_base.errors import GeometryError, NeedsCut
+from sfs_base.tol import REL
 
 from ..surface import Surface, face_corners
 from .polymesh import PolyTopology
@@ -272,7 +273,7 @@ def _convex(poly: np.ndarray) -> bool:
     d = np.roll(poly, -1, axis=0) - poly
     cross = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
     scale = float(np.abs(cross).max(initial=0.0)) or 1.0
-    nz = cross[np.abs(cross) > 1e-9 * scale]
+    nz = cross[np.abs(cross) > REL * scale]
     if len(nz) == 0:
         return True
     same = np.all(nz > 0) or np.all(nz < 0)

@@ -17,6 +17,8 @@ from typing import Callable, NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
+from sfs_base.tol import ZERO
+
 from ..surface import Surface
 from .collisions import COPLANAR_MM, Prepared, penetration_prepared, prepare
 from .creases import cross3, flap_pose, rotation_about, tuck_plane
@@ -95,7 +97,7 @@ def wedge_fraction(s: Surface, topo: PolyTopology, edge: int, direction: np.ndar
 def _fraction_in(w: tuple[np.ndarray, np.ndarray, float], direction: np.ndarray) -> float | None:
     e, tf, span = w
     d = direction - np.dot(direction, e) * e
-    if np.linalg.norm(d) < 1e-9:
+    if np.linalg.norm(d) < ZERO:
         return None
     x = _angle_about(e, tf, d) / span
     if x < 0:  # the angle measured the other way round
@@ -305,7 +307,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
                     if P is None:
                         continue
                     cost = cost_of(P3, P, best_cost)
-                    if cost < best_cost - 1e-9:
+                    if cost < best_cost - ZERO:
                         best, best_cost, best_P, best_P3 = x, cost, P, P3
                     if cost == 0.0:
                         break

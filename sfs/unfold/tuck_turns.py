@@ -33,6 +33,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from sfs_base.errors import GeometryError
+from sfs_base.tol import FLOOR, REL, ZERO
 
 from ..surface import Surface
 from .polymesh import PolyTopology
@@ -216,7 +217,7 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
         cos = np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)
         gamma = np.arccos(cos) - np.pi / 2
         t1, t2 = tangent_basis(axes)
-        sin = np.maximum(np.sqrt(1.0 - cos * cos), 1e-9)
+        sin = np.maximum(np.sqrt(1.0 - cos * cos), ZERO)
         J = -np.stack([np.einsum("ej,ej->e", end_d, t1[row]), np.einsum("ej,ej->e", end_d, t2[row])], axis=1) / sin[:, None]
         cols = np.concatenate([end_k, m + end_k, c_rho + er, c_step + 2 * row, c_step + 2 * row + 1])
 
@@ -253,7 +254,7 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
         for _ in range(8):  # refit the axes to the turns, re-solve the turns, while it improves
             axes, rms = fit(x[:m] - x[m:2 * m], axes)
             fitted = float(x[2 * m:c_rho].sum()) * big + float((rms ** 2).sum())
-            if fitted >= best - 1e-12:
+            if fitted >= best - FLOOR:
                 break
             best, kept, kept_axes = fitted, x, axes
             x = solve(axes, 0.0)
@@ -266,7 +267,7 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
             x_new = solve(axes, trust)
             a_new = stepped(axes, x_new)
             s_new = score(x_new, a_new)
-            if s_new < best - 1e-9 * max(best, 1.0):
+            if s_new < best - REL * max(best, 1.0):
                 x, axes, best, trust = x_new, a_new, s_new, min(2.0 * trust, 0.5)
             else:
                 trust *= 0.25
@@ -275,7 +276,7 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
     theta = x[:m] - x[m:2 * m]
     slack_eq = x[2 * m:2 * m + n_eq] + x[2 * m + n_eq:2 * m + 2 * n_eq]
     slack_ub = x[2 * m + 2 * n_eq:2 * m + 2 * n_eq + n_ub]
-    tol = 1e-9
+    tol = ZERO
     violated = sorted({rows_eq[i][0] for i in np.flatnonzero(slack_eq > tol)}
                       | {rows_ub[i][0] for i in np.flatnonzero(slack_ub > tol)})
     return theta, violated

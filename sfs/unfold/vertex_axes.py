@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sfs_base.tol import ZERO
+
 __all__ = ["fit_vertex_axes", "axis_residuals", "tangent_basis"]
 
 
@@ -44,7 +46,7 @@ def _refine(a: np.ndarray, dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray,
     for _ in range(iterations):
         e1, e2 = tangent_basis(a)
         c = np.clip(np.einsum("vkj,vj->vk", dirs, a), -1.0, 1.0)
-        sin = np.maximum(np.sqrt(1.0 - c * c), 1e-9)
+        sin = np.maximum(np.sqrt(1.0 - c * c), ZERO)
         # d angle(a, d) / d(a + x e1 + y e2) = −(d · e) / sin(angle)
         J = -np.stack([np.einsum("vkj,vj->vk", dirs, e1), np.einsum("vkj,vj->vk", dirs, e2)], axis=2) / sin[..., None]
         J *= mask[..., None]
@@ -75,7 +77,7 @@ def fit_vertex_axes(dirs: np.ndarray, beta: np.ndarray, mask: np.ndarray, start:
     """
     mean = (dirs * mask[..., None]).sum(axis=1)
     norm = np.linalg.norm(mean, axis=1)
-    mean = np.where(norm[:, None] > 1e-9, mean / np.maximum(norm, 1e-9)[:, None], np.array([[0.0, 0.0, 1.0]]))
+    mean = np.where(norm[:, None] > ZERO, mean / np.maximum(norm, ZERO)[:, None], np.array([[0.0, 0.0, 1.0]]))
     # the fit has local minima: start from ± the mean edge, the six coordinate directions
     # and the given axes, keep the best
     eye = np.eye(3)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from sfs import examples as ex
@@ -10,6 +10,7 @@ from sfs.complex import tet_adjacency
 from sfs.labyrinth import labyrinth_edges, labyrinths
 from sfs.tet_checks import check_tet_complex
 from sfs.tets import tetrahedralise
+from sfs_base.errors import GeometryError
 
 
 def _edge_kinds(v, edges):
@@ -82,6 +83,7 @@ def _tets_or_reject(f, method="fan"):
 
 
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=4, max_value=16), st.integers(0, 2))
+@example(seed=541, cells=13, split=1)  # a fan tet thin enough that its resolution was degenerate: now refused
 def test_random_complexes_resolve_to_2_2(seed, cells, split):
     f = ex.voronoi(cells, seed=seed)
     tc = _tets_or_reject(f)
@@ -132,3 +134,14 @@ def test_reduce_monochrome_never_adds_and_keeps_the_seed(seed, cells):
     better = reduce_monochrome(adj.faces, raw, fixed=tc.tets[0])
     assert mono(better) <= mono(raw)
     assert np.array_equal(better[tc.tets[0]], raw[tc.tets[0]])
+
+
+def test_a_fan_too_thin_to_be_refined_is_refused_with_the_way_out():
+    """Voronoi(13, seed 541): a fan tet of quality 2.8e-9 passed, and the labyrinths'
+    resolution cut it to 9.3e-10, under the degenerate limit, deep in the design."""
+    f = ex.voronoi(13, seed=541)
+    with pytest.raises(GeometryError, match="too thin to be refined.*--tets barycentric"):
+        tetrahedralise(f, "fan")
+    tc = tetrahedralise(f, "barycentric")
+    for split in range(3):
+        check_tet_complex(labyrinths(tc, split).complex, f)
