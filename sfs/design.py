@@ -15,6 +15,7 @@ from typing import Any, Callable, Mapping, TypeVar, cast
 
 import numpy as np
 
+from sfs_base.errors import GeometryError
 from sfs_base.record import Record
 
 from .complex import tet_adjacency
@@ -23,7 +24,7 @@ from .labyrinth import Labyrinths, labyrinth_edges, labyrinths
 from .reciprocal import FormChecks, FormDiagram, form_checks, reciprocal
 from .subdivision import anticlastic_subdivision, catmull_clark
 from .surface import Surface, SurfaceReport, shellular_surface, surface_report
-from .tet_checks import check_tet_complex
+from .tet_checks import TetChecks, check_tet_complex
 from .tets import TetComplex, TetMethod, tetrahedralise
 
 __all__ = ["DesignOptions", "Solution", "Design", "design", "DesignReport", "SolutionReport", "ForceReport",
@@ -40,7 +41,7 @@ EQUILIBRIUM = 1e-6
 class DesignOptions:
     """Options of the design step (see ``sfs-cam design --help``)."""
 
-    method: str = "fan"
+    method: str = "auto"  # auto: the paper's fan where it makes a funicular form, else barycentric
     apex: str | Mapping[int, int] = "lowest"
     splits: tuple[int, ...] = (0,)
     seed_tet: int = 0
@@ -76,6 +77,7 @@ class TetReport(Record):
     min_tet_quality: float
     volume: float
     volume_error: float | None
+    why: str = ""  # with --tets auto: why the fan was not taken ("" when it was)
 
 
 @dataclass(frozen=True)
@@ -205,20 +207,38 @@ def _flat(record: Record) -> dict[str, Any]:
     return {f.name: getattr(record, f.name) for f in fields(record)}  # type: ignore[arg-type]
 
 
+def _designed(force: ForceDiagram, method: str, options: DesignOptions, progress: Progress | None,
+              timings: dict[str, float]) -> tuple[TetComplex, TetChecks, list[Solution]]:
+    """The tets by ``method``, their checks, and the solutions asked for."""
+    m = cast(TetMethod, method)  # tetrahedralise refuses a method it does not know
+    tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, m, options.apex))
+    checks = _timed(progress, timings, "tet checks", lambda: check_tet_complex(tc, force))
+    forms: dict[bytes, tuple] = {}  # splits that give the same complex share its reciprocal
+    return tc, checks, [_solution(force, tc, split, options, progress, forms) for split in options.splits]
+
+
 def design(force: ForceDiagram, options: DesignOptions = DesignOptions(),
            progress: Progress | None = None) -> Design:
     """Run the design step on a validated force diagram."""
     timings: dict[str, float] = {}
-    method = cast(TetMethod, options.method)  # tetrahedralise refuses a method it does not know
-    tc = _timed(progress, timings, "tetrahedralise", lambda: tetrahedralise(force, method, options.apex))
-    checks = _timed(progress, timings, "tet checks", lambda: check_tet_complex(tc, force))
-    forms: dict[bytes, tuple] = {}  # splits that give the same complex share its reciprocal
-    solutions = [_solution(force, tc, split, options, progress, forms) for split in options.splits]
+    why = ""
+    if options.method == "auto":  # the paper's fan, unless it cannot make a funicular form here
+        try:
+            tc, checks, solutions = _designed(force, "fan", options, progress, timings)
+            why = next((p for p in (form_problem(s.report.reciprocal, s.split) for s in solutions) if p), "")
+        except GeometryError as exc:
+            why = str(exc)
+        if why:
+            if progress:
+                progress("the fan does not make a funicular form: tetrahedralising barycentrically")
+            tc, checks, solutions = _designed(force, "barycentric", options, progress, timings)
+    else:
+        tc, checks, solutions = _designed(force, options.method, options, progress, timings)
     o = options
     report = DesignReport(
         force_diagram=ForceReport(**force.topology_counts(), diagonal=force.diagonal, repairs=list(force.repairs),
                                   loads=len(force.loads), supports=len(force.supports), units=force.units),
-        tets=TetReport(method=tc.method, count=tc.n_tets, **_flat(checks)),
+        tets=TetReport(method=tc.method, count=tc.n_tets, **_flat(checks), why=why),
         options={"method": o.method, "apex": o.apex if isinstance(o.apex, str) else "per cell",
                  "splits": list(o.splits), "patch": o.patch, "weights": o.weights,
                  "subdivide": list(o.subdivide) if o.subdivide else None,
@@ -261,15 +281,16 @@ def _solution(force: ForceDiagram, tc: TetComplex, split: int, o: DesignOptions,
             forms[key] = form, weights
     checks = _timed(progress, t, "form checks", lambda: form_checks(form, cx))
     surf = _timed(progress, t, "surface", lambda: shellular_surface(cx, cols, form, o.boundary_length, adj))
+    surf_report = _timed(progress, t, "surface checks", lambda: surface_report(surf))
     smooth = None
-    if o.smooth > 0:
+    if o.smooth > 0 and surf_report.manifold:  # a non-manifold surface is no result (solution_problem says why)
         smooth, _ = _timed(progress, t, "catmull-clark", lambda: catmull_clark(surf, o.smooth))
     report = SolutionReport(
         split=split, seed_tet=o.seed_tet, labyrinths=_labyrinth_report(lab, cx, cols),
         complex={"tets": cx.n_tets, "vertices": int(len(cx.vertices)), "method": cx.method},
         reciprocal=ReciprocalReport(margin=form.margin, patch=form.patch, **_flat(checks), **_flat(weights),
                                     negative_member_faces=form.edge_faces[form.negative_members[:200]].tolist()),
-        surface=_timed(progress, t, "surface checks", lambda: surface_report(surf)),
+        surface=surf_report,
         smooth=_timed(progress, t, "smooth surface checks", lambda: surface_report(smooth)) if smooth is not None else None,
         timings_s=t)
     return Solution(split, lab, cx, cols, form, surf, smooth, report)

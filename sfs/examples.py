@@ -273,8 +273,9 @@ EXAMPLES: dict[str, tuple[str, Callable[..., ForceDiagram]]] = {
     "piece": ("the paper's trial piece: a 2x2 bay of the bridge, designed with a 2x2 anticlastic subdivision at "
               "620 x 620 x 308 mm, 4 patterns x 7 parts within 760 x 700 mm (the default of 'run')",
               lambda a, seed: piece(*_ints(a, 2, (2, 2), "piece"))),
-    "voronoi": ("N random convex cells in a box (default 20; --seed sets the points)",
-                lambda a, seed: voronoi(_ints(a, 1, (20,), "voronoi")[0], seed=seed)),
+    "voronoi": ("N random convex cells in a box (default 6, which builds at the default size with M3 "
+                "hardware; --seed sets the points)",
+                lambda a, seed: voronoi(_ints(a, 1, (6,), "voronoi")[0], seed=seed)),
 }
 
 #: design defaults an example brings (the command line wins): the form's diagonal in mm and

@@ -17,10 +17,13 @@ from sfs_base.errors import InputError
 from .cell_checks import check_overlaps, check_shared_faces
 from .coplanar import merge_coplanar_faces
 
-__all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area", "LENGTH_UNITS"]
+__all__ = ["ForceDiagram", "build_force_diagram", "cell_volume", "cell_volumes", "face_areas", "face_normal_area", "LENGTH_UNITS",
+           "MM_PER_UNIT"]
 
 #: the length units a force diagram may give ("units"); the form keeps them unless --size sets mm
 LENGTH_UNITS = ("mm", "cm", "m", "in", "ft")
+#: millimetres in each of them
+MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "ft": 304.8}
 
 Face = tuple[int, ...]
 Cell = tuple[Face, ...]

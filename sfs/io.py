@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +19,10 @@ import numpy as np
 from sfs_base.errors import InputError
 from sfs_base.files import atomic_write, write_json
 
-from .force import ForceDiagram, build_force_diagram
+from .force import LENGTH_UNITS, ForceDiagram, build_force_diagram
 from .surface import Surface
 
-__all__ = ["read_force_diagram", "write_obj", "write_ply", "write_force_json", "read_obj_surface"]
+__all__ = ["read_force_diagram", "write_obj", "write_ply", "write_force_json", "read_obj_surface", "surface_units"]
 
 
 def read_force_diagram(path: str | os.PathLike[str]) -> ForceDiagram:
@@ -173,6 +174,22 @@ def _read_obj(text: str, src: str) -> ForceDiagram:
     if not verts or not cells:
         raise InputError("no vertices or no faces in groups", source=src)
     return build_force_diagram(np.array(verts), cells, source=src, cell_names=names)
+
+
+def surface_units(path: str | os.PathLike[str]) -> str:
+    """The length unit a surface file's header comment names (``# … units: m``, as
+    ``sfs-cam design`` writes it; a PLY's ``comment units: m``), or "" when it names none
+    (or "unspecified")."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            head = [next(fh, "") for _ in range(12)]
+    except OSError:
+        return ""
+    for ln in head:
+        m = re.search(r"\bunits:\s*([A-Za-z]+)", ln) if ln.lstrip().startswith(("#", "comment")) else None
+        if m and m.group(1) in LENGTH_UNITS:
+            return m.group(1)
+    return ""
 
 
 def read_obj_surface(path: str | os.PathLike[str]) -> Surface:

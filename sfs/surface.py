@@ -119,6 +119,10 @@ def shellular_surface(tc: TetComplex, colours: np.ndarray, form: FormDiagram | N
         for f in np.flatnonzero(lo_is_b):
             a, b = new_off[f], new_off[f + 1]
             fv[a:b] = fv[a:b][::-1]
+    if len(fv) and fv.min() < 0:  # a ring that runs onto the boundary without an external face there
+        raise TopologyError("the surface is not a 2-manifold: a ring of tets round an edge meets the boundary "
+                            "without a boundary face; do cells of the force diagram meet at a T-junction, a face of "
+                            "one against part of a face of another?")
     return Surface(verts, fv, new_off, adj.edges[mixed].copy(), t)
 
 

@@ -12,6 +12,7 @@ from typing import Any
 __all__ = [
     "SfsCamError",
     "InputError",
+    "NeedsScale",
     "GeometryError",
     "NeedsCut",
     "TopologyError",
@@ -41,6 +42,15 @@ class InputError(SfsCamError, ValueError):
         self.obj = obj
         parts = [p for p in (source, obj) if p]
         super().__init__(": ".join(parts + [reason]))
+
+
+class NeedsScale(InputError):
+    """A surface too small or too large for the hardware and the sheet; ``scale`` is the
+    (lowest, highest) factor that would build it, or None when no scale does."""
+
+    def __init__(self, reason: str, scale: tuple[float, float] | None, *, source: str | None = None):
+        super().__init__(reason, source=source)
+        self.scale = scale
 
 
 class GeometryError(SfsCamError, ValueError):

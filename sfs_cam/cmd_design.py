@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from sfs.design import design, solution_problem
     from sfs.design_files import write_design
     from sfs.examples import example, example_design
@@ -50,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
     opts = design_options(args, args.labyrinth)
     step, close = progress_printer("design")
     d = design(force, opts, progress=step)
-    for sol in d.report.solutions:  # a folded form is not a result: nothing is written
-        why = solution_problem(sol)
+    for rep in d.report.solutions:  # a folded form is not a result: nothing is written
+        why = solution_problem(rep)
         if why:
             close()
             raise InputError(why, source=args.force_file or f"--example {args.example}")
@@ -65,8 +67,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     r = d.report
     print(f"force diagram: {r.force_diagram.C} cells, {r.force_diagram.V} vertices; "
-          f"{r.tets.count} tets ({r.tets.method})")
-    for s in r.solutions:
+          f"{r.tets.count} tets ({r.tets.method}" + (f": the fan did not do, {r.tets.why}" if r.tets.why else "") + ")")
+    units = "mm" if r.options.get("size") else r.force_diagram.units or "(the force diagram's units)"
+    for s, solved in zip(r.solutions, d.solutions):
         lab, rec, srf = s.labyrinths, s.reciprocal, s.surface
         sing = (f"{lab.singular_tets} singular tets in {len(lab.singular_cells)} cells resolved "
                 f"(+{lab.resolution_added_vertices} vertices)") if lab.singular_tets else "no singular cell"
@@ -75,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
               f"{rec.negative_members} of {rec.members} members of the other sign")
         print(f"  surface: V {srf.V}, E {srf.E}, F {srf.F}, chi {srf.chi}, genus {srf.genus}, "
               f"{srf.boundary_loops} boundary loops, {'2-manifold' if srf.manifold else 'NOT manifold'}, "
-              f"planarity {srf.max_planarity:.1e}")
+              f"planarity {srf.max_planarity:.1e}, {' x '.join(f'{v:.4g}' for v in np.ptp(solved.surface.vertices, axis=0))} "
+              f"{units}")
     print(f"wrote {out}/")
     return 0

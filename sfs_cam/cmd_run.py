@@ -99,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _summary(args: argparse.Namespace, options: RunOptions, r: RunResult, out: Path) -> None:
+    import numpy as np
+
     d, u, urep, job, results = r.design, r.unfolding, r.unfold_report, r.job, r.streams
     machine, material = options.machine, options.material
     sol = d.solutions[0]
@@ -121,7 +123,10 @@ def _summary(args: argparse.Namespace, options: RunOptions, r: RunResult, out: P
                                                    "lines": sum(s.lines for s in results),
                                                    "ok": all(s.ok for s in results)}}))
         return
-    print(f"design: {d.report.tets.count} tets, surface {srep.F} faces, chi {srep.chi}, "
+    if d.report.tets.why:
+        print(f"design: tetrahedralised barycentrically: the fan did not do ({d.report.tets.why})")
+    box = " x ".join(f"{v:.0f}" for v in np.ptp(sol.surface.vertices, axis=0))
+    print(f"design: {d.report.tets.count} tets, surface {srep.F} faces {box} mm, chi {srep.chi}, "
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
     split = halving_note(urep)
     assert urep.fold_back is not None  # write_unfolding measures it on the files it wrote

@@ -18,9 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Cut a planar-faced surface (the SFS from 'sfs-cam design', or any OBJ) into disk patterns, "
                     "flatten them with edge- and vertex-tucking molecules, add screw-hole pairs for the profile's bolts, and split "
                     "every pattern into parts with bolted seams. Coordinates are millimetres.")
-    p.add_argument("surface", metavar="SURFACE.obj", help="polygon surface in millimetres (see --scale)")
+    p.add_argument("surface", metavar="SURFACE.obj",
+                   help="polygon surface: in the units its header names (# units: m, as 'sfs-cam design' writes "
+                        "it), else millimetres (see --scale)")
     add_unfold_options(p)
-    p.add_argument("--scale", type=positive, default=1.0, help="multiply the surface coordinates first (default 1)")
+    p.add_argument("--scale", type=positive, default=1.0,
+                   help="multiply the surface (in mm, after its header's units) by this first (default 1)")
     p.add_argument("--form", metavar="FORM.json",
                    help="the design's form diagram, for --tuck-width force (default: form.json next to the surface)")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs")
@@ -28,17 +31,23 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sfs.io import read_obj_surface
+    from sfs.force import MM_PER_UNIT
+    from sfs.io import read_obj_surface, surface_units
     from sfs.surface import Surface
     from sfs.unfold.files import write_unfolding
     from sfs.unfold.unfolding import unfold
+    from sfs_base.errors import NeedsScale
 
     src = Path(args.surface)
     if not src.is_file():
         raise InputError("no such file", source=str(src))
     surface = read_obj_surface(src)
-    if args.scale != 1.0:
-        surface = Surface(surface.vertices * args.scale, surface.face_vertices, surface.face_offsets,
+    units = surface_units(src) or "mm"
+    factor = MM_PER_UNIT[units] * args.scale
+    if units != "mm":
+        print(f"{src.name} is in {units} (its header): {MM_PER_UNIT[units]:g} mm each")
+    if factor != 1.0:
+        surface = Surface(surface.vertices * factor, surface.face_vertices, surface.face_offsets,
                           surface.face_source, surface.n_nodes)
     from profiles import load_material
 
@@ -47,12 +56,20 @@ def run(args: argparse.Namespace) -> int:
         from sfs.unfold.member_forces import with_force_widths
         from sfs_base.files import read_json
 
-        if args.scale != 1.0:
-            raise InputError("--tuck-width force takes the surface as the design wrote it: drop --scale")
+        if factor != 1.0:
+            raise InputError("--tuck-width force takes the surface as the design wrote it, in mm: drop --scale "
+                             "(or design it with --size)")
         form = Path(args.form) if args.form else src.with_name("form.json")
         opts = with_force_widths(surface, read_json(form), opts, str(form))
     step, close = progress_printer("unfold")
-    u = unfold(surface, opts, source=str(src), progress=step)
+    try:
+        u = unfold(surface, opts, source=str(src), progress=step)
+    except NeedsScale as exc:
+        close()
+        if exc.scale is None:
+            raise
+        lo, hi = (args.scale * k for k in exc.scale)
+        raise InputError(f"{exc.reason}: --scale {lo:.3g} to {hi:.3g}", source=str(src)) from None
     step("writing")
     with staged_folder(args.output) as tmp:
         r = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)

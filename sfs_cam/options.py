@@ -53,9 +53,10 @@ def labyrinth_choice(text: str) -> tuple[int, ...]:
 def add_design_options(p: Group, size: float | None = None, size_note: str | None = None) -> None:
     """The design options shared by ``design`` and ``run`` (read back by ``design_options``)."""
     p.add_argument("--seed-tet", type=int, default=0, help="tet the labyrinth march starts from (default 0)")
-    p.add_argument("--tets", choices=METHODS, default="fan",
+    p.add_argument("--tets", choices=("auto", *METHODS), default="auto",
                    help="tetrahedralisation: fan from an apex per cell (the paper's), five tets per hexahedron, "
-                        "or barycentric (never singular); default fan")
+                        "barycentric (never singular, never folds), or auto (default): the fan where it makes a "
+                        "funicular form, else barycentric")
     p.add_argument("--apex", default="lowest", metavar="RULE|FILE",
                    help=f"apex of the fan per cell: a rule ({' or '.join(APEX_RULES)}: lowest vertex index, always "
                         "conforming, or highest valence) or a JSON file mapping cell index to apex vertex")

@@ -16,7 +16,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
-from sfs_base.errors import InputError, StreamError
+import numpy as np
+
+from sfs_base.errors import InputError, NeedsScale, StreamError
 from sfs_base.files import read_json, write_json
 from sfs_base.tol import EDGE_MM
 
@@ -114,7 +116,7 @@ def run_pipeline(force: ForceDiagram, options: RunOptions, out: Path,
     if why:  # a folded form is not a result: nothing is written
         raise InputError(why, source=options.source)
     progress("writing design/")
-    all_three = design(force, replace(options.design, splits=(0, 1, 2)))
+    all_three = design(force, replace(options.design, splits=(0, 1, 2), method=d.report.tets.method))
     with staged_folder(out / "design") as tmp:
         write_design(d, tmp)
         write_views(tmp, d)
@@ -123,7 +125,14 @@ def run_pipeline(force: ForceDiagram, options: RunOptions, out: Path,
     uopts = options.unfold
     if options.force_widths:
         uopts = with_force_widths(sol.surface, form_json(sol), uopts, "design/form.json")
-    u = unfold(sol.surface, uopts, source="design/surface.obj", progress=progress)
+    try:
+        u = unfold(sol.surface, uopts, source="design/surface.obj", progress=progress)
+    except NeedsScale as exc:
+        if exc.scale is None:
+            raise
+        now = float(np.linalg.norm(np.ptp(sol.form.nodes, axis=0)))  # what --size sets
+        raise InputError(f"{exc.reason}: --size {now * exc.scale[0]:.0f} to {now * exc.scale[1]:.0f} (the form "
+                         f"diagram's diagonal in mm; now {now:.0f})", source="design/surface.obj") from None
     progress("writing unfold/")
     with staged_folder(out / "unfold") as tmp:
         urep = write_unfolding(u, tmp, uopts.hole, uopts.thickness, options.allow_collisions)

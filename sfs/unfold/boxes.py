@@ -7,7 +7,7 @@ from shapely.geometry import Polygon
 
 from sfs_base.tol import EDGE_MM
 
-__all__ = ["box_excess", "fit"]
+__all__ = ["box_excess", "fit", "largest_scale"]
 
 
 def _extents(poly: Polygon) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -31,6 +31,18 @@ def fit(poly: Polygon, limit: tuple[float, float]) -> tuple[float, float, bool]:
     area = ex * ey
     i = int(np.argmin(np.where(ok, area, np.inf))) if ok.any() else int(np.argmin(area))
     return float(max(ex[i], ey[i])), float(min(ex[i], ey[i])), bool(ok.any())
+
+
+def largest_scale(poly: Polygon, limit: tuple[float, float], margin: float) -> float:
+    """The largest factor ``poly`` may be scaled by and, with ``margin`` mm all round (that
+    does not scale: the tucks), still fit ``limit`` at its best turn."""
+    _, ex, ey = _extents(poly)
+    lo, hi = min(limit) - margin, max(limit) - margin
+    if lo <= 0:
+        return 0.0
+    k = np.minimum(hi / np.maximum(ex, EDGE_MM), lo / np.maximum(ey, EDGE_MM))
+    k2 = np.minimum(hi / np.maximum(ey, EDGE_MM), lo / np.maximum(ex, EDGE_MM))
+    return float(max(k.max(), k2.max()))
 
 
 def box_excess(poly: Polygon, limit: tuple[float, float]) -> tuple[float, float]:

@@ -14,10 +14,11 @@ import numpy as np
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from sfs_base.errors import GeometryError, InputError
+from sfs_base.errors import GeometryError, InputError, NeedsScale
 from sfs_base.record import Record
 
 from ..surface import Surface
+from .boxes import largest_scale
 from .collisions import Collision
 from .corner_cuts import cut_crossing_corners, cut_vertex_corners
 from .flaps import flap_planes
@@ -108,21 +109,40 @@ def _check_surface(s: Surface, opts: UnfoldOptions, source: str | None) -> PolyT
     except InputError as exc:
         raise InputError(exc.reason, source=source, obj=exc.obj) from None
     check_fabricable(s, topo, source=source)
+    too_big = None
     for f in range(s.n_faces):
         loc = topo.local[s.face_offsets[f]:s.face_offsets[f + 1]]
         w, h, ok = fit(Polygon(loc).buffer(opts.min_width / 2), opts.max_size)
         if not ok:
-            raise InputError(f"face needs {w:.0f} x {h:.0f} mm with its tucks, more than the "
-                             f"{opts.max_size[0]:g} x {opts.max_size[1]:g} mm limit", source=source, obj=f"face {f}")
+            too_big = (f"face {f} needs {w:.0f} x {h:.0f} mm with its tucks, more than the "
+                       f"{opts.max_size[0]:g} x {opts.max_size[1]:g} mm limit")
+            break
     edge_len = np.linalg.norm(s.vertices[topo.edges[:, 1]] - s.vertices[topo.edges[:, 0]], axis=1)
     median = float(np.median(edge_len))
+    too_small = None
     if median < opts.min_width:
-        why = ("is the surface in millimetres? (scale it)" if median < 0.2 * opts.min_width else
-               "design the piece larger (--size), or take smaller hardware (--washer, --hole) or narrower tucks "
-               "(--tuck-width)")
-        raise InputError(f"the median edge is {median:.3g} mm long but the tucks that hold the bolts are "
-                         f"{opts.min_width:.3g} mm wide: {why}", source=source)
+        too_small = (f"the median edge is {median:.3g} mm long but the tucks that hold the bolts are "
+                     f"{opts.min_width:.3g} mm wide")
+    if too_big or too_small:
+        raise _scale_advice(s, topo, opts, median, str(too_big or too_small), source)
     return topo
+
+
+def _scale_advice(s: Surface, topo: PolyTopology, opts: UnfoldOptions, median: float, problem: str,
+                  source: str | None) -> NeedsScale:
+    """The error for a surface at a scale that cannot be built, with the scales that can
+    (the median edge as wide as the tucks, every face within the size limit), if any."""
+    lo = opts.min_width / median
+    hi = min(largest_scale(Polygon(topo.local[s.face_offsets[f]:s.face_offsets[f + 1]]), opts.max_size,
+                           opts.min_width) for f in range(s.n_faces))
+    if lo <= hi:
+        unit = " (is the surface in millimetres?)" if lo > 5 else ""
+        return NeedsScale(f"{problem}: scaled by {lo:.3g} to {hi:.3g} it would build{unit}", (lo, hi), source=source)
+    return NeedsScale(f"{problem}, and no scale builds it: for its median edge ({median:.3g} mm) to reach the "
+                      f"{opts.min_width:.3g} mm tucks it must grow {lo:.3g}x, and at more than {hi:.3g}x its largest "
+                      f"face no longer fits {opts.max_size[0]:g} x {opts.max_size[1]:g} mm: take smaller hardware "
+                      "(--washer, --hole) or narrower tucks (--tuck-width), larger patterns (--max-size), or a design "
+                      "with fewer, larger faces (fewer cells, or --patch)", None, source=source)
 
 
 def _split_into_parts(topo: PolyTopology, s: Surface, pieces: list[LaidOut], parts: int

@@ -136,14 +136,17 @@ def test_units_are_checked_and_recorded(tmp_path):
 
 def test_a_folded_form_is_an_error_not_a_result(tmp_path):
     """voronoi:100 with the fan tetrahedralisation gives a form with 713 members of the
-    other sign and nodes out of equilibrium by 0.5: exit 1, nothing written, and the advice
-    that works (the barycentric split is exact on it)."""
+    other sign and nodes out of equilibrium by 0.5: with --tets fan asked for, exit 1,
+    nothing written, and the advice that works (the barycentric split is exact on it); by
+    default (auto) the tool takes that advice itself and says so."""
     out = tmp_path / "v"
-    r = run("design", "--example", "voronoi:100", "--seed", "0", "--no-preview", "-o", str(out))
+    r = run("design", "--example", "voronoi:100", "--seed", "0", "--tets", "fan", "--no-preview", "-o", str(out))
     assert r.returncode == 1 and "not a funicular form" in r.stderr and "members have the other sign" in r.stderr
     assert "--tets barycentric" in r.stderr and not out.exists()
-    r = run("design", "--example", "voronoi:100", "--seed", "0", "--tets", "barycentric", "--no-preview",
-            "-o", str(out))
+    r = run("design", "--example", "voronoi:100", "--seed", "0", "--no-preview", "-o", str(out))
     assert r.returncode == 0, r.stderr
-    rec = json.loads((out / "report.json").read_text())["solutions"][0]["reciprocal"]
+    assert "tets (barycentric: the fan did not do, the form diagram of labyrinth 0 is not a funicular form" in r.stdout
+    report = json.loads((out / "report.json").read_text())
+    assert report["tets"]["method"] == "barycentric" and "members have the other sign" in report["tets"]["why"]
+    rec = report["solutions"][0]["reciprocal"]
     assert rec["negative_members"] == 0 and rec["equilibrium"] <= 1e-6

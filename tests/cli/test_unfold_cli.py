@@ -114,3 +114,42 @@ def test_tuck_widths_from_the_forces(tmp_path):
     errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert r.returncode == 1 and len(errors) == 1 and "form.json: no such file" in errors[0]
     assert not (lone / "u").exists()
+
+
+def test_a_surface_in_metres_is_unfolded_in_millimetres(tmp_path):
+    """The header 'sfs-cam design' writes (# … units: m) is read: the same saddle written in
+    metres unfolds to the same parts as in millimetres."""
+    from sfs.surface import Surface
+
+    mm = saddle(8, 400.0)
+    m = Surface(mm.vertices / 1000.0, mm.face_vertices, mm.face_offsets, mm.face_source, mm.n_nodes)
+    write_obj(tmp_path / "mm.obj", mm, "sfs-cam shellular surface, units: mm")
+    write_obj(tmp_path / "m.obj", m, "sfs-cam shellular surface, units: m")
+    outs = {}
+    for name in ("mm", "m"):
+        r = run("unfold", str(tmp_path / f"{name}.obj"), "--patterns", "2", "--parts", "4", "-o", str(tmp_path / name))
+        assert r.returncode == 0, r.stderr
+        outs[name] = json.loads((tmp_path / name / "parts.json").read_text())["parts"]
+    assert "m.obj is in m (its header): 1000 mm each" in r.stdout
+    assert [p["outline"] for p in outs["m"]] == [p["outline"] for p in outs["mm"]] or np.allclose(
+        np.concatenate([np.ravel(p["outline"]) for p in outs["m"]]),
+        np.concatenate([np.ravel(p["outline"]) for p in outs["mm"]]), atol=1e-6)
+
+
+def test_a_surface_too_small_says_which_scales_build_it(tmp_path):
+    """A 60 mm saddle cannot take 18 mm tucks: the error gives the --scale range, and the
+    range is right — just inside its low end it builds, just outside it does not."""
+    import re
+
+    src = _saddle_obj(tmp_path, 8, 60.0)
+    r = run("unfold", str(src), "--patterns", "1", "--parts", "1", "-o", str(tmp_path / "never"))
+    assert r.returncode == 1 and not (tmp_path / "never").exists()
+    m = re.search(r"--scale ([\d.]+) to ([\d.]+)", r.stderr)
+    assert m, r.stderr
+    lo, hi = float(m.group(1)), float(m.group(2))
+    assert 1 < lo < hi
+    for scale, ok in ((lo * 1.02, True), (lo * 0.97, False), (hi * 1.05, False)):
+        r = run("unfold", str(src), "--patterns", "1", "--parts", "1", "--scale", f"{scale:.4f}",
+                "-o", str(tmp_path / f"s{scale:.3f}"))
+        refused_for_its_scale = r.returncode == 1 and ("median edge" in r.stderr or "mm limit" in r.stderr)
+        assert refused_for_its_scale != ok, (scale, r.stderr[-400:])

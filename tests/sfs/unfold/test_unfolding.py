@@ -15,7 +15,7 @@ from sfs.unfold.foldback import fold_back
 from sfs.unfold.options import UnfoldOptions
 from sfs.unfold.tuck import _convex
 from sfs.unfold.unfolding import unfold
-from sfs_base.errors import InputError
+from sfs_base.errors import InputError, NeedsScale
 from tests.surfaces import saddle
 
 
@@ -146,5 +146,7 @@ def test_bad_inputs_named():
 def test_edges_too_short_for_the_hardware_say_what_to_change():
     with pytest.raises(InputError, match="millimetres"):
         unfold(saddle(4, 2.0))  # 0.5 mm edges: a surface in metres
-    with pytest.raises(InputError, match="--size.*--washer"):
+    with pytest.raises(NeedsScale, match="scaled by 1.8 to [\\d.]+ it would build") as exc:
         unfold(saddle(4, 40.0))  # 10 mm edges: real, but too small for M3 with washers
+    lo, hi = exc.value.scale
+    unfold(saddle(4, 40.0 * lo * 1.01))  # and at the scale it names, it builds
