@@ -107,8 +107,12 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
     """The unfold options shared by ``unfold`` and ``run``: the sheet thickness and the bolts
     come from the material profile (``--profile``; ``material``: the caller adds that option
     itself, with the nesting ones), each overridable here."""
-    p.add_argument("--patterns", type=int, default=4, help="number of patterns (default 4, as in the paper)")
-    p.add_argument("--parts", type=int, default=7, help="parts per pattern (default 7, as in the paper)")
+    p.add_argument("--patterns", type=int, default=None,
+                   help="number of patterns (default 4, as in the paper; fewer on a surface of under 48 faces, at "
+                        "least 12 faces a pattern)")
+    p.add_argument("--parts", type=int, default=None,
+                   help="parts per pattern (default 7, as in the paper; fewer where a pattern has under 28 faces, at "
+                        "least 4 a part)")
     p.add_argument("--max-size", type=argtypes.size, default=(760.0, 700.0), metavar="WxH",
                    help="every pattern must fit this rectangle, in mm (default 760x700)")
     if not material:
@@ -149,12 +153,13 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
 def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> UnfoldOptions:
     """Unfold options from the command line, the thickness and hardware from ``material``
     unless the command line overrides them."""
-    if args.patterns < 1 or args.parts < 1:
+    if (args.patterns is not None and args.patterns < 1) or (args.parts is not None and args.parts < 1):
         raise InputError("--patterns and --parts must be at least 1")
     if args.max_turn is not None and args.max_turn >= 180.0:
         raise InputError(f"--max-turn {args.max_turn:g}: a tuck cannot turn by 180 degrees or more")
     fast = material.fastener
-    return UnfoldOptions(patterns=args.patterns, parts=args.parts, max_size=args.max_size,
+    return UnfoldOptions(patterns=args.patterns or 4, parts=args.parts or 7,
+                         fit_counts=args.patterns is None and args.parts is None, max_size=args.max_size,
                          thickness=args.thickness or material.thickness,
                          tuck_width=None if args.tuck_width == "force" else args.tuck_width,
                          hole=args.hole or fast.hole, washer=args.washer or fast.widest,

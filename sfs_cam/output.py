@@ -18,10 +18,12 @@ __all__ = ["halving_note", "progress_printer", "staged_folder"]
 
 
 def halving_note(r: UnfoldReport) -> str:
-    """" (N split off: K too large for W x H, J too curved to lie flat in one piece)", or ""."""
+    """" (the counts fitted to a small surface) (N split off: K too large for W x H, J too
+    curved to lie flat in one piece)", or ""."""
     extra = len(r.patterns) - r.patterns_requested
+    fitted = f" ({r.counts_fitted})" if r.counts_fitted else ""
     if extra <= 0:
-        return ""
+        return fitted
     size = sum(1 for p in r.patterns if "size" in p.halved)
     curved = sum(1 for p in r.patterns if "curvature" in p.halved)
     why = []
@@ -30,7 +32,7 @@ def halving_note(r: UnfoldReport) -> str:
     if curved:
         why.append(f"{curved} from regions too curved to lie flat in one piece")
     tries = f" after {r.partitions_tried} partitions tried" if r.partitions_tried > 1 else ""
-    return f" ({extra} split off{tries}: " + "; ".join(why) + ")" if why else f" ({extra} split off{tries})"
+    return fitted + (f" ({extra} split off{tries}: " + "; ".join(why) + ")" if why else f" ({extra} split off{tries})")
 
 
 def progress_printer(prefix: str, quiet: bool = False) -> tuple[Callable[[str], None], Callable[[], None]]:

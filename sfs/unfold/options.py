@@ -28,6 +28,17 @@ def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE, washer: flo
     margin = max(2.0 * thickness, hardware_margin)
     return 4.0 * (max(hole, washer) / 2 + margin)
 
+#: the fewest faces a pattern and a part get when the counts are fitted to the surface
+FACES_PER_PATTERN = 12
+FACES_PER_PART = 4
+
+
+def fitted_counts(faces: int, patterns: int, parts: int) -> tuple[int, int]:
+    """(patterns, parts) at most as given, for a surface of ``faces`` faces: each pattern
+    at least FACES_PER_PATTERN faces, each part at least FACES_PER_PART."""
+    k = max(1, min(patterns, faces // FACES_PER_PATTERN))
+    return k, max(1, min(parts, faces // k // FACES_PER_PART))
+
 
 @dataclass(frozen=True)
 class UnfoldOptions:
@@ -35,6 +46,9 @@ class UnfoldOptions:
 
     patterns: int = 4
     parts: int = 7
+    #: patterns and parts as many as given at most, fewer on a small surface: at least
+    #: FACES_PER_PATTERN faces a pattern and FACES_PER_PART a part (the paper's 4 x 7 is 126 faces)
+    fit_counts: bool = False
     max_size: tuple[float, float] = (760.0, 700.0)
     thickness: float = 0.5
     tuck_width: float | None = None  # default: default_tuck_width(thickness)

@@ -24,7 +24,7 @@ from .corner_cuts import cut_crossing_corners, cut_vertex_corners
 from .flaps import flap_planes
 from .foldback import FoldBackReport
 from .layout import LaidOut, fit, laid_out_patterns
-from .options import UnfoldOptions
+from .options import FACES_PER_PART, FACES_PER_PATTERN, UnfoldOptions, fitted_counts
 from .parts import Part, PartReport, build_parts
 from .patterns import partition_faces
 from .polymesh import PolyTopology, check_fabricable, poly_topology
@@ -87,6 +87,7 @@ class UnfoldReport(Record):
     tuck_angle_residual_max_deg: float = 0.0
     tuck_angle_worst_vertex: int = -1
     fold_back: FoldBackReport | None = None  # measured on the written parts.json (see files.write_unfolding)
+    counts_fitted: str = ""  # how the patterns and parts asked for were fitted to a small surface
 
 
 @dataclass(frozen=True)
@@ -226,6 +227,13 @@ def _with_halfway(planes: Planes, by_eye: list[Collision], tucked: set[int]) -> 
 def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None = None,
            progress: Callable[[str], None] | None = None) -> Unfolding:
     """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
+    fitted = ""
+    if opts.fit_counts:
+        k, m = fitted_counts(s.n_faces, opts.patterns, opts.parts)
+        if (k, m) != (opts.patterns, opts.parts):
+            fitted = (f"{opts.patterns} patterns x {opts.parts} parts fitted to the {s.n_faces}-face surface: {k} x {m} "
+                      f"(at least {FACES_PER_PATTERN} faces a pattern, {FACES_PER_PART} a part)")
+        opts = replace(opts, patterns=k, parts=m, fit_counts=False)
     topo = _check_surface(s, opts, source)
     asked = set(opts.slit_edges)
     cache: dict = {}  # regions no re-slit touches are laid out once
@@ -289,7 +297,7 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         tuck_widths="uniform" if opts.edge_widths is None else "force", bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
         unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles, flap_planes=opts.flap_planes,
         reslit_edges=sorted(set(opts.slit_edges) - asked), crossing_tucks=len(crossing), cut_corners=corners,
-        unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing),
+        unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing), counts_fitted=fitted,
         **_tuck_angle_summary(s, layouts))
     if opts.edge_widths is not None:  # what the force widths cost against the uniform ones
         report = replace(report, uniform_overhead=unfold(s, replace(opts, edge_widths=None), source).report.material_overhead)
