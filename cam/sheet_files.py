@@ -3,6 +3,7 @@ cut order and travel drawn, the ``.gcode`` with its JSON sidecar, and ``summary.
 
 from __future__ import annotations
 
+import io
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -11,6 +12,7 @@ import numpy as np
 
 from sfs_base.files import atomic_write, write_json
 
+from .dxf_raw import DxfRecords, splice_entities
 from .job import Job, SheetJob
 from .prepare import Contour
 
@@ -90,20 +92,23 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
     msp.dxf.extmin, msp.dxf.extmax = (0.0, 0.0, 0.0), (float(w), float(h), 0.0)
     doc.header["$EXTMIN"], doc.header["$EXTMAX"] = (0.0, 0.0, 0.0), (float(w), float(h), 0.0)
     msp.dxf.limmin, msp.dxf.limmax = (0.0, 0.0), (float(w), float(h))
+    raw = DxfRecords(doc)  # the thousands of polylines and dashes as text: ezdxf objects cost 10x
     for c in sj.toolpath.contours:
         layer = layer_of(c)
         if c.circle is not None and c.segments_off is None and c.lead_in is None:
             msp.add_circle(c.circle[:2], c.circle[2], dxfattribs={"layer": layer})  # exact, one entity
         elif c.closed and c.segments_off is None:
-            msp.add_lwpolyline(c.points.tolist(), close=True, dxfattribs={"layer": layer})
+            raw.lwpolyline(c.points, layer, closed=True)
             if c.lead_in is not None:
-                msp.add_line(tuple(c.lead_in), tuple(c.points[0]), dxfattribs={"layer": layer})
+                raw.line(c.lead_in, c.points[0], layer)
         else:
             for run in _lit_runs(c):
-                msp.add_lwpolyline(run.tolist(), dxfattribs={"layer": layer})
+                raw.lwpolyline(run, layer)
     msp.add_lwpolyline([(0, 0), (w, 0), (w, h), (0, h)], close=True, dxfattribs={"layer": SHEET_OUTLINE[0]})
+    text = io.StringIO()
+    doc.write(text)  # after the records took their handles: $HANDSEED is past them
     with atomic_write(path) as fh:
-        doc.write(fh)
+        fh.write(splice_entities(text.getvalue(), raw.text()))
 
 
 def write_sheet_svg(path: Path, sj: SheetJob) -> None:

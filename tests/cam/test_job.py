@@ -417,3 +417,30 @@ def test_parts_use_the_sheet_up_to_its_margin():
     room = box(margin, margin, sheet[0] - margin, sheet[1] - margin)
     assert all(room.contains(p) for p in placed) and placed[0].distance(placed[1]) >= gap - 1e-9
     assert min(p.bounds[1] for p in placed) < margin + 1.0  # down to the margin, not a gap inside it
+
+
+def test_the_sheet_dxf_is_sound_as_ezdxf_audits_it_and_cuts_what_the_toolpath_cuts(tmp_path, job):
+    """The polylines are written as raw group codes (issue 33: 10x faster): ezdxf's own audit
+    finds nothing to fix, every handle is unique and below $HANDSEED, every entity is owned
+    by the modelspace, and the cut geometry read back is the toolpath's, run for run."""
+    from cam.sheet_files import _lit_runs, layer_of
+
+    write_job(job, tmp_path)
+    doc = ezdxf.readfile(tmp_path / "sheet-01.dxf")
+    audit = doc.audit()
+    assert not audit.errors and not audit.fixes, (audit.errors, audit.fixes)
+    msp = doc.modelspace()
+    handles = [e.dxf.handle for e in doc.entitydb.values()]
+    assert len(handles) == len(set(handles))
+    assert max(int(h, 16) for h in handles) < int(doc.header["$HANDSEED"], 16)
+    assert all(e.dxf.owner == msp.layout_key for e in msp)
+    got = sorted((e.dxf.layer, e.closed, tuple(map(tuple, np.round(e.get_points("xy"), 9))))
+                 for e in msp.query("LWPOLYLINE") if e.dxf.layer != "SHEET")
+    want = []
+    for c in job.sheets[0].toolpath.contours:
+        if c.circle is not None and c.segments_off is None and c.lead_in is None:
+            continue
+        closed = c.closed and c.segments_off is None
+        runs = [c.points] if closed else _lit_runs(c)
+        want += [(layer_of(c), closed, tuple(map(tuple, np.round(np.asarray(r, float), 9)))) for r in runs]
+    assert got == sorted(want) and len(got) > 100
