@@ -78,7 +78,7 @@ class JobSummary(Record):
     per_sheet: list[SheetSummary]
     part_in_part: list[Inlaid]
     seed: int
-    time_budget_s: float
+    time_budget_s: float | None  # None: a budget that fits the job (cam.nesting.nest_sheets)
     reproducible: bool
 
 
@@ -120,7 +120,7 @@ def check_feeds(material: MaterialProfile, machine: MachineProfile) -> None:
 
 
 def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachineProfile,
-             sheet: tuple[float, float] | None = None, seconds: float = 20.0, seed: int = 0,
+             sheet: tuple[float, float] | None = None, seconds: float | None = None, seed: int = 0,
              rotations: str | None = None, progress: Callable[[str], None] | None = None,
              part_in_part: bool | None = None, reproducible: bool = False) -> Job:
     """Prepare, nest (part-in-part first, unless turned off here or in the profile), order and

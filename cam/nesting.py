@@ -31,6 +31,8 @@ from .strip import Clock, edge_slack, now, solve, solve_from, use_clock
 
 __all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles", "sheet_plan", "STRIP_SLACK"]
 
+#: seconds of packing when no budget is given (see nest_sheets)
+BUDGET = 20.0
 FIRST_SHARE = 0.15  # of the budget for the first strip, which sees every part
 #: how much longer the first strip (a short solve of every part) may come out than the sheets
 #: it should fill: sparrow given its time packs a few per cent tighter (the 60-part benchmark:
@@ -148,12 +150,14 @@ def sheet_plan(width: float, w_use: float, area: float) -> tuple[int, float]:
 
 
 def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float,
-                rotations: str = "90", seconds: float = 20.0, seed: int = 0,
+                rotations: str = "90", seconds: float | None = None, seed: int = 0,
                 progress: Callable[[str], None] | None = None, reproducible: bool = False) -> list[NestedSheet]:
     """Place every shape on as few ``sheet`` = (width, height) sheets as possible.
 
     gap : least distance between parts; margin : to the sheet edges; rotations : "fixed",
-    "90" or "free"; seconds : the whole time budget; seed : sparrow's seed. With
+    "90" or "free"; seconds : the whole time budget, or None for one that fits the job (up
+    to :data:`BUDGET`, ending once a short first solve fits every part on one sheet: more
+    time would only tighten the offcut); seed : sparrow's seed. With
     ``reproducible`` every second of budget is a fixed count of sparrow evaluations on one
     thread, so the same seed gives the same layout on any machine (taking about as long
     here as the budget says, longer on a slower machine).
@@ -161,13 +165,14 @@ def nest_sheets(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: flo
     """
     token = use_clock(Clock(reproducible=reproducible))
     try:
-        return _nest(shapes, sheet, gap, margin, rotations, seconds, seed, progress)
+        return _nest(shapes, sheet, gap, margin, rotations, BUDGET if seconds is None else seconds, seed, progress,
+                     seconds is None)
     finally:
         token.var.reset(token)
 
 
 def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, margin: float, rotations: str,
-          seconds: float, seed: int, progress: Callable[[str], None] | None) -> list[NestedSheet]:
+          seconds: float, seed: int, progress: Callable[[str], None] | None, fit_budget: bool) -> list[NestedSheet]:
     rot = rotation_angles(rotations)
     w_use, h_use = sheet[0] - 2 * margin, sheet[1] - 2 * margin
     if w_use <= 0 or h_use <= 0:
@@ -192,7 +197,9 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     if progress:
         progress(f"packing all {len(remaining)} parts in one strip")
     share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
-    first = t_end - now() if share <= 0.5 else FIRST_SHARE * seconds  # one sheet surely: the whole budget
+    # one sheet surely: the whole budget, unless a short solve is asked to do (then more
+    # time goes on only when it did not fit them)
+    first = t_end - now() if share <= 0.5 and not fit_budget else FIRST_SHARE * seconds
     width, placed = solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
     if width <= w_use + EDGE_MM:
         add_sheet(placed)

@@ -176,7 +176,9 @@ def add_nest_options(p: Group) -> None:
     p.add_argument("--rotations", metavar="fixed|90|free|A,B,...",
                    help="allowed part rotations: none, quarter turns, any, or a list of angles in degrees such as "
                         "0,180 for grained sheet that may be flipped but not turned (default: the material's)")
-    p.add_argument("--time", type=float, default=20.0, metavar="S", help="nesting time budget in seconds (default 20)")
+    p.add_argument("--time", type=float, default=None, metavar="S",
+                   help="nesting time budget in seconds (default: up to 20, ending once a short first solve fits "
+                        "every part on one sheet, where more time would only tighten the offcut)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the nesting (default 0)")
     p.add_argument("--reproducible", action="store_true",
                    help="count the budget in sparrow evaluations, not seconds: the same seed then gives the same "

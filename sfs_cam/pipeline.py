@@ -52,7 +52,7 @@ class RunOptions:
     force_widths: bool = False
     allow_collisions: bool = False
     sheet: tuple[float, float] | None = None
-    nest_seconds: float = 20.0
+    nest_seconds: float | None = None
     seed: int = 0
     rotations: str | None = None
     part_in_part: bool | None = None  # None: the material's

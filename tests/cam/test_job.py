@@ -306,6 +306,16 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     shapes = {f"s{i}": box(0, 0, 50, 30) for i in range(4)}
     sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, seconds=7.0, reproducible=True)
     assert len(sheets) == 1 and asked == [pytest.approx(7.0)]
+    # with no budget given, a short first solve that fits them on one sheet is the answer
+    # (issue 33: the main job spent 20 s tightening the offcut of its one sheet)
+    asked.clear()
+    sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
+    assert len(sheets) == 1 and asked == [pytest.approx(nesting.FIRST_SHARE * nesting.BUDGET)]
+    # ... and when it does not fit them, the rest of the budget goes on as before
+    asked.clear()
+    many = {f"b{i}": box(0, 0, 300, 200) for i in range(9)}  # 12 % of a sheet each: two sheets
+    sheets = nesting.nest_sheets(many, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
+    assert len(sheets) == 2 and asked[0] == pytest.approx(nesting.FIRST_SHARE * nesting.BUDGET) and len(asked) > 1
 
 
 def test_one_pass_per_panel_power(job):
