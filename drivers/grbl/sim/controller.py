@@ -31,6 +31,9 @@ __all__ = ["SimConfig", "GrblSim", "WELCOME"]
 
 WELCOME = "Grbl 1.1h ['$' for help]"
 
+#: s between the controller's ticks when nothing reaches it (its motion advances by the clock)
+TICK = 0.0005
+
 
 class GrblSim:
     """The simulated controller. Thread-safe ``write``/``read``; call ``close`` when done."""
@@ -57,6 +60,7 @@ class GrblSim:
         self.modal = Modal()
         self.planner: deque[Block] = deque()
         self.laser: list[LaserSegment] = []
+        self._junctions: dict = {}  # junction speeds worked out (sim.motion.block_time)
         self.machine_time = 0.0
         self.stalled = False
         self.homing_left = 0.0  # machine seconds of the homing cycle in progress
@@ -155,7 +159,12 @@ class GrblSim:
     def _run(self) -> None:
         try:
             while not self._stop.is_set():
-                time.sleep(0.0005)
+                # a tick at most every TICK s (motion runs on), at once when a byte reaches it
+                due = self.wire.next_arrival()
+                wait = TICK if due is None else min(TICK, max(0.0, due - time.monotonic()))
+                if wait > 0:
+                    self.wire.woken.wait(wait)
+                self.wire.woken.clear()
                 with self._lock:
                     now = time.monotonic()
                     dt, self._last = now - self._last, now
@@ -167,7 +176,14 @@ class GrblSim:
             self.wire.unplug()
 
     def _deliver(self, now: float) -> None:
-        for b in self.wire.arrived(now):
+        data = self.wire.arrived(now)
+        if not data:
+            return
+        room = self.cfg.rx_size - len(self.rx)
+        if len(data) <= room and data.isascii() and not any(c in data for c in b"?!~\x18"):
+            self.rx += data  # no real-time byte in it: all of it into the receive buffer at once
+            return
+        for b in data:
             if b in (0x3F, 0x21, 0x7E, 0x18) or b > 0x7F:
                 self._realtime(b)
             elif len(self.rx) < self.cfg.rx_size:
@@ -232,10 +248,14 @@ class GrblSim:
                 continue
             if not self.rx:
                 return
-            c = self.rx.pop(0)
-            if c not in (10, 13):
-                self._take(chr(c))
-                continue
+            ended = self._take_plain()
+            if ended is False:
+                return  # the buffer is taken; the line goes on when more arrives
+            if ended is None:
+                c = self.rx.pop(0)
+                if c not in (10, 13):
+                    self._take(chr(c))
+                    continue
             self.lines_received += 1
             n = self.lines_received
             if self.cfg.disconnect_after and n >= self.cfg.disconnect_after:
@@ -256,6 +276,27 @@ class GrblSim:
                 self._respond("ok")
             else:
                 self._ready = line
+
+    def _take_plain(self) -> bool | None:
+        """Plain characters (printable ASCII, no comment) out of the receive buffer at once,
+        up to and with the end of the line, kept as :meth:`_take` would keep them one by one:
+        True when the line ended, False when all of the buffer was taken and it goes on,
+        None (nothing taken) when the next character is not plain."""
+        if self._line_flags:
+            return None
+        ends = [i for i in (self.rx.find(10), self.rx.find(13)) if i >= 0]
+        end = min(ends) if ends else len(self.rx)
+        text = self.rx[:end].decode("latin-1")
+        if not (text.isascii() and text.isprintable()) or "(" in text or ";" in text:
+            return None
+        kept = text.replace(" ", "").replace("/", "").upper()
+        del self.rx[:end + 1 if ends else end]
+        room = self.cfg.line_length - len(self._line)
+        if len(kept) > room:
+            self._line_flags = "!"  # GRBL keeps the first line_length characters, then flags the overflow
+            kept = kept[:room]
+        self._line += kept.encode("ascii")
+        return bool(ends)
 
     def _take(self, c: str) -> None:
         if self._line_flags:
@@ -383,7 +424,8 @@ class GrblSim:
 
     def _block_time(self, b: Block) -> float:
         t, self._prev_exit_speed = block_time(list(self.planner), b, self._prev_exit_speed, float(self.settings[120]),
-                                              float(self.settings[11]), self.overrides["r" if b.rapid else "f"] / 100)
+                                              float(self.settings[11]), self.overrides["r" if b.rapid else "f"] / 100,
+                                              self._junctions)
         return t
 
     def _cut_short(self) -> None:

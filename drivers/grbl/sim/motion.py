@@ -57,10 +57,14 @@ def decelerate(planner: deque[Block], speed: float, accel: float, budget: float
     return speed, t, passed
 
 
-def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, ovr: float) -> tuple[float, float]:
+def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, ovr: float,
+               junctions: dict[tuple[int, int], tuple[Block, Block, float, float, float, float]] | None = None
+               ) -> tuple[float, float]:
     """Seconds block ``b`` (the first of ``chain``, the planner) takes when it is entered at
     ``v_in`` mm/s, with acceleration ``a``, junction deviation ``jd`` and feed override
-    ``ovr``; and the speed it leaves at."""
+    ``ovr``; and the speed it leaves at. ``junctions`` keeps the junction speeds worked out
+    (each pair of blocks is looked ahead over up to a planner's length of times), keyed by
+    the blocks' ids and holding the blocks, so an id is never reused while it is kept."""
     L = math.dist(b.start, b.end)
     v = b.feed / 60.0 * ovr
 
@@ -78,11 +82,24 @@ def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, o
             return vmax
         return min(vmax, math.sqrt(a * jd * sin_half / (1 - sin_half)))
 
+    def cached(p: Block, q: Block) -> float:
+        if junctions is None:
+            return junction(p, q)
+        key = (id(p), id(q))
+        hit = junctions.get(key)
+        if hit is not None and hit[0] is p and hit[1] is q and hit[2:5] == (a, jd, ovr):
+            return hit[5]
+        v = junction(p, q)
+        if len(junctions) > 256:  # a planner holds 15 pairs: what is gone is dropped now and then
+            junctions.clear()
+        junctions[key] = (p, q, a, jd, ovr, v)
+        return v
+
     if b.rapid:
         v_in = 0.0
     exit_max = 0.0
     for k in range(len(chain) - 1, 0, -1):  # full look-ahead over the queued blocks
-        exit_max = min(junction(chain[k - 1], chain[k]),
+        exit_max = min(cached(chain[k - 1], chain[k]),
                        math.sqrt(exit_max ** 2 + 2 * a * math.dist(chain[k].start, chain[k].end)))
     v_out = exit_max if len(chain) > 1 else 0.0
     v_out = min(v_out, math.sqrt(v_in ** 2 + 2 * a * L))

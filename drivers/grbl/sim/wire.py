@@ -19,11 +19,14 @@ class Wire:
         self.latency = latency_ms / 1000.0
         self._lock = lock
         self._cond = threading.Condition(lock)
-        self._inbound: deque[tuple[float, int]] = deque()  # (arrival wall time, byte)
+        self._byte_s = 10.0 / baud  # a start bit, 8 data bits, a stop bit
+        # what the host wrote, on its way: (when its first byte started, the bytes, how many arrived)
+        self._inbound: deque[tuple[float, bytes, int]] = deque()
         self._free_at = 0.0
         self._out = bytearray()
         self._late: deque[tuple[float, bytes]] = deque()
         self.connected = True
+        self.woken = threading.Event()  # set when the host writes: the controller wakes for it
         self.log = bytearray()  # every byte the host sent, for tests of what reached the wire
 
     # host → controller
@@ -33,17 +36,33 @@ class Wire:
                 raise ConnectionError("simulated controller disconnected")
             self.log += data
             t = max(time.monotonic(), self._free_at)
-            for b in data:
-                t += 10.0 / self.baud
-                self._inbound.append((t, b))
-            self._free_at = t
+            if data:
+                self._inbound.append((t, bytes(data), 0))
+            self._free_at = t + len(data) * self._byte_s
+            self.woken.set()
 
-    def arrived(self, now: float) -> list[int]:
-        """The bytes that have reached the controller by ``now``."""
-        out = []
-        while self._inbound and self._inbound[0][0] <= now:
-            out.append(self._inbound.popleft()[1])
-        return out
+    def next_arrival(self) -> float | None:
+        """When the next byte on its way reaches the controller, or None."""
+        if not self._inbound:
+            return None
+        t0, _, done = self._inbound[0]
+        return t0 + (done + 1) * self._byte_s
+
+    def arrived(self, now: float) -> bytes:
+        """The bytes that have reached the controller by ``now`` (byte k of a write, k + 1
+        byte times after it began)."""
+        out = bytearray()
+        while self._inbound:
+            t0, data, done = self._inbound[0]
+            k = min(len(data), int((now - t0) / self._byte_s + 1e-9))
+            if k <= done:
+                break
+            out += data[done:k]
+            if k < len(data):
+                self._inbound[0] = (t0, data, k)
+                break
+            self._inbound.popleft()
+        return bytes(out)
 
     # controller → host
     def emit(self, text: str) -> None:
