@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivers.gcode_lines import Move, bad_character, fmt, moves
+from drivers.gcode_lines import Move, bad_character, fmt
 from profiles import MachineProfile, MaterialProfile
 from sfs_base.errors import InputError
 from sfs_base.tol import EDGE_MM, FLOOR
@@ -24,7 +24,7 @@ from sfs_base.tol import EDGE_MM, FLOOR
 from .prepare import Contour
 from .toolpath import Toolpath
 
-__all__ = ["gcode_lines", "motion_time", "estimate_gcode_time"]
+__all__ = ["gcode_lines", "motion_time"]
 
 JUNCTION_DEVIATION = 0.01  # mm, GRBL's $11 default
 
@@ -148,8 +148,3 @@ def motion_time(moves: list[Move], accel: float, rapid_feed: float,
         vp = np.sqrt(np.maximum((2 * accel * L[tri] + vi[tri] ** 2 + vo[tri] ** 2) / 2, 0.0))
         t[tri] = (vp - vi[tri]) / accel + (vp - vo[tri]) / accel
     return float(t.sum())
-
-
-def estimate_gcode_time(lines: list[str], machine: MachineProfile) -> float:
-    """Seconds the machine needs for ``lines`` (see :func:`motion_time`)."""
-    return motion_time(moves(lines), machine.acceleration, machine.rapid)

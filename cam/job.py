@@ -3,18 +3,19 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 from shapely.geometry import Polygon
 
+from drivers.gcode_lines import Program, read_program
 from drivers.registry import dialect_family
 from profiles import MachineProfile, MaterialProfile
 from sfs_base.errors import InputError
 from sfs_base.record import Record
 from sfs_base.tol import EDGE_MM
 
-from .gcode import estimate_gcode_time, gcode_lines
+from .gcode import gcode_lines, motion_time
 from .nesting import NestedSheet, nest_sheets, rotation_angles
 from .part_in_part import Inlay, fill_cutouts
 from .parts import CamPart
@@ -93,6 +94,9 @@ class SheetJob:
     utilisation: float
     file_order_travel: float
     travel_lower_bound: float
+    #: the G-code read back as a sender reads it (checked for the machine, its moves): the
+    #: estimate is worked out from it, and a stream of the same lines need not read them again
+    program: Program | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -171,8 +175,10 @@ def make_job(parts: list[CamPart], material: MaterialProfile, machine: MachinePr
             tp = power_passes(tp, {op: getattr(material, op).power for op in ("cut", "perforate", "engrave")})
         lines = gcode_lines(tp, material, machine, size, title=f"sheet {sh.index + 1} of {len(sheets)}")
         area = sum(prepared[p.part].area for p in sh.placements)
-        jobs.append(SheetJob(sh, tp, lines, estimate_gcode_time(lines, machine), area / (size[0] * size[1]),
-                             travel_length(file_order(contours)), travel_lower_bound(list(tp.contours))))
+        program = read_program(lines, machine.line_length, machine.rx_buffer, f"sheet {sh.index + 1}")
+        jobs.append(SheetJob(sh, tp, lines, motion_time(list(program.moves), machine.acceleration, machine.rapid),
+                             area / (size[0] * size[1]), travel_length(file_order(contours)),
+                             travel_lower_bound(list(tp.contours)), program))
     total_area = sum(p.area for p in prepared.values())
     sheet_area = size[0] * size[1]
     used = (len(sheets) - 1) * size[0] + sheets[-1].used_length if sheets else 0.0

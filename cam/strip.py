@@ -4,12 +4,15 @@ an evaluation budget with a virtual clock (the same layout on any machine)."""
 from __future__ import annotations
 
 import os
+import re
 import time
 from contextvars import ContextVar, Token
 from dataclasses import dataclass
 
 import spyrrow
 from shapely.geometry import Polygon
+
+from sfs_base.errors import InputError
 
 from .placement import Placement
 
@@ -93,7 +96,13 @@ def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: f
     edge = max(gap, 0.0)  # the least real distance sparrow leaves to the strip's edges
     inst = spyrrow.StripPackingInstance("sheet", float(height) + 2 * edge, items)
     cfg = sparrow_config(seconds, seed, separation(gap))
-    sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
+    try:
+        sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
+    except RuntimeError as exc:  # sparrow's own words for a part it cannot place at all
+        m = re.search(r"item (\d+)", str(exc))
+        who = f"part {ids[int(m.group(1))]}" if m and int(m.group(1)) < len(ids) else "a part"
+        raise InputError(f"{who} cannot be placed on a {height:g} mm wide strip of the sheet ({exc}): split the "
+                         "parts smaller (--parts) or take a larger sheet") from None
     placed = [Placement(p.id, float(p.rotation), (float(p.translation[0]) - edge, float(p.translation[1]) - edge))
               for p in sol.placed_items]
     return max(0.0, float(sol.width) - 2 * edge), placed, sol

@@ -111,8 +111,8 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
                    help="number of patterns (default 4, as in the paper; fewer on a surface of under 48 faces, at "
                         "least 12 faces a pattern)")
     p.add_argument("--parts", type=int, default=None,
-                   help="parts per pattern (default 7, as in the paper; fewer where a pattern has under 28 faces, at "
-                        "least 4 a part)")
+                   help="parts per pattern (default 7, as in the paper; fewer where a pattern has under 14 faces, at "
+                        "least 2 a part)")
     p.add_argument("--max-size", type=argtypes.size, default=(760.0, 700.0), metavar="WxH",
                    help="every pattern must fit this rectangle, in mm (default 760x700)")
     if not material:

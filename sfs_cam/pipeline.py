@@ -187,7 +187,9 @@ def _stream(out: Path, job: Job, options: RunOptions, progress: Callable[[str], 
         name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
         lines = split_program((out / name).read_text(encoding="ascii"))
         try:
-            program = read_program(lines, machine.line_length, machine.rx_buffer, name)
+            # the file as written is what goes: its reading at nest is used only if they are the same lines
+            program = sj.program if sj.program is not None and lines == sj.gcode else \
+                read_program(lines, machine.line_length, machine.rx_buffer, name)
             # a board without a console needs the bed and travel speed; GRBL's settings are the simulator's own
             needs = needs_of(program, machine) if not family.console else None
             res = open_device(url, needs, rx_buffer=machine.rx_buffer, backend=backend).run(

@@ -30,7 +30,7 @@ def default_tuck_width(thickness: float, hole: float = M3_CLEARANCE, washer: flo
 
 #: the fewest faces a pattern and a part get when the counts are fitted to the surface
 FACES_PER_PATTERN = 12
-FACES_PER_PART = 4
+FACES_PER_PART = 2
 
 
 def fitted_counts(faces: int, patterns: int, parts: int) -> tuple[int, int]:

@@ -27,7 +27,8 @@ def test_run_pipeline_on_a_random_force_diagram(tmp_path):
     r = _run(str(src), "--time", "1", "--size", "560", "--time-scale", "0.0002", "-o", str(out))
     assert r.returncode == 0, r.stderr
     sol, unfold, nest = check_pipeline(out)
-    assert unfold.patterns_requested == 4 and len(unfold.patterns) >= 4
+    assert unfold.patterns_requested == 3 and len(unfold.patterns) >= 3  # 40 faces: 4 x 7 fitted to 3 x 6
+    assert unfold.counts_fitted.startswith("4 patterns x 7 parts fitted to the 40-face surface")
     assert json.loads((out / "design" / "report.json").read_text())["force_diagram"]["C"] == 3
 
 

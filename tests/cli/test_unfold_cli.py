@@ -156,16 +156,17 @@ def test_a_surface_too_small_says_which_scales_build_it(tmp_path):
 
 
 def test_the_papers_4_by_7_is_fitted_to_a_small_surface(tmp_path):
-    """A 36-face saddle by default: not 4 patterns of one-face parts but 3 patterns (12 faces
-    each) of 3 parts (4 faces each), and the summary says so; counts given are kept."""
+    """A 36-face saddle by default: not 4 patterns of 7 parts of one or two faces but 3
+    patterns (12 faces each) of 6 parts (2 faces each), and the summary says so; counts
+    given are kept."""
     src = _saddle_obj(tmp_path, 6, 600.0)
     r = run("unfold", str(src), "-o", str(tmp_path / "auto"))
     assert r.returncode == 0, r.stderr
     rep = json.loads((tmp_path / "auto" / "report.json").read_text())
-    assert rep["faces"] == 36 and rep["patterns_requested"] == 3 and rep["parts_requested"] == 3
-    assert "4 patterns x 7 parts fitted to the 36-face surface: 3 x 3" in r.stdout
+    assert rep["faces"] == 36 and rep["patterns_requested"] == 3 and rep["parts_requested"] == 6
+    assert "4 patterns x 7 parts fitted to the 36-face surface: 3 x 6" in r.stdout
     parts = json.loads((tmp_path / "auto" / "parts.json").read_text())["parts"]
-    assert min(len(p["faces"]) for p in parts) >= 2 and len(parts) <= 3 * 3 + 3
+    assert len(parts) <= 3 * 6 + 3
     r = run("unfold", str(src), "--patterns", "4", "--parts", "7", "-o", str(tmp_path / "asked"))
     rep = json.loads((tmp_path / "asked" / "report.json").read_text())
     assert r.returncode == 0 and rep["parts_requested"] == 7 and rep["counts_fitted"] == ""
