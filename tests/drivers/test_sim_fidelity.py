@@ -4,6 +4,8 @@ settings.c, report.c), line by line: a table of what the firmware replies."""
 import time
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers.grbl.connection import open_port
 from drivers.grbl.link import GrblLink
@@ -143,3 +145,34 @@ def test_restoring_defaults_turns_laser_mode_off():
         assert settings["$32"] == "0"
     finally:
         port.close()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from(["G1 X1.5 Y-2", " ", "/", "(c;x)", ";rest", "g0x1", "\t", "\n", "\r", "X" * 30, "é"]),
+                max_size=12),
+       st.integers(1, 40))
+def test_the_line_buffer_takes_runs_as_it_takes_characters(parts, chunk):
+    """A run of plain characters taken at once is kept as GRBL's one-at-a-time loop keeps it:
+    the same lines, the same overflow, however the bytes arrive (in chunks of ``chunk``)."""
+    from drivers.grbl.sim.line_buffer import LineBuffer
+
+    data = "".join(parts).encode("latin-1")
+
+    def lines(fast):
+        buf, rx, out = LineBuffer(20), bytearray(), []
+        for k in range(0, len(data), chunk):
+            rx += data[k:k + chunk]
+            while rx:
+                ended = buf.take_plain(rx) if fast else None
+                if ended is False:
+                    break
+                if ended is None:
+                    c = rx.pop(0)
+                    if c not in (10, 13):
+                        buf.take_char(chr(c))
+                        continue
+                out.append((bytes(buf.line), buf.flags == "!"))
+                buf.clear()
+        return out
+
+    assert lines(True) == lines(False)

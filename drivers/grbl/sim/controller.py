@@ -19,9 +19,9 @@ import time
 from collections import deque
 
 from drivers.device import LaserSegment
-from drivers.gcode_lines import strip
 from drivers.grbl.sim.config import SimConfig
 from drivers.grbl.sim.interpreter import Modal, Segment, gcode_block
+from drivers.grbl.sim.line_buffer import LineBuffer
 from drivers.grbl.sim.motion import Block, block_time, decelerate
 from drivers.grbl.sim.system import apply_override, default_settings, status_report, system_command
 from drivers.grbl.sim.wire import Wire
@@ -44,8 +44,7 @@ class GrblSim:
         self._lock = threading.RLock()
         self.wire = Wire(c.baud, c.latency_ms, self._lock)
         self.rx = bytearray()
-        self._line = bytearray()
-        self._line_flags = ""  # "(" or ";" while in a comment, "!" after an overflow
+        self._line = LineBuffer(self.cfg.line_length)
         self._ready: str | None = None  # a complete line waiting for planner room
         self._queued: deque[Segment] = deque()  # segments of the current line still to plan
         self._reply: str | None = None  # sent once the current line's segments are all planned
@@ -137,7 +136,7 @@ class GrblSim:
         self._queued.clear()
         self.rx.clear()
         self._line.clear()
-        self._line_flags, self._ready, self._reply = "", None, None
+        self._ready, self._reply = None, None
         self._hold_speed, self._prev_exit_speed, self.stalled, self.check_pos = 0.0, 0.0, False, None
         saved = self.modal
         self.modal = Modal(offsets=saved.offsets, g28=saved.g28, g30=saved.g30)  # EEPROM-held offsets survive
@@ -161,9 +160,7 @@ class GrblSim:
             while not self._stop.is_set():
                 # a tick at most every TICK s (motion runs on), at once when a byte reaches it
                 due = self.wire.next_arrival()
-                wait = TICK if due is None else min(TICK, max(0.0, due - time.monotonic()))
-                if wait > 0:
-                    self.wire.woken.wait(wait)
+                self.wire.woken.wait(TICK if due is None else min(TICK, max(0.0, due - time.monotonic())))
                 self.wire.woken.clear()
                 with self._lock:
                     now = time.monotonic()
@@ -177,10 +174,7 @@ class GrblSim:
 
     def _deliver(self, now: float) -> None:
         data = self.wire.arrived(now)
-        if not data:
-            return
-        room = self.cfg.rx_size - len(self.rx)
-        if len(data) <= room and data.isascii() and not any(c in data for c in b"?!~\x18"):
+        if len(data) <= self.cfg.rx_size - len(self.rx) and data.isascii() and not any(c in data for c in b"?!~\x18"):
             self.rx += data  # no real-time byte in it: all of it into the receive buffer at once
             return
         for b in data:
@@ -248,13 +242,13 @@ class GrblSim:
                 continue
             if not self.rx:
                 return
-            ended = self._take_plain()
+            ended = self._line.take_plain(self.rx)
             if ended is False:
                 return  # the buffer is taken; the line goes on when more arrives
             if ended is None:
                 c = self.rx.pop(0)
                 if c not in (10, 13):
-                    self._take(chr(c))
+                    self._line.take_char(chr(c))
                     continue
             self.lines_received += 1
             n = self.lines_received
@@ -263,9 +257,8 @@ class GrblSim:
                 self._cut_short()
                 self.planner.clear()
                 return
-            line, overflow = bytes(self._line).decode("ascii", "replace"), self._line_flags == "!"
+            line, overflow = bytes(self._line.line).decode("ascii", "replace"), self._line.flags == "!"
             self._line.clear()
-            self._line_flags = ""
             if self.cfg.corrupt_line and n == self.cfg.corrupt_line and line:
                 line = "#" + line[1:]
             if overflow:
@@ -276,41 +269,6 @@ class GrblSim:
                 self._respond("ok")
             else:
                 self._ready = line
-
-    def _take_plain(self) -> bool | None:
-        """Plain characters (printable ASCII, no comment) out of the receive buffer at once,
-        up to and with the end of the line, kept as :meth:`_take` would keep them one by one:
-        True when the line ended, False when all of the buffer was taken and it goes on,
-        None (nothing taken) when the next character is not plain."""
-        if self._line_flags:
-            return None
-        ends = [i for i in (self.rx.find(10), self.rx.find(13)) if i >= 0]
-        end = min(ends) if ends else len(self.rx)
-        text = self.rx[:end].decode("latin-1")
-        if not (text.isascii() and text.isprintable()) or "(" in text or ";" in text:
-            return None
-        kept = text.replace(" ", "").replace("/", "").upper()
-        del self.rx[:end + 1 if ends else end]
-        room = self.cfg.line_length - len(self._line)
-        if len(kept) > room:
-            self._line_flags = "!"  # GRBL keeps the first line_length characters, then flags the overflow
-            kept = kept[:room]
-        self._line += kept.encode("ascii")
-        return bool(ends)
-
-    def _take(self, c: str) -> None:
-        if self._line_flags:
-            if self._line_flags == "(" and c == ")":
-                self._line_flags = ""
-            return
-        if c <= " " or c == "/":
-            return
-        if c in "(;":
-            self._line_flags = c
-        elif len(self._line) >= self.cfg.line_length:
-            self._line_flags = "!"
-        else:
-            self._line += strip(c).encode("ascii", "replace")
 
     def _plan(self) -> bool:
         """Execute the waiting line and move its segments into the planner; False while full."""
