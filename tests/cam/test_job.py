@@ -307,7 +307,9 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, seconds=7.0, reproducible=True)
     assert len(sheets) == 1 and asked == [pytest.approx(7.0)]
     # with no budget given, a short first solve that fits them on one sheet is the answer
-    # (issue 33: the main job spent 20 s tightening the offcut of its one sheet)
+    # (issue 33: the main job spent 20 s tightening the offcut of its one sheet); a smaller
+    # default budget keeps the test short, the rule is the same
+    monkeypatch.setattr(nesting, "BUDGET", 8.0)
     asked.clear()
     sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
     assert len(sheets) == 1 and asked == [pytest.approx(nesting.FIRST_SHARE * nesting.BUDGET)]
