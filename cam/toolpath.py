@@ -15,7 +15,9 @@ from dataclasses import dataclass, replace
 from typing import Mapping
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import minimum_spanning_tree
+from scipy.spatial import Delaunay, QhullError
 from shapely.geometry import MultiPoint
 
 from sfs_base.tol import ZERO
@@ -68,7 +70,10 @@ def _enter(c: Contour, at: np.ndarray) -> tuple[Contour, np.ndarray, float]:
 
 
 def _exit_point(c: Contour) -> np.ndarray:
-    return c.path()[0][-1]
+    """Where the head is when ``c`` is cut (past the start by the overcut, if any)."""
+    if c.closed and c.overcut > 0:
+        return c.path()[0][-1]
+    return c.points[0] if c.closed else c.points[-1]
 
 
 def _order_part(contours: list[Contour], at: np.ndarray) -> tuple[list[Contour], np.ndarray, float]:
@@ -77,28 +82,17 @@ def _order_part(contours: list[Contour], at: np.ndarray) -> tuple[list[Contour],
     for stage in sorted({STAGE[c.kind] for c in contours}):
         group = [c for c in contours if STAGE[c.kind] == stage]
         stage_start, route = at, []
-        # nearest neighbour over a k-d tree of every vertex of the group
-        verts = np.vstack([c.points for c in group])
-        owner = np.concatenate([np.full(len(c.points), i) for i, c in enumerate(group)])
-        if not all(c.closed for c in group):  # open contours can only be entered at their ends
-            mask = np.concatenate([np.r_[True, np.zeros(len(c.points) - 2, bool), True] if not c.closed
-                                   else np.ones(len(c.points), bool) for c in group])
-            verts, owner = verts[mask], owner[mask]
-        tree = cKDTree(verts)
-        done = np.zeros(len(group), dtype=bool)
+        # nearest neighbour over every vertex a contour of the group can be entered at (any
+        # vertex of a closed one, the ends of an open one); a cut contour's vertices are
+        # masked out. One pass over the group's vertices a step: a group is a part's stage.
+        verts = np.vstack([c.points if c.closed else c.points[[0, -1]] for c in group])
+        sizes = [len(c.points) if c.closed else 2 for c in group]
+        first = np.concatenate([[0], np.cumsum(sizes)])
+        owner = np.repeat(np.arange(len(group)), sizes)
+        dead = np.zeros(len(verts))
         for _ in range(len(group)):
-            k = min(len(verts), 8)
-            while True:
-                _, idx = tree.query(at, k=k)
-                idx = np.atleast_1d(idx)
-                cand = [owner[i] for i in idx if i < len(owner) and not done[owner[i]]]
-                if cand or k >= len(verts):
-                    break
-                k = min(len(verts), k * 4)
-            if not cand:
-                cand = [int(np.flatnonzero(~done)[0])]
-            j = int(cand[0])
-            done[j] = True
+            j = int(owner[np.argmin(np.hypot(verts[:, 0] - at[0], verts[:, 1] - at[1]) + dead)])
+            dead[first[j]:first[j + 1]] = np.inf
             c, end, d = _enter(group[j], at)
             route.append(c)
             at = end if not c.closed else c.points[0]
@@ -127,19 +121,24 @@ def _improved_route(route: list[Contour], start: np.ndarray, max_rounds: int = 8
     E = np.array([c.points[0] for c in route])  # where each is entered
     X = np.array([_exit_point(c) for c in route])  # and left
     order, flip = np.arange(n), np.zeros(n, dtype=bool)
+    # link[j]: the travel from contour j to j + 1 (none after the last)
+    link = np.append(np.hypot(*(X[:-1] - E[1:]).T), 0.0)
     for _ in range(max_rounds):
         improved = False
         for i in range(n - 1):
-            prev = start if i == 0 else X[i - 1]
-            j = np.arange(i + 1, n)
-            nxt = np.vstack([E[i + 2:], np.full((1, 2), np.nan)])  # E[j + 1], none after the last
-            old = np.linalg.norm(E[i] - prev) + np.nan_to_num(np.linalg.norm(X[j] - nxt, axis=1))
-            new = np.linalg.norm(X[j] - prev, axis=1) + np.nan_to_num(np.linalg.norm(E[i] - nxt, axis=1))
-            k = int(np.argmax(old - new))
-            if old[k] - new[k] > 1e-6:
-                b = j[k] + 1
+            px, py = start if i == 0 else X[i - 1]
+            # reverse the stretch i..j: enter it at X[j], leave it at E[i] for E[j + 1]
+            old = np.hypot(E[i, 0] - px, E[i, 1] - py) + link[i + 1:]
+            new = np.hypot(X[i + 1:, 0] - px, X[i + 1:, 1] - py)
+            new[:-1] += np.hypot(E[i + 2:, 0] - E[i, 0], E[i + 2:, 1] - E[i, 1])
+            gain = old - new
+            k = int(np.argmax(gain))
+            if gain[k] > 1e-6:
+                b = i + 2 + k
                 E[i:b], X[i:b] = X[i:b][::-1].copy(), E[i:b][::-1].copy()
                 order[i:b], flip[i:b] = order[i:b][::-1].copy(), ~flip[i:b][::-1]
+                lo, hi = max(i - 1, 0), min(b, n - 1)  # the links inside the stretch and at its two ends
+                link[lo:hi] = np.hypot(*(X[lo:hi] - E[lo + 1:hi + 1]).T)
                 improved = True
         if not improved:
             break
@@ -175,28 +174,61 @@ def travel_length(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> f
 
 
 def travel_lower_bound(contours: list[Contour], start: np.ndarray = np.zeros(2)) -> float:
-    """A lower bound on the travel of any order of ``contours`` from ``start``: every contour
-    is entered once, from a point on another contour or from the start, so the travel is at
-    least the sum over contours of the distance to the nearest other one (or the start)."""
-    import shapely
-    from shapely.geometry import LineString, MultiLineString, Point
+    """A lower bound on the dark travel of any order of ``contours`` from ``start``.
 
+    The head enters a contour at one of its vertices (at its pierce point, with a lead-in)
+    and leaves it at a vertex, so any order is a path from the start through every contour
+    whose steps are at least the vertex distances between them. Two bounds on that path are
+    taken, the larger: the minimum spanning tree over contours and the start, and the sum
+    over contours of the distance to the nearest other one (or the start). Both need only
+    the shortest links between groups of points, and every such link is an edge of the
+    Delaunay triangulation of all the vertices (its diametral circle is empty)."""
     if not contours:
         return 0.0
-    geoms = []
+    groups = [np.asarray(start, float)[None]]
     for c in contours:
-        pts = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
-        line = LineString(pts) if len(pts) > 1 else Point(pts[0])
-        if c.lead_in is not None:  # entered at the pierce point
-            line = MultiLineString([pts, [c.lead_in, c.points[0]]]) if len(pts) > 1 else LineString([c.lead_in, pts[0]])
-        geoms.append(line)
-    origin = Point(np.asarray(start, float))
-    tree = shapely.STRtree(geoms + [origin])
-    idx, dist = tree.query_nearest(geoms, exclusive=True, return_distance=True, all_matches=False)
-    nearest = np.full(len(geoms), np.inf)
-    np.minimum.at(nearest, idx[0], dist)
-    to_start = shapely.distance(np.array(geoms, dtype=object), origin)
-    return float(np.minimum(nearest, to_start).sum())
+        pts = c.points if c.closed else c.points[[0, -1]]
+        groups.append(pts if c.lead_in is None else np.vstack([c.lead_in, pts]))
+    pts = np.vstack(groups)
+    owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
+    a, b = _delaunay_edges(pts)
+    cross = owner[a] != owner[b]
+    a, b = a[cross], b[cross]
+    w = np.hypot(*(pts[a] - pts[b]).T)
+    n = len(groups)
+    nearest = np.full(n, np.inf)
+    np.minimum.at(nearest, owner[a], w)
+    np.minimum.at(nearest, owner[b], w)
+    # the contours' sum (the start is left, not entered)
+    near = float(nearest[1:].sum())
+    # the spanning tree over groups; csgraph reads a stored 0 as no edge, so a touching pair
+    # weighs the smallest positive number instead
+    u, v = np.minimum(owner[a], owner[b]), np.maximum(owner[a], owner[b])
+    key = u.astype(np.int64) * n + v
+    o = np.lexsort((w, key))
+    keep = np.r_[True, key[o][1:] != key[o][:-1]]
+    o = o[keep]
+    graph = coo_matrix((np.maximum(w[o], np.finfo(float).tiny), (u[o], v[o])), shape=(n, n)).tocsr()
+    tree = float(minimum_spanning_tree(graph).sum())
+    return max(near, tree)
+
+
+def _delaunay_edges(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edges (i, j) of the Delaunay triangulation of ``pts`` (m, 2), with each point
+    Qhull leaves out (a repeat, to rounding) joined to the vertex it coincides with; every
+    pair where there are too few points, or they lie on one line, to triangulate."""
+    if len(pts) >= 4:
+        try:
+            tri = Delaunay(pts)
+        except QhullError:
+            pass
+        else:
+            s = tri.simplices
+            cop = tri.coplanar  # (point, facet, nearest vertex)
+            e = np.vstack([s[:, [0, 1]], s[:, [1, 2]], s[:, [2, 0]], cop[:, [0, 2]]])
+            return e[:, 0], e[:, 1]
+    i, j = np.triu_indices(len(pts), 1)
+    return i, j
 
 
 def file_order(parts: list[list[Contour]]) -> list[Contour]:

@@ -128,6 +128,14 @@ _M = {3: "laser", 4: "laser", 5: "laser", 7: "coolant", 8: "coolant", 9: "coolan
       30: "stop"}
 
 
+def _evolved(st: ParserState, **changes: Any) -> ParserState:
+    """``dataclasses.replace`` without its per-field ``__init__``: a job is ~100,000 blocks
+    and replace was a third of the time of reading one (the fields are plain values)."""
+    new = object.__new__(ParserState)
+    new.__dict__.update(st.__dict__, **changes)
+    return new
+
+
 def _g_value(v: float) -> float:
     return round(v, 1)
 
@@ -140,13 +148,22 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
     gs: list[float] = []
     ms: list[int] = []
     vals: dict[str, float] = {}
+    nonmodal = motion_g = None
+    wcs: int | None = None
     for letter, v in ws:
         if letter == "G":
             g = _g_value(v)
-            if g in _REFUSED_G:
-                raise BlockRefused(f"G{g:g} is {_REFUSED_G[g]}: not something the laser's checks can follow")
-            if g not in _MODAL_G and g not in _NONMODAL_G:
-                raise BlockRefused(f"G{g:g} is not a command GRBL knows (error:20)")
+            kind = _MODAL_G.get(g)
+            if kind is None:
+                if g in _REFUSED_G:
+                    raise BlockRefused(f"G{g:g} is {_REFUSED_G[g]}: not something the laser's checks can follow")
+                if g not in _NONMODAL_G:
+                    raise BlockRefused(f"G{g:g} is not a command GRBL knows (error:20)")
+                nonmodal = g if nonmodal is None else nonmodal
+            elif kind == "motion":
+                motion_g = g if motion_g is None else motion_g
+            elif kind == "wcs":
+                wcs = int(g) - 54 if wcs is None else wcs
             gs.append(g)
         elif letter == "M":
             if v not in _M:
@@ -158,12 +175,11 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
             if letter in vals:
                 raise BlockRefused(f"{letter} given twice in one block (error:25)")
             vals[letter] = v
-    groups = [_MODAL_G.get(g) or "non-modal" for g in gs] + [_M[m] for m in ms]
-    for grp in set(groups):
-        if groups.count(grp) > 1:
-            raise BlockRefused(f"two commands of the {grp} group in one block (error:21)")
-    nonmodal = next((g for g in gs if g in _NONMODAL_G), None)
-    motion_g = next((g for g in gs if _MODAL_G.get(g) == "motion"), None)
+    if len(gs) + len(ms) > 1:
+        groups = [_MODAL_G.get(g) or "non-modal" for g in gs] + [_M[m] for m in ms]
+        for grp in set(groups):
+            if groups.count(grp) > 1:
+                raise BlockRefused(f"two commands of the {grp} group in one block (error:21)")
 
     # the modal changes, gathered and applied at once: a job is ~100,000 blocks, and a
     # dataclasses.replace per word was half the time of reading one
@@ -185,16 +201,15 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
             raise BlockRefused(f"M{m} pauses the program until a cycle start: a queued job would wait unattended")
         else:  # M2/M30, program end: GRBL's reset of the modal state
             ch.update(motion=1, absolute=True, wcs=0, laser=5, coolant=9)
-    wcs = next((int(g) - 54 for g in gs if _MODAL_G.get(g) == "wcs"), None)
     if wcs is not None:
         ch["wcs"] = wcs
     if 90 in gs or 91 in gs:
         ch["absolute"] = 90 in gs
     if motion_g is not None:
         ch["motion"] = int(motion_g)
-    st = replace(state, **ch) if ch else state
+    st = _evolved(state, **ch) if ch else state
 
-    axes = {k: vals[k] * scale for k in "XY" if k in vals}
+    axes = {k: v * scale for k, v in vals.items() if k == "X" or k == "Y"}
     aimed = st  # GRBL works out an axis target before the non-modal command runs (G92.1 X5: the old offset)
     if nonmodal in (10, 92, 28.1, 30.1, 92.1):
         st = _set_offsets(st, nonmodal, vals, axes)
@@ -224,9 +239,9 @@ def execute_block(state: ParserState, ws: list[tuple[str, float]]) -> tuple[Pars
     power = st.s if st.motion != 0 and st.laser in (3, 4) else 0.0
     if st.motion in (0, 1):
         out = [] if end == st.pos else [Motion("rapid" if st.motion == 0 else "feed", st.pos, end, power, st.feed)]
-        return replace(st, pos=end), out
+        return _evolved(st, pos=end), out
     centre = _arc_centre(st, end, vals, scale)
-    return replace(st, pos=end), [Motion("arc", st.pos, end, power, st.feed, centre, st.motion == 2)]
+    return _evolved(st, pos=end), [Motion("arc", st.pos, end, power, st.feed, centre, st.motion == 2)]
 
 
 def _target(st: ParserState, axes: dict[str, float], machine: bool) -> XY:

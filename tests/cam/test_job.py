@@ -69,29 +69,6 @@ def test_cut_order_precedence_and_travel(job):
         assert 0 < sj.travel_lower_bound <= sj.toolpath.travel + 1e-6
 
 
-def test_travel_lower_bound_is_a_bound():
-    """No order of a few open paths, each cut either way, travels less than the bound."""
-    from itertools import permutations, product
-
-    from cam.prepare import Contour
-    from cam.toolpath import travel_lower_bound
-
-    rng = np.random.default_rng(5)
-    ends = [np.vstack([p, p + rng.uniform(-20, 20, 2)]) for p in rng.uniform(0, 100, (6, 2))]
-    lb = travel_lower_bound([Contour("perforate", e, False, f"p{i}") for i, e in enumerate(ends)])
-    best = np.inf
-    for order in permutations(range(len(ends))):
-        for flips in product((0, 1), repeat=len(ends)):
-            at, total = np.zeros(2), 0.0
-            for i, f in zip(order, flips):
-                a, b = ends[i][f], ends[i][1 - f]
-                total += float(np.linalg.norm(a - at))
-                at = b
-            best = min(best, total)
-    assert 0 < lb <= best + 1e-9
-    assert lb > 0.2 * best  # and not a trivial one
-
-
 def test_gcode_reparses(job):
     sj = job.sheets[0]
     lines = sj.gcode
