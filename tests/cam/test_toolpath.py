@@ -80,11 +80,29 @@ def _reversal_gain(route: list[Contour], start: np.ndarray) -> float:
     return best
 
 
+def _move_gain(route: list[Contour], start: np.ndarray) -> float:
+    """The most moving one run of 1-3 contours elsewhere, either way round, would shorten
+    ``route`` (brute force)."""
+    base = travel_length(route, start)
+    best = 0.0
+    for i in range(len(route)):
+        for length in (1, 2, 3):
+            run, rest = route[i:i + length], route[:i] + route[i + length:]
+            if len(run) < length:
+                break
+            back = [Contour(c.kind, c.points[::-1].copy(), c.closed, c.part) for c in run[::-1]]
+            for q in range(len(rest) + 1):
+                for r in (run, back):
+                    best = max(best, base - travel_length(rest[:q] + r + rest[q:], start))
+    return best
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(3, 16))
-def test_the_route_is_shorter_and_no_reversal_shortens_it(seed, n):
-    """The 2-opt route is never longer, and once it stops no reversal of a stretch would
-    shorten it further (mutation: the links at a reversed stretch's ends left stale)."""
+def test_the_route_is_shorter_and_no_reversal_or_move_shortens_it(seed, n):
+    """The improved route is never longer, and once it stops no reversal of a stretch and no
+    move of a run of 1-3 contours would shorten it further (mutations: the links at a
+    reversed stretch's ends left stale; a run moved after its slot's contour, not before)."""
     rng = np.random.default_rng(seed)
     route = [Contour("perforate", rng.uniform(0, 100, (2, 2)), False, f"p{i}") for i in range(n)]
     start = np.zeros(2)
@@ -93,3 +111,4 @@ def test_the_route_is_shorter_and_no_reversal_shortens_it(seed, n):
     assert sorted(c.part for c in out) == sorted(c.part for c in route)
     assert travel_length(out, start) <= travel_length(route, start) + 1e-9
     assert _reversal_gain(out, start) < 1e-5
+    assert _move_gain(out, start) < 1e-5
