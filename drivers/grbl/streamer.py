@@ -26,7 +26,7 @@ from typing import Callable, Iterator, Sequence
 import serial
 
 from drivers.device import ControllerInfo, Progress
-from drivers.gcode_lines import Program, words
+from drivers.gcode_lines import Program
 from drivers.grbl.codes import ALARMS_LOSING_POSITION, alarm_text, error_text
 from drivers.grbl.link import GrblLink, Status
 from sfs_base.errors import ConnectionFailed, ControllerError, StreamError
@@ -75,8 +75,9 @@ def _sigint_hurries(hurry: threading.Event) -> Iterator[None]:
 
 
 def _is_motion(cmd: str) -> bool:
-    ws = words(cmd) or []
-    return any(letter in "XYZ" for letter, _ in ws)
+    """Whether a command has axis words (it takes a planner block). A program's commands are
+    stripped words only, so a letter X, Y or Z in one is an axis word."""
+    return "X" in cmd or "Y" in cmd or "Z" in cmd
 
 
 class GrblStreamer:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sfs_base.tol import FLOOR, ZERO
 
@@ -27,6 +27,10 @@ class Block:
     dwell: float = 0.0
     duration: float = 0.0
     elapsed: float = 0.0
+    length: float = field(init=False)  # mm, once: the look-ahead reads it up to a planner's length of times
+
+    def __post_init__(self) -> None:
+        self.length = math.dist(self.start, self.end)
 
 
 def decelerate(planner: deque[Block], speed: float, accel: float, budget: float
@@ -65,13 +69,13 @@ def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, o
     ``ovr``; and the speed it leaves at. ``junctions`` keeps the junction speeds worked out
     (each pair of blocks is looked ahead over up to a planner's length of times), keyed by
     the blocks' ids and holding the blocks, so an id is never reused while it is kept."""
-    L = math.dist(b.start, b.end)
+    L = b.length
     v = b.feed / 60.0 * ovr
 
     def junction(p: Block, q: Block) -> float:
         if p.rapid or q.rapid or p.dwell or q.dwell:
             return 0.0
-        L1, L2 = math.dist(p.start, p.end), math.dist(q.start, q.end)
+        L1, L2 = p.length, q.length
         if L1 <= 0 or L2 <= 0:
             return 0.0
         cos_t = -((p.end[0] - p.start[0]) * (q.end[0] - q.start[0]) +
@@ -87,7 +91,7 @@ def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, o
             return junction(p, q)
         key = (id(p), id(q))
         hit = junctions.get(key)
-        if hit is not None and hit[0] is p and hit[1] is q and hit[2:5] == (a, jd, ovr):
+        if hit is not None and hit[0] is p and hit[1] is q and hit[2] == a and hit[3] == jd and hit[4] == ovr:
             return hit[5]
         v = junction(p, q)
         if len(junctions) > 256:  # a planner holds 15 pairs: what is gone is dropped now and then
@@ -100,7 +104,7 @@ def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, o
     exit_max = 0.0
     for k in range(len(chain) - 1, 0, -1):  # full look-ahead over the queued blocks
         exit_max = min(cached(chain[k - 1], chain[k]),
-                       math.sqrt(exit_max ** 2 + 2 * a * math.dist(chain[k].start, chain[k].end)))
+                       math.sqrt(exit_max * exit_max + 2 * a * chain[k].length))
     v_out = exit_max if len(chain) > 1 else 0.0
     v_out = min(v_out, math.sqrt(v_in ** 2 + 2 * a * L))
     v_in = min(v_in, math.sqrt(v_out ** 2 + 2 * a * L))
