@@ -10,6 +10,10 @@
     nesting path with one very long sheet, density next to plain spyrrow with the same
     budget, seed, rotations (each instance's own) and worker threads (target: ≥ 98 % of
     spyrrow's density).
+(d) Mixed jobs (random stars, Ls and Us, 100-700 mm), 40 parts (about 0.8 of a sheet) and
+    150 (about 3.3 sheets), seeds 0-4, reproducible: our sheets against the count plain
+    sparrow's strip says on the same evaluations, the last sheet's fill and our wall time
+    (targets: never more sheets than the strip, wall within 10 % of the budget).
 (c) Sheets against the strip's count: 60 blunt stars (6.8 m²) whose strip of every part is
     2.90 sheet lengths at 90 s (about 2.95 at 20 s); target: as many sheets as plain
     sparrow's strip says (3), on the same budget (``--strip-time 20`` for the default).
@@ -19,6 +23,7 @@ Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 
 
 Run: python benchmarks/nest.py [--time 20] [--stars spiky|blunt|both] [--skip-esicup]
      [--seeds N] [--strip-time 90] [--strip-seeds N] [--skip-strip-bound]
+     [--mixed-time 30] [--mixed-seeds 5] [--skip-mixed]
 OpenNest runs in another interpreter that has it (``pip install compas-nest`` in a separate
 venv, then ``--opennest-python that/venv/bin/python``).
 """
@@ -181,6 +186,64 @@ def strip_bound_job(args: argparse.Namespace) -> None:
               f"(sheets per seed: {' '.join(map(str, counts))})")
 
 
+def mixed_parts(n: int, total_area: float, seed: int) -> dict[str, Polygon]:
+    """``n`` random stars, L and U shapes (100-700 mm), ``total_area`` mm² in all."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        kind = k % 3
+        w, h = rng.uniform(0.4, 1.0, 2)
+        if kind == 0:  # a star
+            m = int(rng.integers(5, 9))
+            a = np.sort(rng.uniform(0, 2 * np.pi, 2 * m))
+            r = np.where(np.arange(2 * m) % 2 == 0, 1.0, rng.uniform(0.5, 0.9, 2 * m))
+            xy = np.stack([w * r * np.cos(a), h * r * np.sin(a)], 1)
+        elif kind == 1:  # an L
+            t = rng.uniform(0.25, 0.5)
+            xy = np.array([[0, 0], [w, 0], [w, t * h], [t * w, t * h], [t * w, h], [0, h]])
+        else:  # a U
+            t = rng.uniform(0.2, 0.35)
+            xy = np.array([[0, 0], [w, 0], [w, h], [(1 - t) * w, h], [(1 - t) * w, t * h], [t * w, t * h],
+                           [t * w, h], [0, h]])
+        out.append(Polygon(xy).buffer(0))
+    scale = np.sqrt(total_area / sum(p.area for p in out))
+    shapes = {}
+    for k, p in enumerate(out):
+        xy = np.asarray(p.exterior.coords)[:-1] * scale
+        xy *= min(1.0, 700.0 / np.ptp(xy, axis=0).max())
+        shapes[f"m{k}"] = Polygon(xy - xy.min(axis=0))
+    return shapes
+
+
+def mixed_jobs(args: argparse.Namespace) -> None:
+    """(d) 40 and 150 mixed parts, reproducible (a count of evaluations per second of budget):
+    our sheets against the count plain sparrow's strip of every part says on the same
+    evaluations, the last sheet's fill, and our wall time against the budget."""
+    from cam.strip import EVALUATIONS_PER_SECOND, Clock, solve, use_clock
+
+    margin, gap = 10.0, 5.0
+    w_use, h_use = 2500.0 - 2 * margin, 1250.0 - 2 * margin
+    for n, area in ((40, 2.05e6), (150, 9.6e6)):
+        print(f"\n(d) {n} mixed stars, Ls and Us, {area / 1e6:.2f} m2, reproducible, {args.mixed_time:g} s "
+              f"({EVALUATIONS_PER_SECOND * args.mixed_time / 1e6:.1f} M evaluations), 4 rotations")
+        print(f"  {'seed':>4} {'strip (sheets)':>16} {'ours':>5} {'last sheet':>11} {'wall s':>7}")
+        for seed in range(args.mixed_seeds):
+            shapes = mixed_parts(n, area, seed)
+            token = use_clock(Clock(reproducible=True))
+            try:
+                width, _ = solve(list(shapes), shapes, h_use, gap, [0.0, 90.0, 180.0, 270.0], args.mixed_time, seed)
+            finally:
+                token.var.reset(token)
+            bound = int(np.ceil(width / w_use))
+            t0 = time.perf_counter()
+            sheets = nest_sheets(shapes, (2500.0, 1250.0), gap=gap, margin=margin, rotations="90",
+                                 seconds=args.mixed_time, seed=seed, reproducible=True)
+            dt = time.perf_counter() - t0
+            last = sum(shapes[p.part].area for p in sheets[-1].placements) / (2500 * 1250)
+            flag = "" if len(sheets) <= bound else "  MORE than the strip"
+            print(f"  {seed:>4} {width:9.0f} ({bound}) {len(sheets):>5} {last:>10.1%} {dt:7.1f}{flag}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--time", type=float, default=20.0)
@@ -196,11 +259,16 @@ def main() -> None:
     ap.add_argument("--strip-seeds", type=int, default=1, metavar="N",
                     help="run (c) on N seeds from --seed and count those that meet the strip's count")
     ap.add_argument("--skip-strip-bound", action="store_true")
+    ap.add_argument("--mixed-time", type=float, default=30.0, help="(d)'s budget per job (default 30 s)")
+    ap.add_argument("--mixed-seeds", type=int, default=5, metavar="N", help="(d) on seeds 0..N-1 (default 5)")
+    ap.add_argument("--skip-mixed", action="store_true")
     args = ap.parse_args()
     for kind in (["spiky", "blunt"] if args.stars == "both" else [args.stars]):
         paper_job(kind, args)
     if not args.skip_strip_bound:
         strip_bound_job(args)
+    if not args.skip_mixed:
+        mixed_jobs(args)
     if not args.skip_esicup:
         esicup(args.time)
 

@@ -42,6 +42,12 @@ STRIP_SLACK = 0.08
 #: of the time left after the first strip, for the full sheets packed together (the rest
 #: places what they leave over and empties the last sheet)
 ROOMS_SHARE = 0.8
+#: of that, kept for sparrow to go on from its layout when parts stick out past the sheets
+ON_SHARE = 0.3
+#: seconds the last sheet's parts get, per earlier sheet, to be fitted into the room left there
+REPAIR_S = 2.0
+#: of the time left, for going on from a first strip that all but fits one sheet
+ONE_MORE_SHARE = 0.6
 NEARLY = 1.01  # a layout this much longer than the sheet is shrunk on from where it is
 
 
@@ -200,7 +206,13 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     # one sheet surely: the whole budget, unless a short solve is asked to do (then more
     # time goes on only when it did not fit them)
     first = t_end - now() if share <= 0.5 and not fit_budget else FIRST_SHARE * seconds
-    width, placed = solve(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
+    width, placed, raw = solve_from(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
+    more = ONE_MORE_SHARE * (deadline - now())
+    if w_use + EDGE_MM < width <= (1 + STRIP_SLACK) * w_use and more >= 1.0:
+        # all but one sheet: sparrow goes on shrinking this strip, the likeliest way to one sheet
+        if progress:
+            progress(f"shrinking the strip of all {len(remaining)} parts to one sheet")
+        width, placed, raw = solve_from(remaining, shapes, h_use, gap, rot, more, seed, start=raw)
     if width <= w_use + EDGE_MM:
         add_sheet(placed)
         return sheets
@@ -210,8 +222,9 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
         # leaves past them (the smallest, mostly) goes on a last, short sheet
         if progress:
             progress(f"packing {full} sheets together")
-        rooms, remaining = pack_sheets(remaining, shapes, (w_use, h_use), full, gap, rot,
-                                       max(1.0, ROOMS_SHARE * (deadline - now())), seed + 17)
+        rooms_s = max(1.0, ROOMS_SHARE * (deadline - now()))
+        rooms, remaining = pack_sheets(remaining, shapes, (w_use, h_use), full, gap, rot, (1 - ON_SHARE) * rooms_s,
+                                       seed + 17, more=ON_SHARE * rooms_s)
         for placed in rooms:
             if placed:
                 add_sheet(placed)
@@ -289,7 +302,9 @@ def _empty_last_sheet(sheets: list[NestedSheet], shapes: dict[str, Polygon], usa
         sh = sheets[k]
         local = [Placement(p.part, p.rotation, (p.translation[0] - margin, p.translation[1] - margin))
                  for p in sh.placements]
-        extra = _fill(local, [p.part for p in last.placements], shapes, usable, gap, rot, t_end - 1.0)
+        # its own allowance, not what the packing left of the budget: a sheet holding two small
+        # parts is worse than a few seconds over (and a reproducible clock stands still here)
+        extra = _fill(local, [p.part for p in last.placements], shapes, usable, gap, rot, now() + REPAIR_S)
         if not extra:
             continue
         if progress:

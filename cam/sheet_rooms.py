@@ -53,22 +53,35 @@ def comb_outline(count: int, room: tuple[float, float], gap: float) -> tuple[lis
 
 
 def pack_sheets(ids: list[str], shapes: dict[str, Polygon], room: tuple[float, float], count: int, gap: float,
-                rotations: list[float] | None, seconds: float, seed: int) -> tuple[list[list[Placement]], list[str]]:
+                rotations: list[float] | None, seconds: float, seed: int, more: float = 0.0
+                ) -> tuple[list[list[Placement]], list[str]]:
     """``ids`` packed together onto ``count`` sheets whose room (the sheet less its margin) is
     ``room`` = (length, height) mm: per sheet its placements in the room's frame, and the
     parts left over. Every placement is checked on the part's real outline, so a part that
-    is in no room whole is left over. ([], ids) when sparrow cannot start the layout."""
-    w, h = room
-    g = max(gap, 0.0)
+    is in no room whole is left over. ([], ids) when sparrow cannot start the layout. If
+    parts are left over, sparrow goes on from its layout for up to ``more`` seconds: it
+    shrinks the strip past the sheets, so what sticks out is pushed in where there is room."""
     outline, tooth, height = comb_outline(count, room, gap)
     items = [spyrrow.Item("\0comb", outline, demand=1, allowed_orientations=[0.0])]
     items += [spyrrow.Item(i, list(shapes[i].exterior.coords)[:-1], demand=1, allowed_orientations=rotations)
               for i in ids]
+    inst = spyrrow.StripPackingInstance("sheets", height, items)
     try:
-        sol = spyrrow.StripPackingInstance("sheets", height, items).solve(
-            sparrow_config(seconds, seed, separation(gap)))
+        sol = inst.solve(sparrow_config(seconds, seed, separation(gap)))
     except RuntimeError:  # no first layout found (sparrow builds one greedily)
         return [], list(ids)
+    rooms, left = _rooms(sol, ids, shapes, room, count, gap, tooth)
+    if left and more >= 1.0:
+        rooms, left = _rooms(inst.solve(sparrow_config(more, seed + 1, separation(gap)), initial_solution=sol),
+                             ids, shapes, room, count, gap, tooth)
+    return rooms, left
+
+
+def _rooms(sol: "spyrrow.StripPackingSolution", ids: list[str], shapes: dict[str, Polygon], room: tuple[float, float],
+           count: int, gap: float, tooth: float) -> tuple[list[list[Placement]], list[str]]:
+    """The comb layout ``sol`` read as sheets: each room's placements and the parts in none."""
+    w, h = room
+    g = max(gap, 0.0)
     at = {p.id: p for p in sol.placed_items}
     cx, cy = at.pop("\0comb").translation
     rooms: list[list[Placement]] = [[] for _ in range(count)]

@@ -273,13 +273,18 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     import cam.nesting as nesting
 
     asked = []
-    real = nesting.solve
+    real, real_from = nesting.solve, nesting.solve_from
 
     def spy(ids, shapes, height, gap, rot, seconds, seed):
         asked.append(seconds)
         return real(ids, shapes, height, gap, rot, seconds, seed)
 
+    def spy_from(ids, shapes, height, gap, rot, seconds, seed, start=None):
+        asked.append(seconds)
+        return real_from(ids, shapes, height, gap, rot, seconds, seed, start=start)
+
     monkeypatch.setattr(nesting, "solve", spy)
+    monkeypatch.setattr(nesting, "solve_from", spy_from)
     shapes = {f"s{i}": box(0, 0, 50, 30) for i in range(4)}
     sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, seconds=7.0, reproducible=True)
     assert len(sheets) == 1 and asked == [pytest.approx(7.0)]
@@ -295,6 +300,39 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     many = {f"b{i}": box(0, 0, 300, 200) for i in range(9)}  # 12 % of a sheet each: two sheets
     sheets = nesting.nest_sheets(many, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
     assert len(sheets) == 2 and asked[0] == pytest.approx(nesting.FIRST_SHARE * nesting.BUDGET) and len(asked) > 1
+
+
+def test_a_first_strip_that_all_but_fits_one_sheet_is_shrunk_on_to_it(monkeypatch):
+    """A first strip a few per cent longer than the sheet is not cut into sheets at once:
+    sparrow goes on from that layout with most of the budget left (issue 33: 40 parts on 2
+    sheets, the second 1 % full, where sparrow's strip on the same evaluations fitted one;
+    benchmarks/nest.py (d) measures it). Every fresh solve of all the parts is made to come
+    out 4 % long; the going-on gets the parts on one sheet and the sheets are never packed
+    (mutation: ONE_MORE_SHARE 0 goes to packing sheets)."""
+    import cam.nesting as nesting
+
+    calls, combs = [], []
+    real_from, real_pack = nesting.solve_from, nesting.pack_sheets
+
+    def first_too_long(ids, shapes, height, gap, rot, seconds, seed, start=None):
+        width, placed, raw = real_from(ids, shapes, height, gap, rot, seconds, seed, start=start)
+        calls.append((seconds, start is not None))
+        return (1.04 * 990.0 if start is None and len(ids) == 6 else width), placed, raw
+
+    def pack(*args, **kw):
+        combs.append(args[3])  # the sheet count
+        return real_pack(*args, **kw)
+
+    monkeypatch.setattr(nesting, "solve_from", first_too_long)
+    monkeypatch.setattr(nesting, "pack_sheets", pack)
+    monkeypatch.setattr(nesting, "BUDGET", 10.0)  # the default budget's rule, shorter
+    shapes = {f"s{i}": box(0, 0, 200, 100) for i in range(6)}
+    sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
+    assert len(sheets) == 1 and len(sheets[0].placements) == 6 and not combs
+    assert calls[1][1] and calls[1][0] == pytest.approx(nesting.ONE_MORE_SHARE * (8.5 - calls[0][0]))
+    monkeypatch.setattr(nesting, "ONE_MORE_SHARE", 0.0)
+    nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
+    assert combs == [1]
 
 
 def test_one_pass_per_panel_power(job):
