@@ -11,6 +11,7 @@ from typing import Iterator
 import numpy as np
 
 from sfs_base.files import atomic_write, write_json
+from sfs_base.text import counted
 
 from .dxf_raw import DxfRecords, splice_entities
 from .job import Job, SheetJob
@@ -184,7 +185,7 @@ def write_job(job: Job, outdir: Path) -> list[Path]:
         write_sheet_dxf(stem.with_suffix(".dxf"), sj, job.material.kerf, job.summary.reproducible)
         write_sheet_svg(stem.with_suffix(".svg"), sj)
         write_sheet_png(stem.with_suffix(".png"), sj,
-                        f"sheet {sj.sheet.index + 1} of {n}: {len(sj.sheet.placements)} parts, "
+                        f"sheet {sj.sheet.index + 1} of {n}: {counted(len(sj.sheet.placements), 'part')}, "
                         f"{sj.utilisation:.0%} used, cut order numbered, travel dashed")
         with atomic_write(stem.with_suffix(".gcode")) as fh:
             fh.write("\n".join(sj.gcode) + "\n")

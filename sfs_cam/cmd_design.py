@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=f"Examples: {examples}.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("force_file", nargs="?", metavar="FORCE_FILE",
-                     help="force diagram: .json (ours or COMPAS VolMesh/CellNetwork) or .obj with one group per cell")
+                     help="force diagram: .json (ours or COMPAS VolMesh/CellNetwork) or .obj with one object (o) or group (g) per cell")
     src.add_argument("--example", metavar="NAME[:AxBxC]", help="a built-in force diagram instead of a file")
     p.add_argument("--seed", type=int, default=0, help="random seed of the voronoi example (default 0)")
     p.add_argument("--labyrinth", type=labyrinth_choice, default=(0,), metavar="0|1|2|all",

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 
 from profiles import MaterialProfile, list_profiles, load_machine, load_profile, profile_toml, user_profile_dir
-from sfs_base.errors import InputError
+from sfs_base.errors import InputError, SfsCamError
 from sfs_base.files import read_json
+from sfs_base.text import counted
 from sfs_base.tol import ZERO
 
 from .options import add_nest_options, material_from
@@ -68,14 +69,14 @@ def run(args: argparse.Namespace) -> int:
     close()
     s = job.summary
     mins = s.estimated_seconds / 60
-    print(f"{s.parts} parts on {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm "
+    print(f"{counted(s.parts, 'part')} on {counted(s.sheets, 'sheet')} of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm "
           f"(lower bound {s.sheets_lower_bound}), {s.utilisation_overall:.0%} used; "
           f"{s.sheet_length_in_use_mm:.0f} mm of sheet length in use")
     if s.part_in_part:
         hosts = sorted({r.inside for r in s.part_in_part})
-        print(f"  part-in-part: {len(s.part_in_part)} parts inside the cut-outs of {', '.join(hosts)}")
+        print(f"  part-in-part: {counted(len(s.part_in_part), 'part')} inside the cut-outs of {', '.join(hosts)}")
     for ps in s.per_sheet:
-        print(f"  sheet {ps.sheet}: {len(ps.parts)} parts, {ps.utilisation:.0%}, cut {ps.cut_length_mm / 1000:.1f} m, "
+        print(f"  sheet {ps.sheet}: {counted(len(ps.parts), 'part')}, {ps.utilisation:.0%}, cut {ps.cut_length_mm / 1000:.1f} m, "
               f"travel {ps.travel_mm / 1000:.1f} m (file order {ps.file_order_travel_mm / 1000:.1f} m, "
               f"at least {ps.travel_lower_bound_mm / 1000:.1f} m), "
               f"~{ps.estimated_seconds / 60:.0f} min")
@@ -88,8 +89,14 @@ def run(args: argparse.Namespace) -> int:
 
 def run_profiles(args: argparse.Namespace) -> int:
     if args.action == "list":
+        print(f"{'profile':<20} {'kind':<9} {'status':<8} file")
         for name, kind, path in list_profiles():
-            print(f"{name:<20} {kind:<9} {path}")
+            try:  # listed as it would load: a file that parses but would be refused says so
+                load_profile(str(path))
+                status, why = "ok", ""
+            except SfsCamError as exc:
+                status, why = "INVALID", f"  ({exc})"
+            print(f"{name:<20} {kind:<9} {status:<8} {path}{why}")
         return 0
     if not args.name:
         print(f"sfs-cam profiles {args.action}: a profile name or file is needed")

@@ -54,12 +54,20 @@ def run_queue_cmd(args: argparse.Namespace) -> int:
                       f"{args.port}' finds it")
         elif args.action == "list":
             _recover(q)
-            for r in q.list():
-                print(f"{r.id:>4} {r.state:<12} {r.acked:>6}/{r.lines:<6} {r.port:<24} {r.name}")
+            rows = q.list()
+            if rows:
+                print(f"{'job':>4} {'state':<12} {'commands done':>13} {'port':<24} file")
+            else:
+                print("the queue is empty")
+            for r in rows:
+                done = f"{r.acked}/{r.lines}"
+                print(f"{r.id:>4} {r.state:<12} {done:>13} {r.port:<24} {r.name}")
         elif args.action == "show":
             _recover(q)
             r = q.get(_job(args))
             for k, v in vars(r).items():
+                if k in ("created", "updated"):  # Unix seconds in the database
+                    v = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(v))
                 print(f"{k:<15} {v}")
             for t, kind, detail in q.events(r.id):
                 print(f"  {time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(t))} {kind:<12} {detail}")

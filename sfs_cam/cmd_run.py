@@ -14,6 +14,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from sfs_base.text import counted
+
 from .argtypes import positive
 from .options import (
     EXAMPLE_SIZE,
@@ -130,15 +132,15 @@ def _summary(args: argparse.Namespace, options: RunOptions, r: RunResult, out: P
           f"{'2-manifold' if srep.manifold else 'NOT manifold'}, max angle {rec.max_angle_deg:.1e} deg")
     split = halving_note(urep)
     assert urep.fold_back is not None  # write_unfolding measures it on the files it wrote
-    print(f"unfold: {len(u.patterns)} patterns{split}, {len(u.parts)} parts, overhead {urep.material_overhead:.0%}, "
+    print(f"unfold: {counted(len(u.patterns), 'pattern')}{split}, {counted(len(u.parts), 'part')}, overhead {urep.material_overhead:.0%}, "
           f"folded back from parts.json within {urep.fold_back.worst_mm:.1e} mm, "
           f"{urep.fold_back.collision_count} of {urep.fold_back.flaps} flaps colliding "
           f"({urep.fold_back.halfway_collision_count} pairs if folded halfway by eye)"
           + (f" ({len(urep.reslit_edges)} tucks slit into seams: no plane behind their faces cleared them)"
              if urep.reslit_edges else ""))
-    print(f"nest: {s.sheets} sheet(s) of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "
+    print(f"nest: {counted(s.sheets, 'sheet')} of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm, "
           f"{s.utilisation_overall:.0%} used, estimated cut time {s.estimated_seconds / 60:.0f} min"
-          + (f", {len(s.part_in_part)} parts nested in cut-outs" if s.part_in_part else ""))
+          + (f", {counted(len(s.part_in_part), 'part')} nested in cut-outs" if s.part_in_part else ""))
     sent = sum(s.lines for s in results)
     wall = sum(s.wall_s for s in results)
     from drivers.registry import dialect_family

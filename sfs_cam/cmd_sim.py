@@ -59,6 +59,8 @@ def run_ports(args: argparse.Namespace) -> int:
     ports = list_serial_ports()
     if not ports:
         print("no serial ports found (the simulator is always there: --port sim://)")
+    if ports:
+        print(f"{'serial port':<20} {'usb id':<10} description")
     for p in ports:
         ids = f"{p['vid']}:{p['pid']}" if p["vid"] else "-"
         print(f"{p['device']:<20} {ids:<10} {p['description']}")
@@ -69,6 +71,8 @@ def run_ports(args: argparse.Namespace) -> int:
         return 0
     if not lasers:
         print("no USB lasers (Lihuiyu M2-Nano, 1a86:5512) found")
+    if lasers:
+        print(f"{'usb laser (--port)':<28} {'usb id':<10} description")
     for u in lasers:
         print(f"{u['url']:<28} 1a86:5512  Lihuiyu M2-Nano (CH341), bus {u['bus']} address {u['address']}"
               + (f", serial {u['serial']}" if u["serial"] else ""))

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from sfs_base.errors import InputError
+from sfs_base.text import counted
 
 from .argtypes import positive
 from .options import add_unfold_options, unfold_options
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         r = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)
     close()
     note = halving_note(r)
-    print(f"{r.faces} faces -> {len(r.patterns)} patterns{note}, {len(r.parts)} parts; "
+    print(f"{r.faces} faces -> {counted(len(r.patterns), 'pattern')}{note}, {counted(len(r.parts), 'part')}; "
           f"tuck width {r.tuck_width_mm:.1f} mm")
     print(f"  {r.bolts // 2} {r.fastener} bolts ({r.hardware_mm:g} mm hardware, at most {r.bolt_spacing_mm:g} mm apart "
           f"along a seam)" + (f"; {r.unbolted_count} short tucks and seams carry none (first: {r.unbolted[0]}; "

@@ -105,7 +105,10 @@ def run_queue(q: JobQueue, port_url: str, once: bool = False, on_event: Callable
                     q.set_origin(rec.id, p.origin)
                 if asked:
                     why = "stopped by the operator (STOP)" if asked[0] == "interrupted" else f"{asked[0]} while running"
-                    q.set_state(rec.id, asked[0], f"{why} ({exc}); resume from line {p.resume_line}")
+                    # the streamer's own words begin with the same news: keep only what it adds
+                    detail = str(exc).removeprefix("stopped by the operator").lstrip("; ")
+                    q.set_state(rec.id, asked[0], f"{why}{'; ' + detail if detail else ''}; resume from line "
+                                                  f"{p.resume_line}")
                 else:
                     lost = exc.kind in ("disconnect", "timeout")  # no stop could run: it may have gone on
                     q.set_state(rec.id, "interrupted" if lost or exc.kind in ("aborted", "stalled") else "failed",

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from sfs_base.files import atomic_write
+from sfs_base.text import counted
 from sfs_base.tol import ZERO
 
 from ..preview import frame_view
@@ -135,7 +136,7 @@ def _steps(steps: list[Any]) -> str:
             items.append(f"<li>Start with <b>{escape(st.part)}</b>.</li>")
         else:
             items.append(f"<li>Add <b>{escape(st.part)}</b> to {escape(', '.join(st.joins))}: bolt "
-                         f"{escape(', '.join(st.seams))} ({st.bolts} bolts).</li>")
+                         f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).</li>")
     return "<ol>" + "".join(items) + "</ol>"
 
 
@@ -160,7 +161,7 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
                  ", ".join(f'{sm["id"]}→{sm["with"]}' for sm in p.get("seams", []))] for p in mine]
         img = _folded_view(mine, vertices, pa.pattern)
         pages.append(
-            f'<section class="page"><h2>Pattern {pa.pattern}: {len(mine)} parts, {pa.bolts} bolts</h2>'
+            f'<section class="page"><h2>Pattern {pa.pattern}: {counted(len(mine), "part")}, {counted(pa.bolts, "bolt")}</h2>'
             f'<div class="cols"><img class="view" alt="pattern {pa.pattern} folded" src="data:image/png;base64,{img}">'
             f'<div>{_table(["part", "faces", "holes", "seams (id → part)"], rows)}'
             f'<h2>Building order</h2>{_steps(pa.steps)}</div></div></section>')

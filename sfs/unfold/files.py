@@ -17,6 +17,7 @@ import numpy as np
 
 from sfs_base.errors import GeometryError
 from sfs_base.files import atomic_write, write_json
+from sfs_base.text import counted
 
 from .assembly import Assembly, assembly_plan
 from .assembly_sheet import write_assembly_sheet
@@ -173,7 +174,7 @@ def _draw_pattern(ax: Any, mine: list[Part], k: int) -> None:
     if screws:
         ax.plot(*np.vstack(screws).T, "o", ms=1.2, color="#b000b0", ls="none")
     ax.set_aspect("equal")
-    ax.set_title(f"pattern {k}: {len(mine)} parts", fontsize=9)
+    ax.set_title(f"pattern {k}: {counted(len(mine), 'part')}", fontsize=9)
     ax.tick_params(labelsize=7)
     ax.legend(handles=[Line2D([], [], color="#d00", lw=1, label="cut"),
                        Line2D([], [], color=CREASE_COLOURS["valley"], lw=1, label="valley fold"),
@@ -251,6 +252,6 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
     plan = assembly_plan(written["parts"], thickness, u.report.fastener)
     write_assembly(out / "assembly.json", u, plan)
     write_assembly_sheet(out / "assembly.html", written["parts"], u.surface.vertices, plan, hole,
-                         title=f"{len(u.parts)} parts in {len(u.patterns)} patterns")
+                         title=f"{counted(len(u.parts), 'part')} in {counted(len(u.patterns), 'pattern')}")
     write_json(out / "report.json", report.to_json())
     return report

@@ -19,7 +19,7 @@ def test_nest_with_part_in_part_tabs_and_lead_ins(tmp_path, capsys):
                "-o", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "part-in-part:" in text and "8 parts on 1 sheet(s)" in text
+    assert "part-in-part:" in text and "8 parts on 1 sheet " in text
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["part_in_part"]) >= 4 and {r["inside"] for r in summary["part_in_part"]} <= {"F0", "F1"}
     for ext in ("gcode", "json", "dxf", "svg", "png"):
@@ -53,6 +53,18 @@ def test_profiles_commands(tmp_path, capsys):
     bad.write_text('kind = "material"\nname = "x"\n')
     assert main(["profiles", "check", str(bad)]) == 1
     assert str(bad) in capsys.readouterr().err
+
+
+def test_profiles_list_marks_a_profile_that_would_be_refused(tmp_path, capsys, monkeypatch):
+    """A user's profile that parses but would not load is listed as INVALID with the reason,
+    the bundled ones as ok (issue 32: an invalid profile was listed like a valid one)."""
+    (tmp_path / "bad.toml").write_text('kind = "material"\nname = "bad"\n')
+    monkeypatch.setenv("SFS_CAM_PROFILES", str(tmp_path))
+    assert main(["profiles", "list"]) == 0
+    rows = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines()}
+    assert rows["profile"].split()[:3] == ["profile", "kind", "status"]
+    assert rows["bad"].split()[1:3] == ["material", "INVALID"] and "missing key" in rows["bad"]
+    assert rows["stainless-0.5"].split()[1:3] == ["material", "ok"]
 
 
 def test_reproducible_runs_repeat_exactly(tmp_path):

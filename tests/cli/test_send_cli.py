@@ -1,5 +1,6 @@
 """``sfs-cam send`` and ``sfs-cam queue`` through the real entry point."""
 
+import re
 import subprocess
 import sys
 
@@ -94,7 +95,11 @@ def test_queue_cli(tmp_path):
     log = (tmp_path / "sfs-cam.log").read_text()  # the worker's trail, next to the database
     assert "drivers.shop.worker" in log and "job 1 job.gcode: running" in log and "job 1 job.gcode: done" in log
     r = run("queue", "list", "--db", db)
-    assert "done" in r.stdout
+    head, row = r.stdout.splitlines()[:2]
+    assert head.split()[:3] == ["job", "state", "commands"] and row.split()[:3] == ["1", "done", "91/91"]
+    shown = dict((ln.split(None, 1) + [""])[:2] for ln in run("queue", "show", "1", "--db", db).stdout.splitlines()
+                 if ln and not ln.startswith(" "))
+    assert re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d", shown["created"].strip())  # a date, not Unix seconds
     r = run("queue", "cancel", "1", "--db", db)
     assert r.returncode == 1 and "cannot" in r.stderr
 
@@ -135,7 +140,7 @@ def test_queue_add_checks_the_job_against_the_bed_before_queueing(tmp_path):
     (tmp_path / "far.json").write_text('{"gcode": "far.gcode", "machine": "grbl-1.1-laser"}')
     r = run("queue", "add", str(far), "--port", "sim://", "--db", db)
     assert r.returncode == 1 and "leaves the" in r.stderr and "far.gcode" in r.stderr
-    assert run("queue", "list", "--db", db).stdout.count("\n") == 1  # only the first job is queued
+    assert run("queue", "list", "--db", db).stdout.count("\n") == 2  # a header and the first job: only it is queued
 
 
 def test_a_list_read_through_head_ends_quietly(tmp_path):

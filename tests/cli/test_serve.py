@@ -103,7 +103,7 @@ def test_stop_interrupts_the_job_with_its_resume_line(server):
     assert r.status_code == 200
     eventually(lambda: job_state(server, jid)["state"] == "interrupted", what="the job interrupted")
     j = job_state(server, jid)
-    assert "stopped by the operator (STOP)" in j["message"] and f"resume from line {j['resume_line']}" in j["message"]
+    assert j["message"].count("stopped by the operator") == 1 and "(STOP)" in j["message"] and f"resume from line {j['resume_line']}" in j["message"]
     n = len(sim.laser)
     time.sleep(0.5)
     assert len(sim.laser) == n and not sim.laser_on  # the beam stopped, and stays off
