@@ -209,7 +209,8 @@ def test_route_improvement_never_lengthens_and_keeps_every_contour():
     """2-opt on a stage's route: the same contours (open ones possibly run the other way),
     travel never longer than the greedy route, and on scattered dash lines clearly shorter."""
     from cam.prepare import Contour
-    from cam.toolpath import _improved_route, travel_length
+    from cam.route import improved_route
+    from cam.toolpath import travel_length
 
     rng = np.random.default_rng(3)
     for trial in range(5):
@@ -218,7 +219,7 @@ def test_route_improvement_never_lengthens_and_keeps_every_contour():
                  for p in starts]
         route += [Contour("hole", p + 2 * np.c_[np.cos(t), np.sin(t)], True, "p")
                   for p, t in zip(rng.uniform(0, 300, (20, 2)), [np.linspace(0, 6, 8)] * 20)]
-        better = _improved_route(list(route), np.zeros(2))
+        better = improved_route(list(route), np.zeros(2))
         assert travel_length(better) <= travel_length(route) + 1e-9
         key = lambda c: tuple(np.round(np.sort(c.points, axis=0).ravel(), 9))  # noqa: E731
         assert sorted(map(key, better)) == sorted(map(key, route))

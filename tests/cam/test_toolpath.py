@@ -1,4 +1,4 @@
-"""Cut order's route improvement and the travel lower bound, against brute force."""
+"""Cut order's route improvement (cam.route) and the travel lower bound, against brute force."""
 
 from itertools import permutations, product
 
@@ -10,7 +10,8 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial.distance import cdist
 
 from cam.prepare import Contour
-from cam.toolpath import _improved_route, travel_length, travel_lower_bound
+from cam.route import improved_route
+from cam.toolpath import travel_length, travel_lower_bound
 
 
 def _contours(seed: int, n: int, grid: bool) -> list[Contour]:
@@ -106,7 +107,7 @@ def test_the_route_is_shorter_and_no_reversal_or_move_shortens_it(seed, n):
     rng = np.random.default_rng(seed)
     route = [Contour("perforate", rng.uniform(0, 100, (2, 2)), False, f"p{i}") for i in range(n)]
     start = np.zeros(2)
-    out = _improved_route(list(route), start, max_rounds=10_000)
+    out = improved_route(list(route), start, max_rounds=10_000)
     # open contours only: re-entering closed ones would move them off the 2-opt's own points
     assert sorted(c.part for c in out) == sorted(c.part for c in route)
     assert travel_length(out, start) <= travel_length(route, start) + 1e-9
