@@ -19,6 +19,7 @@ def test_every_benchmark_is_listed():
     assert scripts == set(SMALL)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", sorted(SMALL))
 def test_benchmark_runs(script):
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *SMALL[script]], capture_output=True,

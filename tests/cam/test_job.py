@@ -268,6 +268,7 @@ def test_holes_are_true_arcs_in_the_gcode(job):
     assert not _arcs(flat) and len(flat) > len(sj.gcode)
 
 
+@pytest.mark.slow
 def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     """A job that surely fits one sheet gets all the seconds the user gave to its one strip
     (it used to get 85 % of them), measured on the reproducible clock."""
@@ -303,6 +304,7 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     assert len(sheets) == 2 and asked[0] == pytest.approx(nesting.FIRST_SHARE * nesting.BUDGET) and len(asked) > 1
 
 
+@pytest.mark.slow
 def test_a_first_strip_that_all_but_fits_one_sheet_is_shrunk_on_to_it(monkeypatch):
     """A first strip a few per cent longer than the sheet is not cut into sheets at once:
     sparrow goes on from that layout with most of the budget left (issue 33: 40 parts on 2
@@ -330,7 +332,7 @@ def test_a_first_strip_that_all_but_fits_one_sheet_is_shrunk_on_to_it(monkeypatc
     shapes = {f"s{i}": box(0, 0, 200, 100) for i in range(6)}
     sheets = nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
     assert len(sheets) == 1 and len(sheets[0].placements) == 6 and not combs
-    assert calls[1][1] and calls[1][0] == pytest.approx(nesting.ONE_MORE_SHARE * (8.5 - calls[0][0]))
+    assert calls[1][1] and calls[1][0] == pytest.approx(nesting.ONE_MORE_SHARE * (0.85 * 10.0 - calls[0][0]))
     monkeypatch.setattr(nesting, "ONE_MORE_SHARE", 0.0)
     nesting.nest_sheets(shapes, (1000.0, 500.0), gap=5.0, margin=5.0, reproducible=True)
     assert combs == [1]

@@ -134,6 +134,7 @@ def test_units_are_checked_and_recorded(tmp_path):
         assert json.loads((out / "report.json").read_text())["force_diagram"]["units"] == "m"
 
 
+@pytest.mark.slow
 def test_a_folded_form_is_an_error_not_a_result(tmp_path):
     """voronoi:100 with the fan tetrahedralisation gives a form with 713 members of the
     other sign and nodes out of equilibrium by 0.5: with --tets fan asked for, exit 1,

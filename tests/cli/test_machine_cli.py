@@ -115,6 +115,7 @@ def test_the_console_at_a_terminal(laser):
     assert laser.sim.position() == pytest.approx((20.0, 10.0))
 
 
+@pytest.mark.slow
 def test_the_work_origin_is_set_at_the_head_and_send_cuts_from_it(laser, tmp_path):
     """``machine origin`` at the sheet's corner: ``send`` then cuts there, and refuses a job
     that would leave the bed from there (before anything moves)."""

@@ -40,6 +40,7 @@ def _pattern_boxes(parts):
     return out
 
 
+@pytest.mark.slow
 def test_run_pipeline(bridge, tmp_path):
     out, r = bridge
     sol, unfold, nest = check_pipeline(out)
@@ -66,6 +67,7 @@ def test_run_pipeline(bridge, tmp_path):
     assert "piece" in (out / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_run_report_is_self_contained(bridge):
     from html.parser import HTMLParser
 

@@ -14,6 +14,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "sfs_cam", "run", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_run_pipeline_on_a_random_force_diagram(tmp_path):
     """Random Voronoi cells, given as a file: unfold may split off extra patterns where a
     random surface is too curved or too large for one, but every stage must hold."""
@@ -32,6 +33,7 @@ def test_run_pipeline_on_a_random_force_diagram(tmp_path):
     assert json.loads((out / "design" / "report.json").read_text())["force_diagram"]["C"] == 3
 
 
+@pytest.mark.slow
 def test_run_interrupted_mid_stream_then_resumed(tmp_path):
     import re
 
@@ -69,6 +71,7 @@ def test_run_checks_the_laser_before_any_work(tmp_path, port, message):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_quiet_run_prints_no_progress(tmp_path):
     r = _run("--example", "lattice:1x1x1", "--patterns", "1", "--parts", "2", "--time", "1", "--quiet",
              "-o", str(tmp_path / "q"))
@@ -76,6 +79,7 @@ def test_quiet_run_prints_no_progress(tmp_path):
     assert "run: " not in r.stderr and "stream:" in r.stdout
 
 
+@pytest.mark.slow
 def test_json_run_prints_one_object_for_scripts(tmp_path):
     """--json: no progress, and stdout is one JSON object whose numbers are the files' own."""
     out = tmp_path / "j"
@@ -88,6 +92,7 @@ def test_json_run_prints_one_object_for_scripts(tmp_path):
     assert summary["nest"]["sheets"] == json.loads((out / "nest" / "summary.json").read_text())["sheets"]
 
 
+@pytest.mark.slow
 def test_design_alone_then_unfold_as_the_readme_shows(tmp_path):
     """'sfs-cam design --example bridge' designs at the size 'run' uses, so 'unfold' takes it."""
     d = tmp_path / "d"
@@ -98,6 +103,7 @@ def test_design_alone_then_unfold_as_the_readme_shows(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
+@pytest.mark.slow
 def test_run_can_stop_after_nesting(tmp_path):
     """--no-stream: every stage up to nest/ is written, nothing is streamed, and a stream/ left
     by an earlier run in the same folder goes (it would tell of sheets this run did not send)."""

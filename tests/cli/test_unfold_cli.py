@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from sfs.io import write_obj
 from tests.surfaces import hardware_clearance, saddle
@@ -69,6 +70,7 @@ def test_unfold_bad_surface_no_output(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_short_edges_get_no_needle_bolts(tmp_path):
     """The issue's own example (0.2 mm boundary edges) used to give 0.2 mm needle flanges
     with a 3.4 mm hole at the tip, 240 of them breaking out. Those tucks now carry no bolt,
@@ -97,6 +99,7 @@ def test_hardware_that_does_not_fit_is_refused(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_tuck_widths_from_the_forces(tmp_path):
     """--tuck-width force reads the design's form.json next to the surface and reports what
     the force widths cost against uniform ones; without a form.json it is one clear error."""
@@ -116,6 +119,7 @@ def test_tuck_widths_from_the_forces(tmp_path):
     assert not (lone / "u").exists()
 
 
+@pytest.mark.slow
 def test_a_surface_in_metres_is_unfolded_in_millimetres(tmp_path):
     """The header 'sfs-cam design' writes (# … units: m) is read: the same saddle written in
     metres unfolds to the same parts as in millimetres."""
@@ -136,6 +140,7 @@ def test_a_surface_in_metres_is_unfolded_in_millimetres(tmp_path):
         np.concatenate([np.ravel(p["outline"]) for p in outs["mm"]]), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_a_surface_too_small_says_which_scales_build_it(tmp_path):
     """A 60 mm saddle cannot take 18 mm tucks: the error gives the --scale range, and the
     range is right — just inside its low end it builds, just outside it does not."""
@@ -155,6 +160,7 @@ def test_a_surface_too_small_says_which_scales_build_it(tmp_path):
         assert refused_for_its_scale != ok, (scale, r.stderr[-400:])
 
 
+@pytest.mark.slow
 def test_the_papers_4_by_7_is_fitted_to_a_small_surface(tmp_path):
     """A 36-face saddle by default: not 4 patterns of 7 parts of one or two faces but 3
     patterns (12 faces each) of 6 parts (2 faces each), and the summary says so; counts

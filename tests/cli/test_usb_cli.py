@@ -113,6 +113,7 @@ def k40_run(tmp_path_factory):
     return out, board
 
 
+@pytest.mark.slow
 def test_run_cuts_the_bridge_on_the_k40(k40_run):
     out, board = k40_run
     res = json.loads((out / "stream" / "result.json").read_text())
@@ -120,6 +121,7 @@ def test_run_cuts_the_bridge_on_the_k40(k40_run):
     assert len(res["sheets"]) == len(list((out / "nest").glob("sheet-*.gcode"))) == board.homed
 
 
+@pytest.mark.slow
 def test_every_written_sheet_cuts_as_its_toolpath(k40_run):
     """Each sheet's stretch of the board's record is its G-code's lit moves within one step,
     every packet's CRC good, no byte the board does not know."""
