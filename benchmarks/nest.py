@@ -23,7 +23,7 @@ Two sets of 28 stars: "spiky" (deep notches; sparrow's strip is ~5,000 mm, so 3 
 
 Run: python benchmarks/nest.py [--time 20] [--stars spiky|blunt|both] [--skip-esicup]
      [--seeds N] [--strip-time 90] [--strip-seeds N] [--skip-strip-bound]
-     [--mixed-time 30] [--mixed-seeds 5] [--skip-mixed]
+     [--mixed-time 30] [--mixed-seeds 5] [--skip-mixed] [--esicup-instances N]
 OpenNest runs in another interpreter that has it (``pip install compas-nest`` in a separate
 venv, then ``--opennest-python that/venv/bin/python``).
 """
@@ -100,13 +100,13 @@ def opennest(shapes: dict[str, Polygon], seconds: float, python: str) -> dict | 
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def esicup(seconds: float) -> None:
+def esicup(seconds: float, limit: int | None = None) -> None:
     import spyrrow
 
     from cam.strip import WORKERS
 
     data_dir = ROOT / "benchmarks" / "data" / "esicup"
-    paths = sorted(data_dir.glob("*.json"))
+    paths = sorted(data_dir.glob("*.json"))[:limit]
     if not paths:
         raise SystemExit(f"{data_dir}: no ESICUP instances (*.json) to nest; they ship with the benchmarks, "
                          "so the checkout is incomplete (or pass --skip-esicup)")
@@ -262,6 +262,7 @@ def main() -> None:
     ap.add_argument("--mixed-time", type=float, default=30.0, help="(d)'s budget per job (default 30 s)")
     ap.add_argument("--mixed-seeds", type=int, default=5, metavar="N", help="(d) on seeds 0..N-1 (default 5)")
     ap.add_argument("--skip-mixed", action="store_true")
+    ap.add_argument("--esicup-instances", type=int, metavar="N", help="(b) on the first N instances only (default all)")
     args = ap.parse_args()
     for kind in (["spiky", "blunt"] if args.stars == "both" else [args.stars]):
         paper_job(kind, args)
@@ -270,7 +271,7 @@ def main() -> None:
     if not args.skip_mixed:
         mixed_jobs(args)
     if not args.skip_esicup:
-        esicup(args.time)
+        esicup(args.time, args.esicup_instances)
 
 
 if __name__ == "__main__":

@@ -120,7 +120,9 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run", command: st
                      "<code>unfold/assembly.html</code>, printable on A3):</p>")
         parts.append(_table([("parts", b["parts"]), (f"{b['fastener']} × {b['bolt_length_mm']} screws", b["bolts"]),
                              (f"{b['fastener']} nuts", b["nuts"]), (f"{b['fastener']} washers", b["washers"]),
-                             ("seams left unbolted (too short)", b["unbolted_seams"])]))
+                             ("seams with no bolts (join them another way)",
+                              f"{b['unbolted_seams']}" + (f": {', '.join(u['seam'] for u in b.get('unbolted', []))}"
+                                                           if b.get("unbolted") else ""))]))
     parts.append("<p>The parts folded back from <code>parts.json</code> (faces by part, tucks and flanges darker; "
                  "<code>unfold/folded.glb</code> turns in any viewer):</p>")
     parts.append('<div class="row">' + "".join(_img(out / "unfold" / f"folded-{k}.png", f"folded view {k}")

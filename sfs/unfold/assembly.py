@@ -13,13 +13,13 @@ and sizes the bolt for the grip of two sheets, two washers and the nut.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from sfs_base.record import Record
 from sfs_base.tol import EDGE_MM
 
-__all__ = ["AssemblyStep", "PatternAssembly", "Bill", "Assembly", "assembly_plan", "bolt_length"]
+__all__ = ["AssemblyStep", "PatternAssembly", "UnboltedSeam", "Bill", "Assembly", "assembly_plan", "bolt_length"]
 
 #: ISO 4762 / ISO 7045 stock lengths of M3 screws, mm
 SCREW_LENGTHS = (4, 5, 6, 8, 10, 12, 16, 20, 25, 30)
@@ -47,6 +47,16 @@ class PatternAssembly(Record):
 
 
 @dataclass(frozen=True)
+class UnboltedSeam(Record):
+    """A seam no bolt closes (too short for one, or its flange would lie on other steel):
+    its id, the two parts it joins and the surface edge (u, v) it runs along."""
+
+    seam: str
+    parts: list[str]
+    edge: list[int]
+
+
+@dataclass(frozen=True)
 class Bill(Record):
     """What a shop orders: parts, and per bolt one nut and two washers."""
 
@@ -57,6 +67,7 @@ class Bill(Record):
     nuts: int
     washers: int
     unbolted_seams: int  # seams too short for a bolt: the edges just meet
+    unbolted: list[UnboltedSeam] = field(default_factory=list)  # which, by id
 
 
 @dataclass(frozen=True)
@@ -107,7 +118,6 @@ def assembly_plan(parts: list[dict[str, Any]], thickness: float = 0.5, fastener:
             if sm["with"] != p["id"]:  # a slit inside one part closes as the part is folded
                 seams.setdefault(frozenset((p["id"], sm["with"])), set()).add((sm["id"], int(sm["bolts"])))
     frozen = {k: sorted(v) for k, v in seams.items()}
-    bolts_of = {sid: b for v in frozen.values() for sid, b in v}
     inside = {k: v for k, v in frozen.items() if len({pattern_of[x] for x in k}) == 1}
     holes = {p["id"]: len(p.get("screws", [])) for p in parts}
     across = {p["id"]: sum(int(sm["bolts"]) for sm in p.get("seams", []) if pattern_of.get(sm["with"]) != pattern_of[p["id"]])
@@ -128,6 +138,12 @@ def assembly_plan(parts: list[dict[str, Any]], thickness: float = 0.5, fastener:
     joining = [AssemblyStep(a, joins, [s for s, _ in ss], sum(b for _, b in ss))
                for a, joins, ss in _order(names, {k: sorted(set(v)) for k, v in between.items()})]
     bolts = sum(holes.values()) // 2  # every hole meets one other
+    loose: dict[str, UnboltedSeam] = {}
+    for p in parts:
+        for sm in p.get("seams", []):
+            if int(sm["bolts"]) == 0 and sm["with"] != p["id"] and sm["id"] not in loose:
+                loose[sm["id"]] = UnboltedSeam(sm["id"], sorted((p["id"], sm["with"])), [int(x) for x in sm["edge"]])
+    unbolted = sorted(loose.values(), key=lambda u: (len(u.seam), u.seam))
     bill = Bill(parts=len(parts), fastener=fastener, bolt_length_mm=bolt_length(thickness), bolts=bolts, nuts=bolts,
-                washers=2 * bolts, unbolted_seams=sum(1 for b in bolts_of.values() if b == 0))
+                washers=2 * bolts, unbolted_seams=len(unbolted), unbolted=unbolted)
     return Assembly(patterns, joining, bill)

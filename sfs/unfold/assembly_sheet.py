@@ -23,7 +23,7 @@ from sfs_base.text import counted
 from sfs_base.tol import ZERO
 
 from ..preview import frame_view
-from .assembly import Assembly
+from .assembly import Assembly, UnboltedSeam
 from .foldback import folded_polygons
 from .folded_files import part_colour
 
@@ -140,6 +140,17 @@ def _steps(steps: list[Any]) -> str:
     return "<ol>" + "".join(items) + "</ol>"
 
 
+def _unbolted(seams: list[UnboltedSeam], vertices: np.ndarray) -> str:
+    """The seams no bolt closes, by id, with their parts and length, and what to do instead."""
+    if not seams:
+        return ""
+    rows = [[u.seam, " / ".join(u.parts), f"{np.linalg.norm(vertices[u.edge[0]] - vertices[u.edge[1]]):.0f}"]
+            for u in seams]
+    return ("<h2>Seams with no bolts</h2><p>These edges just meet: too short for a bolt, or a flange there "
+            "would lie on other steel. Join them another way (a strap, a pop rivet, tape or a weld "
+            "bead) once both parts are in place.</p>" + _table(["seam", "parts", "length (mm)"], rows))
+
+
 def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices: np.ndarray, plan: Assembly,
                          hole: float, title: str = "assembly") -> None:
     """The document (see module docstring) for the part records of parts.json, folded onto
@@ -149,7 +160,9 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
         f'<section class="page"><h1>{escape(title)}: assembly sheet</h1>'
         + _table(["item", "count"], [["parts", b.parts], [f"{b.fastener} x {b.bolt_length_mm} screws", b.bolts],
                                      [f"{b.fastener} nuts", b.nuts], [f"{b.fastener} washers", b.washers],
-                                     ["seams left unbolted (too short)", b.unbolted_seams]])
+                                     ["seams with no bolts (listed below)" if b.unbolted else "seams with no bolts",
+                                      b.unbolted_seams]])
+        + _unbolted(b.unbolted, vertices)
         + "<h2>Joining the patterns</h2>" + _steps(plan.joining)
         + "<p>Fold every part first: each crease to the angle written on it in the drawings "
           "(V valley, M mountain, seen from the engraved side, the side marked UP). Then build each "

@@ -74,7 +74,7 @@ def test_run_checks_the_laser_before_any_work(tmp_path, port, message):
 @pytest.mark.slow
 def test_quiet_run_prints_no_progress(tmp_path):
     r = _run("--example", "lattice:1x1x1", "--patterns", "1", "--parts", "2", "--time", "1", "--quiet",
-             "-o", str(tmp_path / "q"))
+             "--no-stream", "-o", str(tmp_path / "q"))
     assert r.returncode == 0, r.stderr
     assert "run: " not in r.stderr and "stream:" in r.stdout
 

@@ -7,6 +7,7 @@ import json
 import math
 import re
 
+import numpy as np
 import pytest
 
 from sfs.unfold.assembly import assembly_plan, bolt_length
@@ -108,3 +109,32 @@ def test_the_assembly_sheet_prints_a_picture_and_a_table_per_pattern(written, tm
     broken.write_text(re.sub(r'<img class="view"[^>]*>', "", html, count=1))
     print_pdf(broken, tmp_path / "broken.pdf", tmp_path / "profile")
     assert not _sheet_holds(_pages(tmp_path / "broken.pdf"), parts)
+
+
+def test_seams_with_no_bolts_are_named_on_the_sheet(written, tmp_path):
+    """A seam no bolt closes is listed by id with its two parts and length, in the bill and
+    on the sheet (issue 32: the sheet only counted them). One seam of the written kit is
+    made boltless on both sides; the plan reads it from the records (mutation: the count
+    without the list leaves the sheet silent)."""
+    from sfs.unfold.assembly_sheet import write_assembly_sheet
+
+    out, parts = written
+    parts = json.loads(json.dumps(parts))  # a copy: the fixture is shared
+    first = next(sm for p in parts for sm in p["seams"] if sm["with"] != p["id"])
+    for p in parts:
+        for sm in p["seams"]:
+            if sm["id"] == first["id"]:
+                sm["bolts"] = 0
+    plan = assembly_plan(parts)
+    loose = plan.bill.unbolted
+    assert [u.seam for u in loose] == [first["id"]] and plan.bill.unbolted_seams == 1
+    owner = next(p["id"] for p in parts if first in p["seams"])
+    assert sorted(loose[0].parts) == sorted([owner, first["with"]])
+    assert assembly_plan(json.loads((out / "parts.json").read_text())["parts"]).bill.unbolted == []
+    vertices = np.array(saddle(8, 400.0).vertices)
+    sheet = tmp_path / "assembly.html"
+    write_assembly_sheet(sheet, parts, vertices, plan, 3.4)
+    html = sheet.read_text()
+    section = html.split("Seams with no bolts", 1)[1].split("<h2>", 1)[0]
+    length = np.linalg.norm(vertices[first["edge"][0]] - vertices[first["edge"][1]])
+    assert f"<td>{first['id']}</td>" in section and first["with"] in section and f"{length:.0f}" in section
