@@ -17,28 +17,35 @@ from .dxf_raw import DxfRecords, splice_entities
 from .job import Job, SheetJob
 from .prepare import Contour
 
-__all__ = ["SHEET_LAYERS", "SHEET_OUTLINE", "KERF_NOTE", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_job"]
+__all__ = ["SHEET_LAYERS", "FOLD_LAYERS", "SHEET_OUTLINE", "KERF_NOTE", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_job"]
 
 #: layer → (DXF colour index, the same colour as RGB for SVG and the DXF layer): one palette,
 #: so a LightBurn user gets the same layers from either file
 SHEET_LAYERS = {"CUT": (1, "#ff0000"), "PERFORATE_VALLEY": (5, "#0000ff"), "PERFORATE_MOUNTAIN": (4, "#00ffff"),
                 "HOLES": (6, "#ff00ff"), "ENGRAVE": (3, "#00ff00")}
+#: with solid fold lines (for a program that perforates a line itself, as LightBurn's
+#: perforation mode does): each fold whole, through its bridges, on a layer of its own
+FOLD_LAYERS = {"FOLD_VALLEY": (5, "#0000ff"), "FOLD_MOUNTAIN": (4, "#00ffff")}
 #: the stock outline: for reference only, never cut (DXF: off and not plotted; SVG: hidden)
 SHEET_OUTLINE = ("SHEET", 8, "#808080")
 KERF_NOTE = "geometry already kerf-compensated: do not offset it again"
 
 
-def layer_of(c: Contour) -> str:
+def layer_of(c: Contour, solid_folds: bool = False) -> str:
     """The layer of a contour: valley and mountain perforations apart, so the shop can tell
     them from the files (and give them their own settings in LightBurn)."""
     if c.kind == "perforate":
-        return "PERFORATE_MOUNTAIN" if c.fold == "mountain" else "PERFORATE_VALLEY"
+        kind = "FOLD" if solid_folds else "PERFORATE"
+        return f"{kind}_MOUNTAIN" if c.fold == "mountain" else f"{kind}_VALLEY"
     return {"outline": "CUT", "cutout": "CUT", "hole": "HOLES", "engrave": "ENGRAVE"}[c.kind]
 
 
-def _lit_runs(c) -> list[np.ndarray]:
-    """The polylines a contour actually cuts (perforations split at their bridges)."""
+def _lit_runs(c, solid_folds: bool = False) -> list[np.ndarray]:
+    """The polylines a contour actually cuts (perforations split at their bridges, or whole
+    with ``solid_folds``)."""
     pts, offs = c.path()  # lead-in and overcut included
+    if solid_folds and c.kind == "perforate":
+        return [pts]
     if not offs.any():
         return [pts]
     runs, cur = [], [pts[0]]
@@ -67,21 +74,30 @@ def _fixed_metadata(on: bool) -> Iterator[None]:
         ezdxf.options.write_fixed_meta_data_for_testing = old
 
 
-def write_sheet_dxf(path: Path, sj: SheetJob, kerf: float = 0.0, reproducible: bool = False) -> None:
+def write_sheet_dxf(path: Path, sj: SheetJob, kerf: float = 0.0, reproducible: bool = False,
+                    solid_folds: bool = False) -> None:
     """R2010, mm; one layer per operation; the stock outline on a layer that is off; real
-    extents; byte-identical across runs when ``reproducible``."""
+    extents; byte-identical across runs when ``reproducible``. Holes cut as circles are
+    CIRCLE entities; with ``solid_folds`` each fold line is one polyline on FOLD_VALLEY or
+    FOLD_MOUNTAIN instead of its dashes."""
     with _fixed_metadata(reproducible):
-        _write_sheet_dxf(path, sj, kerf)
+        _write_sheet_dxf(path, sj, kerf, solid_folds)
 
 
-def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
+def _layers(solid_folds: bool) -> dict[str, tuple[int, str]]:
+    if not solid_folds:
+        return SHEET_LAYERS
+    return {k: v for k, v in SHEET_LAYERS.items() if not k.startswith("PERFORATE")} | FOLD_LAYERS
+
+
+def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float, solid_folds: bool) -> None:
     import ezdxf
 
     doc = ezdxf.new("R2010", setup=False)
     doc.header["$INSUNITS"] = 4
     w, h = sj.sheet.width, sj.sheet.height
     doc.header.custom_vars.append("sfs-cam kerf", f"{KERF_NOTE} ({kerf:g} mm)")
-    for name, (colour, rgb) in SHEET_LAYERS.items():
+    for name, (colour, rgb) in _layers(solid_folds).items():
         entry = doc.layers.add(name, color=colour)
         entry.rgb = (int(rgb[1:3], 16), int(rgb[3:5], 16), int(rgb[5:7], 16))
     sheet_layer = doc.layers.add(SHEET_OUTLINE[0], color=SHEET_OUTLINE[1])
@@ -95,7 +111,7 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
     msp.dxf.limmin, msp.dxf.limmax = (0.0, 0.0), (float(w), float(h))
     raw = DxfRecords(doc)  # the thousands of polylines and dashes as text: ezdxf objects cost 10x
     for c in sj.toolpath.contours:
-        layer = layer_of(c)
+        layer = layer_of(c, solid_folds)
         if c.circle is not None and c.segments_off is None and c.lead_in is None:
             msp.add_circle(c.circle[:2], c.circle[2], dxfattribs={"layer": layer})  # exact, one entity
         elif c.closed and c.segments_off is None:
@@ -103,7 +119,7 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
             if c.lead_in is not None:
                 raw.line(c.lead_in, c.points[0], layer)
         else:
-            for run in _lit_runs(c):
+            for run in _lit_runs(c, solid_folds):
                 raw.lwpolyline(run, layer)
     msp.add_lwpolyline([(0, 0), (w, 0), (w, h), (0, h)], close=True, dxfattribs={"layer": SHEET_OUTLINE[0]})
     text = io.StringIO()
@@ -112,16 +128,23 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float) -> None:
         fh.write(splice_entities(text.getvalue(), raw.text()))
 
 
-def write_sheet_svg(path: Path, sj: SheetJob) -> None:
+def write_sheet_svg(path: Path, sj: SheetJob, solid_folds: bool = False) -> None:
+    """One group per layer (as the DXF's), y up as on the machine; holes cut as circles are
+    ``<circle>``; ``solid_folds`` as in :func:`write_sheet_dxf`."""
     w, h = sj.sheet.width, sj.sheet.height
-    groups: dict[str, list[str]] = {k: [] for k in SHEET_LAYERS}
+    layers = _layers(solid_folds)
+    groups: dict[str, list[str]] = {k: [] for k in layers}
     for c in sj.toolpath.contours:
-        for run in _lit_runs(c):
+        if c.circle is not None and c.segments_off is None and c.lead_in is None:
+            cx, cy, r = c.circle
+            groups[layer_of(c)].append(f'<circle cx="{cx:.3f}" cy="{h - cy:.3f}" r="{r:.4f}"/>')
+            continue
+        for run in _lit_runs(c, solid_folds):
             pts = " ".join(f"{x:.3f},{h - y:.3f}" for x, y in run)
-            groups[layer_of(c)].append(f'<polyline points="{pts}"/>')
+            groups[layer_of(c, solid_folds)].append(f'<polyline points="{pts}"/>')
     body = []
     for name, items in groups.items():
-        body.append(f'<g id="{name}" fill="none" stroke="{SHEET_LAYERS[name][1]}" stroke-width="0.2">')
+        body.append(f'<g id="{name}" fill="none" stroke="{layers[name][1]}" stroke-width="0.2">')
         body += ["  " + it for it in items]
         body.append("</g>")
     svg = (f'<?xml version="1.0" encoding="UTF-8"?>\n<svg xmlns="http://www.w3.org/2000/svg" '
@@ -176,14 +199,15 @@ def write_sheet_png(path: Path, sj: SheetJob, title: str = "") -> None:
     plt.close(fig)
 
 
-def write_job(job: Job, outdir: Path) -> list[Path]:
-    """Every sheet's DXF, SVG, PNG, G-code and sidecar, and ``summary.json``."""
+def write_job(job: Job, outdir: Path, solid_folds: bool = False) -> list[Path]:
+    """Every sheet's DXF, SVG, PNG, G-code and sidecar, and ``summary.json``;
+    ``solid_folds`` draws the fold lines whole in the DXF and SVG (the G-code perforates)."""
     out: list[Path] = []
     n = len(job.sheets)
     for sj in job.sheets:
         stem = outdir / f"sheet-{sj.sheet.index + 1:02d}"
-        write_sheet_dxf(stem.with_suffix(".dxf"), sj, job.material.kerf, job.summary.reproducible)
-        write_sheet_svg(stem.with_suffix(".svg"), sj)
+        write_sheet_dxf(stem.with_suffix(".dxf"), sj, job.material.kerf, job.summary.reproducible, solid_folds)
+        write_sheet_svg(stem.with_suffix(".svg"), sj, solid_folds)
         write_sheet_png(stem.with_suffix(".png"), sj,
                         f"sheet {sj.sheet.index + 1} of {n}: {counted(len(sj.sheet.placements), 'part')}, "
                         f"{sj.utilisation:.0%} used, cut order numbered, travel dashed")

@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                    part_in_part=args.part_in_part, reproducible=args.reproducible)
     step("writing")
     with staged_folder(args.output) as tmp:
-        write_job(job, Path(tmp))
+        write_job(job, Path(tmp), solid_folds=args.fold_lines == "solid")
     close()
     s = job.summary
     mins = s.estimated_seconds / 60

@@ -86,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
         design=design_options(args, (args.labyrinth,)), unfold=unfold_options(args, material), material=material,
         machine=load_machine(args.machine or material.machine), force_widths=args.tuck_width == "force",
         allow_collisions=args.allow_collisions, sheet=args.sheet, nest_seconds=args.time, seed=args.seed,
-        rotations=args.rotations, part_in_part=args.part_in_part, reproducible=args.reproducible, port=args.port,
+        rotations=args.rotations, part_in_part=args.part_in_part, reproducible=args.reproducible,
+        solid_folds=args.fold_lines == "solid", port=args.port,
         time_scale=args.time_scale, stream=not args.no_stream, source=args.force_file or f"--example {args.example}")
     step, close = progress_printer("run", quiet=args.quiet or args.json)
     try:

@@ -183,6 +183,10 @@ def add_nest_options(p: Group) -> None:
     p.add_argument("--reproducible", action="store_true",
                    help="count the budget in sparrow evaluations, not seconds: the same seed then gives the same "
                         "sheets on any machine (a slower machine just takes longer)")
+    p.add_argument("--fold-lines", choices=("dashed", "solid"), default="dashed",
+                   help="fold lines in the sheet DXF and SVG: the perforation's dashes (default), or each fold whole "
+                        "on layers FOLD_VALLEY / FOLD_MOUNTAIN for a laser program that perforates a line itself "
+                        "(LightBurn's perforation mode); the G-code always perforates")
     p.add_argument("--part-in-part", action=argparse.BooleanOptionalAction, default=None,
                    help="nest small parts inside the large cut-outs of others (default: the material's, on)")
     p.add_argument("--lead-in", type=float, metavar="MM",

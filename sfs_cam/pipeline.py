@@ -57,6 +57,7 @@ class RunOptions:
     rotations: str | None = None
     part_in_part: bool | None = None  # None: the material's
     reproducible: bool = False
+    solid_folds: bool = False  # fold lines whole in the sheet DXF and SVG (nest --fold-lines solid)
     port: str | None = None
     time_scale: float = 0.001
     stream: bool = True
@@ -162,7 +163,7 @@ def _nest(out: Path, options: RunOptions, progress: Callable[[str], None]) -> Jo
                    reproducible=options.reproducible)
     progress("writing nest/")
     with staged_folder(out / "nest") as tmp:
-        write_job(job, tmp)
+        write_job(job, tmp, solid_folds=options.solid_folds)
     return job
 
 

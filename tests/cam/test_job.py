@@ -118,6 +118,45 @@ def test_golden_gcode():
     assert lines == golden
 
 
+def test_solid_fold_lines_and_circles_read_back(tmp_path, job):
+    """--fold-lines solid: ezdxf reads each perforated fold as one polyline on FOLD_VALLEY or
+    FOLD_MOUNTAIN, through its bridges, and no dashes; the SVG has the same, and every hole
+    cut as a circle is a <circle> of the hole's centre and radius (issue 32: 16,339 separate
+    dashes for a LightBurn user, holes as polygons). Mutation: the dashed files fail it."""
+    import xml.etree.ElementTree as ET
+
+    from cam.sheet_files import FOLD_LAYERS
+
+    sj = job.sheets[0]
+    folds = [c for c in sj.toolpath.contours if c.kind == "perforate"]
+    holes = [c for c in sj.toolpath.contours if c.circle is not None and c.segments_off is None and c.lead_in is None]
+    assert folds and holes
+
+    def holds(d):
+        msp = ezdxf.readfile(d / "sheet-01.dxf").modelspace()
+        whole = [e for e in msp if e.dxf.layer in FOLD_LAYERS]
+        if any(e.dxf.layer.startswith("PERFORATE") for e in msp) or len(whole) != len(folds):
+            return False
+        want = sorted(tuple(np.round(c.path()[0][0], 3)) + (len(c.path()[0]), c.fold) for c in folds)
+        got = sorted(tuple(np.round(np.array(e.get_points("xy"))[0], 3)) + (len(e), e.dxf.layer.split("_")[1].lower())
+                     for e in whole)
+        svg = ET.parse(d / "sheet-01.svg").getroot()
+        ns = "{http://www.w3.org/2000/svg}"
+        circles = [(float(e.get("cx")), float(e.get("cy")), float(e.get("r"))) for e in svg.iter(f"{ns}circle")]
+        exact = sorted((round(c.circle[0], 2), round(sj.sheet.height - c.circle[1], 2), round(c.circle[2], 3))
+                       for c in holes)
+        svg_folds = sum(len(g.findall(f"{ns}polyline")) for g in svg.iter(f"{ns}g") if g.get("id") in FOLD_LAYERS)
+        return want == got and svg_folds == len(folds) and sorted(
+            (round(x, 2), round(y, 2), round(r, 3)) for x, y, r in circles) == exact
+
+    (tmp_path / "solid").mkdir()
+    write_job(job, tmp_path / "solid", solid_folds=True)
+    assert holds(tmp_path / "solid")
+    (tmp_path / "dashed").mkdir()
+    write_job(job, tmp_path / "dashed")
+    assert not holds(tmp_path / "dashed")
+
+
 def test_outputs_read_back(tmp_path, job):
     write_job(job, tmp_path)
     doc = ezdxf.readfile(tmp_path / "sheet-01.dxf")
