@@ -132,13 +132,24 @@ def _coplanar_depth(a: Prepared, b: Prepared) -> float:
                 if isinstance(p, Polygon) and p.area > ZERO), default=0.0)
 
 
+#: how exactly the depth along a shared stretch is found (mm)
+DEPTH_TOLERANCE_MM = 0.002
+
+
 def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9, above: float = 0.0) -> float:
     """How deep two polygons run into each other: along the stretch they share, the largest
     distance that stays inside both (a point's distance to the nearer of the two
-    boundaries). Two flaps that only graze — a thin sliver where their ends cross at a
-    vertex — go in by next to nothing even when the stretch is long. Two polygons in one
-    plane (a flap folded flat onto the back of a face, and another there too) overlap by
-    the largest circle inside both.
+    boundaries), found within :data:`DEPTH_TOLERANCE_MM` however short the peak. Two flaps
+    that only graze — a thin sliver where their ends cross at a vertex — go in by next to
+    nothing even when the stretch is long. Two polygons in one plane (a flap folded flat
+    onto the back of a face, and another there too) overlap by the largest circle inside
+    both.
+
+    The depth along the line moves by at most the distance moved (it is a distance), so a
+    stretch between two samples can go no deeper than their mean plus half its length:
+    from ``samples`` a stretch, only the pieces that could still beat the deepest point
+    found are sampled again, four times as finely, until none can (issue 31: nine samples
+    read 0.486 mm where two tucks crossed 0.527 mm deep).
 
     Depths up to ``above`` may be reported as 0: a stretch's ends lie on a boundary, so no
     point of it is deeper than half its length, and shorter stretches are not sampled."""
@@ -149,10 +160,32 @@ def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9, above: floa
     stretches = [(t0, t1) for t0, t1 in both if (t1 - t0) / 2 > above]
     if not stretches:
         return 0.0
-    inner = np.arange(1, samples - 1) / (samples - 1)  # the ends are on a boundary: depth 0
-    t = np.concatenate([t0 + (t1 - t0) * inner for t0, t1 in stretches])
-    X = np.asarray(x0) + t[:, None] * np.asarray(u)
-    return float(np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb)).max())
+    o, d = np.asarray(x0), np.asarray(u)
+
+    def depth(t: np.ndarray) -> np.ndarray:
+        X = o + t[:, None] * d
+        return np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb))
+
+    frac = np.arange(samples) / (samples - 1)
+    lo = np.concatenate([t0 + (t1 - t0) * frac[:-1] for t0, t1 in stretches])  # intervals [lo, hi]
+    hi = np.concatenate([t0 + (t1 - t0) * frac[1:] for t0, t1 in stretches])
+    f_lo, f_hi = depth(lo), depth(hi)
+    best = float(max(f_lo.max(), f_hi.max()))
+    while len(lo):
+        room = (f_lo + f_hi + (hi - lo)) / 2  # the deepest the interval can be
+        keep = room > best + DEPTH_TOLERANCE_MM
+        lo, hi, f_lo, f_hi = lo[keep], hi[keep], f_lo[keep], f_hi[keep]
+        if not len(lo):
+            break
+        step = (hi - lo) / 4
+        inner = lo[:, None] + step[:, None] * np.arange(1, 4)  # three new points in each
+        f_in = depth(inner.ravel()).reshape(-1, 3)
+        best = max(best, float(f_in.max()))
+        pts = np.column_stack([lo, inner, hi])
+        fs = np.column_stack([f_lo, f_in, f_hi])
+        lo, hi = pts[:, :-1].ravel(), pts[:, 1:].ravel()
+        f_lo, f_hi = fs[:, :-1].ravel(), fs[:, 1:].ravel()
+    return best
 
 
 def _to_boundaries(X: np.ndarray, pts: list[tuple[float, float, float]]) -> np.ndarray:

@@ -40,3 +40,38 @@ def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk):
         lo2 = lo.copy()
         lo2[j] = np.maximum(lo2[j], hi[i] + 1e-3)
         assert (i, j) not in [tuple(p) for p in _candidate_pairs(lo2, np.maximum(hi, lo2), is_flap, C, N, D).tolist()]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 100_000))
+def test_the_depth_is_found_however_short_its_peak(seed):
+    """Two random polygons in crossing planes: the depth along their shared stretch equals
+    the deepest of 20,001 samples a stretch (within the tolerance and that grid's own
+    spacing), narrow peaks included (issue 31: nine samples read 0.486 mm where two tucks
+    crossed 0.527 mm deep). Mutation: refining without the half-length the depth can
+    climb between two samples stops early and reads shallow."""
+    from sfs.unfold.collisions import DEPTH_TOLERANCE_MM, _shared, _to_boundaries, penetration_prepared, prepare
+
+    rng = np.random.default_rng(seed)
+
+    def polygon(normal_tilt: float) -> np.ndarray:
+        k = int(rng.integers(3, 8))
+        a = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = rng.uniform(2, 12, k)
+        flat = np.stack([r * np.cos(a), r * np.sin(a), np.zeros(k)], 1) + [*rng.uniform(-3, 3, 2), 0]
+        c, s_ = np.cos(normal_tilt), np.sin(normal_tilt)
+        return flat @ np.array([[1, 0, 0], [0, c, s_], [0, -s_, c]])
+
+    A, B = polygon(0.0), polygon(rng.uniform(0.3, 2.8))
+    pa, pb = prepare(A), prepare(B)
+    if pa is None or pb is None:
+        return
+    both, x0, u = _shared(pa, pb)
+    brute, spacing = 0.0, 0.0
+    for t0, t1 in both:
+        t = np.linspace(t0, t1, 20_001)
+        X = np.asarray(x0) + t[:, None] * np.asarray(u)
+        brute = max(brute, float(np.minimum(_to_boundaries(X, pa[0]), _to_boundaries(X, pb[0])).max()))
+        spacing = max(spacing, (t1 - t0) / 20_000)
+    got = penetration_prepared(pa, pb)
+    assert brute - DEPTH_TOLERANCE_MM - 1e-9 <= got <= brute + spacing / 2 + 1e-9
