@@ -312,6 +312,10 @@ def test_a_one_sheet_job_is_given_the_whole_budget(monkeypatch):
     """A job that surely fits one sheet gets all the seconds the user gave to its one strip
     (it used to get 85 % of them), measured on the reproducible clock."""
     import cam.nesting as nesting
+    import cam.strip
+
+    # the clock's seconds are what is checked: sparrow need not spend 200,000 evaluations on each
+    monkeypatch.setattr(cam.strip, "EVALUATIONS_PER_SECOND", 20_000)
 
     asked = []
     real, real_from = nesting.solve, nesting.solve_from
@@ -352,6 +356,9 @@ def test_a_first_strip_that_all_but_fits_one_sheet_is_shrunk_on_to_it(monkeypatc
     out 4 % long; the going-on gets the parts on one sheet and the sheets are never packed
     (mutation: ONE_MORE_SHARE 0 goes to packing sheets)."""
     import cam.nesting as nesting
+    import cam.strip
+
+    monkeypatch.setattr(cam.strip, "EVALUATIONS_PER_SECOND", 20_000)  # the clock's seconds are what is checked
 
     calls, combs = [], []
     real_from, real_pack = nesting.solve_from, nesting.pack_sheets
