@@ -132,27 +132,16 @@ def _coplanar_depth(a: Prepared, b: Prepared) -> float:
                 if isinstance(p, Polygon) and p.area > ZERO), default=0.0)
 
 
-#: how exactly the depth along a shared stretch is found (mm)
-DEPTH_TOLERANCE_MM = 0.002
-
-
-def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9, above: float = 0.0) -> float:
+def penetration_prepared(a: Prepared, b: Prepared, above: float = 0.0) -> float:
     """How deep two polygons run into each other: along the stretch they share, the largest
     distance that stays inside both (a point's distance to the nearer of the two
-    boundaries), found within :data:`DEPTH_TOLERANCE_MM` however short the peak. Two flaps
-    that only graze — a thin sliver where their ends cross at a vertex — go in by next to
-    nothing even when the stretch is long. Two polygons in one plane (a flap folded flat
-    onto the back of a face, and another there too) overlap by the largest circle inside
-    both.
-
-    The depth along the line moves by at most the distance moved (it is a distance), so a
-    stretch between two samples can go no deeper than their mean plus half its length:
-    from ``samples`` a stretch, only the pieces that could still beat the deepest point
-    found are sampled again, four times as finely, until none can (issue 31: nine samples
-    read 0.486 mm where two tucks crossed 0.527 mm deep).
+    boundaries), exactly, however short the peak. Two flaps that only graze — a thin sliver
+    where their ends cross at a vertex — go in by next to nothing even when the stretch is
+    long. Two polygons in one plane (a flap folded flat onto the back of a face, and another
+    there too) overlap by the largest circle inside both.
 
     Depths up to ``above`` may be reported as 0: a stretch's ends lie on a boundary, so no
-    point of it is deeper than half its length, and shorter stretches are not sampled."""
+    point of it is deeper than half its length, and shorter stretches are not looked at."""
     (pa, na, da), (pb, nb, db) = a, b
     if max(abs(_dot(p, nb) - db) for p in pa) < COPLANAR_MM and max(abs(_dot(p, na) - da) for p in pb) < COPLANAR_MM:
         return _coplanar_depth(a, b)
@@ -161,31 +150,42 @@ def penetration_prepared(a: Prepared, b: Prepared, samples: int = 9, above: floa
     if not stretches:
         return 0.0
     o, d = np.asarray(x0), np.asarray(u)
+    P = np.asarray(pa + pb)
+    E = np.concatenate([np.roll(P[:len(pa)], -1, axis=0), np.roll(P[len(pa):], -1, axis=0)]) - P
+    t = _envelope_knots(o, d, P, E)
+    cand = np.concatenate([np.ravel(stretches)] + [t[(t > t0) & (t < t1)] for t0, t1 in stretches])
+    X = o + cand[:, None] * d
+    return float(np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb)).max())
 
-    def depth(t: np.ndarray) -> np.ndarray:
-        X = o + t[:, None] * d
-        return np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb))
 
-    frac = np.arange(samples) / (samples - 1)
-    lo = np.concatenate([t0 + (t1 - t0) * frac[:-1] for t0, t1 in stretches])  # intervals [lo, hi]
-    hi = np.concatenate([t0 + (t1 - t0) * frac[1:] for t0, t1 in stretches])
-    f_lo, f_hi = depth(lo), depth(hi)
-    best = float(max(f_lo.max(), f_hi.max()))
-    while len(lo):
-        room = (f_lo + f_hi + (hi - lo)) / 2  # the deepest the interval can be
-        keep = room > best + DEPTH_TOLERANCE_MM
-        lo, hi, f_lo, f_hi = lo[keep], hi[keep], f_lo[keep], f_hi[keep]
-        if not len(lo):
-            break
-        step = (hi - lo) / 4
-        inner = lo[:, None] + step[:, None] * np.arange(1, 4)  # three new points in each
-        f_in = depth(inner.ravel()).reshape(-1, 3)
-        best = max(best, float(f_in.max()))
-        pts = np.column_stack([lo, inner, hi])
-        fs = np.column_stack([f_lo, f_in, f_hi])
-        lo, hi = pts[:, :-1].ravel(), pts[:, 1:].ravel()
-        f_lo, f_hi = fs[:, :-1].ravel(), fs[:, 1:].ravel()
-    return best
+def _envelope_knots(o: np.ndarray, d: np.ndarray, P: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """Every t where the nearest boundary piece to o + t d (d a unit vector) can change:
+    along the line the squared distance to an edge's corner or to its inside is a convex
+    quadratic in t, the edge switching between them where the foot leaves the edge, so
+    between these knots the depth (the least of them) is one convex quadratic and is deepest
+    at a knot. P (n, 3) the edges' starts, E (n, 3) their vectors (both polygons').
+
+    Returns the t (m,) of the switches and of every crossing of two of the quadratics."""
+    W = o - P  # (n, 3)
+    ee = np.einsum("ij,ij->i", E, E)
+    ee = np.where(ee > 0, ee, 1.0)
+    dW, dE, WE, WW = W @ d, E @ d, np.einsum("ij,ij->i", W, E), np.einsum("ij,ij->i", W, W)
+    # q(t) = A t² + B t + C: the distance² to each edge's start, and to its inside
+    A = np.concatenate([np.ones(len(P)), 1.0 - dE * dE / ee])
+    B = np.concatenate([2 * dW, 2 * (dW - dE * WE / ee)])
+    C = np.concatenate([WW, WW - WE * WE / ee])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # where the foot reaches the edge's start or end (the two quadratics touch there, so
+        # these are double roots below too: named here so rounding cannot lose them)
+        feet = np.concatenate([-WE / dE, (ee - WE) / dE])
+        i, j = np.triu_indices(len(A), 1)
+        a, b, c = A[i] - A[j], B[i] - B[j], C[i] - C[j]
+        disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
+        q = -(b + np.copysign(disc, b)) / 2  # the two roots without cancellation
+        flat = np.abs(a) < 1e-12
+        roots = np.concatenate([np.where(flat, -c / b, q / a), np.where(flat, np.nan, c / q)])
+    t = np.concatenate([feet, roots])
+    return t[np.isfinite(t)]
 
 
 def _to_boundaries(X: np.ndarray, pts: list[tuple[float, float, float]]) -> np.ndarray:

@@ -45,12 +45,12 @@ def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk):
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 100_000))
 def test_the_depth_is_found_however_short_its_peak(seed):
-    """Two random polygons in crossing planes: the depth along their shared stretch equals
-    the deepest of 20,001 samples a stretch (within the tolerance and that grid's own
-    spacing), narrow peaks included (issue 31: nine samples read 0.486 mm where two tucks
-    crossed 0.527 mm deep). Mutation: refining without the half-length the depth can
-    climb between two samples stops early and reads shallow."""
-    from sfs.unfold.collisions import DEPTH_TOLERANCE_MM, _shared, _to_boundaries, penetration_prepared, prepare
+    """Two random polygons in crossing planes: the depth along their shared stretch is no
+    shallower than the deepest of 20,001 samples a stretch, and no deeper than that grid's
+    spacing allows, narrow peaks included (issue 31: nine samples read 0.486 mm where two
+    tucks crossed 0.527 mm deep). Mutation: without the crossings of two boundary pieces
+    among the knots it reads shallow."""
+    from sfs.unfold.collisions import _shared, _to_boundaries, penetration_prepared, prepare
 
     rng = np.random.default_rng(seed)
 
@@ -74,4 +74,4 @@ def test_the_depth_is_found_however_short_its_peak(seed):
         brute = max(brute, float(np.minimum(_to_boundaries(X, pa[0]), _to_boundaries(X, pb[0])).max()))
         spacing = max(spacing, (t1 - t0) / 20_000)
     got = penetration_prepared(pa, pb)
-    assert brute - DEPTH_TOLERANCE_MM - 1e-9 <= got <= brute + spacing / 2 + 1e-9
+    assert brute - 1e-9 <= got <= brute + spacing / 2 + 1e-9
