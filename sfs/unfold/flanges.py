@@ -71,15 +71,24 @@ def seam_flanges(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], f
     if not candidates:
         return [], bare
     every = steel + candidates
-    polys = [p for _, _, p in every]
-    tree = shapely.STRtree(polys)
     first = len(steel)
-    left, right = tree.query(polys[first:], predicate="intersects")
-    for i, j in zip(left.tolist(), right.tolist()):
-        e, part, mine = candidates[i]
-        _, other_part, other = every[j]
-        if j == first + i or other_part != part or e in bare:
+    part_ids = np.array([part for _, part, _ in every])
+    # one tree a part: every pattern is laid out round the same origin, so one tree of all
+    # of them would pair each flange with the steel of every other pattern lying there too
+    by_part = np.argsort(part_ids, kind="stable")
+    bounds = np.flatnonzero(np.diff(part_ids[by_part])) + 1
+    on_steel: set[int] = set()
+    for group in np.split(by_part, bounds):
+        mine_i = group[group >= first]
+        if not len(mine_i):
             continue
-        if mine.intersection(other).area > 1e-6 * mine.area:
-            bare[e] = "its flange would lie on other steel of the part"
+        polys = [every[j][2] for j in group.tolist()]
+        left, right = shapely.STRtree(polys).query([every[i][2] for i in mine_i.tolist()], predicate="intersects")
+        for i, j in zip(mine_i[left].tolist(), group[right].tolist()):
+            e, _, mine = candidates[i - first]
+            if j != i and e not in on_steel and mine.intersection(every[j][2]).area > 1e-6 * mine.area:
+                on_steel.add(e)
+    for e, _, _ in candidates:  # in the seams' order
+        if e in on_steel:
+            bare.setdefault(e, "its flange would lie on other steel of the part")
     return [e for e in dict.fromkeys(c[0] for c in candidates) if e not in bare], bare

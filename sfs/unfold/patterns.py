@@ -22,12 +22,18 @@ from .polymesh import PolyTopology
 __all__ = ["face_neighbours", "partition_faces", "disk_cut"]
 
 
-def face_neighbours(topo: PolyTopology, allowed: np.ndarray | None = None) -> list[list[tuple[int, int]]]:
+def face_neighbours(topo: PolyTopology, allowed: np.ndarray | None = None,
+                    member: np.ndarray | None = None) -> list[list[tuple[int, int]]]:
+    """(f,) lists of (neighbour face, shared edge) across the ``allowed`` edges (default:
+    every interior edge), between ``member`` faces only when given ((f,) bool): a small
+    region's neighbours cost its own size, not the surface's."""
     nf = len(topo.areas)
     nb: list[list[tuple[int, int]]] = [[] for _ in range(nf)]
-    for a, b, e in topo.face_adjacency().tolist():
-        if allowed is not None and not allowed[e]:
-            continue
+    adj = topo.face_adjacency()
+    keep = np.ones(len(adj), dtype=bool) if allowed is None else allowed[adj[:, 2]]
+    if member is not None:
+        keep &= member[adj[:, 0]] & member[adj[:, 1]]
+    for a, b, e in adj[keep].tolist():
         nb[a].append((b, e))
         nb[b].append((a, e))
     return nb
@@ -45,7 +51,7 @@ def partition_faces(topo: PolyTopology, k: int, faces: np.ndarray | None = None,
     nf = len(topo.areas)
     member = np.zeros(nf, dtype=bool)
     member[np.arange(nf) if faces is None else faces] = True
-    nb = face_neighbours(topo, allowed_edges)
+    nb = face_neighbours(topo, allowed_edges, member)
     ids = np.flatnonzero(member)
     if k >= len(ids):
         labels = np.full(nf, -1)

@@ -243,8 +243,11 @@ def flatten_pattern(s: Surface, topo: PolyTopology, faces: np.ndarray, tucks: np
     ang = np.mod(np.arctan2(np.einsum("ij,ij->i", np.cross(e1, e0), topo.normals[face]),
                             np.einsum("ij,ij->i", e0, e1)), 2 * np.pi)
     bad_vtm = []
-    for w in iv.tolist():
-        cs = cw[fv[cw] == w]
+    by_vertex = cw[np.argsort(fv[cw], kind="stable")]  # the corners at each vertex, together
+    starts = np.searchsorted(fv[by_vertex], iv)
+    ends = np.searchsorted(fv[by_vertex], iv, side="right")
+    for w, a, b in zip(iv.tolist(), starts.tolist(), ends.tolist()):
+        cs = by_vertex[a:b]
         # walk around w: from corner c cross its outgoing edge into the other face
         order = [int(cs[0])]
         by_face = {int(face[c]): int(c) for c in cs}
