@@ -23,11 +23,12 @@ from shapely.geometry import Polygon
 
 from profiles.spec import ROTATIONS, rotation_angles
 from sfs_base.errors import InputError
+from sfs_base.progress import Stage
 from sfs_base.tol import EDGE_MM, ZERO
 
 from .placement import Placement, place
 from .sheet_rooms import pack_sheets
-from .strip import Clock, edge_slack, now, solve, solve_from, use_clock
+from .strip import Clock, edge_slack, now, solve, solve_from, use_clock, wall_seconds
 
 __all__ = ["NestedSheet", "nest_sheets", "ROTATIONS", "rotation_angles", "sheet_plan", "STRIP_SLACK"]
 
@@ -200,18 +201,18 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
         used = max(place(shapes[p.part], p).bounds[2] for p in final) + margin
         sheets.append(NestedSheet(len(sheets), sheet[0], sheet[1], final, float(used)))
 
-    if progress:
-        progress(f"packing all {len(remaining)} parts in one strip")
     share = sum(shapes[i].area for i in remaining) / (w_use * h_use)
     # one sheet surely: the whole budget, unless a short solve is asked to do (then more
     # time goes on only when it did not fit them)
     first = t_end - now() if share <= 0.5 and not fit_budget else FIRST_SHARE * seconds
+    if progress:
+        progress(Stage(f"packing all {len(remaining)} parts in one strip", wall_seconds(max(1.0, first))))
     width, placed, raw = solve_from(remaining, shapes, h_use, gap, rot, max(1.0, first), seed)
     more = ONE_MORE_SHARE * (deadline - now())
     if w_use + EDGE_MM < width <= (1 + STRIP_SLACK) * w_use and more >= 1.0:
         # all but one sheet: sparrow goes on shrinking this strip, the likeliest way to one sheet
         if progress:
-            progress(f"shrinking the strip of all {len(remaining)} parts to one sheet")
+            progress(Stage(f"shrinking the strip of all {len(remaining)} parts to one sheet", wall_seconds(more)))
         width, placed, raw = solve_from(remaining, shapes, h_use, gap, rot, more, seed, start=raw)
     if width <= w_use + EDGE_MM:
         add_sheet(placed)
@@ -220,9 +221,9 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
     if full >= 1:
         # the full sheets packed together, parts free to move between them; what sparrow
         # leaves past them (the smallest, mostly) goes on a last, short sheet
-        if progress:
-            progress(f"packing {full} sheets together")
         rooms_s = max(1.0, ROOMS_SHARE * (deadline - now()))
+        if progress:
+            progress(Stage(f"packing {full} sheets together", wall_seconds(rooms_s)))
         rooms, remaining = pack_sheets(remaining, shapes, (w_use, h_use), full, gap, rot, (1 - ON_SHARE) * rooms_s,
                                        seed + 17, more=ON_SHARE * rooms_s)
         for placed in rooms:
@@ -238,7 +239,7 @@ def _nest(shapes: dict[str, Polygon], sheet: tuple[float, float], gap: float, ma
         elif share <= 0.8:
             per = max(1.0, 0.55 * left)  # likely the last; keep time to leave the smallest out if not
         if progress:
-            progress(f"sheet {len(sheets) + 1}: packing {len(remaining)} parts")
+            progress(Stage(f"sheet {len(sheets) + 1}: packing {len(remaining)} parts", wall_seconds(per)))
         width, placed = solve(remaining, shapes, h_use, gap, rot, per, seed + len(sheets))
         fits = width <= w_use + EDGE_MM
         probe = None if fits else _one_sheet(remaining, shapes, width, w_use, h_use, gap, rot, seed,

@@ -16,7 +16,7 @@ from sfs_base.errors import InputError
 
 from .placement import Placement
 
-__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "separation", "sparrow_config", "WORKERS", "EVALUATIONS_PER_SECOND"]
+__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "separation", "sparrow_config", "wall_seconds", "WORKERS", "EVALUATIONS_PER_SECOND"]
 
 #: sparrow's collision-detection threads: the machine's cores, up to four
 WORKERS = max(1, min(4, os.cpu_count() or 1))
@@ -50,6 +50,13 @@ _CLOCK: ContextVar[Clock] = ContextVar("nesting_clock", default=Clock())
 def now() -> float:
     """The nesting clock's time (virtual in a reproducible run)."""
     return _CLOCK.get().now()
+
+
+def wall_seconds(seconds: float) -> float | None:
+    """How long a solve given ``seconds`` of budget should take on the wall clock (sparrow
+    takes its limit to the whole second); None on a reproducible clock, which counts
+    evaluations instead."""
+    return None if _CLOCK.get().reproducible else float(max(1, int(seconds + 0.5)))
 
 
 def use_clock(clock: Clock) -> Token[Clock]:

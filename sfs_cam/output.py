@@ -6,6 +6,7 @@ import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -35,30 +36,71 @@ def halving_note(r: UnfoldReport) -> str:
     return fitted + (f" ({extra} split off{tries}: " + "; ".join(why) + ")" if why else f" ({extra} split off{tries})")
 
 
-def progress_printer(prefix: str, quiet: bool = False) -> tuple[Callable[[str], None], Callable[[], None]]:
-    """A progress callback: each stage with its time on stderr — growing on one line on a
-    terminal, one plain line per finished stage elsewhere (a log, CI, a pipe); nothing when
-    ``quiet``."""
+def progress_printer(prefix: str, quiet: bool = False, tick: float = 0.2
+                     ) -> tuple[Callable[[str], None], Callable[[], None]]:
+    """A progress callback and its closing call: each stage with its time on stderr. On a
+    terminal the stage in progress is redrawn on one line every ``tick`` seconds with its
+    time so far, and with a bar and the time left where the stage says how long it should
+    take or how far it is (:class:`sfs_base.progress.Stage`); elsewhere (a log, CI, a pipe)
+    one plain line per finished stage. Nothing when ``quiet``."""
     tty = sys.stderr.isatty()
+    lock = threading.Lock()
     current: list[str] = []  # the stage in progress, if any
     began = [0.0]
+    shown = [0]  # the width of the line drawn last, to blank what a shorter one leaves
+
+    def draw(text: str, end: str = "") -> None:
+        print("\r" + text.ljust(shown[0]), end=end, file=sys.stderr, flush=True)
+        shown[0] = 0 if end else len(text)
+
+    def live() -> str:
+        name = current[0]
+        el = time.perf_counter() - began[0]
+        done, expected = getattr(name, "done", None), getattr(name, "expected_s", None)
+        if done:  # how far it is says best how long is left
+            left: float | None = el / done * (1.0 - done)
+        elif expected:  # a budget: it runs about that long
+            done, left = min(1.0, el / expected), max(0.0, expected - el)
+        elif done is None:
+            return f"{prefix}: {name} ... {el:.0f} s"
+        else:
+            left = None
+        bar = "#" * round(20 * done)
+        return f"{prefix}: {name} [{bar:<20}] {el:.0f} s" + (f", about {left:.0f} s left" if left is not None else "")
+
+    def ticker() -> None:
+        while True:
+            time.sleep(tick)
+            with lock:
+                if current:
+                    draw(live())
 
     def close() -> None:
-        if current and not quiet:
-            dt = time.perf_counter() - began[0]
-            if tty:
-                print(f" {dt:.2f} s", file=sys.stderr, flush=True)
-            else:
-                print(f"{prefix}: {current[0]} {dt:.2f} s", file=sys.stderr, flush=True)
-        current.clear()
+        with lock:
+            if current and not quiet:
+                dt = time.perf_counter() - began[0]
+                if tty:
+                    draw(f"{prefix}: {current[0]} {dt:.2f} s", end="\n")
+                else:
+                    print(f"{prefix}: {current[0]} {dt:.2f} s", file=sys.stderr, flush=True)
+            current.clear()
 
     def step(name: str) -> None:
+        if current and name == current[0] and getattr(name, "done", None) is not None:
+            with lock:  # the same stage further on
+                current[0] = name
+            return
         close()
-        current.append(name)
-        began[0] = time.perf_counter()
-        if tty and not quiet:
-            print(f"{prefix}: {name} ...", end="", file=sys.stderr, flush=True)
+        with lock:
+            current.append(name)
+            began[0] = time.perf_counter()
+            if tty and not quiet:
+                draw(live())
+        if tty and not quiet and not ticking:
+            ticking.append(threading.Thread(target=ticker, name="progress", daemon=True))
+            ticking[0].start()
 
+    ticking: list[threading.Thread] = []
     return step, close
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from sfs_base.errors import InputError, NeedsScale, StreamError
 from sfs_base.files import read_json, write_json
+from sfs_base.progress import Stage
 from sfs_base.tol import EDGE_MM
 
 from .output import staged_folder
@@ -169,7 +170,7 @@ def _nest(out: Path, options: RunOptions, progress: Callable[[str], None]) -> Jo
 
 def _stream(out: Path, job: Job, options: RunOptions, progress: Callable[[str], None]) -> tuple[SheetStream, ...]:
     """Each sheet's G-code, as nest/ wrote it, to the laser (or its stand-in)."""
-    from drivers.device import StreamOptions
+    from drivers.device import Progress, StreamOptions
     from drivers.gcode_lines import read_program, split_program
     from drivers.grbl.streamer import describe_stop
     from drivers.registry import dialect_family, open_device, stand_in
@@ -183,8 +184,16 @@ def _stream(out: Path, job: Job, options: RunOptions, progress: Callable[[str], 
         acceleration=machine.acceleration, max_feed=machine.max_feed, rapid=machine.rapid)
     results = []
     for sj in job.sheets:
-        progress(f"streaming sheet {sj.sheet.index + 1} to "
+        stage = (f"streaming sheet {sj.sheet.index + 1} to "
                  f"{'the simulated laser' if not options.port else options.port}")
+        progress(stage)
+        shown = [0]
+
+        def on_progress(p: Progress, stage: str = stage, shown: list[int] = shown) -> None:
+            if p.total and (p.acked - shown[0]) * 1000 >= p.total:  # every 0.1 %
+                shown[0] = p.acked
+                progress(Stage(stage, done=p.acked / p.total))
+
         name = f"nest/sheet-{sj.sheet.index + 1:02d}.gcode"
         lines = split_program((out / name).read_text(encoding="ascii"))
         try:
@@ -194,7 +203,7 @@ def _stream(out: Path, job: Job, options: RunOptions, progress: Callable[[str], 
             # a board without a console needs the bed and travel speed; GRBL's settings are the simulator's own
             needs = needs_of(program, machine) if not family.console else None
             res = open_device(url, needs, rx_buffer=machine.rx_buffer, backend=backend).run(
-                lines, StreamOptions(source=name), program=program)
+                lines, StreamOptions(source=name, on_progress=on_progress), program=program)
         except StreamError as exc:
             raise StreamError(describe_stop(exc, str(out / name)) + "; then stream the later sheets with "
                               "'sfs-cam send'", exc.progress, exc.kind) from None
