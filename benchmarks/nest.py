@@ -219,13 +219,13 @@ def mixed_jobs(args: argparse.Namespace) -> None:
     """(d) 40 and 150 mixed parts, reproducible (a count of evaluations per second of budget):
     our sheets against the count plain sparrow's strip of every part says on the same
     evaluations, the last sheet's fill, and our wall time against the budget."""
-    from cam.strip import EVALUATIONS_PER_SECOND, Clock, solve, use_clock
+    from cam.strip import Clock, evaluations, solve, use_clock
 
     margin, gap = 10.0, 5.0
     w_use, h_use = 2500.0 - 2 * margin, 1250.0 - 2 * margin
     for n, area in ((40, 2.05e6), (150, 9.6e6)):
         print(f"\n(d) {n} mixed stars, Ls and Us, {area / 1e6:.2f} m2, reproducible, {args.mixed_time:g} s "
-              f"({EVALUATIONS_PER_SECOND * args.mixed_time / 1e6:.1f} M evaluations), 4 rotations")
+              f"({evaluations(args.mixed_time, n) / 1e6:.1f} M evaluations for the strip), 4 rotations")
         print(f"  {'seed':>4} {'strip (sheets)':>16} {'ours':>5} {'last sheet':>11} {'wall s':>7}")
         for seed in range(args.mixed_seeds):
             shapes = mixed_parts(n, area, seed)

@@ -67,12 +67,12 @@ def pack_sheets(ids: list[str], shapes: dict[str, Polygon], room: tuple[float, f
               for i in ids]
     inst = spyrrow.StripPackingInstance("sheets", height, items)
     try:
-        sol = inst.solve(sparrow_config(seconds, seed, separation(gap)))
+        sol = inst.solve(sparrow_config(seconds, seed, separation(gap), len(items)))
     except RuntimeError:  # no first layout found (sparrow builds one greedily)
         return [], list(ids)
     rooms, left = _rooms(sol, ids, shapes, room, count, gap, tooth)
     if left and more >= 1.0:
-        rooms, left = _rooms(inst.solve(sparrow_config(more, seed + 1, separation(gap)), initial_solution=sol),
+        rooms, left = _rooms(inst.solve(sparrow_config(more, seed + 1, separation(gap), len(items)), initial_solution=sol),
                              ids, shapes, room, count, gap, tooth)
     return rooms, left
 

@@ -16,13 +16,24 @@ from sfs_base.errors import InputError
 
 from .placement import Placement
 
-__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "separation", "sparrow_config", "wall_seconds", "WORKERS", "EVALUATIONS_PER_SECOND"]
+__all__ = ["Clock", "use_clock", "now", "solve", "solve_from", "edge_slack", "separation", "sparrow_config", "wall_seconds",
+           "evaluations", "WORKERS", "EVALUATIONS_PER_SECOND", "ITEMS_AT_HALF_RATE"]
 
 #: sparrow's collision-detection threads: the machine's cores, up to four
 WORKERS = max(1, min(4, os.cpu_count() or 1))
-#: a second of budget in a reproducible run: sparrow evaluations (one thread does about
-#: this many a second on the reference machine)
-EVALUATIONS_PER_SECOND = 200_000
+#: a second of budget in a reproducible run: sparrow evaluations, as one thread of the
+#: reference machine (2 cores, this project's CI) does them: EVALUATIONS_PER_SECOND for a
+#: handful of parts, falling as 1 / (1 + n / ITEMS_AT_HALF_RATE) with n parts (an evaluation
+#: weighs a move against more neighbours). Measured on 10-150 random stars, Ls and Us
+#: (benchmarks/nest.py (d)): 170-270 k/s up to 40 parts, 130-160 k at 80, 110-125 k at 150
+EVALUATIONS_PER_SECOND = 300_000
+ITEMS_AT_HALF_RATE = 90
+
+
+def evaluations(seconds: float, n_items: int) -> int:
+    """The sparrow evaluations a reproducible run spends for ``seconds`` of budget on
+    ``n_items`` parts."""
+    return max(1000, int(EVALUATIONS_PER_SECOND * seconds / (1.0 + n_items / ITEMS_AT_HALF_RATE)))
 
 
 def edge_slack(gap: float) -> float:
@@ -70,13 +81,14 @@ def separation(gap: float) -> float | None:
     return gap * 1.01 + 0.02 if gap > 0 else None
 
 
-def sparrow_config(seconds: float, seed: int, sep: float | None) -> "spyrrow.StripPackingConfig":
-    """sparrow's settings for a ``seconds`` budget on the nesting clock, which it advances."""
+def sparrow_config(seconds: float, seed: int, sep: float | None, n_items: int) -> "spyrrow.StripPackingConfig":
+    """sparrow's settings for a ``seconds`` budget on the nesting clock, which it advances,
+    to pack ``n_items`` parts."""
     clock = _CLOCK.get()
     if clock.reproducible:  # a count of evaluations on one thread: the same layout on any machine
         clock.virtual += seconds
         return spyrrow.StripPackingConfig(early_termination=True, total_computation_time=3600,
-                                          max_evaluations=max(1000, int(EVALUATIONS_PER_SECOND * seconds)),
+                                          max_evaluations=evaluations(seconds, n_items),
                                           min_items_separation=sep, seed=seed, num_workers=1)
     # whole seconds, the nearest: sparrow takes its limit to the second
     return spyrrow.StripPackingConfig(early_termination=True, total_computation_time=max(1, int(seconds + 0.5)),
@@ -102,7 +114,7 @@ def solve_from(ids: list[str], shapes: dict[str, Polygon], height: float, gap: f
              for i in ids]
     edge = max(gap, 0.0)  # the least real distance sparrow leaves to the strip's edges
     inst = spyrrow.StripPackingInstance("sheet", float(height) + 2 * edge, items)
-    cfg = sparrow_config(seconds, seed, separation(gap))
+    cfg = sparrow_config(seconds, seed, separation(gap), len(items))
     try:
         sol = inst.solve(cfg, initial_solution=start) if start is not None else inst.solve(cfg)
     except RuntimeError as exc:  # sparrow's own words for a part it cannot place at all

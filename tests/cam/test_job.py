@@ -142,12 +142,14 @@ def test_solid_fold_lines_and_circles_read_back(tmp_path, job):
                      for e in whole)
         svg = ET.parse(d / "sheet-01.svg").getroot()
         ns = "{http://www.w3.org/2000/svg}"
-        circles = [(float(e.get("cx")), float(e.get("cy")), float(e.get("r"))) for e in svg.iter(f"{ns}circle")]
-        exact = sorted((round(c.circle[0], 2), round(sj.sheet.height - c.circle[1], 2), round(c.circle[2], 3))
-                       for c in holes)
+        circles = np.array([(float(e.get("cx")), float(e.get("cy")), float(e.get("r")))
+                            for e in svg.iter(f"{ns}circle")]).reshape(-1, 3)
+        exact = np.array([(c.circle[0], sj.sheet.height - c.circle[1], c.circle[2]) for c in holes])
+        # every hole one circle, to the file's precision (rounding both would flip at a half)
+        off = np.abs(circles[:, None] - exact[None]).max(axis=2) if len(circles) else np.zeros((0, len(exact)))
+        one_each = len(circles) == len(exact) and (off.min(axis=0) < 0.002).all() and (off.min(axis=1) < 0.002).all()
         svg_folds = sum(len(g.findall(f"{ns}polyline")) for g in svg.iter(f"{ns}g") if g.get("id") in FOLD_LAYERS)
-        return want == got and svg_folds == len(folds) and sorted(
-            (round(x, 2), round(y, 2), round(r, 3)) for x, y, r in circles) == exact
+        return want == got and svg_folds == len(folds) and bool(one_each)
 
     (tmp_path / "solid").mkdir()
     write_job(job, tmp_path / "solid", solid_folds=True)
