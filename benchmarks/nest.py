@@ -223,7 +223,7 @@ def mixed_jobs(args: argparse.Namespace) -> None:
 
     margin, gap = 10.0, 5.0
     w_use, h_use = 2500.0 - 2 * margin, 1250.0 - 2 * margin
-    for n, area in ((40, 2.05e6), (150, 9.6e6)):
+    for n, area in ((40, 2.05e6), (150, 9.6e6))[:args.mixed_jobs]:
         print(f"\n(d) {n} mixed stars, Ls and Us, {area / 1e6:.2f} m2, reproducible, {args.mixed_time:g} s "
               f"({evaluations(args.mixed_time, n) / 1e6:.1f} M evaluations for the strip), 4 rotations")
         print(f"  {'seed':>4} {'strip (sheets)':>16} {'ours':>5} {'last sheet':>11} {'wall s':>7}")
@@ -262,6 +262,7 @@ def main() -> None:
     ap.add_argument("--mixed-time", type=float, default=30.0, help="(d)'s budget per job (default 30 s)")
     ap.add_argument("--mixed-seeds", type=int, default=5, metavar="N", help="(d) on seeds 0..N-1 (default 5)")
     ap.add_argument("--skip-mixed", action="store_true")
+    ap.add_argument("--mixed-jobs", type=int, default=2, choices=(1, 2), help="(d): the 40-part job alone (1) or both")
     ap.add_argument("--esicup-instances", type=int, metavar="N", help="(b) on the first N instances only (default all)")
     args = ap.parse_args()
     for kind in (["spiky", "blunt"] if args.stars == "both" else [args.stars]):

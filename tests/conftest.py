@@ -23,9 +23,20 @@ def pytest_configure(config):
     config.addinivalue_line("markers", "browser: drives Debian's headless Chromium; CI runs it")
 
 
+#: files whose tests take minutes together, run first so the two workers (each takes whole
+#: files, pyproject.toml) end together: the README's fresh install and main job, collected
+#: last, otherwise ran alone on one worker for its last 2-3 minutes
+LONG_FIRST = ("tests/test_readme.py", "tests/test_benchmarks.py")
+
+
 def pytest_collection_modifyitems(config, items):
     """Locally the slow and browser tests are skipped unless asked for (``-m slow``,
-    ``-m browser``, or ``CI=1``): CI runs every test."""
+    ``-m browser``, or ``CI=1``): CI runs every test. The longest files go first."""
+    def rank(item) -> int:
+        path = item.nodeid.split("::")[0]
+        return LONG_FIRST.index(path) if path in LONG_FIRST else len(LONG_FIRST)
+
+    items.sort(key=rank)  # stable: the rest keep their order
     if os.environ.get("CI") or config.getoption("-m"):
         return
     for item in items:

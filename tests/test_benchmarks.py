@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 SMALL = {"design.py": ["--quick"], "fold.py": ["--surfaces", "bridge", "--modes", "paper"], "nest.py": ["--time", "1", "--stars", "blunt", "--strip-time", "1", "--mixed-time", "1",
-                                    "--mixed-seeds", "1", "--esicup-instances", "1"], "stream.py": ["--lines", "20"], "serve.py": ["--lines", "40"],
+                                    "--mixed-seeds", "1", "--mixed-jobs", "1", "--esicup-instances", "1"], "stream.py": ["--lines", "20"], "serve.py": ["--lines", "40"],
          "toolpath.py": [], "unfold.py": ["--faces", "100"],
          "run.py": ["--example", "cube", "--", "--no-stream", "--time", "1"]}
 

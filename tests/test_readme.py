@@ -48,5 +48,11 @@ def test_the_readme_commands_run_unedited(tmp_path):
         ran += 1
     assert ran >= 2
     out = copy / "out" / "piece"
-    for f in ("report.html", "unfold/assembly.html", "nest/sheet-01.gcode", "stream/result.json"):
+    for f in ("report.html", "design/report.json", "design/surface.obj", "unfold/parts.json", "unfold/overview.png",
+              "unfold/assembly.html", "nest/summary.json", "nest/sheet-01.gcode", "stream/result.json"):
         assert (out / f).stat().st_size > 0, f
+    # every sheet went to the simulated laser and was acknowledged to its last line
+    import json
+
+    sheets = json.loads((out / "stream" / "result.json").read_text())["sheets"]
+    assert sheets and all(s["ok"] for s in sheets)
