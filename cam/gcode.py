@@ -110,7 +110,12 @@ def _circle_lines(out: list[str], c: Contour, s_val: int, feed: float, feed_now:
 
 def motion_time(moves: list[Move], accel: float, rapid_feed: float,
                 junction_deviation: float = JUNCTION_DEVIATION) -> float:
-    """Seconds to run ``moves`` under GRBL's planner model (accel in mm/s²)."""
+    """Seconds to run ``moves`` under GRBL's planner (accel in mm/s², the same for X and Y,
+    as is the rapid rate in mm/min): as planner.c does, each block's rapid rate and
+    acceleration are the largest along it that keep both axes within their own (a diagonal
+    goes up to √2 faster), a junction's acceleration is limited along the change of
+    direction, and rapids join cuts at junction speed (laser mode with M4 does not stop
+    between G0 and G1). Full look-ahead; the first block starts and the last ends at rest."""
     if not moves:
         return 0.0
     p0 = np.array([m.start for m in moves])
@@ -118,33 +123,38 @@ def motion_time(moves: list[Move], accel: float, rapid_feed: float,
     d = p1 - p0
     L = np.linalg.norm(d, axis=1)
     u = d / np.maximum(L, FLOOR)[:, None]
-    v = np.array([(rapid_feed if m.rapid else max(m.feed, 1.0)) / 60.0 for m in moves])
-    # junction speed limits between consecutive moves
-    cos_t = -np.einsum("ij,ij->i", u[:-1], u[1:])  # angle between reversed incoming and outgoing
-    cos_t = np.clip(cos_t, -1.0, 1.0)
-    sin_half = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos_t)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vj = np.sqrt(accel * junction_deviation * sin_half / np.maximum(1.0 - sin_half, FLOOR))
-    vj = np.minimum(vj, np.minimum(v[:-1], v[1:]))
-    # rapids start and end at rest
+    along = 1.0 / np.maximum(np.abs(u).max(axis=1), FLOOR)  # the axis limits' reach along each block
+    a = accel * along
     rapid = np.array([m.rapid for m in moves])
-    vj[rapid[:-1] | rapid[1:]] = 0.0
+    feed = np.array([max(m.feed, 1.0) for m in moves]) / 60.0
+    v = np.where(rapid, rapid_feed / 60.0 * along, feed)
+    # junction speed limits between consecutive moves
+    cos_t = np.clip(-np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)  # reversed incoming against outgoing
+    sin_half = np.sqrt(np.maximum(0.0, 0.5 * (1.0 - cos_t)))
+    turn = u[1:] - u[:-1]
+    turn_n = np.linalg.norm(turn, axis=1)
+    a_j = accel * turn_n / np.maximum(np.abs(turn).max(axis=1), FLOOR)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vj = np.sqrt(a_j * junction_deviation * sin_half / np.maximum(1.0 - sin_half, FLOOR))
+    vj = np.where(turn_n < FLOOR, np.inf, vj)  # straight on
+    vj = np.minimum(vj, np.minimum(v[:-1], v[1:]))
+    vj[(L[:-1] <= FLOOR) | (L[1:] <= FLOOR)] = 0.0
     entry = np.concatenate([[0.0], vj, [0.0]])  # speed at each block boundary
     n = len(moves)
     # backward pass: decelerate into every boundary
     for i in range(n - 1, -1, -1):
-        entry[i] = min(entry[i], np.sqrt(entry[i + 1] ** 2 + 2 * accel * L[i]))
+        entry[i] = min(entry[i], np.sqrt(entry[i + 1] ** 2 + 2 * a[i] * L[i]))
     # forward pass
     for i in range(n):
-        entry[i + 1] = min(entry[i + 1], np.sqrt(entry[i] ** 2 + 2 * accel * L[i]))
+        entry[i + 1] = min(entry[i + 1], np.sqrt(entry[i] ** 2 + 2 * a[i] * L[i]))
     vi, vo = entry[:-1], entry[1:]
     # trapezoid (or triangle) per block
-    acc_d = (v ** 2 - vi ** 2) / (2 * accel)
-    dec_d = (v ** 2 - vo ** 2) / (2 * accel)
+    acc_d = (v ** 2 - vi ** 2) / (2 * a)
+    dec_d = (v ** 2 - vo ** 2) / (2 * a)
     cruise = L - acc_d - dec_d
-    t = np.where(cruise >= 0, (v - vi) / accel + (v - vo) / accel + cruise / np.maximum(v, FLOOR), 0.0)
+    t = np.where(cruise >= 0, (v - vi) / a + (v - vo) / a + cruise / np.maximum(v, FLOOR), 0.0)
     tri = cruise < 0
     if tri.any():
-        vp = np.sqrt(np.maximum((2 * accel * L[tri] + vi[tri] ** 2 + vo[tri] ** 2) / 2, 0.0))
-        t[tri] = (vp - vi[tri]) / accel + (vp - vo[tri]) / accel
+        vp = np.sqrt(np.maximum((2 * a[tri] * L[tri] + vi[tri] ** 2 + vo[tri] ** 2) / 2, 0.0))
+        t[tri] = (vp - vi[tri]) / a[tri] + (vp - vo[tri]) / a[tri]
     return float(t.sum())

@@ -1,6 +1,12 @@
 """Motion of the simulated GRBL: planner blocks, their trapezoid timing with GRBL's
 look-ahead (junction speeds from the junction deviation; the last queued block must stop),
-and a feed hold shedding speed along the planned path."""
+and a feed hold shedding speed along the planned path.
+
+As GRBL's planner does (planner.c, ``limit_value_by_axis_maximum``), a block's rate and
+acceleration are the largest along its direction that keep every axis within its own
+$110/$111 and $120/$121, and a junction's acceleration is limited along the change of
+direction; rapids and cuts join at junction speed like any two blocks, since in laser mode
+with M4 (the power dynamic) GRBL does not stop between G0 and G1."""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ from dataclasses import dataclass, field
 
 from sfs_base.tol import FLOOR, ZERO
 
-__all__ = ["Block", "block_time", "decelerate"]
+__all__ = ["Block", "axis_limited", "block_time", "decelerate"]
 
 
 @dataclass
@@ -25,6 +31,7 @@ class Block:
     line: int
     jog: bool = False
     dwell: float = 0.0
+    accel: float = 0.0  # mm/s², along the block (axis_limited): set when it is planned
     duration: float = 0.0
     elapsed: float = 0.0
     length: float = field(init=False)  # mm, once: the look-ahead reads it up to a planner's length of times
@@ -54,57 +61,73 @@ def decelerate(planner: deque[Block], speed: float, accel: float, budget: float
             continue
         f = dist / L
         p = (b.start[0] + f * (b.end[0] - b.start[0]), b.start[1] + f * (b.end[1] - b.start[1]))
-        planner[0] = Block(p, b.end, b.feed, b.rapid, b.power, b.line, b.jog, b.dwell)
+        planner[0] = Block(p, b.end, b.feed, b.rapid, b.power, b.line, b.jog, b.dwell, b.accel)
         dist = 0.0
     if speed <= ZERO or not planner:
         speed = 0.0
     return speed, t, passed
 
 
-def block_time(chain: list[Block], b: Block, v_in: float, a: float, jd: float, ovr: float,
-               junctions: dict[tuple[int, int], tuple[Block, Block, float, float, float, float]] | None = None
-               ) -> tuple[float, float]:
+def axis_limited(limits: tuple[float, float], dx: float, dy: float) -> float:
+    """The largest value along (dx, dy) — a rate or an acceleration — that keeps each axis
+    within its own limit (X, Y); infinite for no direction."""
+    n = math.hypot(dx, dy)
+    out = math.inf
+    if dx:
+        out = limits[0] * n / abs(dx)
+    if dy:
+        out = min(out, limits[1] * n / abs(dy))
+    return out
+
+
+def block_time(chain: list[Block], b: Block, v_in: float, accel: tuple[float, float], jd: float, ovr: float,
+               junctions: dict[tuple[int, int], tuple[Block, Block, tuple[float, float], float, float, float]]
+               | None = None) -> tuple[float, float]:
     """Seconds block ``b`` (the first of ``chain``, the planner) takes when it is entered at
-    ``v_in`` mm/s, with acceleration ``a``, junction deviation ``jd`` and feed override
-    ``ovr``; and the speed it leaves at. ``junctions`` keeps the junction speeds worked out
+    ``v_in`` mm/s, with junction deviation ``jd`` and feed override ``ovr``, each block at its
+    own acceleration and a junction at the axes' ``accel`` (X, Y mm/s²) along its change of
+    direction; and the speed it leaves at. ``junctions`` keeps the junction speeds worked out
     (each pair of blocks is looked ahead over up to a planner's length of times), keyed by
     the blocks' ids and holding the blocks, so an id is never reused while it is kept."""
     L = b.length
     v = b.feed / 60.0 * ovr
+    a = b.accel
 
     def junction(p: Block, q: Block) -> float:
-        if p.rapid or q.rapid or p.dwell or q.dwell:
+        if p.dwell or q.dwell:
             return 0.0
         L1, L2 = p.length, q.length
         if L1 <= 0 or L2 <= 0:
             return 0.0
-        cos_t = -((p.end[0] - p.start[0]) * (q.end[0] - q.start[0]) +
-                  (p.end[1] - p.start[1]) * (q.end[1] - q.start[1])) / (L1 * L2)
-        sin_half = math.sqrt(max(0.0, 0.5 * (1 - cos_t)))
+        ux, uy = (p.end[0] - p.start[0]) / L1, (p.end[1] - p.start[1]) / L1
+        wx, wy = (q.end[0] - q.start[0]) / L2, (q.end[1] - q.start[1]) / L2
+        cos_t = -(ux * wx + uy * wy)
         vmax = min(p.feed, q.feed) / 60.0 * ovr
-        if sin_half >= 1 - FLOOR:
+        if cos_t < -1 + FLOOR:  # straight on
             return vmax
-        return min(vmax, math.sqrt(a * jd * sin_half / (1 - sin_half)))
+        if cos_t > 1 - FLOOR:  # straight back
+            return 0.0
+        sin_half = math.sqrt(max(0.0, 0.5 * (1 - cos_t)))
+        a_j = axis_limited(accel, wx - ux, wy - uy)
+        return min(vmax, math.sqrt(a_j * jd * sin_half / (1 - sin_half)))
 
     def cached(p: Block, q: Block) -> float:
         if junctions is None:
             return junction(p, q)
         key = (id(p), id(q))
         hit = junctions.get(key)
-        if hit is not None and hit[0] is p and hit[1] is q and hit[2] == a and hit[3] == jd and hit[4] == ovr:
+        if hit is not None and hit[0] is p and hit[1] is q and hit[2] == accel and hit[3] == jd and hit[4] == ovr:
             return hit[5]
         v = junction(p, q)
         if len(junctions) > 256:  # a planner holds 15 pairs: what is gone is dropped now and then
             junctions.clear()
-        junctions[key] = (p, q, a, jd, ovr, v)
+        junctions[key] = (p, q, accel, jd, ovr, v)
         return v
 
-    if b.rapid:
-        v_in = 0.0
     exit_max = 0.0
     for k in range(len(chain) - 1, 0, -1):  # full look-ahead over the queued blocks
         exit_max = min(cached(chain[k - 1], chain[k]),
-                       math.sqrt(exit_max * exit_max + 2 * a * chain[k].length))
+                       math.sqrt(exit_max * exit_max + 2 * chain[k].accel * chain[k].length))
     v_out = exit_max if len(chain) > 1 else 0.0
     v_out = min(v_out, math.sqrt(v_in ** 2 + 2 * a * L))
     v_in = min(v_in, math.sqrt(v_out ** 2 + 2 * a * L))
