@@ -14,20 +14,15 @@ from hypothesis import strategies as st
 
 from cam.gcode import motion_time
 from drivers.gcode_lines import Move
-from drivers.grbl.sim.motion import Block, axis_limited, block_time
+from drivers.grbl.sim.motion import Block, Segment, block_time, planned_block
 
 A, RAPID, JD = 500.0, 6000.0, 0.01  # mm/s², mm/min, mm ($120 = $121, $110 = $111, $11)
 
 
 def _blocks(moves: list[Move]) -> list[Block]:
-    """The planner blocks the simulator makes of ``moves`` (controller._plan)."""
-    out = []
-    for m in moves:
-        dx, dy = m.end[0] - m.start[0], m.end[1] - m.start[1]
-        top = axis_limited((RAPID, RAPID), dx, dy)
-        out.append(Block(m.start, m.end, top if m.rapid else min(m.feed, top), m.rapid, m.power, 0, False, 0.0,
-                         axis_limited((A, A), dx, dy)))
-    return out
+    """The planner blocks the simulator makes of ``moves`` (its own planned_block)."""
+    return [planned_block(m.start, Segment(m.end, m.feed, m.rapid, m.power), 0, RAPID, (RAPID, RAPID), (A, A))
+            for m in moves]
 
 
 def _sim_time(moves: list[Move]) -> float:

@@ -20,9 +20,9 @@ from collections import deque
 
 from drivers.device import LaserSegment
 from drivers.grbl.sim.config import SimConfig
-from drivers.grbl.sim.interpreter import Modal, Segment, gcode_block
+from drivers.grbl.sim.interpreter import Modal, gcode_block
 from drivers.grbl.sim.line_buffer import LineBuffer
-from drivers.grbl.sim.motion import Block, axis_limited, block_time, decelerate
+from drivers.grbl.sim.motion import Block, Segment, block_time, decelerate, planned_block
 from drivers.grbl.sim.system import apply_override, default_settings, status_report, system_command
 from drivers.grbl.sim.wire import Wire
 from sfs_base.tol import FLOOR, ZERO
@@ -293,12 +293,7 @@ class GrblSim:
             s = self._queued.popleft()
             start = self.planner[-1].end if self.planner else self.pos
             if s.end != start or s.dwell:
-                dx, dy = s.end[0] - start[0], s.end[1] - start[1]
-                limits = float(self.settings[110]), float(self.settings[111])
-                top = axis_limited(limits, dx, dy)  # GRBL's rapid rate along the block
-                feed = min(self.cfg.rapid / min(limits) * top if s.rapid else s.feed, top)
-                self.planner.append(Block(start, s.end, feed, s.rapid, s.power, self.lines_received, s.jog, s.dwell,
-                                          axis_limited(self._accel(), dx, dy)))
+                self.planner.append(planned_block(start, s, self.lines_received, self.cfg.rapid, self._axes(110), self._axes(120)))
                 if self.state == "Idle":
                     self.state = "Jog" if s.jog else "Run"
         if self._reply is not None:
@@ -383,12 +378,11 @@ class GrblSim:
             self.state = "Door:1" if self.state == "Door:2" else "Hold:0"
         return budget - used
 
-    def _accel(self) -> tuple[float, float]:
-        """$120 and $121, mm/s²."""
-        return float(self.settings[120]), float(self.settings[121])
+    def _axes(self, first: int) -> tuple[float, float]:  # X and Y of $110.. or $120.. settings
+        return float(self.settings[first]), float(self.settings[first + 1])
 
     def _block_time(self, b: Block) -> float:
-        t, self._prev_exit_speed = block_time(list(self.planner), b, self._prev_exit_speed, self._accel(),
+        t, self._prev_exit_speed = block_time(list(self.planner), b, self._prev_exit_speed, self._axes(120),
                                               float(self.settings[11]), self.overrides["r" if b.rapid else "f"] / 100,
                                               self._junctions)
         return t

@@ -13,10 +13,10 @@ from typing import Protocol
 
 from drivers.gcode_lines import words
 from drivers.grbl.sim.config import SimConfig
-from drivers.grbl.sim.motion import Block
+from drivers.grbl.sim.motion import Block, Segment
 from sfs_base.tol import FLOOR
 
-__all__ = ["Modal", "Segment", "SimController", "gcode_block"]
+__all__ = ["Modal", "SimController", "gcode_block"]
 
 MM_PER_INCH = 25.4
 
@@ -43,18 +43,6 @@ class Modal:
     def wco(self) -> tuple[float, float]:
         o = self.offsets[self.wcs]
         return o[0] + self.g92[0], o[1] + self.g92[1]
-
-
-@dataclass
-class Segment:
-    """One planner block to queue: a straight move (or a dwell of ``dwell`` s)."""
-
-    end: tuple[float, float]
-    feed: float  # mm/min
-    rapid: bool
-    power: float
-    jog: bool = False
-    dwell: float = 0.0
 
 
 class SimController(Protocol):

@@ -16,7 +16,19 @@ from dataclasses import dataclass, field
 
 from sfs_base.tol import FLOOR, ZERO
 
-__all__ = ["Block", "axis_limited", "block_time", "decelerate"]
+__all__ = ["Block", "Segment", "axis_limited", "block_time", "decelerate", "planned_block"]
+
+
+@dataclass
+class Segment:
+    """One planner block to queue: a straight move (or a dwell of ``dwell`` s)."""
+
+    end: tuple[float, float]
+    feed: float  # mm/min
+    rapid: bool
+    power: float
+    jog: bool = False
+    dwell: float = 0.0
 
 
 @dataclass
@@ -78,6 +90,17 @@ def axis_limited(limits: tuple[float, float], dx: float, dy: float) -> float:
     if dy:
         out = min(out, limits[1] * n / abs(dy))
     return out
+
+
+def planned_block(start: tuple[float, float], seg: Segment, line: int, rapid: float, rates: tuple[float, float],
+                  accels: tuple[float, float]) -> Block:
+    """The planner block of a move from ``start``: its rate capped by the axes' ``rates``
+    ($110, $111 mm/min) along it, a rapid at ``rapid`` (mm/min, along an axis) scaled the
+    same way, and its acceleration the axes' ``accels`` ($120, $121) along it."""
+    dx, dy = seg.end[0] - start[0], seg.end[1] - start[1]
+    top = axis_limited(rates, dx, dy)  # GRBL's rapid rate along the block
+    feed = min(rapid / min(rates) * top if seg.rapid else seg.feed, top)
+    return Block(start, seg.end, feed, seg.rapid, seg.power, line, seg.jog, seg.dwell, axis_limited(accels, dx, dy))
 
 
 def block_time(chain: list[Block], b: Block, v_in: float, accel: tuple[float, float], jd: float, ovr: float,
