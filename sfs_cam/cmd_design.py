@@ -51,19 +51,23 @@ def run(args: argparse.Namespace) -> int:
         args.subdivide = args.subdivide or sub
     opts = design_options(args, args.labyrinth)
     step, close = progress_printer("design")
-    d = design(force, opts, progress=step)
+    try:  # closed on an error too: a live progress line must not be drawn over it
+        d = design(force, opts, progress=step)
+    finally:
+        close()
     for rep in d.report.solutions:  # a folded form is not a result: nothing is written
         why = solution_problem(rep)
         if why:
-            close()
             raise InputError(why, source=args.force_file or f"--example {args.example}")
     # the report's timings cover the whole command but the start-up and the writing
     stages = d.report.timings_s
     stages.update({"read force diagram": read_s, **{k: stages.pop(k) for k in list(stages)}})
     step("writing")
-    with staged_folder(args.output) as tmp:
-        write_design(d, tmp, preview=not args.no_preview)
-    close()
+    try:
+        with staged_folder(args.output) as tmp:
+            write_design(d, tmp, preview=not args.no_preview)
+    finally:
+        close()
     out = Path(args.output)
     r = d.report
     print(f"force diagram: {r.force_diagram.C} cells, {r.force_diagram.V} vertices; "

@@ -61,12 +61,14 @@ def run(args: argparse.Namespace) -> int:
                          "to nest them anyway", source=args.parts)
     machine = load_machine(args.machine or material.machine)
     step, close = progress_printer("nest")
-    job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
-                   part_in_part=args.part_in_part, reproducible=args.reproducible)
-    step("writing")
-    with staged_folder(args.output) as tmp:
-        write_job(job, Path(tmp), solid_folds=args.fold_lines == "solid")
-    close()
+    try:  # closed on an error too: a live progress line must not be drawn over it
+        job = make_job(parts, material, machine, args.sheet, args.time, args.seed, args.rotations, progress=step,
+                       part_in_part=args.part_in_part, reproducible=args.reproducible)
+        step("writing")
+        with staged_folder(args.output) as tmp:
+            write_job(job, Path(tmp), solid_folds=args.fold_lines == "solid")
+    finally:
+        close()
     s = job.summary
     mins = s.estimated_seconds / 60
     print(f"{counted(s.parts, 'part')} on {counted(s.sheets, 'sheet')} of {s.sheet_mm[0]:g} x {s.sheet_mm[1]:g} mm "

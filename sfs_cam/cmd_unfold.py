@@ -66,15 +66,18 @@ def run(args: argparse.Namespace) -> int:
     try:
         u = unfold(surface, opts, source=str(src), progress=step)
     except NeedsScale as exc:
-        close()
         if exc.scale is None:
             raise
         lo, hi = (args.scale * k for k in exc.scale)
         raise InputError(f"{exc.reason}: --scale {lo:.3g} to {hi:.3g}", source=str(src)) from None
+    finally:  # closed on an error too: a live progress line must not be drawn over it
+        close()
     step("writing")
-    with staged_folder(args.output) as tmp:
-        r = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)
-    close()
+    try:
+        with staged_folder(args.output) as tmp:
+            r = write_unfolding(u, tmp, opts.hole, opts.thickness, args.allow_collisions)
+    finally:
+        close()
     note = halving_note(r)
     print(f"{r.faces} faces -> {counted(len(r.patterns), 'pattern')}{note}, {counted(len(r.parts), 'part')}; "
           f"tuck width {r.tuck_width_mm:.1f} mm")

@@ -54,15 +54,11 @@ def test_the_share_done_moves_the_bar_and_makes_no_new_stage(monkeypatch):
     assert "\r" not in plain and plain.count("\n") == 1 and plain.startswith("nest: streaming ")
 
 
-def test_sfs_cam_nest_on_a_terminal_shows_its_budget(tmp_path):
-    """A real terminal (a pseudo-terminal) under the CLI: the strip's 2 s budget is drawn as
-    a bar that fills, then the finished line. Mutation: a plain str stage has no bar."""
-    src = tmp_path / "parts.json"
-    src.write_text(json.dumps({"parts": [small(i) for i in range(4)]}))
+def _on_a_terminal(args: list[str]) -> tuple[int, str]:
+    """Exit status and stderr of ``sfs-cam ARGS`` with stderr on a pseudo-terminal."""
     master, slave = pty.openpty()
-    p = subprocess.Popen([sys.executable, "-m", "sfs_cam", "nest", str(src), "--sheet", "500x300", "--time", "2",
-                          "--profile", "cardstock-0.3", "-o", str(tmp_path / "job")],
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=slave)
+    p = subprocess.Popen([sys.executable, "-m", "sfs_cam", *args], stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=slave)
     os.close(slave)
     got = b""
     while True:
@@ -74,9 +70,34 @@ def test_sfs_cam_nest_on_a_terminal_shows_its_budget(tmp_path):
             break
         got += chunk
     os.close(master)
-    assert p.wait(timeout=60) == 0
-    frames = got.decode().replace("\r\n", "\n").split("\r")
+    return p.wait(timeout=60), got.decode().replace("\r\n", "\n")
+
+
+def test_an_error_is_not_drawn_over(tmp_path):
+    """A part too large for the sheet, found while nesting: the stage in progress is closed
+    first, so the error starts its own line and nothing is redrawn after it. Mutation:
+    without closing the stage on the error, the error runs on from the live line."""
+    big = small(0)
+    big["outline"] = [[0, 0], [900, 0], [900, 900], [0, 900]]
+    src = tmp_path / "parts.json"
+    src.write_text(json.dumps({"parts": [big]}))
+    rc, err = _on_a_terminal(["nest", str(src), "--sheet", "500x300", "--time", "1", "--profile", "cardstock-0.3",
+                              "-o", str(tmp_path / "job")])
+    assert rc != 0 and "error: part S0" in err
+    before, after = err.split("sfs-cam nest: error", 1)
+    assert before.endswith("\n") and "\r" not in after, err[-400:]  # on its own line, nothing drawn after
+
+
+def test_sfs_cam_nest_on_a_terminal_shows_its_budget(tmp_path):
+    """A real terminal (a pseudo-terminal) under the CLI: the strip's 2 s budget is drawn as
+    a bar that fills, then the finished line. Mutation: a plain str stage has no bar."""
+    src = tmp_path / "parts.json"
+    src.write_text(json.dumps({"parts": [small(i) for i in range(4)]}))
+    rc, err = _on_a_terminal(["nest", str(src), "--sheet", "500x300", "--time", "2", "--profile", "cardstock-0.3",
+                              "-o", str(tmp_path / "job")])
+    assert rc == 0
+    frames = err.split("\r")
     bars = [f for f in frames if "packing all 4 parts in one strip [" in f]
-    assert bars, got.decode()[-2000:]
+    assert bars, err[-2000:]
     filled = [f.split("[")[1].split("]")[0].count("#") for f in bars]
     assert filled[-1] > filled[0] and "about 2 s left" in bars[0]
