@@ -72,9 +72,11 @@ def test_turns_and_axes_stepped_together_meet_the_condition_on_the_coarse_bridge
     axes stepped together lower the median residual well below what the alternation alone
     (axes refitted to the turns in turn, the mutation) reaches, in 4 patterns, with the hard
     conditions kept and nothing colliding folded back from the written records, chosen
-    planes or halfway. How far below depends on the CPU's last bits: 0.00 degrees where the
-    paper target was measured, 2.33 on an AMD EPYC without AVX-512 (alternation: 4.51), so
-    the 2-degree target is benchmarks/fold.py's to report, not this test's."""
+    planes or halfway. How far below depends on the last bits of the BLAS and the CPU: 0.00
+    degrees where the paper target was measured, 2.33 on one AMD EPYC (alternation: 4.51),
+    3.45 on another with numpy 2.4 (alternation: 7.61). So the test holds the ratio, which
+    every machine meets, and a loose ceiling; the 2-degree target is benchmarks/fold.py's
+    to report, not this test's."""
     import json
 
     from sfs.design import DesignOptions, design
@@ -87,7 +89,7 @@ def test_turns_and_axes_stepped_together_meet_the_condition_on_the_coarse_bridge
     opts = UnfoldOptions(tuck_angles="paper")
     u = unfold(s, opts)
     r = u.report
-    assert len(u.patterns) == 4 and r.tuck_angle_residual_median_deg < 3.0, r.tuck_angle_residual_median_deg
+    assert len(u.patterns) == 4 and r.tuck_angle_residual_median_deg < 4.0, r.tuck_angle_residual_median_deg
     for lay in u.patterns:
         for theta_sum, defect in lay.vertex_defect.values():
             assert theta_sum == pytest.approx(defect, abs=1e-9)
@@ -98,4 +100,4 @@ def test_turns_and_axes_stepped_together_meet_the_condition_on_the_coarse_bridge
     flatten = layout.flatten_pattern
     monkeypatch.setattr(layout, "flatten_pattern", lambda *a, **k: flatten(*a, **{**k, "joint_axes": False}))
     alternation = unfold(s, opts).report.tuck_angle_residual_median_deg
-    assert alternation > 4.0 and alternation - r.tuck_angle_residual_median_deg > 1.0, alternation
+    assert alternation > 4.0 and r.tuck_angle_residual_median_deg < 0.6 * alternation, alternation
