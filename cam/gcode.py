@@ -47,7 +47,7 @@ def gcode_lines(tp: Toolpath, material: MaterialProfile, machine: MachineProfile
     air = False
     feed_now = None
     for n, c in enumerate(tp.contours):
-        op = ops[c.op]
+        op = c.setting or ops[c.op]
         s_val = int(round(op.power / 100.0 * machine.max_s))
         feed = min(op.speed, machine.max_feed)
         want_air = op.air and machine.air_assist

@@ -21,12 +21,12 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from profiles import MaterialProfile, Perforation
+from profiles import MaterialProfile, Operation, Perforation
 from sfs_base.errors import InputError
 
 from .parts import CamPart
 
-__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "with_tabs", "OPS", "KIND_ORDER", "STAGE"]
+__all__ = ["Contour", "PreparedPart", "prepare_part", "perforate", "hole_contour", "with_tabs", "OPS", "KIND_ORDER", "STAGE"]
 
 #: operations, in cutting order within a part
 OPS = ("engrave", "hole", "perforate", "cutout", "outline")
@@ -50,6 +50,7 @@ class Contour:
     overcut: float = 0.0  # mm cut again past the start of a closed ring, so it surely closes
     fold: str = ""  # a perforation's fold: "valley" | "mountain"
     circle: tuple[float, float, float] | None = None  # a hole's exact circle (cx, cy, r) as cut
+    setting: Operation | None = None  # its own laser settings (a calibration coupon's), else its op's
 
     @property
     def op(self) -> str:
@@ -118,6 +119,14 @@ def _circle(c: np.ndarray, r: float, tol: float = 0.005) -> np.ndarray:
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
     k = np.sqrt((2 * np.pi / n) / np.sin(2 * np.pi / n))
     return c + r * k * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def hole_contour(centre: np.ndarray, diameter: float, kerf: float, part: str, overcut: float = 0.0) -> Contour:
+    """A hole of ``diameter`` at ``centre`` (2,): the beam's path half a kerf inside it,
+    clockwise, with its exact circle for the arcs and the CIRCLE entities."""
+    r = diameter / 2 - kerf / 2
+    return Contour("hole", _circle(centre, r)[::-1], True, part, overcut=overcut,
+                   circle=(float(centre[0]), float(centre[1]), float(r)))
 
 
 def with_tabs(ring: np.ndarray, n: int, width: float) -> tuple[np.ndarray, np.ndarray]:
@@ -227,8 +236,7 @@ def prepare_part(part: CamPart, profile: MaterialProfile) -> PreparedPart:
     for c in part.screws:
         if not poly.contains(Point(c)):
             raise InputError(f"screw hole at ({c[0]:.1f}, {c[1]:.1f}) is outside the part", obj=name)
-        contours.append(Contour("hole", _circle(c, r - half)[::-1], True, part.id, overcut=profile.overcut,
-                                circle=(float(c[0]), float(c[1]), float(r - half))))
+        contours.append(hole_contour(c, profile.hole_diameter, kerf, part.id, profile.overcut))
         cut_lines.append(Point(c).buffer(r, 32).exterior)
     for perf in (profile.valley, profile.mountain):
         if perf.bridge < kerf:

@@ -17,7 +17,8 @@ from .dxf_raw import DxfRecords, splice_entities
 from .job import Job, SheetJob
 from .prepare import Contour
 
-__all__ = ["SHEET_LAYERS", "FOLD_LAYERS", "SHEET_OUTLINE", "KERF_NOTE", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_job"]
+__all__ = ["SHEET_LAYERS", "FOLD_LAYERS", "SHEET_OUTLINE", "KERF_NOTE", "layer_of", "write_sheet_dxf", "write_sheet_svg", "write_sheet_png", "write_sheet",
+           "write_job"]
 
 #: layer → (DXF colour index, the same colour as RGB for SVG and the DXF layer): one palette,
 #: so a LightBurn user gets the same layers from either file
@@ -199,31 +200,38 @@ def write_sheet_png(path: Path, sj: SheetJob, title: str = "") -> None:
     plt.close(fig)
 
 
+def write_sheet(sj: SheetJob, stem: Path, material: str, machine: str, title: str, of: int = 1, kerf: float = 0.0,
+                reproducible: bool = False, solid_folds: bool = False, **sidecar: object) -> list[Path]:
+    """One sheet's DXF, SVG, PNG (``title`` over it), G-code and JSON sidecar at ``stem``
+    (the sidecar's fields, then ``sidecar``'s)."""
+    write_sheet_dxf(stem.with_suffix(".dxf"), sj, kerf, reproducible, solid_folds)
+    write_sheet_svg(stem.with_suffix(".svg"), sj, solid_folds)
+    write_sheet_png(stem.with_suffix(".png"), sj, title)
+    with atomic_write(stem.with_suffix(".gcode")) as fh:
+        fh.write("\n".join(sj.gcode) + "\n")
+    xs = np.vstack([c.points for c in sj.toolpath.contours]) if sj.toolpath.contours else np.zeros((1, 2))
+    write_json(stem.with_suffix(".json"), {
+        "gcode": stem.with_suffix(".gcode").name, "sheet": sj.sheet.index + 1, "of": of,
+        "sheet_mm": [sj.sheet.width, sj.sheet.height], "material": material,
+        "machine": machine, "estimated_seconds": sj.seconds,
+        "bounds_mm": [xs.min(axis=0).tolist(), xs.max(axis=0).tolist()],
+        "parts": [{"id": p.part, "rotation": p.rotation, "translation": list(p.translation)}
+                  for p in sj.sheet.placements],
+        "cut_length_mm": sj.toolpath.cut_length, "travel_mm": sj.toolpath.travel,
+        "lines": len(sj.gcode), **sidecar})
+    return [stem.with_suffix(s) for s in (".dxf", ".svg", ".png", ".gcode", ".json")]
+
+
 def write_job(job: Job, outdir: Path, solid_folds: bool = False) -> list[Path]:
     """Every sheet's DXF, SVG, PNG, G-code and sidecar, and ``summary.json``;
     ``solid_folds`` draws the fold lines whole in the DXF and SVG (the G-code perforates)."""
     out: list[Path] = []
     n = len(job.sheets)
     for sj in job.sheets:
-        stem = outdir / f"sheet-{sj.sheet.index + 1:02d}"
-        write_sheet_dxf(stem.with_suffix(".dxf"), sj, job.material.kerf, job.summary.reproducible, solid_folds)
-        write_sheet_svg(stem.with_suffix(".svg"), sj, solid_folds)
-        write_sheet_png(stem.with_suffix(".png"), sj,
-                        f"sheet {sj.sheet.index + 1} of {n}: {counted(len(sj.sheet.placements), 'part')}, "
-                        f"{sj.utilisation:.0%} used, cut order numbered, travel dashed")
-        with atomic_write(stem.with_suffix(".gcode")) as fh:
-            fh.write("\n".join(sj.gcode) + "\n")
-        xs = np.vstack([c.points for c in sj.toolpath.contours]) if sj.toolpath.contours else np.zeros((1, 2))
-        write_json(stem.with_suffix(".json"), {
-            "gcode": stem.with_suffix(".gcode").name, "sheet": sj.sheet.index + 1, "of": n,
-            "sheet_mm": [sj.sheet.width, sj.sheet.height], "material": job.material.name,
-            "machine": job.machine.name, "estimated_seconds": sj.seconds,
-            "bounds_mm": [xs.min(axis=0).tolist(), xs.max(axis=0).tolist()],
-            "parts": [{"id": p.part, "rotation": p.rotation, "translation": list(p.translation)}
-                      for p in sj.sheet.placements],
-            "cut_length_mm": sj.toolpath.cut_length, "travel_mm": sj.toolpath.travel,
-            "lines": len(sj.gcode)})
-        out += [stem.with_suffix(s) for s in (".dxf", ".svg", ".png", ".gcode", ".json")]
+        title = (f"sheet {sj.sheet.index + 1} of {n}: {counted(len(sj.sheet.placements), 'part')}, "
+                 f"{sj.utilisation:.0%} used, cut order numbered, travel dashed")
+        out += write_sheet(sj, outdir / f"sheet-{sj.sheet.index + 1:02d}", job.material.name, job.machine.name, title,
+                           n, job.material.kerf, job.summary.reproducible, solid_folds)
     write_json(outdir / "summary.json", job.summary.to_json())
     out.append(outdir / "summary.json")
     return out

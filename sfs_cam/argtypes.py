@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["size", "positive", "unit", "tuck_width"]
+__all__ = ["size", "positive", "unit", "tuck_width", "numbers"]
 
 
 def size(text: str) -> tuple[float, float]:
@@ -42,3 +42,11 @@ def unit(text: str) -> float:
 def tuck_width(text: str) -> float | str:
     """A tuck width in mm, or "force": widths from the member forces."""
     return "force" if text == "force" else positive(text)
+
+
+def numbers(text: str) -> list[float]:
+    """A comma-separated list of positive numbers, such as ``40,50,60``."""
+    vals = [positive(x) for x in text.split(",") if x.strip()]
+    if not vals:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}")
+    return vals

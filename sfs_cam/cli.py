@@ -11,9 +11,20 @@ from typing import NoReturn, Sequence
 from sfs import __version__
 from sfs_base.errors import SfsCamError
 
-from . import cmd_design, cmd_machine, cmd_nest, cmd_queue, cmd_run, cmd_send, cmd_serve, cmd_sim, cmd_unfold
+from . import (
+    cmd_coupon,
+    cmd_design,
+    cmd_machine,
+    cmd_nest,
+    cmd_queue,
+    cmd_run,
+    cmd_send,
+    cmd_serve,
+    cmd_sim,
+    cmd_unfold,
+)
 
-COMMANDS = (cmd_run, cmd_design, cmd_unfold, cmd_nest, cmd_send, cmd_machine, cmd_queue, cmd_serve, cmd_sim)
+COMMANDS = (cmd_run, cmd_design, cmd_unfold, cmd_nest, cmd_send, cmd_machine, cmd_queue, cmd_serve, cmd_sim, cmd_coupon)
 
 
 class OneLineParser(argparse.ArgumentParser):
