@@ -1,17 +1,19 @@
 """The assembly sheet: one printable HTML document (A3 landscape pages) a shop builds from.
 
-Page 1: the bill of materials and the order the patterns are joined in. Per pattern: a page
-with the pattern folded in 3D, its parts coloured and named, the parts list (faces, bolts,
-seams) and the building order; then its parts drawn flat, four to a page, every crease with
-its kind and fold angle (V valley, M mountain, as seen from the engraved side), every hole
-and every seam id where it is engraved. Everything is read from the written parts.json and
-inlined (no scripts, no network): print it from any browser.
+Page 1: the bill of materials, the seams no bolt closes, the order the patterns are joined
+in, and how a fold angle is read (in words and a picture). Per pattern: a page with the
+pattern folded, its parts in their overview colours and named, the parts list and the
+building order; then the building steps, one folded view each, the part added in its
+colour and the parts built grey; then its parts drawn flat, four to a page, every crease
+with its kind and fold angle placed clear of every label and hole; then each part at 1:1,
+tiled over pages where it is larger than one, with a scale bar to check the print.
+Everything is read from the written parts.json and inlined (no scripts, no network): print
+it from any browser at 100 %.
 """
 
 from __future__ import annotations
 
-import base64
-import io
+import math
 from html import escape
 from pathlib import Path
 from typing import Any
@@ -20,107 +22,91 @@ import numpy as np
 
 from sfs_base.files import atomic_write
 from sfs_base.text import counted
-from sfs_base.tol import ZERO
 
-from ..preview import frame_view
-from .assembly import Assembly, UnboltedSeam
+from .assembly import Assembly, AssemblyStep, UnboltedSeam
+from .assembly_views import folded_view_svg
 from .foldback import folded_polygons
-from .folded_files import part_colour
+from .folded_files import PART_SHADES
+from .part_drawing import FONT_FAMILY, PartDrawing, part_drawing
 
-__all__ = ["write_assembly_sheet"]
+__all__ = ["write_assembly_sheet", "PAGE_MM"]
+
+PAGE_MM = (400.0, 250.0)  # A3 landscape less 10 mm margins and a heading: what one 1:1 page holds
+STEPS_PER_PAGE = 6
 
 _CSS = """
 @page{size:A3 landscape;margin:10mm}
 body{font-family:system-ui,Helvetica,Arial,sans-serif;color:#222;margin:0}
-.page{page-break-after:always;break-after:page;padding:4mm}
+.page{page-break-after:always;break-after:page;padding:0}
 .page:last-child{page-break-after:auto;break-after:auto}
 h1{font-size:20pt;margin:0 0 4mm}h2{font-size:16pt;margin:0 0 3mm}
 table{border-collapse:collapse;font-size:10pt;margin:2mm 0}td,th{border:1px solid #bbb;padding:1mm 2.5mm;text-align:left}
 th{background:#eee}.cols{display:flex;gap:6mm;align-items:flex-start}.cols>*{flex:1}
 .grid{display:grid;grid-template-columns:1fr 1fr;gap:4mm}.grid figure{margin:0;border:1px solid #ccc;padding:2mm}
-figcaption{font-size:10pt;font-weight:bold}svg{width:100%;height:108mm;display:block}
-.grid figure{break-inside:avoid}img.view{width:100%;max-height:250mm;object-fit:contain}
-ol{font-size:10pt;margin:1mm 0;padding-left:6mm}
+.steps{display:grid;grid-template-columns:1fr 1fr 1fr;gap:3mm}.steps figure{margin:0;border:1px solid #ccc;padding:1mm}
+figcaption{font-size:10pt;font-weight:bold}.grid svg{width:100%;height:108mm;display:block}
+.steps svg{width:100%;height:100mm;display:block}svg.view{width:100%;height:240mm;display:block}
+figure{break-inside:avoid}.convention svg{width:120mm;height:60mm}
+ol{font-size:10pt;margin:1mm 0;padding-left:6mm}svg.full{display:block}
 """
 
-
-def _folded_view(parts: list[dict[str, Any]], vertices: np.ndarray, pattern: int) -> str:
-    """A PNG (base64) of the pattern's parts folded, coloured by part, each named at its centre."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    polys = folded_polygons(parts, vertices)
-    allp = np.vstack([P for ps in polys.values() for _, P in ps])
-    fig = plt.figure(figsize=(9, 8), dpi=110)
-    ax = fig.add_subplot(1, 1, 1, projection="3d")
-    for k, (pid, ps) in enumerate(polys.items()):
-        base = part_colour(k)
-        faces = [P for kind, P in ps if kind == "face"]
-        ax.add_collection3d(Poly3DCollection(faces, facecolor=(*base, 0.8), edgecolor=(0.2, 0.2, 0.2, 0.5),
-                                             linewidth=0.3))
-        ax.add_collection3d(Poly3DCollection([P for kind, P in ps if kind != "face"],
-                                             facecolor=(*(0.55 * base), 0.9), edgecolor="none"))
-        c = np.vstack(faces).mean(axis=0)
-        ax.text(*c, pid, fontsize=11, weight="bold", ha="center", va="center", zorder=10,
-                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})
-    frame_view(ax, allp.min(axis=0), allp.max(axis=0), 38, -58, f"pattern {pattern}, folded", zoom=1.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
+_CONVENTION = (
+    '<div class="convention"><h2>Reading a fold angle</h2><p>Every crease is marked with its kind and its fold '
+    "angle: how far it turns from flat. 0° is flat, 90° a right angle, 180° folded flat back onto itself. "
+    "<b>V</b> (valley, blue): seen from the engraved side (the side marked UP), the two sides rise towards "
+    "you. <b>M</b> (mountain, green): they fall away from you. Fold by the angle between the sheet carried "
+    "straight on and the side you turn, as the picture shows.</p>"
+    '<svg viewBox="0 0 120 60" xmlns="http://www.w3.org/2000/svg" font-family="Helvetica,Arial,sans-serif">'
+    '<line x1="8" y1="45" x2="58" y2="45" stroke="#222" stroke-width="1.6"/>'
+    '<line x1="58" y1="45" x2="93" y2="10" stroke="#222" stroke-width="1.6"/>'
+    '<line x1="58" y1="45" x2="108" y2="45" stroke="#888" stroke-width="0.6" stroke-dasharray="2,1.5"/>'
+    '<path d="M 83 45 A 25 25 0 0 0 75.68 27.32" fill="none" stroke="#0050ff" stroke-width="0.8"/>'
+    '<text x="86" y="36" font-size="6" fill="#0050ff">45°</text>'
+    '<circle cx="58" cy="45" r="1.6" fill="#0050ff"/>'
+    '<text x="10" y="40" font-size="4.5" fill="#222">engraved side (UP) on top</text>'
+    '<text x="40" y="55" font-size="5" fill="#0050ff">V 45°: a valley folded 45° from flat</text></svg></div>')
 
 
-def _part_svg(part: dict[str, Any], hole: float) -> str:
-    """The part flat, in its own millimetres: outline, cut-outs, creases with their fold
-    angles, holes and engraved seam ids."""
-    outline = np.asarray(part["outline"], float)
-    lo, hi = outline.min(axis=0), outline.max(axis=0)
-    pad = 6.0
-    w, h = hi - lo + 2 * pad
-    text_h = float(np.clip(0.022 * max(w, h), 3.0, 6.0))
+def _colours(parts: list[dict[str, Any]]) -> dict[str, str]:
+    """Each part's overview colour: its place among its pattern's parts, as the overviews count."""
+    seen: dict[int, int] = {}
+    out = {}
+    for p in parts:
+        k = seen.get(p["pattern"], 0)
+        seen[p["pattern"]] = k + 1
+        out[p["id"]] = PART_SHADES[k % len(PART_SHADES)]
+    return out
 
-    def pts(ring: Any) -> str:  # y up in the part, down in SVG
-        r = np.asarray(ring, float)
-        return " ".join(f"{x - lo[0] + pad:.2f},{hi[1] - y + pad:.2f}" for x, y in r)
 
-    out = [f'<svg viewBox="0 0 {w:.1f} {h:.1f}" xmlns="http://www.w3.org/2000/svg" '
-           f'font-family="Helvetica,Arial,sans-serif">']
-    rings = [part["outline"], *part.get("cutouts", [])]
-    d = " ".join(f"M {pts(r)} Z" for r in rings)
-    out.append(f'<path d="{d}" fill="#f3f3f3" fill-rule="evenodd" stroke="#d00" stroke-width="0.5"/>')
-    for f in part.get("folds", []):
-        p = np.asarray(f["points"], float)
-        colour = "#0050ff" if f["kind"] == "valley" else "#00a000"
-        out.append(f'<polyline points="{pts(p)}" fill="none" stroke="{colour}" stroke-width="0.45" '
-                   f'stroke-dasharray="2,1"/>')
-    centre = outline.mean(axis=0)
-    for f in part.get("folds", []):
-        p = np.asarray(f["points"], float)
-        a, b = p[0], p[-1]
-        n = np.array([a[1] - b[1], b[0] - a[0]]) / max(float(np.linalg.norm(b - a)), ZERO)
-        n = n if np.dot((a + b) / 2 - centre, n) >= 0 else -n
-        m = (a + b) / 2 + 0.75 * text_h * n  # beside the crease, away from the part's middle
-        ang = np.degrees(np.arctan2(-(b[1] - a[1]), b[0] - a[0]))
-        ang = ang - 180 if ang > 90 else ang + 180 if ang < -90 else ang
-        text = f'{"V" if f["kind"] == "valley" else "M"} {abs(float(f.get("angle", 0.0))):.0f}°'
-        out.append(f'<text x="{m[0] - lo[0] + pad:.2f}" y="{hi[1] - m[1] + pad:.2f}" font-size="{text_h:.2f}" '
-                   f'text-anchor="middle" dominant-baseline="central" transform="rotate({ang:.1f} '
-                   f'{m[0] - lo[0] + pad:.2f} {hi[1] - m[1] + pad:.2f})" fill="#000">{escape(text)}</text>')
-    for x, y in np.asarray(part.get("screws", []), float).reshape(-1, 2):
-        out.append(f'<circle cx="{x - lo[0] + pad:.2f}" cy="{hi[1] - y + pad:.2f}" r="{hole / 2:.2f}" '
-                   f'fill="#fff" stroke="#b000b0" stroke-width="0.4"/>')
-    for lb in part.get("labels", []):
-        if lb["text"].startswith("S"):
-            x, y = lb["at"]
-            out.append(f'<text x="{x - lo[0] + pad:.2f}" y="{hi[1] - y + pad:.2f}" font-size="{text_h:.2f}" '
-                       f'text-anchor="middle" dominant-baseline="central" fill="#a05000" '
-                       f'transform="rotate({-float(lb.get("angle", 0.0)):.1f} {x - lo[0] + pad:.2f} '
-                       f'{hi[1] - y + pad:.2f})">{escape(lb["text"])}</text>')
-    out.append("</svg>")
-    return "".join(out)
+def _svg(d: PartDrawing, cls: str = "", window: tuple[float, float, float, float] | None = None) -> str:
+    """The drawing as an ``<svg>``: fitted to its box, or (``window`` x, y, w, h in mm) that
+    part of it at 1:1."""
+    if window is None:
+        return (f'<svg class="{cls}" viewBox="0 0 {d.width:.2f} {d.height:.2f}" xmlns="http://www.w3.org/2000/svg" '
+                f'font-family="{FONT_FAMILY}">{d.body}</svg>')
+    x, y, w, h = window
+    return (f'<svg class="full" width="{w:.2f}mm" height="{h:.2f}mm" viewBox="{x:.2f} {y:.2f} {w:.2f} {h:.2f}" '
+            f'xmlns="http://www.w3.org/2000/svg" font-family="{FONT_FAMILY}">{d.body}</svg>')
+
+
+_SCALE_BAR = ('<svg class="scale" width="62mm" height="9mm" viewBox="0 0 62 9" xmlns="http://www.w3.org/2000/svg" '
+              'font-family="Helvetica,Arial,sans-serif"><rect x="1" y="1" width="50" height="2.5" fill="#000"/>'
+              '<rect x="11" y="1" width="10" height="2.5" fill="#fff"/><rect x="31" y="1" width="10" height="2.5" '
+              'fill="#fff"/><rect x="1" y="1" width="50" height="2.5" fill="none" stroke="#000" stroke-width="0.3"/>'
+              '<text x="26" y="8" font-size="3.5" text-anchor="middle">50 mm: measure it on the print</text></svg>')
+
+
+def _full_size_pages(pid: str, pattern: int, d: PartDrawing) -> list[str]:
+    """The part at 1:1, over as many pages as it needs (row, column), each with the scale bar."""
+    nx, ny = math.ceil(d.width / PAGE_MM[0]), math.ceil(d.height / PAGE_MM[1])
+    tw, th = d.width / nx, d.height / ny
+    pages = []
+    for r in range(ny):
+        for c in range(nx):
+            tile = f", tile {r * nx + c + 1} of {nx * ny} (row {r + 1}, column {c + 1})" if nx * ny > 1 else ""
+            pages.append(f'<section class="page"><h2>{escape(pid)} (pattern {pattern}) at 1:1{tile}</h2>'
+                         f"{_SCALE_BAR}{_svg(d, window=(c * tw, r * th, tw, th))}</section>")
+    return pages
 
 
 def _table(head: list[str], rows: list[list[Any]]) -> str:
@@ -129,15 +115,15 @@ def _table(head: list[str], rows: list[list[Any]]) -> str:
     return f"<table><tr>{th}</tr>{body}</table>"
 
 
+def _step_text(st: AssemblyStep) -> str:
+    if not st.joins:
+        return f"Start with <b>{escape(st.part)}</b>."
+    return (f"Add <b>{escape(st.part)}</b> to {escape(', '.join(st.joins))}: bolt "
+            f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).")
+
+
 def _steps(steps: list[Any]) -> str:
-    items = []
-    for st in steps:
-        if not st.joins:
-            items.append(f"<li>Start with <b>{escape(st.part)}</b>.</li>")
-        else:
-            items.append(f"<li>Add <b>{escape(st.part)}</b> to {escape(', '.join(st.joins))}: bolt "
-                         f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).</li>")
-    return "<ol>" + "".join(items) + "</ol>"
+    return "<ol>" + "".join(f"<li>{_step_text(st)}</li>" for st in steps) + "</ol>"
 
 
 def _unbolted(seams: list[UnboltedSeam], vertices: np.ndarray) -> str:
@@ -164,26 +150,43 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
                                       b.unbolted_seams]])
         + _unbolted(b.unbolted, vertices)
         + "<h2>Joining the patterns</h2>" + _steps(plan.joining)
-        + "<p>Fold every part first: each crease to the angle written on it in the drawings "
-          "(V valley, M mountain, seen from the engraved side, the side marked UP). Then build each "
-          "pattern in the order given on its page, and join the patterns last.</p></section>"]
+        + "<p>Fold every part first: each crease to the angle written on it in the drawings. Then build each "
+          "pattern in the order given on its pages, and join the patterns last.</p>" + _CONVENTION + "</section>"]
     by_id = {p["id"]: p for p in parts}
+    colours = _colours(parts)
     for pa in plan.patterns:
         mine = [by_id[i] for i in pa.parts]
+        ids = [p["id"] for p in mine]
+        polys = folded_polygons(mine, vertices)
+        names = {i: i for i in ids}
         rows = [[p["id"], len(p.get("faces", [])), len(p.get("screws", [])),
                  ", ".join(f'{sm["id"]}→{sm["with"]}' for sm in p.get("seams", []))] for p in mine]
-        img = _folded_view(mine, vertices, pa.pattern)
+        view = folded_view_svg(polys, colours, names, caption=f"pattern {pa.pattern} folded").replace(
+            'class="folded"', 'class="folded view"', 1)
         pages.append(
             f'<section class="page"><h2>Pattern {pa.pattern}: {counted(len(mine), "part")}, {counted(pa.bolts, "bolt")}</h2>'
-            f'<div class="cols"><img class="view" alt="pattern {pa.pattern} folded" src="data:image/png;base64,{img}">'
+            f'<div class="cols">{view}'
             f'<div>{_table(["part", "faces", "holes", "seams (id → part)"], rows)}'
             f'<h2>Building order</h2>{_steps(pa.steps)}</div></div></section>')
+        built: list[str] = []
+        figs = []
+        for n, st in enumerate(pa.steps, 1):
+            built.append(st.part)
+            svg = folded_view_svg(polys, colours, names, shown=list(built), highlight=st.part, frame=ids,
+                                  caption=f"step {n}", name_size=0.06)
+            figs.append(f"<figure><figcaption>Step {n}: {_step_text(st)}</figcaption>{svg}</figure>")
+        for i in range(0, len(figs), STEPS_PER_PAGE):
+            pages.append(f'<section class="page"><h2>Pattern {pa.pattern}, building steps</h2>'
+                         f'<div class="steps">{"".join(figs[i:i + STEPS_PER_PAGE])}</div></section>')
+        drawings = {p["id"]: part_drawing(p, hole) for p in mine}
         for i in range(0, len(mine), 4):
-            figs = "".join(f"<figure><figcaption>{escape(p['id'])} (pattern {pa.pattern}), "
-                           f"{len(p.get('folds', []))} creases</figcaption>{_part_svg(p, hole)}</figure>"
-                           for p in mine[i:i + 4])
+            figs = [f"<figure><figcaption>{escape(p['id'])} (pattern {pa.pattern}), "
+                    f"{counted(len(p.get('folds', [])), 'crease')}</figcaption>{_svg(drawings[p['id']], 'part')}</figure>"
+                    for p in mine[i:i + 4]]
             pages.append(f'<section class="page"><h2>Pattern {pa.pattern}, parts flat: fold angles</h2>'
-                         f'<div class="grid">{figs}</div></section>')
+                         f'<div class="grid">{"".join(figs)}</div></section>')
+        for p in mine:
+            pages += _full_size_pages(p["id"], pa.pattern, drawings[p["id"]])
     doc = (f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>{escape(title)}: assembly sheet</title>'
            f"<style>{_CSS}</style></head><body>{''.join(pages)}</body></html>")
     with atomic_write(path, "w") as fh:

@@ -22,7 +22,7 @@ from sfs_base.text import counted
 from .assembly import Assembly, assembly_plan
 from .assembly_sheet import write_assembly_sheet
 from .foldback import TOLERANCE_MM, fold_back
-from .folded_files import write_folded_glb, write_folded_views
+from .folded_files import PART_SHADES, write_folded_glb, write_folded_views
 from .parts import Part
 from .unfolding import Unfolding, UnfoldReport
 
@@ -160,9 +160,8 @@ def _draw_pattern(ax: Any, mine: list[Part], k: int) -> None:
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    shades = ["#f4c27a", "#e89fa3", "#c9b2d9", "#d9c89b", "#f2a477", "#b9b9b9", "#e6d370", "#d7a7c9"]
-    for i, p in enumerate(mine):  # hues that are not the creases' blue and green
-        ax.fill(*p.outline.T, color=shades[i % len(shades)], alpha=0.55, ec="#d00", lw=0.6)
+    for i, p in enumerate(mine):
+        ax.fill(*p.outline.T, color=PART_SHADES[i % len(PART_SHADES)], alpha=0.55, ec="#d00", lw=0.6)
         for c in p.cutouts:
             ax.fill(*c.T, color="white", ec="#d00", lw=0.4)
         ax.text(*p.labels[0].at, p.id, ha="center", va="center", fontsize=8, weight="bold")

@@ -13,7 +13,11 @@ from sfs_base.files import atomic_write
 from ..preview import frame_view, save_figure
 from .foldback import folded_polygons
 
-__all__ = ["write_folded_glb", "write_folded_views", "part_colour", "FOLDED_VIEWS"]
+__all__ = ["write_folded_glb", "write_folded_views", "part_colour", "FOLDED_VIEWS", "PART_SHADES"]
+
+#: a pattern's parts in the overviews and the assembly sheet, in order (hues that are not the
+#: creases' blue and green, nor the grey of the parts already built in a step's view)
+PART_SHADES = ("#f4c27a", "#e89fa3", "#c9b2d9", "#d9c89b", "#f2a477", "#c49c7a", "#e6d370", "#d7a7c9")
 
 #: (elevation, azimuth) of the folded views
 FOLDED_VIEWS = ((24, -58), (12, 30), (-35, -90))  # the last from below: the tucks behind

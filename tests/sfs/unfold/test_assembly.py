@@ -77,36 +77,61 @@ def _pages(pdf):
     return [(p.extract_text(), len(p.images)) for p in pypdf.PdfReader(pdf).pages]
 
 
+def _tiles(part):
+    """How many 1:1 pages a part's drawing takes (its outline and the drawing's margin)."""
+    from sfs.unfold.assembly_sheet import PAGE_MM
+    from sfs.unfold.part_drawing import PAD
+
+    span = np.ptp(np.asarray(part["outline"], float), axis=0) + 2 * PAD
+    return math.ceil(span[0] / PAGE_MM[0]) * math.ceil(span[1] / PAGE_MM[1])
+
+
 def _sheet_holds(pages, parts):
-    """A cover with the bill; per pattern a page with its folded picture, parts table and
-    building order, then its parts' drawings, with a fold angle per crease."""
+    """A cover with the bill and the fold-angle convention; per pattern a page with its
+    folded view (every part named), parts table and building order, its building steps six
+    to a page, its parts' drawings four to a page with a fold angle per crease, then each
+    part at 1:1 with the scale bar."""
     patterns = sorted({p["pattern"] for p in parts})
-    if len(pages) != 1 + sum(1 + math.ceil(sum(p["pattern"] == k for p in parts) / 4) for k in patterns):
+    per = {k: [p for p in parts if p["pattern"] == k] for k in patterns}
+    want = 1 + sum(1 + math.ceil(len(ps) / 6) + math.ceil(len(ps) / 4) + sum(map(_tiles, ps)) for ps in per.values())
+    if len(pages) != want:
         return False
-    if "assembly sheet" not in pages[0][0] or "screws" not in pages[0][0]:
+    cover = pages[0][0]
+    if "assembly sheet" not in cover or "screws" not in cover or "Reading a fold angle" not in cover:
         return False
     i = 1
-    for k in patterns:
-        text, images = pages[i]
-        if f"Pattern {k}:" not in text or images < 1 or "Building order" not in text or "seams" not in text:
+    for k, mine in per.items():
+        text = pages[i][0]
+        if f"Pattern {k}:" not in text or "Building order" not in text or "seams" not in text:
             return False
-        mine = [p for p in parts if p["pattern"] == k]
-        angles = sum(pages[i + 1 + j][0].count("°") for j in range(math.ceil(len(mine) / 4)))  # one per crease
+        steps = "".join(pages[i + 1 + j][0] for j in range(math.ceil(len(mine) / 6)))
+        if steps.count("Step ") != len(mine):
+            return False
+        i += 1 + math.ceil(len(mine) / 6)
+        flat = math.ceil(len(mine) / 4)
+        angles = sum(pages[i + j][0].count("°") for j in range(flat))  # one per crease
         if angles != sum(len(p["folds"]) for p in mine):
             return False
-        i += 1 + math.ceil(len(mine) / 4)
+        i += flat
+        for p in mine:
+            for _ in range(_tiles(p)):
+                if f"{p['id']} (pattern {k}) at 1:1" not in pages[i][0] or "50 mm" not in pages[i][0]:
+                    return False
+                i += 1
     return True
 
 
 @pytest.mark.browser
 def test_the_assembly_sheet_prints_a_picture_and_a_table_per_pattern(written, tmp_path):
     out, parts = written
+    html = (out / "assembly.html").read_text()
+    assert html.count('class="folded view"') == len({p["pattern"] for p in parts})
     print_pdf(out / "assembly.html", tmp_path / "sheet.pdf", tmp_path / "profile")
     assert _sheet_holds(_pages(tmp_path / "sheet.pdf"), parts)
-    # mutation: a pattern page without its picture is caught
-    html = (out / "assembly.html").read_text()
+    # mutation: a pattern's building steps left out are caught
     broken = tmp_path / "broken.html"
-    broken.write_text(re.sub(r'<img class="view"[^>]*>', "", html, count=1))
+    broken.write_text(re.sub(r'<section class="page"><h2>Pattern 1, building steps</h2>.*?</section>', "", html,
+                             count=1, flags=re.S))
     print_pdf(broken, tmp_path / "broken.pdf", tmp_path / "profile")
     assert not _sheet_holds(_pages(tmp_path / "broken.pdf"), parts)
 
