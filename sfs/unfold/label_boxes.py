@@ -75,22 +75,27 @@ def overlapping(polys: np.ndarray, others: np.ndarray, slack: float = 1e-9) -> n
     return ~(apart & live).any(axis=2)
 
 
-def place_label(candidates: np.ndarray, obstacles: np.ndarray, within: np.ndarray | None = None) -> int:
+def place_label(candidates: np.ndarray, obstacles: np.ndarray, within: np.ndarray | None = None,
+                chunk: int = 16) -> int:
     """The index of the first of the convex ``candidates`` (c, k, 2) that overlaps none of
     the convex ``obstacles`` (n, m, 2, see :func:`as_polygons`) and lies inside the rectangle
-    ``within`` (lo, hi) (2, 2); -1 if none does. Boxes first (all pairs at once), then the
-    exact test on the pairs whose boxes meet."""
-    lo, hi = candidates.min(axis=1), candidates.max(axis=1)
-    ok = np.ones(len(candidates), dtype=bool)
-    if within is not None:
-        ok &= (lo >= within[0]).all(axis=1) & (hi <= within[1]).all(axis=1)
+    ``within`` (lo, hi) (2, 2); -1 if none does. ``chunk`` candidates at a time (most
+    labels fit among the first): boxes first, all pairs at once, then the exact test on the
+    pairs whose boxes meet."""
     olo, ohi = obstacles.min(axis=1), obstacles.max(axis=1)
-    ci, oi = np.nonzero(((lo[:, None] < ohi[None]) & (olo[None] < hi[:, None])).all(axis=2) & ok[:, None])
-    if len(ci):
-        hit = _pair_overlaps(candidates[ci], obstacles[oi])
-        ok[ci[hit]] = False
-    free = np.flatnonzero(ok)
-    return int(free[0]) if len(free) else -1
+    for start in range(0, len(candidates), chunk):
+        cand = candidates[start:start + chunk]
+        lo, hi = cand.min(axis=1), cand.max(axis=1)
+        ok = np.ones(len(cand), dtype=bool)
+        if within is not None:
+            ok &= (lo >= within[0]).all(axis=1) & (hi <= within[1]).all(axis=1)
+        ci, oi = np.nonzero(((lo[:, None] < ohi[None]) & (olo[None] < hi[:, None])).all(axis=2) & ok[:, None])
+        if len(ci):
+            ok[ci[_pair_overlaps(cand[ci], obstacles[oi])]] = False
+        free = np.flatnonzero(ok)
+        if len(free):
+            return start + int(free[0])
+    return -1
 
 
 def _pair_overlaps(a: np.ndarray, b: np.ndarray, slack: float = 1e-9) -> np.ndarray:

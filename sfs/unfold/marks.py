@@ -100,7 +100,8 @@ def mark_box(text: str, at: np.ndarray, height: float, angle: float, pad: float 
 class MarkRequest:
     """A mark to place: its wordings (best first), the point and direction of the line it
     runs along (2,), the side it goes (unit normal (2,); zero: centred on the point), its
-    font size, and how far along the line it may slide (mm either way)."""
+    font size, and how far along the line it may slide (mm either way); optionally more
+    points to try, and whether a wording is worth more than a size (a name's "UP" is)."""
 
     texts: tuple[str, ...]
     anchor: np.ndarray
@@ -109,6 +110,8 @@ class MarkRequest:
     height: float
     slide: float = 0.0
     both_sides: bool = False
+    anchors: tuple[np.ndarray, ...] = ()  # more points (2,) to try, after ``anchor``
+    wording_first: bool = False  # every size of the fullest wording before a shorter one
 
 
 def _upright(d: np.ndarray) -> np.ndarray:
@@ -119,16 +122,20 @@ def _upright(d: np.ndarray) -> np.ndarray:
 def _candidates(rq: MarkRequest, d: np.ndarray, clearance: float, min_height: float
                 ) -> Iterator[tuple[str, np.ndarray, float]]:
     """(text, centre, height) to try for one request, the best first: full size before
-    smaller, the fullest wording before shorter, the anchor before sliding along."""
-    heights = sorted({rq.height, 0.8 * rq.height, 0.65 * rq.height, min_height}, reverse=True)
-    for height in (h for h in heights if h >= min_height):
-        for text in rq.texts:
-            th = text_extent(text, height)[1]
-            away = [th / 2 + 1.5 * clearance, th / 2 + 3 * clearance] if rq.normal.any() else [0.0]
+    smaller, the fullest wording before shorter (or, ``wording_first``, every size of it
+    first), the anchor before the others and before sliding along."""
+    heights = [h for h in sorted({rq.height, 0.8 * rq.height, 0.65 * rq.height, min_height}, reverse=True)
+               if h >= min_height]
+    order = ([(text, h) for text in rq.texts for h in heights] if rq.wording_first
+             else [(text, h) for h in heights for text in rq.texts])
+    for text, height in order:
+        th = text_extent(text, height)[1]
+        away = [th / 2 + 1.5 * clearance, th / 2 + 3 * clearance] if rq.normal.any() else [0.0]
+        for anchor in (rq.anchor, *rq.anchors):
             for t in [0.0] + [s * f * rq.slide for f in (0.5, 1.0) for s in (1.0, -1.0)]:
                 for off in away:
                     for side in ((1.0, -1.0) if rq.both_sides else (1.0,)):
-                        yield text, rq.anchor + t * d + side * off * rq.normal, height
+                        yield text, anchor + t * d + side * off * rq.normal, height
 
 
 def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, hole_radius: float,

@@ -87,9 +87,8 @@ def part_drawing(part: dict[str, Any], hole: float) -> PartDrawing:
     for k, lb in enumerate(part.get("labels", [])):
         at, size, ang = np.asarray(lb["at"], float), float(lb.get("height", text_h)), float(lb.get("angle", 0.0))
         name = k == 0 and not lb["text"].startswith("S")
-        out.append(text(lb["text"], at, size, ang, "#000" if name else SEAM, "engraved", "bold" if name else "normal"))
-        obstacles.append(label_box(at, ang, text_width(lb["text"], size) * (1.1 if name else 1.0), 1.2 * size,
-                                   pad=0.1 * size))
+        out.append(text(lb["text"], at, size, ang, "#000" if name else SEAM, "engraved"))  # regular, as engraved
+        obstacles.append(label_box(at, ang, text_width(lb["text"], size), 1.2 * size, pad=0.1 * size))
     centre = outline.mean(axis=0)
     stack = as_polygons(obstacles)
     within = np.array([lo, hi]) + np.array([[0.5, 0.5], [-0.5, -0.5]])

@@ -288,11 +288,12 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
             raise GeometryError(f"part {names[p]} came out in {len(getattr(geom, 'geoms', []))} pieces")
         geom = shapely.geometry.polygon.orient(geom, 1.0)
         faces_p = np.flatnonzero(part_of == p)
-        big = faces_p[np.argmax(topo.areas[faces_p])]
-        centre = np.asarray(Polygon(flat[fo[big]:fo[big + 1]]).representative_point().coords[0])
+        # the name goes on the largest face, or the next largest where that one is full
+        centres = [np.asarray(Polygon(flat[fo[f]:fo[f + 1]]).representative_point().coords[0])
+                   for f in faces_p[np.argsort(-topo.areas[faces_p])]]
         holes = np.array(pp.screws) if pp.screws else np.zeros((0, 2))
         problems += [f"{names[p]}: {msg}" for msg in _hole_problems(geom, holes, pp.folds, opts)]
-        labels, unplaced = _marks(geom, pp, holes, names[p], centre, text_h, opts)
+        labels, unplaced = _marks(geom, pp, holes, names[p], centres, text_h, opts)
         marks_missing += [f"{names[p]}: no room for the mark {m}" for m in unplaced]
         parts.append(Part(
             id=names[p], pattern=int(pattern_of_face[faces_p[0]]) + 1,
@@ -311,12 +312,13 @@ def _seam_mark(sid: int, other: str, a: np.ndarray, b: np.ndarray, text_h: float
                        slide=length / 4)
 
 
-def _marks(geom: Polygon, pp: _Pieces, holes: np.ndarray, name: str, centre: np.ndarray, text_h: float,
+def _marks(geom: Polygon, pp: _Pieces, holes: np.ndarray, name: str, centres: list[np.ndarray], text_h: float,
            opts: UnfoldOptions) -> tuple[list[Label], list[str]]:
-    """Place the part's name with its side up, its seam ids and a V or M at every crease
-    (:mod:`.marks`); returns the labels and what found no room."""
-    requests = [MarkRequest((f"{name} UP", name), centre, np.array([1.0, 0.0]), np.zeros(2), text_h,
-                            slide=3 * text_h), *pp.marks]
+    """Place the part's name with its side up (on the largest face where it fits, at any
+    size before "UP" is dropped), its seam ids and a V or M at every crease (:mod:`.marks`);
+    returns the labels and what found no room ("UP" dropped counts)."""
+    requests = [MarkRequest((f"{name} UP", name), centres[0], np.array([1.0, 0.0]), np.zeros(2), text_h,
+                            slide=3 * text_h, anchors=tuple(centres[1:]), wording_first=True), *pp.marks]
     letter_h = max(2.0, 0.6 * text_h)
     for f in pp.folds:
         p0, p1 = f.points[0], f.points[-1]
@@ -326,6 +328,8 @@ def _marks(geom: Polygon, pp: _Pieces, holes: np.ndarray, name: str, centre: np.
                                     _inward(p0, p1), letter_h, slide=0.25 * length, both_sides=True))
     placed, missing = place_marks(geom, [f.points for f in pp.folds], holes, opts.hole / 2, requests, opts.margin)
     what = [f"{requests[i].texts[-1]}" for i in missing]
+    if 0 not in missing and placed[0][0] != requests[0].texts[0]:
+        what.insert(0, f"UP of {name}")  # the name without its side: the folder cannot tell which is up
     return [Label(t, at, h, a) for t, at, h, a in placed], what
 
 

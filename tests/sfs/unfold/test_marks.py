@@ -108,3 +108,27 @@ def test_text_extent_from_the_glyphs_is_the_text_paths(text):
         assert fast == _extent_by_path(text)
     else:
         assert fast == (0.0, 0.0)  # only spaces: no glyph drawn
+
+
+def test_every_part_of_the_trial_piece_says_which_side_is_up(tmp_path, monkeypatch):
+    """Issue 32: 4 of the trial piece's 28 parts were engraved without "UP" (a full-size name
+    was taken over a smaller one with its side) and the report said every mark was placed.
+    Now the name tries every size and face before dropping "UP", and a drop is reported
+    (mutation: the largest face only, sizes before wordings, drops it again, and the report
+    counts it)."""
+    from sfs.examples import example_design
+
+    size, sub = example_design("piece")
+    surface = design(example("piece"), DesignOptions(size=size, subdivide=sub)).solutions[0].surface
+    u = unfold(surface)
+    names = [p.labels[0].text for p in u.parts]
+    assert len(names) == 28 and all(n == f"{p.id} UP" for n, p in zip(names, u.parts)), names
+    assert u.report.unplaced_mark_count == 0
+
+    real = marks.MarkRequest
+    monkeypatch.setattr("sfs.unfold.parts.MarkRequest",
+                        lambda *a, **k: real(*a, **{**k, "wording_first": False, "anchors": ()}))
+    worse = unfold(surface)
+    dropped = [p.id for p in worse.parts if not p.labels[0].text.endswith(" UP")]
+    assert dropped and worse.report.unplaced_mark_count >= len(dropped)
+    assert all(f"{pid}: no room for the mark UP of {pid}" in worse.report.unplaced_marks for pid in dropped)
