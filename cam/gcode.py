@@ -84,11 +84,8 @@ def _circle_lines(out: list[str], c: Contour, s_val: int, feed: float, feed_now:
     (G2 if the ring runs clockwise) back to where it started, then the overcut along it.
     Returns the feed in force."""
     cx, cy, r = c.circle  # type: ignore[misc]
-    p = c.points
-    u = (p[0] - (cx, cy)) / np.linalg.norm(p[0] - (cx, cy))
-    x0, y0 = cx + r * u[0], cy + r * u[1]
-    area = float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
-    g = "G2" if area < 0 else "G3"
+    (x0, y0), a0, clockwise = c.circle_entry()
+    g = "G2" if clockwise else "G3"
 
     def cut(text: str) -> None:
         nonlocal feed_now
@@ -103,7 +100,7 @@ def _circle_lines(out: list[str], c: Contour, s_val: int, feed: float, feed_now:
         cut(f"G1 X{fmt(x0)} Y{fmt(y0)} S{s_val}")
     cut(f"{g} X{fmt(x0)} Y{fmt(y0)} I{fmt(cx - x0)} J{fmt(cy - y0)} S{s_val}")
     if c.overcut > 0:
-        a = np.arctan2(u[1], u[0]) + (-1 if g == "G2" else 1) * min(c.overcut / r, np.pi)
+        a = a0 + (-1 if clockwise else 1) * min(c.overcut / r, np.pi)
         cut(f"{g} X{fmt(cx + r * np.cos(a))} Y{fmt(cy + r * np.sin(a))} I{fmt(cx - x0)} J{fmt(cy - y0)} S{s_val}")
     return feed_now  # type: ignore[return-value]
 

@@ -82,6 +82,16 @@ class Contour:
             off = np.concatenate([[False], off])
         return pts, off
 
+    def circle_entry(self) -> tuple[np.ndarray, float, bool]:
+        """A contour cut as its ``circle``: the point it is entered at on the circle (2,)
+        (towards its first vertex), that point's angle about the centre (rad), and whether
+        the ring runs clockwise (G2)."""
+        cx, cy, r = self.circle  # type: ignore[misc]
+        p = self.points
+        u = (p[0] - (cx, cy)) / np.linalg.norm(p[0] - (cx, cy))
+        area = float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+        return np.array([cx + r * u[0], cy + r * u[1]]), float(np.arctan2(u[1], u[0])), area < 0
+
     def length(self, lit_only: bool = True) -> float:
         pts, off = self.path()
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)

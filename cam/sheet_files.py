@@ -113,8 +113,15 @@ def _write_sheet_dxf(path: Path, sj: SheetJob, kerf: float, solid_folds: bool) -
     raw = DxfRecords(doc)  # the thousands of polylines and dashes as text: ezdxf objects cost 10x
     for c in sj.toolpath.contours:
         layer = layer_of(c, solid_folds)
-        if c.circle is not None and c.segments_off is None and c.lead_in is None:
+        if c.circle is not None and c.segments_off is None:
             msp.add_circle(c.circle[:2], c.circle[2], dxfattribs={"layer": layer})  # exact, one entity
+            start, a0, clockwise = c.circle_entry()
+            if c.lead_in is not None:
+                raw.line(c.lead_in, start, layer)
+            if c.overcut > 0:  # cut again past the start: an arc of the circle (DXF arcs run anticlockwise)
+                a1 = a0 + (-1 if clockwise else 1) * min(c.overcut / c.circle[2], np.pi)
+                lo, hi = sorted((np.degrees(a0), np.degrees(a1)))
+                msp.add_arc(c.circle[:2], c.circle[2], lo, hi, dxfattribs={"layer": layer})
         elif c.closed and c.segments_off is None:
             raw.lwpolyline(c.points, layer, closed=True)
             if c.lead_in is not None:
@@ -136,9 +143,18 @@ def write_sheet_svg(path: Path, sj: SheetJob, solid_folds: bool = False) -> None
     layers = _layers(solid_folds)
     groups: dict[str, list[str]] = {k: [] for k in layers}
     for c in sj.toolpath.contours:
-        if c.circle is not None and c.segments_off is None and c.lead_in is None:
+        if c.circle is not None and c.segments_off is None:
             cx, cy, r = c.circle
             groups[layer_of(c)].append(f'<circle cx="{cx:.3f}" cy="{h - cy:.3f}" r="{r:.4f}"/>')
+            start, a0, clockwise = c.circle_entry()
+            if c.lead_in is not None:
+                groups[layer_of(c)].append(f'<line x1="{c.lead_in[0]:.3f}" y1="{h - c.lead_in[1]:.3f}" '
+                                           f'x2="{start[0]:.3f}" y2="{h - start[1]:.3f}"/>')
+            if c.overcut > 0:  # y is down in SVG: a falling angle on the machine rises there (sweep 1)
+                a1 = a0 + (-1 if clockwise else 1) * min(c.overcut / r, np.pi)
+                groups[layer_of(c)].append(
+                    f'<path d="M {start[0]:.3f} {h - start[1]:.3f} A {r:.4f} {r:.4f} 0 0 {1 if clockwise else 0} '
+                    f'{cx + r * np.cos(a1):.3f} {h - cy - r * np.sin(a1):.3f}"/>')
             continue
         for run in _lit_runs(c, solid_folds):
             pts = " ".join(f"{x:.3f},{h - y:.3f}" for x, y in run)

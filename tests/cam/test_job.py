@@ -522,3 +522,67 @@ def test_the_sheet_dxf_is_sound_as_ezdxf_audits_it_and_cuts_what_the_toolpath_cu
         runs = [c.points] if closed else _lit_runs(c)
         want += [(layer_of(c), closed, tuple(map(tuple, np.round(np.asarray(r, float), 9)))) for r in runs]
     assert got == sorted(want) and len(got) > 100
+
+
+def _svg_arc_centre(x1, y1, x2, y2, r, large, sweep):
+    """The centre of an SVG arc of radius r from its endpoints and flags (SVG 1.1, F.6.5)."""
+    xp, yp = (x1 - x2) / 2, (y1 - y2) / 2
+    sign = 1.0 if large != sweep else -1.0
+    coef = sign * np.sqrt(max(r * r - xp * xp - yp * yp, 0.0) / (xp * xp + yp * yp))
+    return coef * yp + (x1 + x2) / 2, -coef * xp + (y1 + y2) / 2
+
+
+def test_holes_with_lead_ins_stay_true_circles_in_every_file(tmp_path):
+    """Issue 32: with lead-ins, holes became 41-gons in the DXF and SVG and the overcut was
+    in the G-code only. Now every hole is a CIRCLE / <circle>, its lead-in a line from the
+    G-code's pierce point to where its arc starts, and its overcut an arc ending where the
+    G-code's last arc of the hole ends, on the hole's own circle (mutation: a flipped SVG
+    sweep puts the arc's centre off the hole's)."""
+    import re as _re
+    import xml.etree.ElementTree as ET
+    from dataclasses import replace as dc_replace
+
+    from cam.parts import parts_from_data
+    from tests.cam.conftest import part_record
+
+    parts = parts_from_data({"parts": [part_record(i, seed=i) for i in range(3)]})
+    m = dc_replace(load_material("cardstock-0.3"), lead_in=2.0, overcut=1.0)
+    job = make_job(parts, m, load_machine(m.machine), seconds=1, seed=1, reproducible=True)
+    write_job(job, tmp_path)
+    sj = job.sheets[0]
+    # the G-code's holes: pierce (G0), lead-in end (G1), full circle, overcut end (last arc)
+    holes, cur = [], None
+    for ln in sj.gcode:
+        if ln.startswith("; contour") and " hole " in ln + " ":
+            cur = []
+            holes.append(cur)
+        elif ln.startswith("; contour"):
+            cur = None
+        elif cur is not None:
+            cur.append(tuple(float(v) for v in _re.findall(r"[XY](-?[\d.]+)", ln)[:2]))
+    assert holes and all(len(h) == 4 for h in holes)
+    msp = ezdxf.readfile(tmp_path / "sheet-01.dxf").modelspace()
+    circles = msp.query("CIRCLE[layer=='HOLES']")
+    arcs = msp.query("ARC[layer=='HOLES']")
+    lines = msp.query("LINE[layer=='HOLES']")
+    assert len(circles) == len(arcs) == len(lines) == len(holes)
+    assert not msp.query("LWPOLYLINE[layer=='HOLES']")
+    lead = {(round(e.dxf.start[0], 3), round(e.dxf.start[1], 3)): e for e in lines}
+    for pierce, entry, _, end in holes:
+        e = lead[pierce]
+        assert np.allclose((e.dxf.end.x, e.dxf.end.y), entry, atol=2e-3)
+        arc = min(arcs, key=lambda a: min(np.hypot(a.start_point.x - entry[0], a.start_point.y - entry[1]),
+                                          np.hypot(a.end_point.x - entry[0], a.end_point.y - entry[1])))
+        ends = [(arc.start_point.x, arc.start_point.y), (arc.end_point.x, arc.end_point.y)]
+        assert any(np.allclose(p, end, atol=2e-3) for p in ends) and any(np.allclose(p, entry, atol=2e-3) for p in ends)
+    svg = ET.parse(tmp_path / "sheet-01.svg").getroot()
+    ns = "{http://www.w3.org/2000/svg}"
+    g = next(x for x in svg.iter(f"{ns}g") if x.get("id") == "HOLES")
+    h = sj.sheet.height
+    centres = [(float(c.get("cx")), float(c.get("cy")), float(c.get("r"))) for c in g.iter(f"{ns}circle")]
+    assert len(centres) == len(holes) and len(list(g.iter(f"{ns}line"))) == len(holes)
+    for p in g.iter(f"{ns}path"):
+        x1, y1, r, _, _, large, sweep, x2, y2 = (float(v) for v in _re.findall(r"-?[\d.]+", p.get("d")))
+        cx, cy = _svg_arc_centre(x1, y1, x2, y2, r, large, sweep)
+        assert min(np.hypot(cx - a, cy - b) for a, b, _ in centres) < 2e-3
+        assert any(np.allclose((x2, h - y2), end, atol=2e-3) for *_, end in holes)
