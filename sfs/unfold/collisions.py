@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from shapely.geometry import Polygon
 from shapely.ops import polylabel
 
@@ -219,20 +220,22 @@ def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
 
 
 def _candidate_pairs(lo: np.ndarray, hi: np.ndarray, is_flap: np.ndarray, C: np.ndarray, N: np.ndarray,
-                     D: np.ndarray, chunk: int = 200_000) -> np.ndarray:
+                     D: np.ndarray, wanted: np.ndarray | None = None, chunk: int = 200_000) -> np.ndarray:
     """(p, 2) pairs (i, j), i a flap, j a face or a later flap, whose boxes (n, 3) overlap and
-    whose corners C (n, k, 3) each reach the other's plane N · x = D; sorted.
+    whose corners C (n, k, 3) each reach the other's plane N · x = D; sorted. ``wanted``
+    (n,) bool: only the pairs with one of these.
 
-    Boxes are swept along x: sorted by their low end, every box meets those starting
-    within its own x range, found by one search."""
-    order = np.argsort(lo[:, 0], kind="stable")
-    start = lo[order, 0]
-    first = np.arange(len(order)) + 1
-    last = np.searchsorted(start, hi[order, 0], side="right")
-    counts = np.maximum(last - first, 0)
-    a = np.repeat(np.arange(len(order)), counts)
-    b = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + np.repeat(first, counts)
-    i, j = order[a], order[b]
+    The boxes' footprints go into an R-tree (GEOS's STRtree), which hands over the pairs
+    whose x-y extents meet; their z extents are compared after. (A sweep along x alone meets
+    every box in a slab of the whole piece: a million pairs on a 6 m lattice.)"""
+    footprints = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+    tree = shapely.STRtree(footprints)
+    rows = np.arange(len(lo)) if wanted is None else np.flatnonzero(wanted)
+    q, t = tree.query(footprints[rows])  # envelopes that meet: for boxes, the boxes
+    i, j = rows[q], t
+    # each pair once (two wanted ones are found from both sides), never a box with itself
+    once = (i < j) if wanted is None else (i < j) | ~wanted[j]
+    i, j = i[once], j[once]
     keep = np.all(lo[j] <= hi[i], axis=1) & np.all(hi[j] >= lo[i], axis=1) & (is_flap[i] | is_flap[j])
     i, j = i[keep], j[keep]
     swap = ~is_flap[i] | (is_flap[j] & (j < i))  # the flap first; of two flaps the lower first
@@ -270,10 +273,8 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     N = np.array([p[1] if p is not None else (0.0, 0.0, 0.0) for p in prep], float)
     D = np.array([p[2] if p is not None else 0.0 for p in prep], float)
     is_flap = np.array([it[3] for it in items])
-    pairs = _candidate_pairs(lo, hi, is_flap, C, N, D)
-    if only is not None:
-        wanted = np.array([k in only for k, _, _, _ in items])
-        pairs = pairs[wanted[pairs[:, 0]] | wanted[pairs[:, 1]]]
+    wanted = None if only is None else np.array([k in only for k, _, _, _ in items])
+    pairs = _candidate_pairs(lo, hi, is_flap, C, N, D, wanted)
     out: list[Collision] = []
     for i, j in pairs.tolist():
         if not items[j][3] and items[i][2] <= items[j][2]:

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon
 
 from sfs_base.tol import ZERO
+
+if TYPE_CHECKING:
+    from matplotlib.ft2font import FT2Font
 
 __all__ = ["MarkRequest", "text_extent", "place_marks", "mark_box", "FONT"]
 
@@ -40,29 +43,69 @@ def _extent_by_path(text: str) -> tuple[float, float]:
 _GLYPH_BOXES: dict[int, tuple[float, float, float, float] | None] = {}
 
 
+#: characters whose layout in the font is pairwise: each glyph sits where the one before
+#: it plus their advance and kerning put it (no ligatures or contextual shaping among them),
+#: so a string of them is laid out from cached pairs (test_marks holds this to TextPath's)
+PAIRWISE = frozenset("0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ -.")
+
+
+def _font() -> "FT2Font":
+    """The engraving font, at TextPath's size (set on every call: the font object is shared
+    with whatever else draws text in it)."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import text_to_path
+
+    return text_to_path._get_font(FontProperties(family=FONT))  # type: ignore[attr-defined]  # private; guarded
+
+
+def _glyph_box(font: "FT2Font", index: int) -> tuple[float, float, float, float] | None:
+    if index not in _GLYPH_BOXES:
+        from matplotlib.ft2font import LoadFlags
+
+        font.load_glyph(index, flags=LoadFlags.NO_HINTING)  # type: ignore[arg-type]  # a glyph index
+        verts, _ = font.get_path()
+        _GLYPH_BOXES[index] = ((float(verts[:, 0].min()), float(verts[:, 1].min()), float(verts[:, 0].max()),
+                                float(verts[:, 1].max())) if len(verts) else None)
+    return _GLYPH_BOXES[index]
+
+
+@lru_cache(maxsize=None)
+def _laid_out(text: str) -> tuple[tuple[float, float, int], ...] | None:
+    """(x, y, glyph index) of every glyph of ``text`` as the font's shaper lays it out; None
+    where a glyph comes from a fallback font. Strings of :data:`PAIRWISE` characters are
+    put together from their pairs' layouts (shaping a string costs a quarter millisecond)."""
+    from matplotlib.ft2font import LoadFlags
+
+    if len(text) > 2 and PAIRWISE.issuperset(text):
+        pairs = [_laid_out(a + b) for a, b in zip(text, text[1:])]
+        if all(pair is not None and len(pair) == 2 for pair in pairs):
+            out = list(pairs[0])  # type: ignore[arg-type]
+            for (xa, ya, _), (xb, yb, g) in pairs[1:]:  # type: ignore[misc]
+                out.append((out[-1][0] + (xb - xa), out[-1][1] + (yb - ya), g))
+            return tuple(out)
+    font = _font()
+    items = list(font._layout(text, LoadFlags.NO_HINTING))
+    if any(item.ft_object is not font for item in items):
+        return None  # a glyph from a fallback font
+    return tuple((float(item.x), float(item.y), int(item.glyph_index)) for item in items)
+
+
 def _extent_by_glyphs(text: str) -> tuple[float, float] | None:
     """The same extent from the laid-out glyphs' boxes, each glyph's outline read once
     (TextPath builds every string's whole path: five times slower); None where the layout
     is not the one font's alone or this matplotlib has no glyph layout to ask."""
-    from matplotlib.font_manager import FontProperties
-    from matplotlib.ft2font import LoadFlags
     from matplotlib.textpath import text_to_path
 
-    font = text_to_path._get_font(FontProperties(family=FONT))  # type: ignore[attr-defined]  # private; guarded
+    glyphs = _laid_out(text)
+    if glyphs is None:
+        return None
+    font = _font()
     lo, hi = [np.inf, np.inf], [-np.inf, -np.inf]
-    for item in font._layout(text, LoadFlags.NO_HINTING):
-        if item.ft_object is not font:
-            return None  # a glyph from a fallback font
-        if item.glyph_index not in _GLYPH_BOXES:
-            font.load_glyph(item.glyph_index, flags=LoadFlags.NO_HINTING)
-            verts, _ = font.get_path()
-            _GLYPH_BOXES[item.glyph_index] = (
-                (float(verts[:, 0].min()), float(verts[:, 1].min()), float(verts[:, 0].max()), float(verts[:, 1].max()))
-                if len(verts) else None)
-        box = _GLYPH_BOXES[item.glyph_index]
+    for x, y, index in glyphs:
+        box = _glyph_box(font, index)
         if box is not None:
-            lo = [min(lo[0], item.x + box[0]), min(lo[1], item.y + box[1])]
-            hi = [max(hi[0], item.x + box[2]), max(hi[1], item.y + box[3])]
+            lo = [min(lo[0], x + box[0]), min(lo[1], y + box[1])]
+            hi = [max(hi[0], x + box[2]), max(hi[1], y + box[3])]
     if lo[0] == np.inf:
         return 0.0, 0.0
     scale = 1.0 / text_to_path.FONT_SCALE  # scaled before the extent is taken, as TextPath does

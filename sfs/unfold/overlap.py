@@ -29,25 +29,30 @@ def pattern_polygons(s: Surface, layout: PatternLayout) -> tuple[list[Polygon], 
 
 
 def overlapping_vertices(s: Surface, topo: PolyTopology, layout: PatternLayout) -> list[int]:
-    """Vertices of faces/ETMs that overlap (a little slack for shared boundaries)."""
+    """Vertices of faces/ETMs that overlap (a little slack for shared boundaries): of every
+    pair whose interiors overlap by more than REL of the larger, once the pattern's overlap
+    in all (its polygons' area less their union's) is more than 1e-7 of its area."""
     faces, etms = pattern_polygons(s, layout)
-    polys = faces + etms
+    polys = np.array(faces + etms, dtype=object)
     owners = [("f", f) for f in layout.faces.tolist()] + [("e", k) for k in range(len(etms))]
-    total = sum(shapely.area(polys).tolist())
-    union = unary_union(polys).area
-    if total - union <= 1e-7 * total:
+    left, right = shapely.STRtree(polys).query(polys, predicate="overlaps")
+    keep = left < right
+    left, right = left[keep], right[keep]
+    area = shapely.area(polys)
+    inter = shapely.area(shapely.intersection(polys[left], polys[right]))
+    hit = inter > REL * np.maximum(area[left], area[right])
+    if not hit.any():
         return []
-    tree = shapely.STRtree(polys)
-    left, right = tree.query(polys, predicate="overlaps")
+    total = float(area.sum())
+    # a pair's overlap is at most the pattern's: only tiny ones need the union to tell
+    if inter.max() <= 1e-7 * total and total - unary_union(list(polys)).area <= 1e-7 * total:
+        return []
     verts: set[int] = set()
     fo, fv = s.face_offsets, s.face_vertices
-    for i, j in zip(left.tolist(), right.tolist()):
-        if i >= j or polys[i].intersection(polys[j]).area <= REL * max(polys[i].area, polys[j].area):
-            continue
+    for i, j in zip(left[hit].tolist(), right[hit].tolist()):
         for kind, ref in (owners[i], owners[j]):
             if kind == "f":
                 verts.update(fv[fo[ref]:fo[ref + 1]].tolist())
             else:
                 verts.update(layout.tuck_uv[ref].tolist())
     return sorted(verts)
-

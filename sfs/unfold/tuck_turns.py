@@ -247,7 +247,8 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
         r = np.arccos(np.clip(np.einsum("ej,ej->e", end_d, axes[row]), -1.0, 1.0)) - np.pi / 2 + end_c * theta[end_k] / 2
         return float(cost[:c_rho] @ x[:c_rho]) + float(cost[c_soft:] @ x[c_soft:]) + mean_area * float(np.abs(r).sum())
 
-    axes, _ = fit(np.zeros(m), None)  # to start: the axes that suit rectangular tucks (β = π/2)
+    # to start: the axes that suit rectangular tucks (β = π/2); none without the condition
+    axes = fit(np.zeros(m), None)[0] if n_end else np.zeros((0, 3))
     x = solve(axes, 0.0)
     if n_end:
         best = np.inf

@@ -1,5 +1,5 @@
-"""The fold-back's collision candidates (oracles.md → "Patterns and parts"): the sweep finds every
-pair a brute-force test finds."""
+"""The fold-back's collision candidates (oracles.md → "Patterns and parts"): the R-tree finds
+every pair a brute-force test finds."""
 
 import numpy as np
 from hypothesis import given, settings
@@ -22,18 +22,23 @@ def _brute(lo, hi, is_flap, C, N, D):
     return sorted(out)
 
 
-@settings(deadline=None, max_examples=60)
-@given(st.integers(0, 2**32 - 1), st.integers(2, 40), st.integers(1, 3))
-def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk):
+@settings(deadline=None, max_examples=80)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 40), st.integers(1, 3), st.booleans(), st.booleans())
+def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk, some, touching):
+    """Random quads (``touching``: corners on a 10 mm grid, so boxes meet exactly at a side),
+    every pair or (``some``) only those with one of a random subset."""
     rng = np.random.default_rng(seed)
     C = rng.uniform(0, 100, (n, 1, 3)) + rng.normal(0, 15, (n, 4, 3))  # small random quads
+    if touching:
+        C = np.round(C / 10) * 10
     lo, hi = C.min(axis=1), C.max(axis=1)
     N = rng.normal(size=(n, 3))
     N /= np.linalg.norm(N, axis=1)[:, None]
     D = np.einsum("nj,nj->n", N, C.mean(axis=1))
     is_flap = rng.random(n) < 0.6
-    got = [tuple(p) for p in _candidate_pairs(lo, hi, is_flap, C, N, D, chunk=chunk).tolist()]
-    want = _brute(lo, hi, is_flap, C, N, D)
+    wanted = rng.random(n) < 0.3 if some else None
+    got = [tuple(p) for p in _candidate_pairs(lo, hi, is_flap, C, N, D, wanted, chunk=chunk).tolist()]
+    want = [(i, j) for i, j in _brute(lo, hi, is_flap, C, N, D) if wanted is None or wanted[i] or wanted[j]]
     assert got == want
     if want:  # mutation: a box shrunk by a hair loses a pair the brute force keeps
         i, j = want[0]

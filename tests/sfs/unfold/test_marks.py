@@ -95,11 +95,13 @@ def test_every_crease_says_which_way_it_folds(bridge):
         assert p["labels"][0]["text"].startswith(p["id"])
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.text(alphabet="0123456789SPVMUBEFT-. ", min_size=1, max_size=12))
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet="0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ-. fily", min_size=1, max_size=12))
 def test_text_extent_from_the_glyphs_is_the_text_paths(text):
     """The extent read off the laid-out glyphs' boxes, to the last bit what matplotlib's
-    TextPath of the whole string gives (its vertices' extent), where both can say."""
+    TextPath of the whole string gives (its vertices' extent), where both can say: strings
+    of the label alphabet put together from their pairs' layouts (kerning pair by pair),
+    others (here with the ligatures fi, fl, ff) shaped whole."""
     from sfs.unfold.marks import _extent_by_glyphs, _extent_by_path
 
     fast = _extent_by_glyphs(text)

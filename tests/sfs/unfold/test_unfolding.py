@@ -150,3 +150,34 @@ def test_edges_too_short_for_the_hardware_say_what_to_change():
         unfold(saddle(4, 40.0))  # 10 mm edges: real, but too small for M3 with washers
     lo, hi = exc.value.scale
     unfold(saddle(4, 40.0 * lo * 1.01))  # and at the scale it names, it builds
+
+
+def test_a_face_moved_onto_another_is_found_overlapping_and_a_hair_is_not(hp):
+    """The layout's overlap check on the saddle's patterns, which lie flat: none. One face
+    slid by half its width onto its neighbour: the vertices of both (and of no face far
+    off); slid by 1e-7 of its width: shared sides only touch, none."""
+    from dataclasses import replace as with_
+
+    from sfs.unfold.overlap import overlapping_vertices
+    from sfs.unfold.polymesh import poly_topology
+
+    s, u = hp
+    topo = poly_topology(s)
+    lay = u.patterns[0]
+    assert overlapping_vertices(s, topo, lay) == []
+    fo, fv = s.face_offsets, s.face_vertices
+    k = 0  # the first tuck: faces f and g side by side across it
+    f, g = lay.tuck_faces[k].tolist()
+    P = lay.flat[fo[f]:fo[f + 1]]
+    towards = lay.flat[fo[g]:fo[g + 1]].mean(axis=0) - P.mean(axis=0)
+    for step, want in ((0.5, True), (1e-7, False)):
+        flat = lay.flat.copy()
+        flat[fo[f]:fo[f + 1]] += step * towards
+        got = overlapping_vertices(s, topo, with_(lay, flat=flat))
+        if want:
+            assert set(fv[fo[f]:fo[f + 1]].tolist()) <= set(got)
+            far = [h for h in lay.faces.tolist() if np.linalg.norm(lay.flat[fo[h]:fo[h + 1]].mean(axis=0)
+                                                                   - P.mean(axis=0)) > 4 * np.linalg.norm(towards)]
+            assert far and not set(got) >= set(fv[fo[far[0]]:fo[far[0] + 1]].tolist())
+        else:
+            assert got == []
