@@ -24,7 +24,7 @@ from sfs_base.record import Record
 from sfs_base.tol import EDGE_MM, FLOOR, ZERO
 
 __all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "penetration_prepared",
-           "collisions", "shared_stretches"]
+           "collisions", "shared_stretches", "may_run_into"]
 
 #: planes closer to parallel than this (sine of the angle) are one plane: their flaps
 #: overlap unless each side stops short of the other's
@@ -159,6 +159,49 @@ def penetration_prepared(a: Prepared, b: Prepared, above: float = 0.0) -> float:
     return float(np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb)).max())
 
 
+def _hulls_along(X: np.ndarray, s: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(p,) the least and greatest t where the edges of polygons X (p, w, 3), whose corners
+    lie s (p, w) from a plane, cross it along lines of direction u (p, 3); ±inf without a
+    crossing. The corners snap off the plane as :func:`_intervals` does."""
+    s = np.where(np.abs(s) < EDGE_MM, EDGE_MM, s)
+    nxt = np.r_[1:s.shape[1], 0]
+    s2 = s[:, nxt]
+    t = np.einsum("pwj,pj->pw", X, u)  # along the line, from any point of it: t = x · u
+    t2 = t[:, nxt]
+    crossing = s * s2 < 0
+    with np.errstate(divide="ignore", invalid="ignore"):  # edges that do not cross: masked below
+        T = t + s / (s - s2) * (t2 - t)
+    return np.where(crossing, T, np.inf).min(axis=1), np.where(crossing, T, -np.inf).max(axis=1)
+
+
+#: mm: how much shorter than 2 x above a common stretch's hull must be to be passed over
+#: (what computing it another way may round differently)
+HULL_MARGIN_MM = 1e-6
+
+
+def may_run_into(A: np.ndarray, NA: np.ndarray, DA: np.ndarray, B: np.ndarray, NB: np.ndarray, DB: np.ndarray,
+                 above: float) -> np.ndarray:
+    """(p,) False where the polygons A[i] (p, wa, 3) and B[i] (p, wb, 3), their corners padded
+    by repeating the last, in the planes NA · x = DA and NB · x = DB, surely run into each
+    other by no more than ``above`` (:func:`penetration_prepared` gives 0): their planes are
+    parallel and apart, or the hulls of what each covers of the planes' common line overlap
+    by at most 2 x ``above`` (every shared stretch lies in that overlap, and no point of a
+    stretch is deeper than half its length). Pairs in one plane are kept: one test of
+    whole arrays before the exact one, pair by pair."""
+    sA = np.einsum("pwj,pj->pw", A, NB) - DB[:, None]  # A's corners against B's plane
+    sB = np.einsum("pwj,pj->pw", B, NA) - DA[:, None]
+    coplanar = (np.abs(sA).max(axis=1) < COPLANAR_MM) & (np.abs(sB).max(axis=1) < COPLANAR_MM)
+    u = np.stack([NA[:, 1] * NB[:, 2] - NA[:, 2] * NB[:, 1], NA[:, 2] * NB[:, 0] - NA[:, 0] * NB[:, 2],
+                  NA[:, 0] * NB[:, 1] - NA[:, 1] * NB[:, 0]], axis=1)
+    un = np.sqrt(np.einsum("pj,pj->p", u, u))
+    u = u / np.where(un > 0, un, 1.0)[:, None]
+    loA, hiA = _hulls_along(A, sA, u)
+    loB, hiB = _hulls_along(B, sB, u)
+    with np.errstate(invalid="ignore"):
+        long_enough = np.minimum(hiA, hiB) - np.maximum(loA, loB) > 2 * above - HULL_MARGIN_MM
+    return coplanar | ((un >= PARALLEL_SIN) & long_enough)
+
+
 def _envelope_knots(o: np.ndarray, d: np.ndarray, P: np.ndarray, E: np.ndarray) -> np.ndarray:
     """Every t where the nearest boundary piece to o + t d (d a unit vector) can change:
     along the line the squared distance to an edge's corner or to its inside is a convex
@@ -275,6 +318,8 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     is_flap = np.array([it[3] for it in items])
     wanted = None if only is None else np.array([k in only for k, _, _, _ in items])
     pairs = _candidate_pairs(lo, hi, is_flap, C, N, D, wanted)
+    a, b = pairs[:, 0], pairs[:, 1]
+    pairs = pairs[may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], clearance)]
     out: list[Collision] = []
     for i, j in pairs.tolist():
         if not items[j][3] and items[i][2] <= items[j][2]:

@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from sfs_base.tol import ZERO
 
 from ..surface import Surface
-from .collisions import COPLANAR_MM, Prepared, penetration_prepared, prepare
+from .collisions import COPLANAR_MM, Prepared, may_run_into, penetration_prepared, prepare
 from .creases import cross3, flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
 
@@ -262,7 +262,10 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
             near = (np.all(lo <= P3.max(axis=0), axis=1) & np.all(hi >= P3.min(axis=0), axis=1)
                     & (sq.max(axis=1) > -COPLANAR_MM) & (sq.min(axis=1) < COPLANAR_MM)
                     & (sp.max(axis=0) > -COPLANAR_MM) & (sp.min(axis=0) < COPLANAR_MM))
-            order = np.flatnonzero(near).tolist()
+            idx = np.flatnonzero(near)
+            m = len(idx)
+            order = idx[may_run_into(np.broadcast_to(P3, (m,) + P3.shape), np.broadcast_to(P[1], (m, 3)),
+                                     np.full(m, P[2]), C[idx], N[idx], D[idx], clearance)].tolist()
             if hits:
                 order.sort(key=lambda i: i not in hits)
             total = 0.0

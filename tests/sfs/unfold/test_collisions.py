@@ -80,3 +80,51 @@ def test_the_depth_is_found_however_short_its_peak(seed):
         spacing = max(spacing, (t1 - t0) / 20_000)
     got = penetration_prepared(pa, pb)
     assert brute - 1e-9 <= got <= brute + spacing / 2 + 1e-9
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 100_000))
+def test_the_array_test_passes_over_only_pairs_that_do_not_run_in(seed):
+    """may_run_into over 300 random pairs of convex polygons (in random planes, some
+    parallel, some in one plane, some sharing an edge's plane): every pair it passes over
+    has no depth beyond ``above`` by the exact test, and it does pass over most of those
+    (the point of it). Mutation: hulls allowed up to 4 x above are passed over: a pair
+    running in 0.5-1 x above's depth gets lost."""
+    from sfs.unfold.collisions import may_run_into, penetration_prepared, prepare
+
+    rng = np.random.default_rng(seed)
+    above = 0.5
+
+    def polygon(k: int) -> np.ndarray:
+        a = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = rng.uniform(1, 6)
+        flat = np.stack([r * np.cos(a), r * np.sin(a), np.zeros(k)], 1)
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        return flat @ q.T + rng.uniform(-4, 4, 3)
+
+    pairs = []
+    for n in range(300):
+        A = polygon(int(rng.integers(3, 7)))
+        B = polygon(int(rng.integers(3, 7)))
+        if n % 10 == 0:  # A moved: in its own plane (one plane) or off it (parallel, apart)
+            e1, e2 = A[1] - A[0], A[2] - A[0]
+            normal = np.cross(e1, e2) / np.linalg.norm(np.cross(e1, e2))
+            B = A + (rng.uniform(0.2, 2) * normal if n % 20 == 0 else rng.uniform(-2, 2) * e1 / np.linalg.norm(e1))
+        pa, pb = prepare(A), prepare(B)
+        if pa is not None and pb is not None:
+            pairs.append((A, B, pa, pb))
+    w = 6
+
+    def padded(P):
+        return np.vstack([P, np.repeat(P[-1:], w - len(P), axis=0)])
+
+    A = np.stack([padded(a) for a, _, _, _ in pairs])
+    B = np.stack([padded(b) for _, b, _, _ in pairs])
+    NA, DA = np.array([p[1] for _, _, p, _ in pairs]), np.array([p[2] for _, _, p, _ in pairs])
+    NB, DB = np.array([p[1] for _, _, _, p in pairs]), np.array([p[2] for _, _, _, p in pairs])
+    keep = may_run_into(A, NA, DA, B, NB, DB, above)
+    depth = np.array([penetration_prepared(pa, pb, above=above) for _, _, pa, pb in pairs])
+    assert not np.any(~keep & (depth > above)), "a pair running in was passed over"
+    assert np.all(depth[~keep] == 0.0)
+    shallow = depth <= above
+    assert (~keep).sum() >= 0.5 * shallow.sum()
