@@ -14,6 +14,7 @@ is a collision. A flap is not tested against the faces of its own edge.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import shapely
@@ -151,12 +152,24 @@ def penetration_prepared(a: Prepared, b: Prepared, above: float = 0.0) -> float:
     if not stretches:
         return 0.0
     o, d = np.asarray(x0), np.asarray(u)
+    k = len(pa)
     P = np.asarray(pa + pb)
-    E = np.concatenate([np.roll(P[:len(pa)], -1, axis=0), np.roll(P[len(pa):], -1, axis=0)]) - P
+    E = P[_next_corner(k, len(pb))] - P  # each polygon's edges, in turn
     t = _envelope_knots(o, d, P, E)
     cand = np.concatenate([np.ravel(stretches)] + [t[(t > t0) & (t < t1)] for t0, t1 in stretches])
     X = o + cand[:, None] * d
-    return float(np.minimum(_to_boundaries(X, pa), _to_boundaries(X, pb)).max())
+    return float(np.minimum(_to_boundaries(X, P[:k], E[:k]), _to_boundaries(X, P[k:], E[k:])).max())
+
+
+@lru_cache(maxsize=None)
+def _next_corner(ka: int, kb: int) -> np.ndarray:
+    """The next corner of each corner of two polygons of ka and kb corners listed in turn."""
+    return np.concatenate([np.r_[1:ka, 0], ka + np.r_[1:kb, 0]])
+
+
+@lru_cache(maxsize=None)
+def _pairs_of(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(n, 1)
 
 
 def _hulls_along(X: np.ndarray, s: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -222,7 +235,7 @@ def _envelope_knots(o: np.ndarray, d: np.ndarray, P: np.ndarray, E: np.ndarray) 
         # where the foot reaches the edge's start or end (the two quadratics touch there, so
         # these are double roots below too: named here so rounding cannot lose them)
         feet = np.concatenate([-WE / dE, (ee - WE) / dE])
-        i, j = np.triu_indices(len(A), 1)
+        i, j = _pairs_of(len(A))
         a, b, c = A[i] - A[j], B[i] - B[j], C[i] - C[j]
         disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
         q = -(b + np.copysign(disc, b)) / 2  # the two roots without cancellation
@@ -232,10 +245,9 @@ def _envelope_knots(o: np.ndarray, d: np.ndarray, P: np.ndarray, E: np.ndarray) 
     return t[np.isfinite(t)]
 
 
-def _to_boundaries(X: np.ndarray, pts: list[tuple[float, float, float]]) -> np.ndarray:
-    """(m,) distance from each point (m, 3) of a polygon to its boundary."""
-    P = np.asarray(pts)
-    E = np.roll(P, -1, axis=0) - P
+def _to_boundaries(X: np.ndarray, P: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """(m,) distance from each point (m, 3) of a polygon to its boundary, the polygon's
+    corners P (k, 3) and edges E (k, 3) from each to the next."""
     W = X[:, None, :] - P[None]  # (m, k, 3)
     ee = np.einsum("kj,kj->k", E, E)
     s = np.clip(np.einsum("mkj,kj->mk", W, E) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)

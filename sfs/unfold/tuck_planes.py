@@ -264,6 +264,8 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
                     & (sp.max(axis=0) > -COPLANAR_MM) & (sp.min(axis=0) < COPLANAR_MM))
             idx = np.flatnonzero(near)
             m = len(idx)
+            if not m:
+                return 0.0
             order = idx[may_run_into(np.broadcast_to(P3, (m,) + P3.shape), np.broadcast_to(P[1], (m, 3)),
                                      np.full(m, P[2]), C[idx], N[idx], D[idx], clearance)].tolist()
             if hits:
@@ -337,8 +339,13 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
         P = cur[k]
         if P is not None and (cost := cost_at(k)(cur3[k], P)) > 0.0:
             crossing[fl[0]] = cost
-            for j in neighbours[k].tolist():
-                Q = cur[j]
-                if Q is not None and penetration_prepared(P, Q, above=clearance) > clearance:
+            nb = np.array([j for j in neighbours[k].tolist() if cur[j] is not None], dtype=np.int64)
+            P3, m = cur3[k], len(nb)
+            meets = np.all(box[nb, 0] - clearance <= P3.max(axis=0), axis=1) & np.all(
+                box[nb, 1] + clearance >= P3.min(axis=0), axis=1)
+            meets &= may_run_into(np.broadcast_to(flap_C[k], (m,) + flap_C[k].shape), np.broadcast_to(P[1], (m, 3)),
+                                  np.full(m, P[2]), flap_C[nb], flap_N[nb], flap_D[nb], clearance)
+            for j in nb[meets].tolist():
+                if penetration_prepared(P, cur[j], above=clearance) > clearance:
                     pairs.add((min(fl[0], flaps[j][0]), max(fl[0], flaps[j][0])))
     return Planes(frac, crossing, sorted(pairs))

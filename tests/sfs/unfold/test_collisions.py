@@ -47,6 +47,16 @@ def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk, some, touchin
         assert (i, j) not in [tuple(p) for p in _candidate_pairs(lo2, np.maximum(hi, lo2), is_flap, C, N, D).tolist()]
 
 
+def _to_boundary(X, corners):
+    """Each point's distance to the nearest of the polygon's sides, one side at a time."""
+    P = np.asarray(corners, float)
+    best = np.full(len(X), np.inf)
+    for a, b in zip(P, np.roll(P, -1, axis=0)):
+        s = np.clip((X - a) @ (b - a) / max((b - a) @ (b - a), 1e-300), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(X - (a + s[:, None] * (b - a)), axis=1))
+    return best
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 100_000))
 def test_the_depth_is_found_however_short_its_peak(seed):
@@ -55,7 +65,7 @@ def test_the_depth_is_found_however_short_its_peak(seed):
     spacing allows, narrow peaks included (issue 31: nine samples read 0.486 mm where two
     tucks crossed 0.527 mm deep). Mutation: without the crossings of two boundary pieces
     among the knots it reads shallow."""
-    from sfs.unfold.collisions import _shared, _to_boundaries, penetration_prepared, prepare
+    from sfs.unfold.collisions import _shared, penetration_prepared, prepare
 
     rng = np.random.default_rng(seed)
 
@@ -76,7 +86,7 @@ def test_the_depth_is_found_however_short_its_peak(seed):
     for t0, t1 in both:
         t = np.linspace(t0, t1, 20_001)
         X = np.asarray(x0) + t[:, None] * np.asarray(u)
-        brute = max(brute, float(np.minimum(_to_boundaries(X, pa[0]), _to_boundaries(X, pb[0])).max()))
+        brute = max(brute, float(np.minimum(_to_boundary(X, pa[0]), _to_boundary(X, pb[0])).max()))
         spacing = max(spacing, (t1 - t0) / 20_000)
     got = penetration_prepared(pa, pb)
     assert brute - 1e-9 <= got <= brute + spacing / 2 + 1e-9
