@@ -9,6 +9,7 @@ and clear of every crease, hole and mark already placed; what finds no room is r
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import TYPE_CHECKING, Iterator
@@ -205,17 +206,8 @@ def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, 
     for i, rq in enumerate(requests):
         d = _upright(rq.direction / np.linalg.norm(rq.direction))
         angle = float(np.arctan2(d[1], d[0]))
-
-        def free(box: Polygon) -> bool:
-            if not inside.contains(box) or tree.query(box, predicate="intersects").size:
-                return False
-            x0, y0, x1, y1 = box.bounds
-            b = bounds[:len(placed)]
-            near = np.flatnonzero((b[:, 0] <= x1) & (b[:, 2] >= x0) & (b[:, 1] <= y1) & (b[:, 3] >= y0))
-            return not any(box.intersects(placed[j]) for j in near.tolist())
-
-        hit = next(((text, at, h, box) for text, at, h in _candidates(rq, d, clearance, min_height)
-                    if free(box := mark_box(text, at, h, angle))), None)
+        hit = _first_free(_candidates(rq, d, clearance, min_height), angle, inside, tree, placed,
+                          bounds[:len(placed)])
         if hit is None:
             missing.append(i)
             continue
@@ -224,3 +216,33 @@ def place_marks(outline: Polygon, creases: list[np.ndarray], holes: np.ndarray, 
         bounds[len(placed) - 1] = placed[-1].bounds
         out.append((text, at, h, angle))
     return out, missing
+
+
+def _first_free(candidates: Iterator[tuple[str, np.ndarray, float]], angle: float, inside: Polygon,
+                tree: shapely.STRtree, placed: list[Polygon], bounds: np.ndarray
+                ) -> tuple[str, np.ndarray, float, Polygon] | None:
+    """The first candidate whose box lies ``inside``, meets nothing in ``tree`` and no
+    ``placed`` mark (``bounds`` (p, 4) theirs), with its box; tested a growing chunk at a
+    time, in one array call per test (one by one, shapely's calls cost more than the tests)."""
+    size = 4
+    while True:
+        chunk = list(itertools.islice(candidates, size))
+        if not chunk:
+            return None
+        boxes = np.array([mark_box(text, at, h, angle) for text, at, h in chunk], dtype=object)
+        ok = shapely.contains(inside, boxes)
+        q, _ = tree.query(boxes, predicate="intersects")
+        ok[q] = False
+        if len(placed) and ok.any():
+            lo, hi = shapely.bounds(boxes).reshape(-1, 2, 2).transpose(1, 0, 2)
+            c, j = np.nonzero((bounds[None, :, 0] <= hi[:, None, 0]) & (bounds[None, :, 2] >= lo[:, None, 0])
+                              & (bounds[None, :, 1] <= hi[:, None, 1]) & (bounds[None, :, 3] >= lo[:, None, 1])
+                              & ok[:, None])
+            if len(c):
+                meets = shapely.intersects(boxes[c], np.array(placed, dtype=object)[j])
+                ok[c[meets]] = False
+        first = np.flatnonzero(ok)
+        if len(first):
+            text, at, h = chunk[int(first[0])]
+            return text, at, h, boxes[int(first[0])]
+        size *= 2

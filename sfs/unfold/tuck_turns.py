@@ -178,20 +178,19 @@ def tuck_turns(s: Surface, topo: PolyTopology, face: np.ndarray, nxt: np.ndarray
                                [1e2 * float(area.sum()) / float(length.sum())]])
 
     def fan_rows(fans: Fans, slack_col: int, slack_signs: tuple[float, ...]) -> tuple[sp.csr_matrix, np.ndarray]:
-        r_, c_, v_ = [], [], []
-        b = np.zeros(len(fans))
-        for r, (_, chain, cross) in enumerate(fans):
-            ks = pos[topo.corner_edge[cross]]
-            sg = np.where(cf[ks] == np.array(cross), 1.0, -1.0)
-            r_ += [r] * (2 * len(ks))
-            c_ += ks.tolist() + (m + ks).tolist()
-            v_ += (-sg).tolist() + sg.tolist()  # Σα − Σ s θ
-            for j, sign in enumerate(slack_signs):
-                r_.append(r)
-                c_.append(slack_col + j * len(fans) + r)
-                v_.append(sign)
-            b[r] = 2 * np.pi - alpha[chain].sum()
-        return sp.csr_matrix((v_, (r_, c_)), shape=(len(fans), nvar)), b
+        """Σα − Σ s θ (θ = θ+ − θ-) and the fans' slacks, a row per fan; b = 2π − Σα."""
+        n = len(fans)
+        cross = np.array([c for _, _, cr in fans for c in cr], dtype=np.int64)
+        r_cross = np.repeat(np.arange(n), [len(cr) for _, _, cr in fans])
+        chain = np.array([c for _, ch, _ in fans for c in ch], dtype=np.int64)
+        r_chain = np.repeat(np.arange(n), [len(ch) for _, ch, _ in fans])
+        ks = pos[topo.corner_edge[cross]]
+        sg = np.where(cf[ks] == cross, 1.0, -1.0)
+        rows = np.concatenate([r_cross, r_cross] + [np.arange(n)] * len(slack_signs))
+        cols = np.concatenate([ks, m + ks] + [slack_col + j * n + np.arange(n) for j in range(len(slack_signs))])
+        vals = np.concatenate([-sg, sg] + [np.full(n, sign) for sign in slack_signs])
+        b = 2 * np.pi - np.bincount(r_chain, weights=alpha[chain], minlength=n)
+        return sp.csr_matrix((vals, (rows, cols)), shape=(n, nvar)), b
 
     A_eq, b_eq = fan_rows(rows_eq, 2 * m, (1.0, -1.0))
     A_fan, b_fan = fan_rows(rows_ub, 2 * m + 2 * n_eq, (-1.0,))

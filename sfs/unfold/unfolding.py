@@ -11,11 +11,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
+import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from sfs_base.errors import GeometryError, InputError, NeedsScale
 from sfs_base.record import Record
+from sfs_base.tol import EDGE_MM
 
 from ..surface import Surface
 from .boxes import largest_scale
@@ -111,9 +113,14 @@ def _check_surface(s: Surface, opts: UnfoldOptions, source: str | None) -> PolyT
         raise InputError(exc.reason, source=source, obj=exc.obj) from None
     check_fabricable(s, topo, source=source)
     too_big = None
-    for f in range(s.n_faces):
-        loc = topo.local[s.face_offsets[f]:s.face_offsets[f + 1]]
-        w, h, ok = fit(Polygon(loc).buffer(opts.min_width / 2), opts.max_size)
+    sizes = np.diff(s.face_offsets)
+    with_tucks = shapely.buffer(shapely.polygons(shapely.linearrings(
+        topo.local, indices=np.repeat(np.arange(s.n_faces), sizes))), opts.min_width / 2)
+    x0, y0, x1, y1 = shapely.bounds(with_tucks).T
+    # a face that fits unturned fits (fit tries that turn too); the others are turned
+    unturned = (x1 - x0 <= max(opts.max_size) + EDGE_MM) & (y1 - y0 <= min(opts.max_size) + EDGE_MM)
+    for f in np.flatnonzero(~unturned).tolist():
+        w, h, ok = fit(with_tucks[f], opts.max_size)
         if not ok:
             too_big = (f"face {f} needs {w:.0f} x {h:.0f} mm with its tucks, more than the "
                        f"{opts.max_size[0]:g} x {opts.max_size[1]:g} mm limit")
