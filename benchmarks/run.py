@@ -8,7 +8,9 @@ whole run's wall time, and what both must agree on, read from the files each wro
 patterns and parts (unfold/parts.json), sheets, G-code lines and travel (nest/summary.json),
 the stream's wall time (stream/result.json) against the sheet's motion time over the time
 scale. Targets: the whole job under 30 s; the same patterns, parts and sheets; G-code
-length within 0.1 %; travel no longer than the baseline's; the stream within twice the
+length within 0.1 % (counted by kind of contour from the file's comments: the lines that
+cut; the engraving may differ, as where the baseline dropped "UP" from four names and this
+tree engraves it); travel no longer than the baseline's; the stream within twice the
 motion time over the time scale.
 
 Run: python benchmarks/run.py [--baseline REV] [--example NAME] [-- more run options]
@@ -29,6 +31,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGE = re.compile(r"^run: (.+?) (\d+\.\d+) s$")
+CONTOUR = re.compile(r"^; contour \d+ (\w+) ")
 
 
 def baseline_tree(rev: str, into: Path) -> Path:
@@ -57,7 +60,14 @@ def run_job(tree: Path, out: Path, args: list[str]) -> dict:
     summary = json.loads((out / "nest" / "summary.json").read_text())
     stream_file = out / "stream" / "result.json"
     stream = json.loads(stream_file.read_text()) if stream_file.exists() else None
-    return {"wall": wall, "stages": stages,
+    kinds: dict[str, int] = {}  # G-code lines by what they cut, from the contour comments
+    kind = "header"
+    for sheet in sorted((out / "nest").glob("sheet-*.gcode")):
+        for line in sheet.read_text().splitlines():
+            m = CONTOUR.match(line)
+            kind = m.group(1) if m else kind
+            kinds[kind] = kinds.get(kind, 0) + 1
+    return {"wall": wall, "stages": stages, "kinds": kinds,
             "patterns": len({p["pattern"] for p in parts["parts"]}), "parts": len(parts["parts"]),
             "sheets": summary["sheets"], "lines": sum(s["gcode_lines"] for s in summary["per_sheet"]),
             "travel": summary["travel_mm"], "estimate": summary["estimated_seconds"], "stream": stream}
@@ -87,6 +97,14 @@ def main() -> None:
     dl = new["lines"] / base["lines"] - 1
     print(f"  {'G-code lines':<44} {base['lines']:9d} {new['lines']:9d}   {dl:+.2%} "
           f"({'within' if abs(dl) <= 0.001 else 'NOT within'} 0.1 %)")
+    for kind in dict.fromkeys([*base["kinds"], *new["kinds"]]):
+        b, w = base["kinds"].get(kind, 0), new["kinds"].get(kind, 0)
+        print(f"  {'  of which ' + kind:<44} {b:9d} {w:9d}   {'same' if b == w else f'{w - b:+d}'}")
+    cut = [sum(v for k, v in r["kinds"].items() if k != "engrave") for r in (base, new)]
+    dc = cut[1] / cut[0] - 1
+    print(f"  {'G-code lines that cut (all but engraving)':<44} {cut[0]:9d} {cut[1]:9d}   {dc:+.2%} "
+          f"({'within' if abs(dc) <= 0.001 else 'NOT within'} 0.1 %; the engraved marks may differ "
+          "where the baseline lost a mark)")
     print(f"  {'travel (m)':<44} {base['travel'] / 1000:9.2f} {new['travel'] / 1000:9.2f}   "
           f"{'no longer' if new['travel'] <= base['travel'] + 1e-6 else 'LONGER'}")
     for name, r in (("baseline", base), ("now", new)):

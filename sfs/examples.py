@@ -136,15 +136,32 @@ def voronoi(cells: int = 20, seed: int = 0, size: float = 1.0, relax: int = 2) -
     for step in range(max(relax, 0) + 8):
         verts, faces_of = _clipped_voronoi(pts)
         if step >= max(relax, 0):
+            last = step == max(relax, 0) + 7
             try:
-                return build_force_diagram(verts * size, faces_of, orient=True)
+                diagram = build_force_diagram(verts * size, faces_of, orient=True)
             except InputError:
                 # five seeds nearly on one sphere give a face a millionth across, which the
                 # checks rightly refuse: one more Lloyd step moves them off it
-                if step == max(relax, 0) + 7:
+                if last:
                     raise
+            else:
+                # four seeds nearly on one circle give an edge a ten-thousandth of the rest,
+                # which the checks pass but which leaves a tet next to it flat: relax on
+                if last or _shortest_edge_ratio(verts, faces_of) > SHORTEST_EDGE:
+                    return diagram
         pts = np.array([verts[sorted({v for f in fs for v in f})].mean(axis=0) for fs in faces_of])
     raise AssertionError("unreachable")
+
+
+#: a Voronoi example's shortest edge, at least, as a share of its median edge
+SHORTEST_EDGE = 1e-3
+
+
+def _shortest_edge_ratio(verts: np.ndarray, faces_of: list[list[list[int]]]) -> float:
+    """The shortest edge of the cells' faces over their median edge."""
+    ends = np.array([(f[k], f[(k + 1) % len(f)]) for fs in faces_of for f in fs for k in range(len(f))])
+    length = np.linalg.norm(verts[ends[:, 1]] - verts[ends[:, 0]], axis=1)
+    return float(length.min() / np.median(length))
 
 
 def _clipped_voronoi(pts: np.ndarray) -> tuple[np.ndarray, list[list[list[int]]]]:

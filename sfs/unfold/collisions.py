@@ -163,8 +163,9 @@ def penetration_prepared(a: Prepared, b: Prepared, above: float = 0.0) -> float:
 
 @lru_cache(maxsize=None)
 def _next_corner(ka: int, kb: int) -> np.ndarray:
-    """The next corner of each corner of two polygons of ka and kb corners listed in turn."""
-    return np.concatenate([np.r_[1:ka, 0], ka + np.r_[1:kb, 0]])
+    """The next corner of each corner of two polygons of ka and kb (maybe 0) corners listed
+    in turn."""
+    return np.concatenate([np.r_[1:ka, 0], ka + np.r_[1:kb, 0]]) if kb else np.r_[1:ka, 0]
 
 
 @lru_cache(maxsize=None)
@@ -177,7 +178,7 @@ def _hulls_along(X: np.ndarray, s: np.ndarray, u: np.ndarray) -> tuple[np.ndarra
     lie s (p, w) from a plane, cross it along lines of direction u (p, 3); ±inf without a
     crossing. The corners snap off the plane as :func:`_intervals` does."""
     s = np.where(np.abs(s) < EDGE_MM, EDGE_MM, s)
-    nxt = np.r_[1:s.shape[1], 0]
+    nxt = _next_corner(s.shape[1], 0)
     s2 = s[:, nxt]
     t = np.einsum("pwj,pj->pw", X, u)  # along the line, from any point of it: t = x · u
     t2 = t[:, nxt]

@@ -160,12 +160,18 @@ def cut_crossing_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLa
     n_tucks, cuts = len(ends.keys), 0
     left: list[Collision] = []
     before: dict[str, tuple[np.ndarray, tuple[int, int]]] | None = None  # the last round's flaps
+    pose_of: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     for round_ in range(rounds + 1):
         lays = ends.layouts(layouts)
         flat, _ = flat_corners(s, lays)
         flanged, _ = seam_flanges(s, topo, lays, flat, tucked_edges(topo, lays), part_of, opts)
         flaps = pattern_flaps(s, topo, lays, flat, flanged, opts.min_width / 2)
-        poses = [flap_pose_at(s, topo, fl, 0.5) for fl in flaps]
+        poses = []
+        for fl in flaps:  # a pose is worked out again only where a cut moved the flap
+            pose_key = (fl[0], fl[1].tobytes(), fl[2].tobytes(), fl[3], fl[4], fl[5].tobytes())
+            if pose_key not in pose_of:
+                pose_of[pose_key] = flap_pose_at(s, topo, fl, 0.5)
+            poses.append(pose_of[pose_key])
         flaps3, row = {}, {}
         for i, (fl, (R, t)) in enumerate(zip(flaps, poses)):
             key = f"{'t' if i < n_tucks else 's'}{fl[0]}"

@@ -260,3 +260,24 @@ def test_the_voronoi_example_passes_its_own_checks_where_scipy_gives_a_tiny_face
     with pytest.raises(InputError, match="zero-area"):  # what the example used to hand on
         build_force_diagram(*examples._clipped_voronoi(pts), orient=True)
     assert len(examples.voronoi(200, seed=0).cells) == 200
+
+
+def test_the_voronoi_example_relaxes_past_an_edge_too_short_to_tetrahedralise():
+    """voronoi:12 --seed 1788 had, after its two Lloyd steps, an edge 2e-4 of the median
+    (four seeds nearly on one circle): the checks pass it, but barycentric tetrahedralisation
+    then makes a tet next to it flat (found by test_tets' random Voronois). The example now
+    relaxes on until its shortest edge is at least SHORTEST_EDGE of the median, and builds."""
+    import numpy as np
+
+    from sfs import examples
+    from sfs.tets import tetrahedralise
+
+    rng = np.random.default_rng(1788)
+    pts = rng.uniform(0.05, 0.95, size=(12, 3))
+    for _ in range(2):
+        verts, faces_of = examples._clipped_voronoi(pts)
+        pts = np.array([verts[sorted({v for f in fs for v in f})].mean(axis=0) for fs in faces_of])
+    assert examples._shortest_edge_ratio(*examples._clipped_voronoi(pts)) < 1e-3  # what it used to hand on
+    f = examples.voronoi(12, seed=1788)
+    assert examples._shortest_edge_ratio(np.asarray(f.vertices), f.cells) >= examples.SHORTEST_EDGE
+    tetrahedralise(f, "barycentric")

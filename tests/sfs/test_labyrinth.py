@@ -137,9 +137,18 @@ def test_reduce_monochrome_never_adds_and_keeps_the_seed(seed, cells):
 
 
 def test_a_fan_too_thin_to_be_refined_is_refused_with_the_way_out():
-    """Voronoi(13, seed 541): a fan tet of quality 2.8e-9 passed, and the labyrinths'
-    resolution cut it to 9.3e-10, under the degenerate limit, deep in the design."""
-    f = ex.voronoi(13, seed=541)
+    """Voronoi(13, seed 541) after its two Lloyd steps: a fan tet of quality 2.8e-9 passed,
+    and the labyrinths' resolution cut it to 9.3e-10, under the degenerate limit, deep in the
+    design. (The example itself now relaxes on past its 3e-4 edge, so the diagram is built
+    here as it was.)"""
+    from sfs.force import build_force_diagram
+
+    rng = np.random.default_rng(541)
+    pts = rng.uniform(0.05, 0.95, size=(13, 3))
+    for _ in range(2):
+        verts, faces_of = ex._clipped_voronoi(pts)
+        pts = np.array([verts[sorted({v for f in fs for v in f})].mean(axis=0) for fs in faces_of])
+    f = build_force_diagram(*ex._clipped_voronoi(pts), orient=True)
     with pytest.raises(GeometryError, match="too thin to be refined.*--tets barycentric"):
         tetrahedralise(f, "fan")
     tc = tetrahedralise(f, "barycentric")
