@@ -140,6 +140,18 @@ def mark_box(text: str, at: np.ndarray, height: float, angle: float, pad: float 
     return Polygon([at - a * d - b * n, at + a * d - b * n, at + a * d + b * n, at - a * d + b * n])
 
 
+def _mark_boxes(marks: list[tuple[str, np.ndarray, float]], angle: float) -> np.ndarray:
+    """(c,) object array: :func:`mark_box` of each (text, centre, height), at one turn,
+    corner for corner the same, made in one call."""
+    ext = np.array([text_extent(text, h) for text, _, h in marks])
+    d = np.array([np.cos(angle), np.sin(angle)])
+    n = np.array([-d[1], d[0]])
+    a, b = ext[:, :1] / 2, ext[:, 1:] / 2
+    at = np.array([c for _, c, _ in marks], float)
+    corners = np.stack([at - a * d - b * n, at + a * d - b * n, at + a * d + b * n, at - a * d + b * n], axis=1)
+    return shapely.polygons(corners)
+
+
 @dataclass(frozen=True)
 class MarkRequest:
     """A mark to place: its wordings (best first), the point and direction of the line it
@@ -229,7 +241,7 @@ def _first_free(candidates: Iterator[tuple[str, np.ndarray, float]], angle: floa
         chunk = list(itertools.islice(candidates, size))
         if not chunk:
             return None
-        boxes = np.array([mark_box(text, at, h, angle) for text, at, h in chunk], dtype=object)
+        boxes = _mark_boxes(chunk, angle)
         ok = shapely.contains(inside, boxes)
         q, _ = tree.query(boxes, predicate="intersects")
         ok[q] = False

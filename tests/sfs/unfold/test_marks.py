@@ -134,3 +134,17 @@ def test_every_part_of_the_trial_piece_says_which_side_is_up(tmp_path, monkeypat
     dropped = [p.id for p in worse.parts if not p.labels[0].text.endswith(" UP")]
     assert dropped and worse.report.unplaced_mark_count >= len(dropped)
     assert all(f"{pid}: no room for the mark UP of {pid}" in worse.report.unplaced_marks for pid in dropped)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["S12 P3-4", "V", "M", "P1-7 UP", "S3"]),
+                          st.floats(-2e3, 2e3), st.floats(-2e3, 2e3), st.floats(1.0, 8.0)), min_size=1, max_size=6),
+       st.floats(-np.pi, np.pi))
+def test_mark_boxes_made_together_are_mark_box_corner_for_corner(marks, angle):
+    """The boxes a chunk of candidates is tested with are the ones placed: the array-made
+    boxes equal mark_box's, every corner to the bit (mutation: width and height swapped)."""
+    from sfs.unfold.marks import _mark_boxes, mark_box
+
+    chunk = [(t, np.array([x, y]), h) for t, x, y, h in marks]
+    for (text, at, h), box in zip(chunk, _mark_boxes(chunk, angle)):
+        assert np.array_equal(np.asarray(box.exterior.coords), np.asarray(mark_box(text, at, h, angle).exterior.coords))
