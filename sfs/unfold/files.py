@@ -21,6 +21,7 @@ from sfs_base.text import counted
 
 from .assembly import Assembly, assembly_plan
 from .assembly_sheet import write_assembly_sheet
+from .fold_files import write_part_folds
 from .foldback import TOLERANCE_MM, fold_back
 from .folded_files import PART_SHADES, write_folded_glb, write_folded_views
 from .parts import Part
@@ -244,6 +245,7 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
     report = replace(u.report, fold_back=fb)
     write_folded_glb(out / "folded.glb", written["parts"], u.surface.vertices)
     write_folded_views(out, written["parts"], u.surface.vertices)
+    write_part_folds(out / "fold", written["parts"], u.surface.vertices)
     for part in u.parts:
         write_part_dxf(out / "dxf" / f"{part.id}.dxf", part, hole)
         write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)
