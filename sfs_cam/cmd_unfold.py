@@ -112,5 +112,12 @@ def run(args: argparse.Namespace) -> int:
           + ("; folded halfway between their faces instead, by eye, none collide" if not fb.halfway_collision_count
              else f"; folded halfway between their faces instead, by eye, {fb.halfway_collision_count} pairs would "
                   f"(deepest {fb.halfway_collisions[0].depth_mm:.1f} mm): fold to the angles on the assembly sheet"))
+    fo = r.folding
+    if fo is not None:
+        print(f"folded from flat in the simulation (folding.json, folding.glb): {fo.together} of {fo.parts} parts clear "
+              f"with every crease at once, {len(fo.reordered)} in an order of their own (on the assembly sheet)"
+              + (f", {len(fo.in_contact)} with panels meeting on the way (deepest {fo.deepest_mm:.1f} mm: "
+                 f"{' and '.join(fo.deepest[1:])} of {fo.deepest[0]})" if fo.in_contact else "")
+              + f"; largest strain {fo.max_strain:.1e}")
     print(f"wrote {args.output}/ (parts.json, dxf/, svg/, assembly.html: the assembly sheet, print on A3)")
     return 0

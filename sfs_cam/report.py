@@ -127,6 +127,22 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run", command: st
                  "<code>unfold/folded.glb</code> turns in any viewer):</p>")
     parts.append('<div class="row">' + "".join(_img(out / "unfold" / f"folded-{k}.png", f"folded view {k}")
                                                for k in range(3)) + "</div>")
+    fo = unfold.folding
+    if fo is not None:
+        parts.append("<p>Every part folded from flat with all its creases at once in a bar-and-hinge simulation "
+                     "(<code>unfold/folding.json</code>; <code>unfold/folding.glb</code> plays it), each pattern "
+                     "at 0, 25, 50, 75 and 100 % of the way:</p>")
+        parts += [_img(out / "unfold" / f"folding-{p.pattern}.png", f"pattern {p.pattern} folding")
+                  for p in unfold.patterns]
+        parts.append(_table([
+            ("fold clear with every crease at once", f"{fo.together} of {fo.parts} parts"),
+            ("fold clear in an order of their own (assembly sheet)", ", ".join(fo.reordered) or "none"),
+            ("panels meeting on the way (deeper than the sheet)",
+             f"{len(fo.in_contact)} parts, deepest {fo.deepest_mm:.1f} mm ({' and '.join(fo.deepest[1:])} of "
+             f"{fo.deepest[0]})" if fo.in_contact else "none"),
+            ("largest strain on the way", f"{fo.max_strain:.1e} ({fo.max_strain_part})"),
+            ("simulated end from the written folded form", f"{fo.max_end_mm:.1e} mm"),
+        ]))
     parts.append(_table([
         ("patterns", len(unfold.patterns)), ("parts", len(unfold.parts)),
         ("tuck width", f"{unfold.tuck_width_mm:.1f} mm"),

@@ -13,6 +13,7 @@ it from any browser at 100 %.
 
 from __future__ import annotations
 
+import base64
 import math
 from html import escape
 from pathlib import Path
@@ -27,6 +28,7 @@ from .assembly import Assembly, AssemblyStep, UnboltedSeam
 from .assembly_views import folded_view_svg
 from .foldback import folded_polygons
 from .folded_files import PART_SHADES
+from .folding import FoldingPath
 from .part_drawing import FONT_FAMILY, PartDrawing, part_drawing
 
 __all__ = ["write_assembly_sheet", "PAGE_MM"]
@@ -47,7 +49,7 @@ th{background:#eee}.cols{display:flex;gap:6mm;align-items:flex-start}.cols>*{fle
 figcaption{font-size:10pt;font-weight:bold}.grid svg{width:100%;height:108mm;display:block}
 .steps svg{width:100%;height:100mm;display:block}svg.view{width:100%;height:240mm;display:block}
 figure{break-inside:avoid}.convention svg{width:120mm;height:60mm}
-ol{font-size:10pt;margin:1mm 0;padding-left:6mm}svg.full{display:block}
+ol{font-size:10pt;margin:1mm 0;padding-left:6mm}svg.full{display:block}img.strip{width:100%;display:block}
 """
 
 _CONVENTION = (
@@ -137,10 +139,33 @@ def _unbolted(seams: list[UnboltedSeam], vertices: np.ndarray) -> str:
             "bead) once both parts are in place.</p>" + _table(["seam", "parts", "length (mm)"], rows))
 
 
+def _folding(mine: list[dict[str, Any]], folding: dict[str, FoldingPath], strip: Path | None) -> str:
+    """How each part of a pattern folds (the simulation's order, and where panels meet),
+    under the pattern's folding strip."""
+    rows = []
+    for p in mine:
+        f = folding.get(p["id"])
+        if f is None:
+            continue
+        met = ("clear" if f.contact_at is None else
+               f"{f.contact[0]} meets {f.contact[1]} at {f.contact_at:.0%} of the way ({f.contact_mm:.1f} mm deep): "
+               "ease them past each other by hand")
+        rows.append([p["id"], "; then ".join(f.order), met])
+    if not rows:
+        return ""
+    img = ""
+    if strip is not None and strip.is_file():
+        data = base64.b64encode(strip.read_bytes()).decode("ascii")
+        img = f'<img class="strip" alt="pattern folding from flat" src="data:image/png;base64,{data}">'
+    return (img + "<p>Simulated with every crease of a part folding together from flat (the order says "
+            "where a tuck is to be closed ahead of the others).</p>" + _table(["part", "order (fold these creases)", "on the way"], rows))
+
+
 def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices: np.ndarray, plan: Assembly,
-                         hole: float, title: str = "assembly") -> None:
+                         hole: float, title: str = "assembly", folding: dict[str, FoldingPath] | None = None) -> None:
     """The document (see module docstring) for the part records of parts.json, folded onto
-    the surface ``vertices`` (n, 3), following ``plan``."""
+    the surface ``vertices`` (n, 3), following ``plan``; ``folding`` the simulated folding
+    of each part (its strip per pattern, folding-K.png, next to ``path``)."""
     b = plan.bill
     pages = [
         f'<section class="page"><h1>{escape(title)}: assembly sheet</h1>'
@@ -168,6 +193,9 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
             f'<div class="cols">{view}'
             f'<div>{_table(["part", "faces", "holes", "seams (id → part)"], rows)}'
             f'<h2>Building order</h2>{_steps(pa.steps)}</div></div></section>')
+        how = _folding(mine, folding or {}, Path(path).with_name(f"folding-{pa.pattern}.png"))
+        if how:
+            pages.append(f'<section class="page"><h2>Pattern {pa.pattern}: folding each part</h2>{how}</section>')
         built: list[str] = []
         figs = []
         for n, st in enumerate(pa.steps, 1):

@@ -25,7 +25,7 @@ from sfs_base.record import Record
 from sfs_base.tol import EDGE_MM, FLOOR, ZERO
 
 __all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_length", "penetration_prepared",
-           "collisions", "shared_stretches", "may_run_into"]
+           "collisions", "shared_stretches", "may_run_into", "candidate_pairs"]
 
 #: planes closer to parallel than this (sine of the angle) are one plane: their flaps
 #: overlap unless each side stops short of the other's
@@ -275,7 +275,7 @@ def overlap_length(A: np.ndarray, B: np.ndarray) -> float:
     return 0.0 if a is None or b is None else overlap_prepared(a, b)
 
 
-def _candidate_pairs(lo: np.ndarray, hi: np.ndarray, is_flap: np.ndarray, C: np.ndarray, N: np.ndarray,
+def candidate_pairs(lo: np.ndarray, hi: np.ndarray, is_flap: np.ndarray, C: np.ndarray, N: np.ndarray,
                      D: np.ndarray, wanted: np.ndarray | None = None, chunk: int = 200_000) -> np.ndarray:
     """(p, 2) pairs (i, j), i a flap, j a face or a later flap, whose boxes (n, 3) overlap and
     whose corners C (n, k, 3) each reach the other's plane N · x = D; sorted. ``wanted``
@@ -330,7 +330,7 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     D = np.array([p[2] if p is not None else 0.0 for p in prep], float)
     is_flap = np.array([it[3] for it in items])
     wanted = None if only is None else np.array([k in only for k, _, _, _ in items])
-    pairs = _candidate_pairs(lo, hi, is_flap, C, N, D, wanted)
+    pairs = candidate_pairs(lo, hi, is_flap, C, N, D, wanted)
     a, b = pairs[:, 0], pairs[:, 1]
     pairs = pairs[may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], clearance)]
     out: list[Collision] = []

@@ -24,6 +24,7 @@ from .assembly_sheet import write_assembly_sheet
 from .fold_files import write_part_folds
 from .foldback import TOLERANCE_MM, fold_back
 from .folded_files import PART_SHADES, write_folded_glb, write_folded_views
+from .folding_files import write_folding
 from .parts import Part
 from .unfolding import Unfolding, UnfoldReport
 
@@ -242,10 +243,11 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
                             f"{c.depth_mm:.2f} mm: {c.a} and {c.b}): more patterns (--patterns) or parts "
                             "(--parts) make smaller, shallower tucks; --allow-collisions writes the parts anyway "
                             "and lists every collision in report.json")
-    report = replace(u.report, fold_back=fb)
     write_folded_glb(out / "folded.glb", written["parts"], u.surface.vertices)
     write_folded_views(out, written["parts"], u.surface.vertices)
-    write_part_folds(out / "fold", written["parts"], u.surface.vertices)
+    docs = write_part_folds(out / "fold", written["parts"], u.surface.vertices)
+    folding, paths = write_folding(out, docs, written["parts"], thickness)
+    report = replace(u.report, fold_back=fb, folding=folding)
     for part in u.parts:
         write_part_dxf(out / "dxf" / f"{part.id}.dxf", part, hole)
         write_part_svg(out / "svg" / f"{part.id}.svg", part, hole)
@@ -253,6 +255,7 @@ def write_unfolding(u: Unfolding, folder: str | Path, hole: float, thickness: fl
     plan = assembly_plan(written["parts"], thickness, u.report.fastener)
     write_assembly(out / "assembly.json", u, plan)
     write_assembly_sheet(out / "assembly.html", written["parts"], u.surface.vertices, plan, hole,
-                         title=f"{counted(len(u.parts), 'part')} in {counted(len(u.patterns), 'pattern')}")
+                         title=f"{counted(len(u.parts), 'part')} in {counted(len(u.patterns), 'pattern')}",
+                         folding={p.part: p for p in paths})
     write_json(out / "report.json", report.to_json())
     return report

@@ -141,7 +141,10 @@ def _crease_along(folds: list[dict[str, Any]], a: np.ndarray, b: np.ndarray, bet
     return None
 
 
-def write_part_folds(folder: str | Path, records: list[dict[str, Any]], surface_vertices: np.ndarray) -> None:
-    """``<part id>.fold`` for every part record, in ``folder``."""
-    for rec in records:
-        write_json(Path(folder) / f"{rec['id']}.fold", part_fold(rec, surface_vertices))
+def write_part_folds(folder: str | Path, records: list[dict[str, Any]], surface_vertices: np.ndarray
+                     ) -> list[dict[str, Any]]:
+    """``<part id>.fold`` for every part record, in ``folder``; returns the FOLD objects."""
+    docs = [part_fold(rec, surface_vertices) for rec in records]
+    for rec, doc in zip(records, docs):
+        write_json(Path(folder) / f"{rec['id']}.fold", doc)
+    return docs

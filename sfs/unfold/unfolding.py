@@ -25,6 +25,7 @@ from .collisions import Collision
 from .corner_cuts import cut_crossing_corners, cut_vertex_corners
 from .flaps import flap_planes
 from .foldback import FoldBackReport
+from .folding_files import FoldingSummary
 from .layout import LaidOut, fit, laid_out_patterns
 from .options import FACES_PER_PART, FACES_PER_PATTERN, UnfoldOptions, fitted_counts
 from .parts import Part, PartReport, build_parts
@@ -90,6 +91,7 @@ class UnfoldReport(Record):
     tuck_angle_worst_vertex: int = -1
     fold_back: FoldBackReport | None = None  # measured on the written parts.json (see files.write_unfolding)
     counts_fitted: str = ""  # how the patterns and parts asked for were fitted to a small surface
+    folding: FoldingSummary | None = None  # every part folded from flat in the simulation (see folding_files)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sfs.unfold.collisions import COPLANAR_MM, _candidate_pairs
+from sfs.unfold.collisions import COPLANAR_MM, candidate_pairs
 
 
 def _brute(lo, hi, is_flap, C, N, D):
@@ -24,7 +24,7 @@ def _brute(lo, hi, is_flap, C, N, D):
 
 @settings(deadline=None, max_examples=80)
 @given(st.integers(0, 2**32 - 1), st.integers(2, 40), st.integers(1, 3), st.booleans(), st.booleans())
-def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk, some, touching):
+def testcandidate_pairs_are_the_brute_force_pairs(seed, n, chunk, some, touching):
     """Random quads (``touching``: corners on a 10 mm grid, so boxes meet exactly at a side),
     every pair or (``some``) only those with one of a random subset."""
     rng = np.random.default_rng(seed)
@@ -37,14 +37,14 @@ def test_candidate_pairs_are_the_brute_force_pairs(seed, n, chunk, some, touchin
     D = np.einsum("nj,nj->n", N, C.mean(axis=1))
     is_flap = rng.random(n) < 0.6
     wanted = rng.random(n) < 0.3 if some else None
-    got = [tuple(p) for p in _candidate_pairs(lo, hi, is_flap, C, N, D, wanted, chunk=chunk).tolist()]
+    got = [tuple(p) for p in candidate_pairs(lo, hi, is_flap, C, N, D, wanted, chunk=chunk).tolist()]
     want = [(i, j) for i, j in _brute(lo, hi, is_flap, C, N, D) if wanted is None or wanted[i] or wanted[j]]
     assert got == want
     if want:  # mutation: a box shrunk by a hair loses a pair the brute force keeps
         i, j = want[0]
         lo2 = lo.copy()
         lo2[j] = np.maximum(lo2[j], hi[i] + 1e-3)
-        assert (i, j) not in [tuple(p) for p in _candidate_pairs(lo2, np.maximum(hi, lo2), is_flap, C, N, D).tolist()]
+        assert (i, j) not in [tuple(p) for p in candidate_pairs(lo2, np.maximum(hi, lo2), is_flap, C, N, D).tolist()]
 
 
 def _to_boundary(X, corners):

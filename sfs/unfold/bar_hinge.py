@@ -1,0 +1,265 @@
+"""A bar-and-hinge model of crease patterns (Schenk & Guest; Ghassaei et al.'s Origami
+Simulator), built from FOLD objects and solved for all of them at once.
+
+Every FOLD face is triangulated; every triangle side is a *bar* that resists stretching,
+every side two triangles share a *hinge* whose dihedral angle is pulled toward a target: a
+crease (``M``/``V``) toward its share of the written fold angle, a panel's inner diagonal
+or an ``F`` edge toward flat. The bars are stiff (``BAR_STIFFNESS``), the panels' diagonals
+stiff (``PANEL_STIFFNESS``), the creases soft (``CREASE_STIFFNESS``): where the pattern can
+fold rigidly toward its targets the bars stay unstretched and the creases lag instead;
+where it cannot, the steel strains, and the strain says by how much.
+
+Equilibrium is found by Gauss–Newton on the weighted residuals (bar strains, hinge angle
+errors) of every part together: one sparse system, a part's first triangle held in place.
+
+The hinge angle follows FOLD's sign: positive for a valley (the far triangle rising toward
+the viewer of the crease pattern, +z), in radians here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import shapely
+from scipy.sparse.linalg import splu
+
+from sfs_base.errors import InputError
+
+__all__ = ["BarHinge", "bar_hinge", "hinge_angles", "hinge_gradients", "bar_strains", "equilibrium",
+           "BAR_STIFFNESS", "PANEL_STIFFNESS", "CREASE_STIFFNESS"]
+
+#: weights of the squared residuals per unit length: a bar's strain, a panel's bend and a
+#: crease's lag (rad). A strain of 1e-3 costs what 0.1 rad of crease lag does.
+BAR_STIFFNESS = 1e4
+PANEL_STIFFNESS = 30.0
+CREASE_STIFFNESS = 1.0
+
+
+@dataclass(frozen=True)
+class BarHinge:
+    """The model of one or more crease patterns, their vertices numbered in turn.
+
+    flat (n, 3) the crease patterns' vertices (z = 0); folded (n, 3) their written folded
+    form (NaN where a file has none); part (n,) which pattern a vertex is of; bars (b, 2)
+    and rest (b,) their flat lengths; hinges (h, 4) vertex ids (a, b, c, d): the side a → b
+    with the triangle (a, b, c) on its left and (b, a, d) on its right; target (h,) the
+    written fold angle (rad; 0 for a panel's); crease (h,) True for M/V creases; unit (h,)
+    what each crease folds (a tuck "t12", a flange "s7", or "faces"; "" for a panel's); length (h,) the side's flat length; faces:
+    per FOLD face its vertex ids; face_part (f,); face_name (f,) region names; pinned (p,)
+    vertices held in place (a triangle of each part).
+    """
+
+    flat: np.ndarray
+    folded: np.ndarray
+    part: np.ndarray
+    bars: np.ndarray
+    rest: np.ndarray
+    hinges: np.ndarray
+    target: np.ndarray
+    crease: np.ndarray
+    unit: list[str]
+    length: np.ndarray
+    faces: list[np.ndarray]
+    face_part: np.ndarray
+    face_name: list[str]
+    pinned: np.ndarray
+
+
+def _triangles(ring: np.ndarray) -> np.ndarray:
+    """(t, 3) indices into ring (k, 2), a simple counterclockwise polygon, of a constrained
+    Delaunay triangulation that uses every corner (a corner on a straight side included)."""
+    if len(ring) == 3:
+        return np.array([[0, 1, 2]])
+    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(shapely.Polygon(ring)))
+    P = shapely.get_coordinates(tris).reshape(len(tris), 4, 2)[:, :3]
+    d = np.linalg.norm(P[:, :, None, :] - ring[None, None], axis=3)  # (t, 3, k)
+    T = d.argmin(axis=2)
+    x, y = ring[T, 0], ring[T, 1]
+    ccw = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0]) > 0
+    T[~ccw] = T[~ccw][:, [0, 2, 1]]
+    return T
+
+
+def _unit(names: list[str]) -> str:
+    """What a crease between regions of these names folds: its tuck ("t12" of "t12f"), its
+    seam's flange ("s7" of "s7:31"), or else "faces"."""
+    for n in names:
+        if n.startswith("t") and n[-1:] in ("f", "g"):
+            return n[:-1]
+        if n.startswith("s") and ":" in n:
+            return n.partition(":")[0]
+    return "faces"
+
+
+def bar_hinge(folds: list[dict[str, Any]], source: str = "FOLD") -> BarHinge:
+    """The model of FOLD objects (a ``creasePattern`` frame with ``edges_foldAngle``, in
+    degrees). Raises :class:`InputError` for a file without the fields or a face that is
+    not a simple polygon."""
+    flat, folded, part, faces, face_part, names = [], [], [], [], [], []
+    bars: dict[tuple[int, int], int] = {}
+    sides: dict[tuple[int, int], list[tuple[int, int, int]]] = {}  # (lo, hi) → (a, b, wing) per triangle
+    angle: dict[tuple[int, int], float] = {}
+    unit: dict[tuple[int, int], str] = {}
+    pinned: list[int] = []
+    at = 0
+    for p, doc in enumerate(folds):
+        try:
+            V = np.asarray(doc["vertices_coords"], float)[:, :2]
+            F = doc["faces_vertices"]
+            E, A, R = doc["edges_vertices"], doc["edges_assignment"], doc["edges_foldAngle"]
+        except (KeyError, IndexError, TypeError, ValueError) as e:
+            raise InputError(f"is not a FOLD crease pattern with fold angles ({e})", source=source,
+                             obj=str(doc.get("file_title", p))) from None
+        region = doc.get("faces_sfs:region", [f"face {i}" for i in range(len(F))])
+        frame = (doc.get("file_frames") or [{}])[0].get("vertices_coords")
+        flat.append(np.column_stack([V, np.zeros(len(V))]))
+        folded.append(np.asarray(frame, float) if frame is not None else np.full((len(V), 3), np.nan))
+        part.append(np.full(len(V), p))
+        face_of_side: dict[tuple[int, int], list[int]] = {}
+        for fi, f in enumerate(F):
+            ring = np.asarray(f, int)
+            for a, b in zip(ring.tolist(), np.roll(ring, -1).tolist()):
+                face_of_side.setdefault((min(a, b), max(a, b)), []).append(fi)
+            try:
+                T = ring[_triangles(V[ring])]
+            except (ValueError, shapely.errors.GEOSException) as e:
+                raise InputError(f"face {fi} is not a simple polygon ({e})", source=source,
+                                 obj=str(doc.get("file_title", p))) from None
+            for t in T.tolist():
+                if not pinned or len(pinned) < 3 * (p + 1):
+                    pinned += [at + v for v in t]
+                for a, b, c in ((t[0], t[1], t[2]), (t[1], t[2], t[0]), (t[2], t[0], t[1])):
+                    key = (at + min(a, b), at + max(a, b))
+                    bars.setdefault(key, len(bars))
+                    sides.setdefault(key, []).append((at + a, at + b, at + c))
+            faces.append(ring + at)
+            face_part.append(p)
+            names.append(str(region[fi]))
+        for (a, b), kind, rho in zip(E, A, R):
+            key = (at + min(a, b), at + max(a, b))
+            if kind in ("M", "V"):
+                angle[key] = np.radians(float(rho))
+                unit[key] = _unit([names[len(names) - len(F) + fi] for fi in face_of_side.get((min(a, b), max(a, b)), [])])
+        at += len(V)
+    X = np.concatenate(flat)
+    B = np.array(list(bars), dtype=np.int64).reshape(-1, 2)
+    H, tgt, cr, units = [], [], [], []
+    for key, tri in sides.items():
+        if len(tri) != 2:
+            continue
+        (a, b, c), (a2, b2, d) = tri
+        if (a2, b2) != (b, a):  # both triangles counterclockwise: the shared side runs both ways
+            raise InputError("two faces overlap along a side (not counterclockwise)", source=source,
+                             obj=f"vertices {a}, {b}")
+        H.append((a, b, c, d))
+        tgt.append(angle.get(key, 0.0))
+        cr.append(key in angle)
+        units.append(unit.get(key, ""))
+    Hn = np.array(H, dtype=np.int64).reshape(-1, 4)
+    return BarHinge(flat=X, folded=np.concatenate(folded), part=np.concatenate(part), bars=B,
+                    rest=np.linalg.norm(X[B[:, 1]] - X[B[:, 0]], axis=1), hinges=Hn, target=np.array(tgt, float),
+                    crease=np.array(cr, bool), unit=units,
+                    length=np.linalg.norm(X[Hn[:, 1]] - X[Hn[:, 0]], axis=1), faces=faces,
+                    face_part=np.array(face_part, np.int64), face_name=names, pinned=np.array(pinned, np.int64))
+
+
+def _normals(X: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, ...]:
+    a, b, c, d = (X[H[:, i]] for i in range(4))
+    e = b - a
+    n1 = np.cross(e, c - a)  # (a, b, c), counterclockwise: +z when flat
+    n2 = np.cross(a - b, d - b)  # (b, a, d)
+    return e, n1, n2, a, c, d
+
+
+def hinge_angles(X: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """(h,) fold angle of every hinge (rad, valley positive, in (−π, π]) of vertices X (n, 3)."""
+    e, n1, n2, *_ = _normals(X, H)
+    L = np.linalg.norm(e, axis=1)
+    sin = np.einsum("ij,ij->i", np.cross(n2, n1), e) / L
+    return np.arctan2(sin, np.einsum("ij,ij->i", n1, n2))
+
+
+def hinge_gradients(X: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """(h, 4, 3) the gradient of each hinge's angle with respect to its vertices a, b, c, d:
+    a wing moves the angle by its displacement along its triangle's normal over its height;
+    the edge's ends carry the rest (translations and turns leave the angle as it is)."""
+    e, n1, n2, a, c, d = _normals(X, H)
+    ee = np.einsum("ij,ij->i", e, e)
+    L = np.sqrt(ee)
+    A1, A2 = np.einsum("ij,ij->i", n1, n1), np.einsum("ij,ij->i", n2, n2)  # (2 × area)²
+    gc = n1 * (L / A1)[:, None]  # n̂ / h = n L / |n|²
+    gd = n2 * (L / A2)[:, None]
+    tc = np.einsum("ij,ij->i", c - a, e) / ee  # where each wing's foot lies along the edge
+    td = np.einsum("ij,ij->i", d - a, e) / ee
+    ga = -(1 - tc)[:, None] * gc - (1 - td)[:, None] * gd
+    gb = -tc[:, None] * gc - td[:, None] * gd
+    return np.stack([ga, gb, gc, gd], axis=1)
+
+
+def bar_strains(X: np.ndarray, model: BarHinge) -> np.ndarray:
+    """(b,) (length − rest) / rest of every bar."""
+    B = model.bars
+    return np.linalg.norm(X[B[:, 1]] - X[B[:, 0]], axis=1) / model.rest - 1.0
+
+
+def _wrap(t: np.ndarray) -> np.ndarray:
+    return (t + np.pi) % (2 * np.pi) - np.pi
+
+
+#: Gauss–Newton iterations between factorisations of the normal equations at most (they
+#: change little from one to the next, and a solve with an old factor costs a hundredth of
+#: a new one; a step that does not halve the last is taken again with a new factor)
+REFACTOR = 4
+
+
+def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.ndarray,
+                iterations: int = 16, tolerance_mm: float = 1e-2) -> tuple[np.ndarray, np.ndarray, float]:
+    """Gauss–Newton from X (n, 3) toward the least weighted residuals with hinge targets
+    (h,) rad; ``previous`` (h,) the hinge angles last seen, to follow angles past ±π.
+    The normal equations are factored anew every REFACTOR iterations.
+
+    Returns (X, the hinge angles, the largest step of the last iteration in mm)."""
+    n = len(X)
+    B, H = model.bars, model.hinges
+    free = np.ones(3 * n, bool)
+    free[(3 * model.pinned[:, None] + np.arange(3)).ravel()] = False
+    wb = np.sqrt(BAR_STIFFNESS * model.rest / model.rest.mean()) / model.rest
+    kh = np.where(model.crease, CREASE_STIFFNESS, PANEL_STIFFNESS)
+    wh = np.sqrt(kh * model.length / model.length.mean())
+    rows_b = np.repeat(np.arange(len(B)), 6)
+    cols_b = (3 * B[:, [0, 0, 0, 1, 1, 1]] + np.tile(np.arange(3), 2)).ravel()
+    rows_h = len(B) + np.repeat(np.arange(len(H)), 12)
+    cols_h = (3 * np.repeat(H, 3, axis=1) + np.tile(np.arange(3), 4)).ravel()
+    rows, cols = np.concatenate([rows_b, rows_h]), np.concatenate([cols_b, cols_h])
+    theta = previous
+    step = np.inf
+    lu = None
+    for it in range(iterations):
+        D = X[B[:, 1]] - X[B[:, 0]]
+        ln = np.linalg.norm(D, axis=1)
+        u = D / ln[:, None]
+        theta = previous + _wrap(hinge_angles(X, H) - previous)
+        r = np.concatenate([wb * (ln - model.rest), wh * (theta - target)])
+        G = hinge_gradients(X, H)
+        vals = np.concatenate([(np.concatenate([-u, u], axis=1) * wb[:, None]).ravel(),
+                               (G.reshape(len(H), 12) * wh[:, None]).ravel()])
+        J = sp.csr_matrix((vals, (rows, cols)), shape=(len(B) + len(H), 3 * n))[:, free]
+        g = J.T @ r
+        dx = np.zeros(3 * n)
+        if lu is not None:
+            dx[free] = -lu.solve(g)
+        if lu is None or it % REFACTOR == 0 or np.abs(dx).max() > 0.5 * step:  # an old factor only while it contracts
+            JtJ = (J.T @ J).tocsc()
+            lu = splu(JtJ + sp.diags(np.full(JtJ.shape[0], 1e-9 * JtJ.diagonal().mean()), format="csc"),
+                      permc_spec="MMD_AT_PLUS_A")
+            dx[free] = -lu.solve(g)
+        X = X + dx.reshape(n, 3)
+        previous = theta
+        step = float(np.abs(dx).max())
+        if step < tolerance_mm:
+            break
+    theta = previous + _wrap(hinge_angles(X, H) - previous)
+    return X, theta, step

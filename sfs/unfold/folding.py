@@ -1,0 +1,259 @@
+"""Folding every part from the flat sheet to its written angles, and what happens on the way.
+
+The paper's patterns have one degree of freedom: every crease folds at once. Each part's
+FOLD crease pattern (:mod:`.fold_files`) is folded in steps by the bar-and-hinge model of
+:mod:`.bar_hinge`, each crease pulled toward the same share of its written angle (or, in a
+*sequence*, the crease groups one after another: face creases, tucks, flanges). At every
+step the panels (the FOLD faces) of a part are tested against each other: two that share
+no side and run into each other deeper than the sheet thickness
+(:func:`.collisions.penetration_prepared`) meet there. Pairs that lie stacked in the
+folded form (a tuck's halves on the back of a face) are judged by the fold-back's test of
+the end state, not here.
+
+A part whose creases all folding at once run two panels into each other is folded again
+in each sequence of :data:`SEQUENCES`; the first that clears is the folder's order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sfs_base.record import Record
+
+from .bar_hinge import BarHinge, bar_hinge, bar_strains, equilibrium
+from .collisions import candidate_pairs, may_run_into, penetration_prepared, prepare
+
+__all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows", "STEPS", "ROUNDS", "LEAD", "FRAMES",
+           "STRAIN_LIMIT"]
+
+#: steps from flat to folded (a tuck's 180° valley turns 7.5° a step when all fold at once)
+STEPS = 24
+#: the fractions of the way at which the parts are pictured
+FRAMES = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: how many times a part's order is changed to clear a contact, at most
+ROUNDS = 2
+#: a folding order: the crease units (a tuck "t12", a seam's flange "s7", the creases
+#: between faces "faces") that do not fold over the whole way, each with the fractions of
+#: the way at which it starts and ends; the rest fold from 0 to 1, all together
+Plan = tuple[tuple[str, float, float], ...]
+TOGETHER: Plan = ()
+#: how far a unit moved ahead of the others closes before them (or behind, starts after)
+LEAD = 0.25
+#: the largest bar strain a change of order may bring: 0.5 mm stainless (304) yields at
+#: about 215 MPa / 193 GPa
+STRAIN_LIMIT = 1.1e-3
+
+
+@dataclass(frozen=True)
+class FoldingPath(Record):
+    """How one part folds from flat to its written angles in the bar-and-hinge model.
+
+    order: the stages, each what is folded together ("all creases" at once, "t12" a tuck,
+    "s7" a seam's flange, "faces" the creases between faces, "the rest"); strain: the
+    largest bar strain on the way; bend_deg: the largest bend of a panel across a diagonal;
+    lag_deg: the largest lag of a crease behind its share; end_mm: the end from the
+    written folded form (after the best rigid fit); contact_at: the first fraction of the
+    way at which two panels run into each other deeper than the sheet (None: none do),
+    contact the two regions and contact_mm how deep (1.0: they cross in the folded form);
+    stacked: panel pairs lying on each other in one plane in the folded form (judged by
+    the fold-back's test of the end state, not here).
+    """
+
+    part: str
+    order: list[str]
+    strain: float
+    bend_deg: float
+    lag_deg: float
+    end_mm: float
+    contact_at: float | None = None
+    contact: list[str] = field(default_factory=list)
+    contact_mm: float = 0.0
+    stacked: int = 0
+
+
+def plan_windows(plan: Plan, units: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(h,) the fraction of the way at which each crease of these units starts and ends
+    folding."""
+    moved = {u: (t0, t1) for u, t0, t1 in plan}
+    w = np.array([moved.get(u, (0.0, 1.0)) for u in units], float).reshape(-1, 2)
+    return w[:, 0], w[:, 1]
+
+
+def fold_steps(model: BarHinge, start: np.ndarray, end: np.ndarray, steps: int = STEPS
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The vertices (steps + 1, n, 3) from flat to folded, each crease turning between the
+    fractions ``start`` and ``end`` (h,); the hinge angles and their targets (steps + 1, h)."""
+    X = model.flat.copy()
+    theta = np.zeros(len(model.hinges))
+    Xs, thetas, targets = [X], [theta], [theta]
+    for k in range(1, steps + 1):
+        target = np.clip((k / steps - start) / (end - start), 0.0, 1.0) * model.target
+        guess = X + (X - Xs[-2]) if len(Xs) > 1 else X  # on along the way so far
+        X, theta, _ = equilibrium(model, guess, target, theta)
+        Xs.append(X)
+        thetas.append(theta)
+        targets.append(target)
+    return np.stack(Xs), np.stack(thetas), np.stack(targets)
+
+
+def _adjacent(model: BarHinge) -> set[tuple[int, int]]:
+    """Pairs of faces (i < j) that share a side."""
+    by_side: dict[tuple[int, int], list[int]] = {}
+    for fi, f in enumerate(model.faces):
+        for a, b in zip(f.tolist(), np.roll(f, -1).tolist()):
+            by_side.setdefault((min(a, b), max(a, b)), []).append(fi)
+    return {(min(fs), max(fs)) for fs in by_side.values() if len(fs) == 2}
+
+
+def _contacts(model: BarHinge, X: np.ndarray, skip: set[tuple[int, int]], clearance: float
+              ) -> list[tuple[int, int, float]]:
+    """(i, j, depth) for every two faces of one part, not in ``skip``, that run into each
+    other deeper than ``clearance`` at vertices X (n, 3)."""
+    # each part well away from the others (their flat frames overlap): the pairs are within parts
+    X = X + (model.part * (np.ptp(X, axis=0).max() + 10 * clearance + 1.0))[:, None] * np.array([1.0, 0.0, 0.0])
+    polys = [X[f] for f in model.faces]
+    width = max(len(f) for f in model.faces)
+    C = np.stack([np.vstack([P, np.repeat(P[-1:], width - len(P), axis=0)]) for P in polys])
+    prep = [prepare(P) for P in polys]
+    N = np.array([p[1] if p is not None else (0.0, 0.0, 0.0) for p in prep])
+    D = np.array([p[2] if p is not None else 0.0 for p in prep])
+    lo, hi = C.min(axis=1) - clearance, C.max(axis=1) + clearance
+    pairs = candidate_pairs(lo, hi, np.ones(len(polys), bool), C, N, D)
+    pairs = pairs[model.face_part[pairs[:, 0]] == model.face_part[pairs[:, 1]]]
+    i, j = pairs[:, 0], pairs[:, 1]
+    pairs = pairs[may_run_into(C[i], N[i], D[i], C[j], N[j], D[j], clearance)]
+    out = []
+    for a, b in pairs.tolist():
+        if (min(a, b), max(a, b)) in skip or prep[a] is None or prep[b] is None:
+            continue
+        depth = penetration_prepared(prep[a], prep[b], above=clearance)
+        if depth > clearance:
+            out.append((min(a, b), max(a, b), depth))
+    return out
+
+
+#: mm: panels whose corners all lie this close to each other's planes lie on each other
+STACKED_MM = 0.05
+
+
+def _lie_on(P: np.ndarray, Q: np.ndarray) -> bool:
+    """Do planar polygons P and Q (k, 3) lie in one plane (stacked, as a tuck's halves on
+    the back of a face)?"""
+    p, q = prepare(P), prepare(Q)
+    if p is None or q is None:
+        return False
+    return bool(np.abs(P @ np.asarray(q[1]) - q[2]).max() < STACKED_MM
+                and np.abs(Q @ np.asarray(p[1]) - p[2]).max() < STACKED_MM)
+
+
+def _fit_gap(P: np.ndarray, Q: np.ndarray) -> float:
+    """Largest distance between points P and Q (k, 3) after the best rigid motion of P."""
+    Pc, Qc = P - P.mean(axis=0), Q - Q.mean(axis=0)
+    U, _, Vt = np.linalg.svd(Pc.T @ Qc)
+    R = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+    return float(np.linalg.norm(Pc @ R - Qc, axis=1).max())
+
+
+def _order(plan: Plan) -> list[str]:
+    """The folding order in words: each unit moved, then the rest."""
+    moved = [f"{u} from {t0:.0%} to {t1:.0%} of the way" for u, t0, t1 in plan]
+    return [*moved, "the rest together"] if moved else ["all creases together"]
+
+
+def _paths(model: BarHinge, names: list[str], plans: list[Plan], thickness: float, steps: int
+           ) -> list[tuple[FoldingPath, np.ndarray]]:
+    """Every part of ``model`` folded by its plan, and its vertices (len(FRAMES), n, 3) at
+    the FRAMES."""
+    hinge_part = model.part[model.hinges[:, 0]]
+    start, end = np.zeros(len(model.hinges)), np.ones(len(model.hinges))
+    for p, plan in enumerate(plans):
+        on = np.flatnonzero(hinge_part == p)
+        start[on], end[on] = plan_windows(plan, [model.unit[h] for h in on])
+    Xs, thetas, targets = fold_steps(model, start, end, steps)
+    adjacent = _adjacent(model)
+    at_end = _contacts(model, Xs[-1], adjacent, thickness)
+    stacked = {(a, b) for a, b, _ in at_end if _lie_on(Xs[-1][model.faces[a]], Xs[-1][model.faces[b]])}
+    skip = adjacent | stacked
+    first: dict[int, tuple[float, int, int, float]] = {}
+    for k in range(1, steps + 1):
+        for a, b, depth in (_contacts(model, Xs[k], skip, thickness) if k < steps else
+                            [c for c in at_end if c[:2] not in stacked]):
+            p = int(model.face_part[a])
+            if p not in first or (first[p][0] == k / steps and depth > first[p][3]):
+                first[p] = (k / steps, a, b, depth)
+    strain = np.abs(np.stack([bar_strains(X, model) for X in Xs]))
+    bar_part = model.part[model.bars[:, 0]]
+    lag = np.degrees(np.abs(thetas - targets))
+    out = []
+    shown = Xs[np.round(np.asarray(FRAMES) * steps).astype(int)]
+    for p, name in enumerate(names):
+        vs, bs, hs = model.part == p, bar_part == p, hinge_part == p
+        folded = model.folded[vs]
+        hit = first.get(p)
+        out.append((FoldingPath(
+            part=name, order=_order(plans[p]),
+            strain=float(strain[:, bs].max(initial=0.0)),
+            bend_deg=float(lag[:, hs & ~model.crease].max(initial=0.0)),
+            lag_deg=float(lag[:, hs & model.crease].max(initial=0.0)),
+            end_mm=_fit_gap(Xs[-1][vs], folded) if np.isfinite(folded).all() else float("nan"),
+            contact_at=None if hit is None else hit[0],
+            contact=[] if hit is None else [model.face_name[hit[1]], model.face_name[hit[2]]],
+            contact_mm=0.0 if hit is None else hit[3],
+            stacked=sum(1 for a, _ in stacked if model.face_part[a] == p)), shown[:, vs]))
+    return out
+
+
+def _unit_of(region: str) -> str:
+    """The crease unit that moves a region: its tuck, its flange, or the faces' creases."""
+    if region.startswith("t") and region[-1:] in ("f", "g"):
+        return region[:-1]
+    if region.startswith("s") and ":" in region:
+        return region.partition(":")[0]
+    return "faces"
+
+
+def _moved(plan: Plan, unit: str, ahead: bool) -> Plan:
+    """``plan`` with ``unit`` closing LEAD ahead of the rest, or starting LEAD behind."""
+    kept = tuple(m for m in plan if m[0] != unit)
+    return (*kept, (unit, 0.0, 1.0 - LEAD) if ahead else (unit, LEAD, 1.0))
+
+
+def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: int = STEPS,
+                  rounds: int = ROUNDS) -> tuple[list[FoldingPath], list[np.ndarray]]:
+    """Fold every FOLD crease pattern (one per part) with all its creases at once; a part
+    whose panels run into each other is folded again with one of the two units that met
+    (a tuck, a flange, the faces' creases) LEAD ahead of the rest, keeping the
+    change that clears it or puts the contact furthest along the way without straining
+    the steel past STRAIN_LIMIT (or past what folding at once does), up to ``rounds``
+    changes.
+
+    Every part of a round is folded in one model (:func:`.bar_hinge.bar_hinge`). Returns
+    the paths and each part's vertices (len(FRAMES), n, 3) at the FRAMES along its path,
+    numbered as its FOLD file's."""
+    names = [str(d.get("file_title", i)).removeprefix("part ") for i, d in enumerate(folds)]
+    plans: list[Plan] = [TOGETHER] * len(folds)
+    first = _paths(bar_hinge(folds), names, plans, thickness, steps)
+    best, frames = [p for p, _ in first], [f for _, f in first]
+    at_once = list(best)
+    todo = [i for i, p in enumerate(best) if p.contact_at is not None]
+    for _ in range(rounds):
+        if not todo:
+            break
+        tries: list[tuple[int, Plan]] = []
+        for i in todo:
+            units = dict.fromkeys(_unit_of(r) for r in best[i].contact)
+            tries += [(i, _moved(plans[i], u, True)) for u in units]
+        paths = _paths(bar_hinge([folds[i] for i, _ in tries]), [names[i] for i, _ in tries],
+                       [plan for _, plan in tries], thickness, steps)
+        improved: set[int] = set()
+        for (i, plan), (path, shown) in zip(tries, paths):
+            now = best[i].contact_at
+            bearable = path.strain <= max(STRAIN_LIMIT, at_once[i].strain)
+            if now is not None and bearable and (path.contact_at is None or path.contact_at > now):
+                best[i], plans[i], frames[i] = path, plan, shown
+                improved.add(i)
+        todo = [i for i in improved if best[i].contact_at is not None]
+    return best, frames

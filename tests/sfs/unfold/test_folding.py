@@ -1,0 +1,141 @@
+"""The folding simulation (issue 31, item 1): a bar-and-hinge model folded from flat to the
+written angles, checked against hand-folded patterns, the parts' own folded frames, a flap
+that swings through a wall, and a trial-piece part that needs an order."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sfs.unfold.bar_hinge import bar_hinge, hinge_angles, hinge_gradients
+from sfs.unfold.files import write_parts_json
+from sfs.unfold.fold_files import part_fold
+from sfs.unfold.folding import STRAIN_LIMIT, folding_paths
+from sfs.unfold.options import UnfoldOptions
+from sfs.unfold.unfolding import unfold
+from tests.surfaces import saddle
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_hinge_gradients_are_the_derivatives_of_the_angles(seed):
+    rng = np.random.default_rng(seed)
+    X = np.array([[0, 0, 0], [1, 0, 0], [0.3, 0.8, 0], [0.6, -0.7, 0]], float) + rng.normal(0, 0.25, (4, 3))
+    H = np.array([[0, 1, 2, 3]])
+    g = hinge_gradients(X, H)[0]
+    fd = np.zeros((4, 3))
+    for i in range(4):
+        for j in range(3):
+            d = np.zeros((4, 3))
+            d[i, j] = 1e-6
+            fd[i, j] = (hinge_angles(X + d, H) - hinge_angles(X - d, H))[0] / 2e-6
+    assert np.abs(g - fd).max() < 1e-6
+
+
+def test_a_valley_is_positive():
+    # the far triangle rises toward the viewer of the crease pattern (+z): FOLD's valley
+    X = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, -np.cos(0.3), np.sin(0.3)]])
+    assert hinge_angles(X, np.array([[0, 1, 2, 3]]))[0] == pytest.approx(0.3)
+
+
+def _strip(angles, widths=(100.0, 100.0, 100.0), height=60.0, names=None):
+    """A FOLD strip of panels side by side along x, creases between them at ``angles``
+    (degrees), with its folded frame folded here by hand (each panel turned about its left
+    side by minus the sum of the angles so far, about +y as the strip runs)."""
+    xs = np.concatenate([[0.0], np.cumsum(widths)])
+    V = [[x, 0.0] for x in xs] + [[x, height] for x in xs]
+    n = len(xs)
+    faces = [[i, i + 1, n + i + 1, n + i] for i in range(len(widths))]
+    edges, kinds, fold = [], [], []
+    for i in range(len(widths)):
+        edges += [[i, i + 1], [n + i, n + i + 1]]
+        kinds += ["B", "B"]
+        fold += [0.0, 0.0]
+    edges += [[0, n], [n - 1, 2 * n - 1]]
+    kinds += ["B", "B"]
+    fold += [0.0, 0.0]
+    for i, a in enumerate(angles):
+        edges.append([i + 1, n + i + 1])
+        kinds.append("V" if a > 0 else "M")
+        fold.append(a)
+    # by hand: walk along x, turning down by each valley (the far panel rises: the strip bends up)
+    pts = np.zeros((n, 2))  # (x, z) of the crease lines
+    heading = 0.0
+    for i, w in enumerate(widths):
+        if i:
+            heading += np.radians(angles[i - 1])
+        pts[i + 1] = pts[i] + w * np.array([np.cos(heading), np.sin(heading)])
+    folded = [[p[0], 0.0, p[1]] for p in pts] + [[p[0], height, p[1]] for p in pts]
+    return {"file_spec": 1.2, "file_title": "part strip", "frame_classes": ["creasePattern"],
+            "vertices_coords": V, "faces_vertices": faces, "edges_vertices": edges, "edges_assignment": kinds,
+            "edges_foldAngle": fold, "faces_sfs:region": names or [f"f{i}" for i in range(len(widths))],
+            "file_frames": [{"frame_classes": ["foldedForm"], "vertices_coords": folded}]}
+
+
+def test_a_tree_of_panels_folds_rigidly_to_its_angles():
+    doc = _strip([90.0, -60.0])
+    [path], [frames] = folding_paths([doc])
+    assert path.strain < 1e-6 and path.lag_deg < 1e-2 and path.bend_deg < 1e-2
+    assert path.end_mm < 1e-3, "the end is the strip folded by hand"
+    assert path.contact_at is None and path.order == ["all creases together"]
+    m = bar_hinge([doc])
+    crease = m.crease
+    assert np.degrees(hinge_angles(frames[-1], m.hinges))[crease] == pytest.approx(m.target[crease] * 180 / np.pi,
+                                                                                    abs=1e-2)
+    # halfway every crease is at half its angle (a tree folds each crease at its share)
+    assert np.degrees(hinge_angles(frames[2], m.hinges))[crease] == pytest.approx([45.0, -30.0], abs=1e-2)
+    # mutation: the hand-folded frame with the mountain taken as a valley is not where it ends
+    wrong = _strip([90.0, 60.0])
+    doc["file_frames"] = wrong["file_frames"]
+    [bad], _ = folding_paths([doc])
+    assert bad.end_mm > 10
+
+
+def test_a_flap_swinging_through_a_wall_is_caught():
+    # the left panel stands up as a wall; the long right one folds over the middle through it
+    doc = _strip([-90.0, 170.0][::-1], widths=(40.0, 100.0, 160.0), names=["wall", "middle", "flap"])
+    doc["edges_foldAngle"][-2:] = [90.0, 170.0]
+    doc["edges_assignment"][-2:] = ["V", "V"]
+    [path], _ = folding_paths([doc], rounds=0)
+    assert path.contact_at is not None and 0 < path.contact_at <= 1 and set(path.contact) == {"wall", "flap"}
+    assert path.contact_mm > 0.5
+    # mutation: the wall folded down instead (a mountain) is out of the flap's way
+    doc["edges_foldAngle"][-2] = -90.0
+    doc["edges_assignment"][-2] = "M"
+    [clear], _ = folding_paths([doc], rounds=0)
+    assert clear.contact_at is None
+
+
+@pytest.fixture(scope="module")
+def saddle_folds(tmp_path_factory):
+    s = saddle(6, 300.0)
+    u = unfold(s, UnfoldOptions(patterns=2, parts=3))
+    path = tmp_path_factory.mktemp("parts") / "parts.json"
+    write_parts_json(path, u, 3.4)
+    return [part_fold(r, s.vertices) for r in json.loads(path.read_text())["parts"]]
+
+
+def test_every_saddle_part_folds_onto_its_folded_frame(saddle_folds):
+    paths, frames = folding_paths(saddle_folds)
+    assert len(paths) == 6 and all(p.end_mm < 1e-3 for p in paths)
+    assert all(p.strain < STRAIN_LIMIT and p.contact_at is None for p in paths)
+    loops = [p for p in paths if p.strain > 1e-9]
+    assert loops, "some parts close loops round a vertex: there the creases lag behind their shares"
+    # mutation: one crease of a part with a loop off by 5 degrees: the written frame is not reached
+    i = next(k for k, p in enumerate(paths) if p.strain > 1e-9)
+    doc = json.loads(json.dumps(saddle_folds[i]))
+    k = next(j for j, a in enumerate(doc["edges_assignment"]) if a in "MV" and abs(doc["edges_foldAngle"][j]) < 170)
+    doc["edges_foldAngle"][k] += 5.0
+    [bad], _ = folding_paths([doc], rounds=0)
+    assert bad.end_mm > 0.1 or bad.strain > 10 * paths[i].strain
+
+
+def test_a_part_that_collides_folding_at_once_gets_an_order():
+    doc = json.loads((DATA / "piece_P2-2.fold").read_text())
+    [at_once], _ = folding_paths([doc], rounds=0)
+    assert at_once.contact_at is not None and {c[:-1] for c in at_once.contact} == {"t70", "t113"}
+    [path], _ = folding_paths([doc])
+    assert path.contact_at is None and path.order[0].startswith("t113 from 0% to 75%")
+    assert path.strain <= STRAIN_LIMIT and path.end_mm < 1e-3
