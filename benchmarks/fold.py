@@ -5,8 +5,10 @@ For each surface (the built-in bridge, its 2 x 2 and 3 x 3 anticlastic subdivisi
 subdivision, the trial piece) and each option set, the surface is written as OBJ, unfolded
 through the command line, and its report.json read: patterns, the tuck-angle residual
 (median and worst, degrees), collisions folded into the written planes and folded halfway,
-and the fold-back deviation from parts.json. Targets: median at most 2 deg, no collision,
-deviation at most 0.1 mm.
+the fold-back deviation from parts.json, the material overhead, and the folding simulation
+(folding.json): parts that fold from flat clear (at once or in an order of their own) of
+all, and the largest strain on the way. Targets: median at most 2 deg, no collision,
+deviation at most 0.1 mm, every part folding clear.
 
 Run: python benchmarks/fold.py [--surfaces bridge,saddle] [--modes default,paper,halfway]
 """
@@ -83,7 +85,8 @@ def main() -> None:
     ap.add_argument("--modes", default=",".join(MODES), help="comma-separated, of " + ", ".join(MODES))
     args = ap.parse_args()
     names, modes = args.surfaces.split(","), args.modes.split(",")
-    print(f"{'surface':<11} {'options':<8} patterns  median  worst  collisions  halfway  deviation     time")
+    print(f"{'surface':<11} {'options':<8} patterns  median  worst  collisions  halfway  deviation  overhead"
+          "  fold clear (ordered)  strain    time")
     failed = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
@@ -97,15 +100,19 @@ def main() -> None:
                 if r is None:
                     print(f"{name:<11} {mode:<8} refused: {err}")
                     continue
-                fb = r["fold_back"]
+                fb, fo = r["fold_back"], r["folding"]
+                clear = fo["parts"] - len(fo["in_contact"])
                 ok = (r["tuck_angle_residual_median_deg"] <= 2.0 and fb["collision_count"] == 0
-                      and fb["halfway_collision_count"] == 0 and fb["max_vertex_deviation_mm"] <= 0.1)
+                      and fb["halfway_collision_count"] == 0 and fb["max_vertex_deviation_mm"] <= 0.1
+                      and not fo["in_contact"])
                 failed += not ok
                 print(f"{name:<11} {mode:<8} {len(r['patterns']):>8}  {r['tuck_angle_residual_median_deg']:5.2f}°"
                       f" {r['tuck_angle_residual_max_deg']:5.1f}°  {fb['collision_count']:>10}  "
-                      f"{fb['halfway_collision_count']:>7}  {fb['max_vertex_deviation_mm']:9.1e}  {dt:5.0f} s"
-                      f"{'' if ok else '  (misses a target)'}")
-    print(f"{failed} row(s) miss a target (median <= 2 deg, no collision either way, deviation <= 0.1 mm)")
+                      f"{fb['halfway_collision_count']:>7}  {fb['max_vertex_deviation_mm']:9.1e}  "
+                      f"{r['material_overhead']:7.0%}  {clear:>5}/{fo['parts']:<4} ({len(fo['reordered']):>3})    "
+                      f"{fo['max_strain']:7.1e}  {dt:4.0f} s{'' if ok else '  (misses a target)'}")
+    print(f"{failed} row(s) miss a target (median <= 2 deg, no collision either way, deviation <= 0.1 mm, "
+          "every part folding clear in the simulation)")
 
 
 if __name__ == "__main__":

@@ -27,12 +27,17 @@ SCREW_LENGTHS = (4, 5, 6, 8, 10, 12, 16, 20, 25, 30)
 
 @dataclass(frozen=True)
 class AssemblyStep(Record):
-    """Add ``part`` (or a whole pattern): bolt ``seams`` (their ids) to ``joins``."""
+    """Add ``part`` (or a whole pattern): bolt ``seams`` (their ids) to ``joins``. Before,
+    fold the part and bolt what closes within it: its tucks (``tuck_bolts``) and the seams
+    whose two sides are both on it (``closes``, with ``closing_bolts``)."""
 
     part: str
     joins: list[str]
     seams: list[str]
     bolts: int
+    tuck_bolts: int = 0
+    closes: list[str] = field(default_factory=list)
+    closing_bolts: int = 0
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,16 @@ def _order(members: list[str], seams: dict[frozenset[str], list[tuple[str, int]]
     return out
 
 
+def _within(part: dict[str, Any]) -> tuple[int, list[str], int]:
+    """(bolts through the part's own tucks, its seams with itself, their bolts): a tuck's
+    pair of holes is one bolt; a seam with itself lists its bolts on each side."""
+    own = [sm for sm in part.get("seams", []) if sm["with"] == part["id"]]
+    closing = sum(int(sm["bolts"]) for sm in own) // 2 if own else 0
+    others = sum(int(sm["bolts"]) for sm in part.get("seams", []) if sm["with"] != part["id"])
+    tucks = (len(part.get("screws", [])) - others - 2 * closing) // 2
+    return max(tucks, 0), sorted({sm["id"] for sm in own}), closing
+
+
 def assembly_plan(parts: list[dict[str, Any]], thickness: float = 0.5, fastener: str = "M3") -> Assembly:
     """The plan for the part records of ``parts.json`` (see module docstring)."""
     pattern_of = {p["id"]: int(p.get("pattern", 1)) for p in parts}
@@ -125,7 +140,8 @@ def assembly_plan(parts: list[dict[str, Any]], thickness: float = 0.5, fastener:
     patterns = []
     for k in sorted(set(pattern_of.values())):
         members = [pid for pid, q in pattern_of.items() if q == k]
-        steps = [AssemblyStep(a, joins, [s for s, _ in ss], sum(b for _, b in ss))
+        by_id = {p["id"]: p for p in parts}
+        steps = [AssemblyStep(a, joins, [s for s, _ in ss], sum(b for _, b in ss), *_within(by_id[a]))
                  for a, joins, ss in _order(members, inside)]
         patterns.append(PatternAssembly(k, members, sum(holes[m] - across[m] for m in members) // 2, steps))
     # patterns as members: the seams between their parts

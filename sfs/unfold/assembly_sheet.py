@@ -118,10 +118,17 @@ def _table(head: list[str], rows: list[list[Any]]) -> str:
 
 
 def _step_text(st: AssemblyStep) -> str:
+    within = []
+    if st.tuck_bolts:
+        within.append(f"its tucks ({counted(st.tuck_bolts, 'bolt')})")
+    if st.closes:
+        within.append(f"its own seam{'s' if len(st.closes) > 1 else ''} {escape(', '.join(st.closes))} "
+                      f"({counted(st.closing_bolts, 'bolt')})")
+    fold = f"Fold <b>{escape(st.part)}</b> and bolt {' and '.join(within)}. " if within else ""
     if not st.joins:
-        return f"Start with <b>{escape(st.part)}</b>."
-    return (f"Add <b>{escape(st.part)}</b> to {escape(', '.join(st.joins))}: bolt "
-            f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).")
+        return fold + (f"Start with <b>{escape(st.part)}</b>." if not fold else "Start with it.")
+    return fold + (f"Add <b>{escape(st.part)}</b> to {escape(', '.join(st.joins))}: bolt "
+                   f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).")
 
 
 def _steps(steps: list[Any]) -> str:

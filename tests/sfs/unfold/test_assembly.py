@@ -163,3 +163,50 @@ def test_seams_with_no_bolts_are_named_on_the_sheet(written, tmp_path):
     section = html.split("Seams with no bolts", 1)[1].split("<h2>", 1)[0]
     length = np.linalg.norm(vertices[first["edge"][0]] - vertices[first["edge"][1]])
     assert f"<td>{first['id']}</td>" in section and first["with"] in section and f"{length:.0f}" in section
+
+
+def _own_tuck_holes(part):
+    """Holes of a part record cut in tucks whose two halves are both on it, read from the
+    polygons (a tuck split by a seam between parts carries that seam's bolts)."""
+    from shapely.geometry import Point, Polygon
+
+    halves = {}
+    for r in part["regions"]:
+        if r["kind"] == "tuck":
+            halves.setdefault(r["id"][:-1], []).append(Polygon(r["polygon"]).buffer(1e-6))
+    whole = [g for v in halves.values() if len(v) == 2 for g in v]
+    return sum(1 for h in part["screws"] if any(g.covers(Point(h)) for g in whole))
+
+
+def test_every_bolt_of_a_pattern_is_in_its_building_steps(written):
+    """Tucks and seams that close within a part are bolted as it is folded, in its step; the
+    steps' bolts add up to the pattern's, counted from the holes."""
+    _, parts = written
+    plan = assembly_plan(parts)
+    by_id = {p["id"]: p for p in parts}
+    for pa in plan.patterns:
+        assert sum(st.bolts + st.tuck_bolts + st.closing_bolts for st in pa.steps) == pa.bolts
+        for st in pa.steps:
+            assert 2 * st.tuck_bolts == _own_tuck_holes(by_id[st.part])
+    assert any(st.tuck_bolts for pa in plan.patterns for st in pa.steps), "some tucks are bolted within a part"
+    # a seam between two parts of a pattern made a seam of one part with itself (the
+    # other part's side moved onto it): its bolts close as that part is folded
+    pa = plan.patterns[0]
+    st = next(s for s in pa.steps if s.seams)
+    sid = st.seams[0]
+    recs = copy.deepcopy(parts)
+    a = next(p for p in recs if p["id"] == st.part)
+    b = next(p for p in recs if any(sm["id"] == sid for sm in p["seams"]) and p["id"] != st.part)
+    mine = next(sm for sm in a["seams"] if sm["id"] == sid)
+    theirs = next(sm for sm in b["seams"] if sm["id"] == sid)
+    b["seams"].remove(theirs)
+    b["screws"] = b["screws"][:len(b["screws"]) - theirs["bolts"]]
+    a["seams"].append({**theirs, "with": a["id"]})
+    mine["with"] = a["id"]
+    a["screws"] = a["screws"] + a["screws"][:theirs["bolts"]]
+    moved = assembly_plan(recs)
+    step = next(s for p in moved.patterns for s in p.steps if s.part == a["id"])
+    assert sid in step.closes and step.closing_bolts == mine["bolts"]
+    assert sid not in [s for p in moved.patterns for x in p.steps for s in x.seams]
+    sheet_text = __import__("sfs.unfold.assembly_sheet", fromlist=["_step_text"])._step_text(step)
+    assert sid in sheet_text and "Fold" in sheet_text
