@@ -9,8 +9,9 @@ stiff (``PANEL_STIFFNESS``), the creases soft (``CREASE_STIFFNESS``): where the 
 fold rigidly toward its targets the bars stay unstretched and the creases lag instead;
 where it cannot, the steel strains, and the strain says by how much.
 
-Equilibrium is found by Gauss–Newton on the weighted residuals (bar strains, hinge angle
-errors) of every part together: one sparse system, a part's first triangle held in place.
+Equilibrium is found by a damped Gauss–Newton on the weighted residuals (bar strains,
+hinge angle errors) of every part together: one sparse system, a part's first triangle
+held in place, each part damped as its own steps ask.
 
 The hinge angle follows FOLD's sign: positive for a valley (the far triangle rising toward
 the viewer of the crease pattern, +z), in radians here.
@@ -209,23 +210,32 @@ def _wrap(t: np.ndarray) -> np.ndarray:
     return (t + np.pi) % (2 * np.pi) - np.pi
 
 
-#: Gauss–Newton iterations between factorisations of the normal equations at most (they
-#: change little from one to the next, and a solve with an old factor costs a hundredth of
-#: a new one; a step that does not halve the last is taken again with a new factor)
-REFACTOR = 4
+def _residuals(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.ndarray, wb: np.ndarray,
+               wh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(weighted residuals (b + h,), hinge angles (h,) followed on from ``previous``)."""
+    B = model.bars
+    theta = previous + _wrap(hinge_angles(X, model.hinges) - previous)
+    ln = np.linalg.norm(X[B[:, 1]] - X[B[:, 0]], axis=1)
+    return np.concatenate([wb * (ln - model.rest), wh * (theta - target)]), theta
 
 
 def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.ndarray,
                 iterations: int = 16, tolerance_mm: float = 1e-2) -> tuple[np.ndarray, np.ndarray, float]:
-    """Gauss–Newton from X (n, 3) toward the least weighted residuals with hinge targets
-    (h,) rad; ``previous`` (h,) the hinge angles last seen, to follow angles past ±π.
-    The normal equations are factored anew every REFACTOR iterations.
+    """Damped Gauss–Newton from X (n, 3) toward the least weighted residuals with hinge
+    targets (h,) rad; ``previous`` (h,) the hinge angles last seen, to follow angles past
+    ±π. Each part is damped on its own: plain Gauss–Newton converges from a flat start,
+    where its first steps stretch the bars, but oscillates where a loop of creases cannot
+    follow its targets, so a part whose steps stop shrinking is damped ten times harder
+    (Marquardt's scaling) and one whose steps shrink ten times less; a part whose step is
+    within ``tolerance_mm`` rests, and the system shrinks to the parts still moving.
 
     Returns (X, the hinge angles, the largest step of the last iteration in mm)."""
     n = len(X)
     B, H = model.bars, model.hinges
-    free = np.ones(3 * n, bool)
-    free[(3 * model.pinned[:, None] + np.arange(3)).ravel()] = False
+    parts = int(model.part.max()) + 1 if n else 0
+    dof_part = np.repeat(model.part, 3)
+    pinned = np.zeros(3 * n, bool)
+    pinned[(3 * model.pinned[:, None] + np.arange(3)).ravel()] = True
     wb = np.sqrt(BAR_STIFFNESS * model.rest / model.rest.mean()) / model.rest
     kh = np.where(model.crease, CREASE_STIFFNESS, PANEL_STIFFNESS)
     wh = np.sqrt(kh * model.length / model.length.mean())
@@ -234,32 +244,34 @@ def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np
     rows_h = len(B) + np.repeat(np.arange(len(H)), 12)
     cols_h = (3 * np.repeat(H, 3, axis=1) + np.tile(np.arange(3), 4)).ravel()
     rows, cols = np.concatenate([rows_b, rows_h]), np.concatenate([cols_b, cols_h])
-    theta = previous
-    step = np.inf
-    lu = None
-    for it in range(iterations):
-        D = X[B[:, 1]] - X[B[:, 0]]
-        ln = np.linalg.norm(D, axis=1)
-        u = D / ln[:, None]
-        theta = previous + _wrap(hinge_angles(X, H) - previous)
-        r = np.concatenate([wb * (ln - model.rest), wh * (theta - target)])
-        G = hinge_gradients(X, H)
-        vals = np.concatenate([(np.concatenate([-u, u], axis=1) * wb[:, None]).ravel(),
-                               (G.reshape(len(H), 12) * wh[:, None]).ravel()])
-        J = sp.csr_matrix((vals, (rows, cols)), shape=(len(B) + len(H), 3 * n))[:, free]
-        g = J.T @ r
-        dx = np.zeros(3 * n)
-        if lu is not None:
-            dx[free] = -lu.solve(g)
-        if lu is None or it % REFACTOR == 0 or np.abs(dx).max() > 0.5 * step:  # an old factor only while it contracts
-            JtJ = (J.T @ J).tocsc()
-            lu = splu(JtJ + sp.diags(np.full(JtJ.shape[0], 1e-9 * JtJ.diagonal().mean()), format="csc"),
-                      permc_spec="MMD_AT_PLUS_A")
-            dx[free] = -lu.solve(g)
-        X = X + dx.reshape(n, 3)
-        previous = theta
-        step = float(np.abs(dx).max())
-        if step < tolerance_mm:
+    r, theta = _residuals(model, X, target, previous, wb, wh)
+    damping = np.full(parts, 1e-9)
+    last = np.full(parts, np.inf)
+    moving = np.ones(parts, bool)
+    step = 0.0
+    for _ in range(iterations):
+        free = ~pinned & moving[dof_part]
+        if not free.any():
             break
-    theta = previous + _wrap(hinge_angles(X, H) - previous)
+        D = X[B[:, 1]] - X[B[:, 0]]
+        u = D / np.linalg.norm(D, axis=1)[:, None]
+        vals = np.concatenate([(np.concatenate([-u, u], axis=1) * wb[:, None]).ravel(),
+                               (hinge_gradients(X, H).reshape(len(H), 12) * wh[:, None]).ravel()])
+        J = sp.csr_matrix((vals, (rows, cols)), shape=(len(B) + len(H), 3 * n))[:, free]
+        JtJ = (J.T @ J).tocsc()
+        diag = JtJ.diagonal()
+        lu = splu(JtJ + sp.diags(damping[dof_part[free]] * diag + 1e-12 * diag.mean(), format="csc"),
+                  permc_spec="MMD_AT_PLUS_A")
+        dx = np.zeros(3 * n)
+        dx[free] = -lu.solve(J.T @ r)
+        X = X + dx.reshape(n, 3)
+        r, theta = _residuals(model, X, target, theta, wb, wh)
+        part_step = np.zeros(parts)
+        np.maximum.at(part_step, dof_part, np.abs(dx))
+        step = float(part_step[moving].max())
+        # a part whose steps stop shrinking is oscillating: damp it harder, else let it go
+        shrinking = part_step < 0.7 * last
+        moving &= ~(shrinking & (part_step < tolerance_mm) & (damping < 1e-3))
+        damping = np.where(shrinking, np.maximum(damping / 10.0, 1e-9), np.minimum(damping * 10.0, 1e6))
+        last = np.where(moving, part_step, last)
     return X, theta, step

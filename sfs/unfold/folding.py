@@ -92,7 +92,8 @@ def fold_steps(model: BarHinge, start: np.ndarray, end: np.ndarray, steps: int =
     for k in range(1, steps + 1):
         target = np.clip((k / steps - start) / (end - start), 0.0, 1.0) * model.target
         guess = X + (X - Xs[-2]) if len(Xs) > 1 else X  # on along the way so far
-        X, theta, _ = equilibrium(model, guess, target, theta)
+        last = k == steps  # the written form is an equilibrium: reached to the micrometre
+        X, theta, _ = equilibrium(model, guess, target, theta, *((400, 1e-4) if last else ()))
         Xs.append(X)
         thetas.append(theta)
         targets.append(target)
