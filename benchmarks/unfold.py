@@ -3,7 +3,8 @@
 The SFS is the design core's surface of a block lattice (9 × 8 × 8 blocks: 3,308 faces),
 6 m across, its faces planar as designed. The size limit is relaxed: this measures time
 per stage and the material overhead (ETM area / face area), the target being under 60 s
-on this machine; then the fold-back from the parts.json records (target under 10 s).
+on this machine; then the fold-back from the parts.json records (target under 10 s), and
+the folding simulation of every part from its FOLD file (target under 60 s).
 
 Run: python benchmarks/unfold.py [--faces N]
 """
@@ -24,7 +25,9 @@ from sfs.reciprocal import reciprocal  # noqa: E402
 from sfs.surface import shellular_surface  # noqa: E402
 from sfs.tets import tetrahedralise  # noqa: E402
 from sfs.unfold.files import part_record  # noqa: E402
+from sfs.unfold.fold_files import part_fold  # noqa: E402
 from sfs.unfold.foldback import fold_back  # noqa: E402
+from sfs.unfold.folding import folding_paths  # noqa: E402
 from sfs.unfold.options import UnfoldOptions  # noqa: E402
 from sfs.unfold.unfolding import unfold  # noqa: E402
 
@@ -80,6 +83,14 @@ def main() -> None:
           f"{fb.collision_count} of {fb.flaps} flaps colliding; folded halfway instead, "
           f"{fb.halfway_collision_count} pairs ({r.cut_corners} tuck corners cut back)")
     print(f"material overhead {r.material_overhead:.1%}, closure residual {r.closure_residual_max:.1e} rad")
+    docs = json.loads(json.dumps([part_fold(rec, s.vertices) for rec in records]))  # as the .fold files hold them
+    t3 = time.perf_counter()
+    paths, _ = folding_paths(docs)
+    clear = [p for p in paths if p.contact_at is None]
+    print(f"folding simulation of {len(paths)} parts ({sum(len(d['faces_vertices']) for d in docs)} panels): "
+          f"{time.perf_counter() - t3:.1f} s (target < 60 s); {len(clear)} fold clear "
+          f"({sum(1 for p in clear if len(p.order) > 1)} in an order of their own), largest strain "
+          f"{max(p.strain for p in paths):.1e}, ends within {max(p.end_mm for p in paths):.1e} mm of the written form")
 
 
 if __name__ == "__main__":

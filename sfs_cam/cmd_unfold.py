@@ -92,7 +92,10 @@ def run(args: argparse.Namespace) -> int:
               f"(first: {r.unplaced_marks[0]}; all of the first 100 in report.json)")
     for pat in r.patterns:
         print(f"  pattern {pat.pattern}: {pat.faces} faces, {pat.tucks} tucks, {pat.slits} slits, "
-              f"{pat.interior_vertices} VTMs, {pat.size_mm[0]:.0f} x {pat.size_mm[1]:.0f} mm")
+              f"{pat.interior_vertices} VTMs, {pat.size_mm[0]:.0f} x {pat.size_mm[1]:.0f} mm, {pat.fill:.0%} of "
+              f"{r.max_size_mm[0]:g} x {r.max_size_mm[1]:g}")
+    print(f"  at least {r.pattern_area_bound} patterns of {r.max_size_mm[0]:g} x {r.max_size_mm[1]:g} mm: the parts' "
+          f"{r.sheet_area_mm2 / 1e6:.2f} m2 filled as the best pattern fills it ({max(p.fill for p in r.patterns):.0%})")
     if r.uniform_overhead is not None:
         print(f"tuck widths from the member forces: overhead {r.material_overhead:.1%} against "
               f"{r.uniform_overhead:.1%} with uniform widths ({r.material_overhead - r.uniform_overhead:+.1%})")

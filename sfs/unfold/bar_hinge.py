@@ -49,8 +49,9 @@ class BarHinge:
     with the triangle (a, b, c) on its left and (b, a, d) on its right; target (h,) the
     written fold angle (rad; 0 for a panel's); crease (h,) True for M/V creases; unit (h,)
     what each crease folds (a tuck "t12", a flange "s7", or "faces"; "" for a panel's); length (h,) the side's flat length; faces:
-    per FOLD face its vertex ids; face_part (f,); face_name (f,) region names; pinned (p,)
-    vertices held in place (a triangle of each part).
+    per FOLD face its vertex ids; corners (f, w) the same padded by repeating the last;
+    face_part (f,); face_name (f,) region names; pinned (p,) vertices held in place (a
+    triangle of each part).
     """
 
     flat: np.ndarray
@@ -64,6 +65,7 @@ class BarHinge:
     unit: list[str]
     length: np.ndarray
     faces: list[np.ndarray]
+    corners: np.ndarray
     face_part: np.ndarray
     face_name: list[str]
     pinned: np.ndarray
@@ -163,8 +165,14 @@ def bar_hinge(folds: list[dict[str, Any]], source: str = "FOLD") -> BarHinge:
     return BarHinge(flat=X, folded=np.concatenate(folded), part=np.concatenate(part), bars=B,
                     rest=np.linalg.norm(X[B[:, 1]] - X[B[:, 0]], axis=1), hinges=Hn, target=np.array(tgt, float),
                     crease=np.array(cr, bool), unit=units,
-                    length=np.linalg.norm(X[Hn[:, 1]] - X[Hn[:, 0]], axis=1), faces=faces,
+                    length=np.linalg.norm(X[Hn[:, 1]] - X[Hn[:, 0]], axis=1), faces=faces, corners=_padded(faces),
                     face_part=np.array(face_part, np.int64), face_name=names, pinned=np.array(pinned, np.int64))
+
+
+def _padded(faces: list[np.ndarray]) -> np.ndarray:
+    """(f, w) the faces' vertex ids, each padded to the longest by repeating its last."""
+    w = max((len(f) for f in faces), default=0)
+    return np.array([np.concatenate([f, np.repeat(f[-1:], w - len(f))]) for f in faces], np.int64).reshape(-1, w)
 
 
 def _normals(X: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, ...]:

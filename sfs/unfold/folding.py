@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from sfs_base.record import Record
+from sfs_base.tol import FLOOR
 
 from .bar_hinge import BarHinge, bar_hinge, bar_strains, equilibrium
 from .collisions import candidate_pairs, may_run_into, penetration_prepared, prepare
@@ -29,12 +30,14 @@ from .collisions import candidate_pairs, may_run_into, penetration_prepared, pre
 __all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows", "STEPS", "ROUNDS", "LEAD", "FRAMES",
            "STRAIN_LIMIT"]
 
-#: steps from flat to folded (a tuck's 180° valley turns 7.5° a step when all fold at once)
-STEPS = 24
+#: steps from flat to folded: a tuck's 180° valley turns 3.75° a step when all fold at
+#: once (at 24 steps, 3 of the 56 parts of the 3 x 3 x 1 lattice piece passed as clear
+#: met between two of them; 96 steps find no more than 48)
+STEPS = 48
 #: the fractions of the way at which the parts are pictured
 FRAMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: how many times a part's order is changed to clear a contact, at most
-ROUNDS = 2
+ROUNDS = 1
 #: a folding order: the crease units (a tuck "t12", a seam's flange "s7", the creases
 #: between faces "faces") that do not fold over the whole way, each with the fractions of
 #: the way at which it starts and ends; the rest fold from 0 to 1, all together
@@ -109,30 +112,34 @@ def _adjacent(model: BarHinge) -> set[tuple[int, int]]:
     return {(min(fs), max(fs)) for fs in by_side.values() if len(fs) == 2}
 
 
-def _contacts(model: BarHinge, X: np.ndarray, skip: set[tuple[int, int]], clearance: float
-              ) -> list[tuple[int, int, float]]:
-    """(i, j, depth) for every two faces of one part, not in ``skip``, that run into each
-    other deeper than ``clearance`` at vertices X (n, 3)."""
+def _contacts(model: BarHinge, X: np.ndarray, skip: np.ndarray, clearance: float) -> list[tuple[int, int, float]]:
+    """(i, j, depth) for every two faces (i < j) of one part, not in ``skip`` (sorted keys
+    i · faces + j), that run into each other deeper than ``clearance`` at vertices X (n, 3).
+    The planes of all faces at once; the exact test for the pairs that may run in."""
     # each part well away from the others (their flat frames overlap): the pairs are within parts
     X = X + (model.part * (np.ptp(X, axis=0).max() + 10 * clearance + 1.0))[:, None] * np.array([1.0, 0.0, 0.0])
-    polys = [X[f] for f in model.faces]
-    width = max(len(f) for f in model.faces)
-    C = np.stack([np.vstack([P, np.repeat(P[-1:], width - len(P), axis=0)]) for P in polys])
-    prep = [prepare(P) for P in polys]
-    N = np.array([p[1] if p is not None else (0.0, 0.0, 0.0) for p in prep])
-    D = np.array([p[2] if p is not None else 0.0 for p in prep])
+    C = X[model.corners]  # (f, w, 3), the last corner repeated
+    Nn = np.cross(C, np.roll(C, -1, axis=1)).sum(axis=1)  # Newell: the repeats add nothing
+    norm = np.linalg.norm(Nn, axis=1)
+    ok = norm > FLOOR
+    N = Nn / np.where(ok, norm, 1.0)[:, None]
+    sizes = np.array([len(f) for f in model.faces])
+    centre = C.sum(axis=1) - (model.corners.shape[1] - sizes)[:, None] * C[:, -1]
+    D = np.einsum("fj,fj->f", N, centre / sizes[:, None])
     lo, hi = C.min(axis=1) - clearance, C.max(axis=1) + clearance
-    pairs = candidate_pairs(lo, hi, np.ones(len(polys), bool), C, N, D)
-    pairs = pairs[model.face_part[pairs[:, 0]] == model.face_part[pairs[:, 1]]]
-    i, j = pairs[:, 0], pairs[:, 1]
-    pairs = pairs[may_run_into(C[i], N[i], D[i], C[j], N[j], D[j], clearance)]
+    pairs = candidate_pairs(lo, hi, np.ones(len(C), bool), C, N, D)
+    a, b = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+    keep = (model.face_part[a] == model.face_part[b]) & ok[a] & ok[b] & ~np.isin(a * len(C) + b, skip)
+    a, b = a[keep], b[keep]
+    keep = may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], clearance)
     out = []
-    for a, b in pairs.tolist():
-        if (min(a, b), max(a, b)) in skip or prep[a] is None or prep[b] is None:
+    for i, j in zip(a[keep].tolist(), b[keep].tolist()):
+        p, q = prepare(X[model.faces[i]]), prepare(X[model.faces[j]])
+        if p is None or q is None:
             continue
-        depth = penetration_prepared(prep[a], prep[b], above=clearance)
+        depth = penetration_prepared(p, q, above=clearance)
         if depth > clearance:
-            out.append((min(a, b), max(a, b), depth))
+            out.append((i, j, depth))
     return out
 
 
@@ -175,9 +182,10 @@ def _paths(model: BarHinge, names: list[str], plans: list[Plan], thickness: floa
         start[on], end[on] = plan_windows(plan, [model.unit[h] for h in on])
     Xs, thetas, targets = fold_steps(model, start, end, steps)
     adjacent = _adjacent(model)
-    at_end = _contacts(model, Xs[-1], adjacent, thickness)
+    nf = len(model.faces)
+    at_end = _contacts(model, Xs[-1], np.array(sorted(a * nf + b for a, b in adjacent), np.int64), thickness)
     stacked = {(a, b) for a, b, _ in at_end if _lie_on(Xs[-1][model.faces[a]], Xs[-1][model.faces[b]])}
-    skip = adjacent | stacked
+    skip = np.array(sorted(a * nf + b for a, b in adjacent | stacked), np.int64)
     first: dict[int, tuple[float, int, int, float]] = {}
     for k in range(1, steps + 1):
         for a, b, depth in (_contacts(model, Xs[k], skip, thickness) if k < steps else

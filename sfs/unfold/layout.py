@@ -8,6 +8,7 @@ limit is halved too. Every piece must lie flat without overlap (checked exactly)
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -91,53 +92,77 @@ def _components(topo: PolyTopology, faces: np.ndarray, tucked: np.ndarray) -> li
 def laid_out_patterns(s: Surface, topo: PolyTopology, opts: UnfoldOptions,
                       progress: Callable[[str], None] | None = None, cache: dict | None = None
                       ) -> tuple[list[LaidOut], int]:
-    """The surface partitioned into ``opts.patterns`` regions, each laid out flat.
+    """The surface partitioned into ``opts.patterns`` regions, each laid out flat; where
+    that gives more patterns (regions halved), the fewest patterns that lie flat.
 
     Faces first move between regions until each lies flat within ``max_size``
     (:func:`.balance.fitted_partition`). When a region still has to be halved (too large or
-    too curved to lie flat), up to ``opts.partition_tries`` partitions seeded from other faces are tried and the one
-    giving the fewest patterns is kept: where the region borders fall decides both. A first
-    partition that needs more than twice the patterns asked for is kept as it is (the count
-    is beyond what reseeding mends). Returns (pieces, partitions tried).
+    too curved to lie flat), up to ``opts.partition_tries`` partitions seeded from other
+    faces are tried: where the region borders fall decides both. If every one still gives
+    more patterns than asked for, partitions into one region more, two more, ... are laid
+    out while they may give fewer patterns than the best so far (halving every oversized
+    region leaves more, smaller patterns than a partition into that many regions that
+    fit). A first partition that needs more than twice the patterns asked for is kept as it
+    is (the count is beyond what reseeding mends). Returns (pieces, partitions tried).
 
     ``cache`` keeps partitions and laid-out regions between calls that differ only in
     ``opts.slit_edges``: a region no new slit touches is not laid out again.
     """
     cache = {} if cache is None else cache
-    rng = np.random.default_rng(0)
-    best: list[LaidOut] | None = None
-    error: GeometryError | None = None
-    tried = 0
-    for trial in range(max(1, opts.partition_tries)):
-        tried += 1
-        first = None if trial == 0 else int(rng.integers(len(topo.areas)))
-        if ("labels", trial) not in cache:
-            labels = partition_faces(topo, opts.patterns, first=first)
-            if opts.patterns > 1:
-                if progress:
-                    progress("fit patterns" + (f" (partition {trial + 1})" if trial else ""))
-                labels = fitted_partition(s, topo, labels, opts)
-            cache["labels", trial] = labels
-        labels = cache["labels", trial]
-        pieces: list[LaidOut] = []
-        try:
-            for k in range(opts.patterns):
-                if progress:
-                    progress(f"flatten pattern {k + 1}" + (f" (partition {trial + 1})" if trial else ""))
-                pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts, cache=cache)
-                if best is not None and len(pieces) >= len(best):
-                    break  # this partition cannot beat the best one
-        except GeometryError as exc:
-            error = error or exc
-            continue
-        if best is None or len(pieces) < len(best):
-            best = pieces
-        if len(best) <= opts.patterns or (trial == 0 and len(best) > 2 * opts.patterns):
-            break
+    best, tried, error = _best_partition(s, topo, opts, opts.patterns, progress, cache)
+    k = opts.patterns + 1
+    while best is not None and k < len(best) <= 2 * opts.patterns:
+        more, n, more_error = _best_partition(s, topo, opts, k, progress, cache, best)
+        tried += n
+        error = error or more_error
+        if more is not None and len(more) < len(best):
+            best = more
+        k += 1
     if best is None:
         assert error is not None
         raise error
     return best, tried
+
+
+def _best_partition(s: Surface, topo: PolyTopology, opts: UnfoldOptions, regions: int,
+                    progress: Callable[[str], None] | None, cache: dict, beat: list[LaidOut] | None = None
+                    ) -> tuple[list[LaidOut] | None, int, GeometryError | None]:
+    """The partition into ``regions`` regions (seeded from up to ``opts.partition_tries``
+    faces) whose laid-out pieces are fewest, if fewer than ``beat``'s; the partitions tried,
+    the first error met."""
+    rng = np.random.default_rng(0)
+    best: list[LaidOut] | None = None
+    error: GeometryError | None = None
+    tried = 0
+    named = "" if regions == opts.patterns else f" into {regions}"
+    for trial in range(max(1, opts.partition_tries)):
+        tried += 1
+        first = None if trial == 0 else int(rng.integers(len(topo.areas)))
+        if ("labels", regions, trial) not in cache:
+            labels = partition_faces(topo, regions, first=first)
+            if regions > 1:
+                if progress:
+                    progress("fit patterns" + named + (f" (partition {trial + 1})" if trial else ""))
+                labels = fitted_partition(s, topo, labels, replace(opts, patterns=regions))
+            cache["labels", regions, trial] = labels
+        labels = cache["labels", regions, trial]
+        pieces: list[LaidOut] = []
+        bar = min(len(x) for x in (best, beat) if x is not None) if (best or beat) else None
+        try:
+            for k in range(regions):
+                if progress:
+                    progress(f"flatten pattern {k + 1}" + named + (f" (partition {trial + 1})" if trial else ""))
+                pieces += layout_with_cuts(s, topo, np.flatnonzero(labels == k), opts, cache=cache)
+                if bar is not None and len(pieces) >= bar:
+                    break  # this partition cannot beat the best one
+        except GeometryError as exc:
+            error = error or exc
+            continue
+        if (best is None or len(pieces) < len(best)) and (beat is None or len(pieces) < len(beat)):
+            best = pieces
+        if (best is not None and len(best) <= regions) or (trial == 0 and len(pieces) > 2 * regions):
+            break
+    return best, tried, error
 
 
 def layout_with_cuts(s: Surface, topo: PolyTopology, faces: np.ndarray, opts: UnfoldOptions,

@@ -7,6 +7,7 @@ the size limit, and splits every pattern into parts along face edges (:mod:`.par
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
@@ -53,6 +54,7 @@ class PatternReport(Record):
     closure_residual: float
     width_range_mm: list[float] | None
     halved: str = ""  # why the region it came from was halved: "", "size", "curvature" (or both)
+    fill: float = 0.0  # its parts' area over the max_size rectangle's
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,8 @@ class UnfoldReport(Record):
     fold_back: FoldBackReport | None = None  # measured on the written parts.json (see files.write_unfolding)
     counts_fitted: str = ""  # how the patterns and parts asked for were fitted to a small surface
     folding: FoldingSummary | None = None  # every part folded from flat in the simulation (see folding_files)
+    #: the fewest patterns the parts' area allows: all of it over max_size filled as the best pattern fills it
+    pattern_area_bound: int = 0
 
 
 @dataclass(frozen=True)
@@ -173,7 +177,8 @@ def _split_into_parts(topo: PolyTopology, s: Surface, pieces: list[LaidOut], par
 def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopology,
                     opts: UnfoldOptions) -> PatternReport:
     layout, _, slits, rounds, halved = piece
-    w, h, ok = fit(unary_union([p.polygon for p in parts if p.pattern == k + 1]), opts.max_size)
+    mine = unary_union([p.polygon for p in parts if p.pattern == k + 1])
+    w, h, ok = fit(mine, opts.max_size)
     if not ok:
         raise GeometryError(
             f"pattern {k + 1} needs {w:.0f} x {h:.0f} mm, more than the {opts.max_size[0]:g} x "
@@ -181,6 +186,7 @@ def _pattern_report(k: int, piece: LaidOut, parts: list[Part], topo: PolyTopolog
     return PatternReport(
         pattern=k + 1, faces=int(len(layout.faces)), tucks=int(len(layout.tucks)), slits=int(len(slits)),
         cut_rounds=rounds, halved=halved, interior_vertices=len(layout.vtms), size_mm=[round(w, 1), round(h, 1)], fits=ok,
+        fill=float(mine.area / (opts.max_size[0] * opts.max_size[1])),
         face_area_mm2=float(topo.areas[layout.faces].sum()),
         max_turn_deg=float(np.degrees(np.abs(layout.theta)).max(initial=0.0)),
         closure_residual=float(max((abs(a - b) for a, b in layout.vertex_defect.values()), default=0.0)),
@@ -307,6 +313,8 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles, flap_planes=opts.flap_planes,
         reslit_edges=sorted(set(opts.slit_edges) - asked), crossing_tucks=len(crossing), cut_corners=corners,
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing), counts_fitted=fitted,
+        pattern_area_bound=math.ceil(part_area / (opts.max_size[0] * opts.max_size[1] * max(r.fill for r in patterns))
+                                     - EDGE_MM),
         **_tuck_angle_summary(s, layouts))
     if opts.edge_widths is not None:  # what the force widths cost against the uniform ones
         report = replace(report, uniform_overhead=unfold(s, replace(opts, edge_widths=None), source).report.material_overhead)
