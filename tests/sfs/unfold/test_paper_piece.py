@@ -61,7 +61,33 @@ def test_held_out_pieces_take_the_papers_4_x_7(name, tmp_path):
 
 def test_without_moving_faces_the_piece_needs_more_patterns(monkeypatch):
     """Mutation: partitions by surface area alone (no faces moved to the pattern with room)
-    leave a pattern too long for 760 mm, so it is halved."""
+    leave a pattern too long for 760 mm: more patterns than 4 (a partition into more
+    regions that fit, or halves)."""
     monkeypatch.setattr(layout, "fitted_partition", lambda s, topo, labels, opts: labels)
     u = unfold(_at_620(HELD_OUT["depth 1.6"]), UnfoldOptions(partition_tries=1))
-    assert len(u.patterns) > 4 and any("size" in p.halved for p in u.report.patterns)
+    assert len(u.patterns) > 4
+
+
+@pytest.mark.slow
+def test_a_piece_that_cannot_take_four_patterns_takes_the_fewest_that_fit(monkeypatch):
+    """The held-out lattice piece (3 x 3 x 1 blocks, 2 x 2 subdivision, 620 mm across): its
+    4-region partition halves regions into 8 patterns; the default lays out partitions into
+    more regions and keeps 5, the area bound (mutation: without that search, 8)."""
+    s = _at_620(ex.example("lattice:3x3x1"))
+    u = unfold(s, UnfoldOptions())
+    bound = u.report.pattern_area_bound
+    assert len(u.patterns) == 5 and bound == 5 and all(p.fits for p in u.report.patterns)
+    # the bound, from the parts: their area over 760 x 700 filled as the best pattern fills it
+    area = sum(p.polygon.area for p in u.parts)
+    best = max(p.fill for p in u.report.patterns)
+    assert bound == int(np.ceil(area / (760 * 700 * best) - 1e-9))
+    monkeypatch.setattr(layout, "_best_partition", _only_the_asked(layout._best_partition))
+    assert len(unfold(s, UnfoldOptions()).patterns) == 8
+
+
+def _only_the_asked(search):
+    def first(s, topo, opts, regions, progress, cache, beat=None):
+        if regions != opts.patterns:
+            return None, 0, None
+        return search(s, topo, opts, regions, progress, cache, beat)
+    return first
