@@ -228,7 +228,8 @@ def _residuals(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.
 
 
 def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.ndarray,
-                iterations: int = 16, tolerance_mm: float = 1e-2) -> tuple[np.ndarray, np.ndarray, float]:
+                iterations: int = 16, tolerance_mm: float = 1e-2, held: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, float]:
     """Damped Gauss–Newton from X (n, 3) toward the least weighted residuals with hinge
     targets (h,) rad; ``previous`` (h,) the hinge angles last seen, to follow angles past
     ±π. Each part is damped on its own: plain Gauss–Newton converges from a flat start,
@@ -236,6 +237,7 @@ def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np
     follow its targets, so a part whose steps stop shrinking is damped ten times harder
     (Marquardt's scaling) and one whose steps shrink ten times less; a part whose step is
     within ``tolerance_mm`` rests, and the system shrinks to the parts still moving.
+    ``held`` (parts,) True: parts left where X has them (placed otherwise).
 
     Returns (X, the hinge angles, the largest step of the last iteration in mm)."""
     n = len(X)
@@ -255,7 +257,7 @@ def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np
     r, theta = _residuals(model, X, target, previous, wb, wh)
     damping = np.full(parts, 1e-9)
     last = np.full(parts, np.inf)
-    moving = np.ones(parts, bool)
+    moving = np.ones(parts, bool) if held is None else ~held
     step = 0.0
     for _ in range(iterations):
         free = ~pinned & moving[dof_part]

@@ -26,8 +26,9 @@ from sfs_base.tol import FLOOR
 
 from .bar_hinge import BarHinge, bar_hinge, bar_strains, equilibrium
 from .collisions import candidate_pairs, may_run_into, penetration_prepared, prepare
+from .rigid_trees import tree_frames, tree_parts
 
-__all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows", "STEPS", "ROUNDS", "LEAD", "FRAMES",
+__all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows", "STEPS", "ROUNDS", "RETRIED", "LEAD", "FRAMES",
            "STRAIN_LIMIT"]
 
 #: steps from flat to folded: a tuck's 180° valley turns 3.75° a step when all fold at
@@ -38,6 +39,9 @@ STEPS = 48
 FRAMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: how many times a part's order is changed to clear a contact, at most
 ROUNDS = 1
+#: the parts folded again in a round, at most (those meeting deepest first): a retry folds
+#: the whole part again, and on an 818-part kit the retries took twice the first folding
+RETRIED = 64
 #: a folding order: the crease units (a tuck "t12", a seam's flange "s7", the creases
 #: between faces "faces") that do not fold over the whole way, each with the fractions of
 #: the way at which it starts and ends; the rest fold from 0 to 1, all together
@@ -88,15 +92,22 @@ def plan_windows(plan: Plan, units: list[str]) -> tuple[np.ndarray, np.ndarray]:
 def fold_steps(model: BarHinge, start: np.ndarray, end: np.ndarray, steps: int = STEPS
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The vertices (steps + 1, n, 3) from flat to folded, each crease turning between the
-    fractions ``start`` and ``end`` (h,); the hinge angles and their targets (steps + 1, h)."""
+    fractions ``start`` and ``end`` (h,); the hinge angles and their targets (steps + 1, h).
+    Parts whose faces form a tree are folded rigidly (:mod:`.rigid_trees`), the others
+    solved (:func:`.bar_hinge.equilibrium`)."""
+    shares = np.clip((np.arange(steps + 1)[:, None] / steps - start) / (end - start), 0.0, 1.0)
+    trees = tree_parts(model)
+    rigid = tree_frames(model, trees, shares)
+    on_tree = trees[model.part][:, None]
     X = model.flat.copy()
     theta = np.zeros(len(model.hinges))
     Xs, thetas, targets = [X], [theta], [theta]
     for k in range(1, steps + 1):
-        target = np.clip((k / steps - start) / (end - start), 0.0, 1.0) * model.target
+        target = shares[k] * model.target
         guess = X + (X - Xs[-2]) if len(Xs) > 1 else X  # on along the way so far
+        guess = np.where(on_tree, rigid[k], guess)
         last = k == steps  # the written form is an equilibrium: reached to the micrometre
-        X, theta, _ = equilibrium(model, guess, target, theta, *((400, 1e-4) if last else ()))
+        X, theta, _ = equilibrium(model, guess, target, theta, *((400, 1e-4) if last else (16, 1e-2)), held=trees)
         Xs.append(X)
         thetas.append(theta)
         targets.append(target)
@@ -237,7 +248,7 @@ def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: in
     (a tuck, a flange, the faces' creases) LEAD ahead of the rest, keeping the
     change that clears it or puts the contact furthest along the way without straining
     the steel past STRAIN_LIMIT (or past what folding at once does), up to ``rounds``
-    changes.
+    changes, for at most RETRIED parts a round.
 
     Every part of a round is folded in one model (:func:`.bar_hinge.bar_hinge`). Returns
     the paths and each part's vertices (len(FRAMES), n, 3) at the FRAMES along its path,
@@ -252,7 +263,7 @@ def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: in
         if not todo:
             break
         tries: list[tuple[int, Plan]] = []
-        for i in todo:
+        for i in sorted(todo, key=lambda i: -best[i].contact_mm)[:RETRIED]:
             units = dict.fromkeys(_unit_of(r) for r in best[i].contact)
             tries += [(i, _moved(plans[i], u, True)) for u in units]
         paths = _paths(bar_hinge([folds[i] for i, _ in tries]), [names[i] for i, _ in tries],

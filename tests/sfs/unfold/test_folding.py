@@ -139,3 +139,23 @@ def test_a_part_that_collides_folding_at_once_gets_an_order():
     [path], _ = folding_paths([doc])
     assert path.contact_at is None and path.order[0].startswith("t113 from 0% to 75%")
     assert path.strain <= STRAIN_LIMIT and path.end_mm < 1e-3
+
+
+def test_the_rigid_trees_and_the_solve_fold_a_tree_alike(saddle_folds, monkeypatch):
+    """Two ways to one path: the parts whose faces form a tree folded by composing turns
+    (rigid_trees) and by the bar-and-hinge solve agree at every step."""
+    import sfs.unfold.folding as folding
+    from sfs.unfold.rigid_trees import tree_parts
+
+    m = bar_hinge(saddle_folds)
+    trees = tree_parts(m)
+    assert trees.any() and not trees.all()
+    h = len(m.hinges)
+    rigid, _, _ = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
+    monkeypatch.setattr(folding, "tree_parts", lambda model: np.zeros(int(model.part.max()) + 1, bool))
+    solved, _, _ = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
+    on = trees[m.part]
+    assert np.abs(rigid[:, on] - solved[:, on]).max() < 0.05
+    # mutation: a tree folded with every crease the other way does not agree
+    flipped = folding.tree_frames(m, trees, -np.ones((1, h)))[0]
+    assert np.abs(flipped[on] - rigid[-1][on]).max() > 10
