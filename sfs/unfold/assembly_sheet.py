@@ -154,7 +154,9 @@ def _folding(mine: list[dict[str, Any]], folding: dict[str, FoldingPath], strip:
         f = folding.get(p["id"])
         if f is None:
             continue
-        met = ("clear" if f.contact_at is None else
+        met = (f"does not reach its folded form in the simulation ({f.end_mm:.0f} mm off: a loop of creases "
+               "locks on the way); fold it by hand against the 3D views" if not f.end_mm <= 0.1 else
+               "clear" if f.contact_at is None else
                f"{f.contact[0]} meets {f.contact[1]} at {f.contact_at:.0%} of the way ({f.contact_mm:.1f} mm deep): "
                "ease them past each other by hand")
         rows.append([p["id"], "; then ".join(f.order), met])

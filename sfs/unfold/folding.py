@@ -39,9 +39,10 @@ STEPS = 48
 FRAMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: how many times a part's order is changed to clear a contact, at most
 ROUNDS = 1
-#: the parts folded again in a round, at most (those meeting deepest first): a retry folds
-#: the whole part again, and on an 818-part kit the retries took twice the first folding
-RETRIED = 64
+#: the share of the kit's panels folded again in a round, at most (the parts meeting
+#: deepest first): a retry folds the whole part again (on the 3,308-face kit, retrying
+#: every part that met took longer than the first folding and cleared 5 of 296)
+RETRIED = 0.25
 #: a folding order: the crease units (a tuck "t12", a seam's flange "s7", the creases
 #: between faces "faces") that do not fold over the whole way, each with the fractions of
 #: the way at which it starts and ends; the rest fold from 0 to 1, all together
@@ -248,7 +249,7 @@ def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: in
     (a tuck, a flange, the faces' creases) LEAD ahead of the rest, keeping the
     change that clears it or puts the contact furthest along the way without straining
     the steel past STRAIN_LIMIT (or past what folding at once does), up to ``rounds``
-    changes, for at most RETRIED parts a round.
+    changes, retrying at most RETRIED of the kit's panels a round.
 
     Every part of a round is folded in one model (:func:`.bar_hinge.bar_hinge`). Returns
     the paths and each part's vertices (len(FRAMES), n, 3) at the FRAMES along its path,
@@ -263,8 +264,12 @@ def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: in
         if not todo:
             break
         tries: list[tuple[int, Plan]] = []
-        for i in sorted(todo, key=lambda i: -best[i].contact_mm)[:RETRIED]:
+        budget = RETRIED * sum(len(d["faces_vertices"]) for d in folds)
+        for i in sorted(todo, key=lambda i: -best[i].contact_mm):
             units = dict.fromkeys(_unit_of(r) for r in best[i].contact)
+            budget -= len(units) * len(folds[i]["faces_vertices"])
+            if budget < 0 and tries:
+                break
             tries += [(i, _moved(plans[i], u, True)) for u in units]
         paths = _paths(bar_hinge([folds[i] for i, _ in tries]), [names[i] for i, _ in tries],
                        [plan for _, plan in tries], thickness, steps)

@@ -22,6 +22,7 @@ from sfs_base.files import atomic_write, write_json
 from sfs_base.record import Record
 
 from .bar_hinge import BAR_STIFFNESS, CREASE_STIFFNESS, PANEL_STIFFNESS
+from .foldback import TOLERANCE_MM
 from .folded_files import PART_SHADES
 from .folding import FRAMES, LEAD, STEPS, STRAIN_LIMIT, FoldingPath, folding_paths
 
@@ -36,6 +37,8 @@ class FoldingSummary(Record):
     together: int  # parts that fold clear with every crease at once
     reordered: list[str] = field(default_factory=list)  # parts that fold clear in an order of their own
     in_contact: list[str] = field(default_factory=list)  # parts whose panels meet on the way in every order tried
+    #: parts whose simulated path does not reach the written folded form (a loop of creases locks on the way)
+    stuck: list[str] = field(default_factory=list)
     deepest_mm: float = 0.0
     deepest: list[str] = field(default_factory=list)  # its part and two regions
     max_strain: float = 0.0
@@ -187,12 +190,14 @@ def write_folding(folder: str | Path, docs: list[dict[str, Any]], records: list[
 
 
 def _summary(paths: list[FoldingPath]) -> FoldingSummary:
+    stuck = [p for p in paths if not p.end_mm <= TOLERANCE_MM]
     hit = [p for p in paths if p.contact_at is not None]
     deepest = max(hit, key=lambda p: p.contact_mm, default=None)
     strained = max(paths, key=lambda p: p.strain, default=None)
     return FoldingSummary(
-        parts=len(paths), together=sum(1 for p in paths if p.contact_at is None and len(p.order) == 1),
-        reordered=[p.part for p in paths if p.contact_at is None and len(p.order) > 1],
+        parts=len(paths), stuck=[p.part for p in stuck],
+        together=sum(1 for p in paths if p.contact_at is None and len(p.order) == 1 and p not in stuck),
+        reordered=[p.part for p in paths if p.contact_at is None and len(p.order) > 1 and p not in stuck],
         in_contact=[p.part for p in hit], deepest_mm=deepest.contact_mm if deepest else 0.0,
         deepest=[deepest.part, *deepest.contact] if deepest else [],
         max_strain=strained.strain if strained else 0.0, max_strain_part=strained.part if strained else "",

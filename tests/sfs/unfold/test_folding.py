@@ -159,3 +159,14 @@ def test_the_rigid_trees_and_the_solve_fold_a_tree_alike(saddle_folds, monkeypat
     # mutation: a tree folded with every crease the other way does not agree
     flipped = folding.tree_frames(m, trees, -np.ones((1, h)))[0]
     assert np.abs(flipped[on] - rigid[-1][on]).max() > 10
+
+
+def test_a_part_whose_creases_lock_is_named_stuck():
+    from sfs.unfold.folding_files import _summary
+
+    locked = json.loads((DATA / "lattice_P33-4.fold").read_text())
+    clear = json.loads((DATA / "piece_P2-2.fold").read_text())
+    paths, _ = folding_paths([locked, clear], rounds=0)
+    assert paths[0].end_mm > 100 and paths[1].end_mm < 1e-3
+    s = _summary(paths)
+    assert s.stuck == ["P33-4"] and "P33-4" not in s.reordered and s.together == 0
