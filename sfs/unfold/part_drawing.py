@@ -102,8 +102,8 @@ def part_drawing(part: dict[str, Any], hole: float) -> PartDrawing:
         ang = _upright(float(np.degrees(np.arctan2(d[1], d[0]))))
         t = crease_text(f)
         # candidates: large text first, then nearer the crease, then nearer its middle, either side
-        sizes = np.array([1.0, 0.75, 0.55]) * text_h
-        grid = np.array([(size, off, s, side) for size in sizes for off in (0.75, 1.5, 2.4)
+        sizes = np.array([1.0, 0.75, 0.55, 0.4]) * text_h
+        grid = np.array([(size, off, s, side) for size in sizes for off in (0.75, 1.5, 2.4, 3.5)
                          for s in (0.5, 0.35, 0.65, 0.2, 0.8, 0.1, 0.9) for side in (1.0, -1.0)])
         size_c = grid[:, 0]
         at = a + grid[:, 2:3] * (b - a) + (grid[:, 3] * grid[:, 1] * size_c)[:, None] * n
@@ -111,7 +111,7 @@ def part_drawing(part: dict[str, Any], hole: float) -> PartDrawing:
         k = place_label(cands, stack, within)
         if k < 0:
             crowded += 1
-            k = 2 * len(cands) // 3  # the smallest size, beside the crease's middle
+            k = 3 * len(cands) // 4  # the smallest size, beside the crease's middle
         stack = np.concatenate([stack, as_polygons([cands[k]])])
         m, size = at[k], float(size_c[k])
         out.append(text(t, m, size, ang, "#000", "crease"))

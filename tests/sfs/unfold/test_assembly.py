@@ -88,12 +88,13 @@ def _tiles(part):
 
 def _sheet_holds(pages, parts):
     """A cover with the bill and the fold-angle convention; per pattern a page with its
-    folded view (every part named), parts table and building order, its building steps six
-    to a page, its parts' drawings four to a page with a fold angle per crease, then each
-    part at 1:1 with the scale bar."""
+    folded view (every part named), parts table and building order, a page of how each part
+    folds (the strip of pictures, every part's order), its building steps six to a page,
+    its parts' drawings four to a page with a fold angle per crease, then each part at 1:1
+    with the scale bar."""
     patterns = sorted({p["pattern"] for p in parts})
     per = {k: [p for p in parts if p["pattern"] == k] for k in patterns}
-    want = 1 + sum(1 + math.ceil(len(ps) / 6) + math.ceil(len(ps) / 4) + sum(map(_tiles, ps)) for ps in per.values())
+    want = 1 + sum(2 + math.ceil(len(ps) / 6) + math.ceil(len(ps) / 4) + sum(map(_tiles, ps)) for ps in per.values())
     if len(pages) != want:
         return False
     cover = pages[0][0]
@@ -104,6 +105,10 @@ def _sheet_holds(pages, parts):
         text = pages[i][0]
         if f"Pattern {k}:" not in text or "Building order" not in text or "seams" not in text:
             return False
+        folding, pictures = pages[i + 1]
+        if "folding each part" not in folding or pictures < 1 or not all(p["id"] in folding for p in mine):
+            return False
+        i += 1
         steps = "".join(pages[i + 1 + j][0] for j in range(math.ceil(len(mine) / 6)))
         if steps.count("Step ") != len(mine):
             return False
