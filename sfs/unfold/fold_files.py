@@ -30,7 +30,7 @@ from sfs_base.files import write_json
 
 from .foldback import folded_regions
 
-__all__ = ["part_fold", "write_part_folds", "FOLD_SPEC"]
+__all__ = ["part_fold", "pattern_fold", "write_part_folds", "FOLD_SPEC"]
 
 FOLD_SPEC = 1.2
 #: mm: corners this close are one vertex; a corner this close to another region's side splits it
@@ -141,10 +141,48 @@ def _crease_along(folds: list[dict[str, Any]], a: np.ndarray, b: np.ndarray, bet
     return None
 
 
+def pattern_fold(pattern: int, docs: list[dict[str, Any]], records: list[dict[str, Any]]) -> dict[str, Any]:
+    """One FOLD object of a pattern's parts (their FOLD objects ``docs`` and records, in
+    turn) as they lie in the pattern's flat layout, each part a component of its own (the
+    cuts between them are boundaries), and its folded frame: every part on the surface.
+    ``faces_sfs:part`` names each face's part."""
+    coords, frame, faces, edges, kinds, angles, regions, part_of, surface = [], [], [], [], [], [], [], [], []
+    at = 0
+    for doc, rec in zip(docs, records):
+        shift = np.asarray(rec.get("placement", {}).get("translation", (0.0, 0.0)), float)
+        coords += np.round(np.asarray(doc["vertices_coords"], float) + shift, 6).tolist()
+        frame += doc["file_frames"][0]["vertices_coords"]
+        faces += [[v + at for v in f] for f in doc["faces_vertices"]]
+        edges += [[a + at, b + at] for a, b in doc["edges_vertices"]]
+        kinds += doc["edges_assignment"]
+        angles += doc["edges_foldAngle"]
+        regions += doc["faces_sfs:region"]
+        part_of += [rec["id"]] * len(doc["faces_vertices"])
+        surface += doc["vertices_sfs:surfaceVertex"]
+        at += len(doc["vertices_coords"])
+    return {
+        "file_spec": FOLD_SPEC, "file_creator": "sfs-cam", "file_author": "sfs-cam unfold",
+        "file_title": f"pattern {pattern}", "file_classes": ["singleModel"],
+        "frame_title": f"pattern {pattern}, flat as laid out (seen from the engraved side)",
+        "frame_classes": ["creasePattern"], "frame_attributes": ["2D"], "frame_unit": "mm",
+        "vertices_coords": coords, "faces_vertices": faces, "edges_vertices": edges, "edges_assignment": kinds,
+        "edges_foldAngle": angles, "vertices_sfs:surfaceVertex": surface, "faces_sfs:region": regions,
+        "faces_sfs:part": part_of,
+        "file_frames": [{"frame_title": f"pattern {pattern}, folded onto the surface", "frame_classes": ["foldedForm"],
+                         "frame_attributes": ["3D"], "frame_parent": 0, "frame_inherit": True, "frame_unit": "mm",
+                         "vertices_coords": frame}],
+    }
+
+
 def write_part_folds(folder: str | Path, records: list[dict[str, Any]], surface_vertices: np.ndarray
                      ) -> list[dict[str, Any]]:
-    """``<part id>.fold`` for every part record, in ``folder``; returns the FOLD objects."""
+    """``<part id>.fold`` for every part record and ``pattern-K.fold`` for every pattern, in
+    ``folder``; returns the parts' FOLD objects."""
     docs = [part_fold(rec, surface_vertices) for rec in records]
     for rec, doc in zip(records, docs):
         write_json(Path(folder) / f"{rec['id']}.fold", doc)
+    for k in sorted({int(rec.get("pattern", 0)) for rec in records}):
+        mine = [i for i, rec in enumerate(records) if int(rec.get("pattern", 0)) == k]
+        write_json(Path(folder) / f"pattern-{k}.fold",
+                   pattern_fold(k, [docs[i] for i in mine], [records[i] for i in mine]))
     return docs

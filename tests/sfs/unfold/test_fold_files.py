@@ -31,9 +31,10 @@ def _rotation(axis, angle):
     return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
 
 
-def read_fold(doc):
+def read_fold(doc, components=False):
     """Check a FOLD object against the spec; return its flat frame folded by its own angles:
-    (n, 3) vertices, and the largest disagreement of two faces about a shared vertex."""
+    (n, 3) vertices, and the largest disagreement of two faces about a shared vertex. With
+    ``components`` each connected piece is folded from its first face, in its own frame."""
     assert doc["file_spec"] >= 1.1 and "creasePattern" in doc["frame_classes"]
     V = np.asarray(doc["vertices_coords"], float)
     F, E = doc["faces_vertices"], doc["edges_vertices"]
@@ -55,20 +56,24 @@ def read_fold(doc):
         assert (A[k] == "V" and R[k] > 0) or (A[k] == "M" and R[k] < 0) or (A[k] in "BF" and R[k] == 0)
     # fold: a face's neighbour across an edge turns by -foldAngle about the edge as the face runs it
     X = np.column_stack([V, np.zeros(len(V))])
-    pose = {0: (np.eye(3), np.zeros(3))}
-    q = deque([0])
-    while q:
-        fi = q.popleft()
-        Rf, tf = pose[fi]
-        f = F[fi]
-        for a, b in zip(f, f[1:] + f[:1]):
-            for gi, _, _ in sides[frozenset((a, b))]:
-                if gi == fi or gi in pose:
-                    continue
-                k = edge_of[frozenset((a, b))]
-                Re = _rotation(X[b] - X[a], -np.radians(R[k]))
-                pose[gi] = (Rf @ Re, Rf @ (X[a] - Re @ X[a]) + tf)
-                q.append(gi)
+    pose = {}
+    for seed in range(len(F) if components else 1):  # each component from its first face
+        if seed in pose:
+            continue
+        pose[seed] = (np.eye(3), np.zeros(3))
+        q = deque([seed])
+        while q:
+            fi = q.popleft()
+            Rf, tf = pose[fi]
+            f = F[fi]
+            for a, b in zip(f, f[1:] + f[:1]):
+                for gi, _, _ in sides[frozenset((a, b))]:
+                    if gi == fi or gi in pose:
+                        continue
+                    k = edge_of[frozenset((a, b))]
+                    Re = _rotation(X[b] - X[a], -np.radians(R[k]))
+                    pose[gi] = (Rf @ Re, Rf @ (X[a] - Re @ X[a]) + tf)
+                    q.append(gi)
     assert len(pose) == len(F), "every face is reached across edges"
     folded = np.full((len(V), 3), np.nan)
     gap = 0.0
@@ -100,7 +105,7 @@ def test_every_part_folds_by_its_fold_angles_onto_the_surface(written):
     within 0.1 mm and onto its own folded frame, and calls its creases mountain and valley
     as parts.json does. Mutations: every turn's sign flipped (off the surface); a flat-folded valley written -180 (named a mountain)."""
     s, u, out = written
-    files = sorted((out / "fold").glob("*.fold"))
+    files = sorted((out / "fold").glob("P*.fold"))
     assert [f.stem for f in files] == sorted(p.id for p in u.parts)
     creases = 0
     for path in files:
@@ -125,3 +130,35 @@ def test_every_part_folds_by_its_fold_angles_onto_the_surface(written):
                                                                     for x in (a, b))]
                 assert along and along[0] == {"M": "mountain", "V": "valley"}[kind], f"{path.name}: edge {a}-{b}"
     assert creases >= sum(len(p.folds) for p in u.parts)
+
+
+def test_every_pattern_file_holds_its_parts_as_laid_out_and_folded(written):
+    """pattern-K.fold: the pattern's parts where its flat layout has them, each a component
+    that the reader folds by its angles onto the surface, and a folded frame with every part
+    on it. Mutation: a part left at its own origin is not where the layout puts it."""
+    s, u, out = written
+    records = json.loads((out / "parts.json").read_text())["parts"]
+    patterns = sorted({r["pattern"] for r in records})
+    assert sorted((out / "fold").glob("pattern-*.fold")) == [out / "fold" / f"pattern-{k}.fold" for k in patterns]
+    for k in patterns:
+        doc = json.loads((out / "fold" / f"pattern-{k}.fold").read_text())
+        folded, gap = read_fold(doc, components=True)
+        assert gap < 1e-4
+        V = np.asarray(doc["vertices_coords"], float)
+        part_of = np.asarray(doc["faces_sfs:part"])
+        mine = [r for r in records if r["pattern"] == k]
+        assert sorted(set(part_of)) == sorted(r["id"] for r in mine)
+        sv = np.asarray(doc["vertices_sfs:surfaceVertex"])
+        frame = np.asarray(doc["file_frames"][0]["vertices_coords"], float)
+        on = sv >= 0
+        assert np.linalg.norm(frame[on] - s.vertices[sv[on]], axis=1).max() < 0.1
+        for r in mine:
+            faces = [f for f, p in zip(doc["faces_vertices"], part_of) if p == r["id"]]
+            vs = sorted({v for f in faces for v in f})
+            part = json.loads((out / "fold" / f"{r['id']}.fold").read_text())
+            shift = np.asarray(r["placement"]["translation"], float)
+            assert np.abs(V[vs] - (np.asarray(part["vertices_coords"]) + shift)).max() < 1e-5
+            assert not np.allclose(V[vs], part["vertices_coords"]) or not shift.any()
+            got = [v for v in vs if sv[v] >= 0]
+            dev = np.linalg.norm(_fitted(folded[got], s.vertices[sv[got]]) - s.vertices[sv[got]], axis=1).max()
+            assert dev < 0.1
