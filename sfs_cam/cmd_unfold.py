@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{r.faces} faces -> {counted(len(r.patterns), 'pattern')}{note}, {counted(len(r.parts), 'part')}; "
           f"tuck width {r.tuck_width_mm:.1f} mm")
     print(f"  {r.bolts // 2} {r.fastener} bolts ({r.hardware_mm:g} mm hardware, at most {r.bolt_spacing_mm:g} mm apart "
-          f"along a seam)" + (f"; {r.unbolted_count} short tucks and seams carry none (first: {r.unbolted[0]}; "
+          f"along a seam)" + (f"; {counted(r.seam_tabs, 'seam')} no flange fits closed by a tab"
+                              if r.seam_tabs else "") + (f"; {r.unbolted_count} short tucks and seams carry none (first: {r.unbolted[0]}; "
                               "see report.json)" if r.unbolted_count else ""))
     if r.reslit_edges:
         print(f"  {len(r.reslit_edges)} tucks slit into bolted seams: no plane behind their faces cleared the "

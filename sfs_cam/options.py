@@ -148,6 +148,10 @@ def add_unfold_options(p: Group, material: bool = False) -> None:
     p.add_argument("--allow-collisions", action="store_true",
                    help="write the parts even when folded tucks, flanges or faces run through each other deeper "
                         "than the sheet is thick (an error otherwise); report.json lists them")
+    p.add_argument("--allow-unjoined", action="store_true",
+                   help="write the parts even when a seam longer than a tab is joined by nothing (no flange "
+                        "carries a bolt there and no tab fits; an error otherwise); report.json and the assembly "
+                        "sheet list it")
 
 
 def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> UnfoldOptions:
@@ -165,7 +169,7 @@ def unfold_options(args: argparse.Namespace, material: MaterialProfile) -> Unfol
                          hole=args.hole or fast.hole, washer=args.washer or fast.widest,
                          hardware_margin=fast.margin, bolt_spacing=args.bolt_spacing or fast.spacing,
                          fastener=fast.name, tuck_angles=args.tuck_angles, flap_planes=args.flap_planes,
-                         max_turn=args.max_turn)
+                         max_turn=args.max_turn, allow_unjoined=args.allow_unjoined)
 
 
 def add_nest_options(p: Group) -> None:

@@ -71,8 +71,9 @@ class Bill(Record):
     bolts: int
     nuts: int
     washers: int
-    unbolted_seams: int  # seams too short for a bolt: the edges just meet
+    unbolted_seams: int  # seams nothing joins: the edges just meet
     unbolted: list[UnboltedSeam] = field(default_factory=list)  # which, by id
+    tab_seams: list[str] = field(default_factory=list)  # seams closed by a tab lapped onto a face
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,8 @@ def assembly_plan(parts: list[dict[str, Any]], thickness: float = 0.5, fastener:
             if int(sm["bolts"]) == 0 and sm["with"] != p["id"] and sm["id"] not in loose:
                 loose[sm["id"]] = UnboltedSeam(sm["id"], sorted((p["id"], sm["with"])), [int(x) for x in sm["edge"]])
     unbolted = sorted(loose.values(), key=lambda u: (len(u.seam), u.seam))
+    tabs = sorted({sm["id"] for p in parts for sm in p.get("seams", []) if sm.get("join") == "tab"},
+                  key=lambda t: (len(t), t))
     bill = Bill(parts=len(parts), fastener=fastener, bolt_length_mm=bolt_length(thickness), bolts=bolts, nuts=bolts,
-                washers=2 * bolts, unbolted_seams=len(unbolted), unbolted=unbolted)
+                washers=2 * bolts, unbolted_seams=len(unbolted), unbolted=unbolted, tab_seams=tabs)
     return Assembly(patterns, joining, bill)

@@ -117,7 +117,7 @@ def _table(head: list[str], rows: list[list[Any]]) -> str:
     return f"<table><tr>{th}</tr>{body}</table>"
 
 
-def _step_text(st: AssemblyStep) -> str:
+def _step_text(st: AssemblyStep, tabs: frozenset[str] = frozenset()) -> str:
     within = []
     if st.tuck_bolts:
         within.append(f"its tucks ({counted(st.tuck_bolts, 'bolt')})")
@@ -127,12 +127,15 @@ def _step_text(st: AssemblyStep) -> str:
     fold = f"Fold <b>{escape(st.part)}</b> and bolt {' and '.join(within)}. " if within else ""
     if not st.joins:
         return fold + (f"Start with <b>{escape(st.part)}</b>." if not fold else "Start with it.")
+    lapped = [sm for sm in st.seams if sm in tabs]
+    lap = (f" Fold the tab{'s' if len(lapped) > 1 else ''} of {escape(', '.join(lapped))} flat onto the face "
+           "across the seam and bolt through both." if lapped else "")
     return fold + (f"Add <b>{escape(st.part)}</b> to {escape(', '.join(st.joins))}: bolt "
-                   f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).")
+                   f"{escape(', '.join(st.seams))} ({counted(st.bolts, 'bolt')}).{lap}")
 
 
-def _steps(steps: list[Any]) -> str:
-    return "<ol>" + "".join(f"<li>{_step_text(st)}</li>" for st in steps) + "</ol>"
+def _steps(steps: list[Any], tabs: frozenset[str] = frozenset()) -> str:
+    return "<ol>" + "".join(f"<li>{_step_text(st, tabs)}</li>" for st in steps) + "</ol>"
 
 
 def _unbolted(seams: list[UnboltedSeam], vertices: np.ndarray) -> str:
@@ -141,8 +144,8 @@ def _unbolted(seams: list[UnboltedSeam], vertices: np.ndarray) -> str:
         return ""
     rows = [[u.seam, " / ".join(u.parts), f"{np.linalg.norm(vertices[u.edge[0]] - vertices[u.edge[1]]):.0f}"]
             for u in seams]
-    return ("<h2>Seams with no bolts</h2><p>These edges just meet: too short for a bolt, or a flange there "
-            "would lie on other steel. Join them another way (a strap, a pop rivet, tape or a weld "
+    return ("<h2>Seams with no bolts</h2><p>These edges just meet: no flange there carries a bolt or stays off "
+            "other steel, and neither face takes a tab. Join them another way (a strap riveted across, or a weld "
             "bead) once both parts are in place.</p>" + _table(["seam", "parts", "length (mm)"], rows))
 
 
@@ -176,14 +179,16 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
     the surface ``vertices`` (n, 3), following ``plan``; ``folding`` the simulated folding
     of each part (its strip per pattern, folding-K.png, next to ``path``)."""
     b = plan.bill
+    tabs = frozenset(b.tab_seams)
     pages = [
         f'<section class="page"><h1>{escape(title)}: assembly sheet</h1>'
         + _table(["item", "count"], [["parts", b.parts], [f"{b.fastener} x {b.bolt_length_mm} screws", b.bolts],
                                      [f"{b.fastener} nuts", b.nuts], [f"{b.fastener} washers", b.washers],
+                                     ["seams closed by a tab", len(b.tab_seams)],
                                      ["seams with no bolts (listed below)" if b.unbolted else "seams with no bolts",
                                       b.unbolted_seams]])
         + _unbolted(b.unbolted, vertices)
-        + "<h2>Joining the patterns</h2>" + _steps(plan.joining)
+        + "<h2>Joining the patterns</h2>" + _steps(plan.joining, tabs)
         + "<p>Fold every part first: each crease to the angle written on it in the drawings. Then build each "
           "pattern in the order given on its pages, and join the patterns last.</p>" + _CONVENTION + "</section>"]
     by_id = {p["id"]: p for p in parts}
@@ -201,7 +206,7 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
             f'<section class="page"><h2>Pattern {pa.pattern}: {counted(len(mine), "part")}, {counted(pa.bolts, "bolt")}</h2>'
             f'<div class="cols">{view}'
             f'<div>{_table(["part", "faces", "holes", "seams (id → part)"], rows)}'
-            f'<h2>Building order</h2>{_steps(pa.steps)}</div></div></section>')
+            f'<h2>Building order</h2>{_steps(pa.steps, tabs)}</div></div></section>')
         how = _folding(mine, folding or {}, Path(path).with_name(f"folding-{pa.pattern}.png"))
         if how:
             pages.append(f'<section class="page"><h2>Pattern {pa.pattern}: folding each part</h2>{how}</section>')
@@ -211,7 +216,7 @@ def write_assembly_sheet(path: str | Path, parts: list[dict[str, Any]], vertices
             built.append(st.part)
             svg = folded_view_svg(polys, colours, names, shown=list(built), highlight=st.part, frame=ids,
                                   caption=f"step {n}", name_size=0.06)
-            figs.append(f"<figure><figcaption>Step {n}: {_step_text(st)}</figcaption>{svg}</figure>")
+            figs.append(f"<figure><figcaption>Step {n}: {_step_text(st, tabs)}</figcaption>{svg}</figure>")
         for i in range(0, len(figs), STEPS_PER_PAGE):
             pages.append(f'<section class="page"><h2>Pattern {pa.pattern}, building steps</h2>'
                          f'<div class="steps">{"".join(figs[i:i + STEPS_PER_PAGE])}</div></section>')

@@ -67,14 +67,15 @@ def part_record(p: Part, hole: float) -> dict[str, Any]:
                     "angle": round(float(np.degrees(lb.angle)), 6)} for lb in p.labels],
         "faces": p.faces.tolist(),
         "neighbours": p.neighbours,
-        "seams": [{"id": sm.id, "with": sm.other, "edge": list(sm.edge), "bolts": sm.bolts} for sm in p.seams],
+        "seams": [{"id": sm.id, "with": sm.other, "edge": list(sm.edge), "bolts": sm.bolts, "join": sm.join}
+                  for sm in p.seams],
         "hole_diameter_hint": hole,
     }
 
 
 #: parts.json format: 2 adds placements, regions (faces with their surface vertices, tuck
 #: halves, flanges) and, per crease, the regions it joins, its angle and its surface edge;
-#: per part its seams (id, the part across, surface edge, bolts), and at the top what the
+#: per part its seams (id, the part across, surface edge, bolts, join), and at the top what the
 #: parts were made for (sheet thickness, tuck width, fastener and hole) — additions readers
 #: of 2 may ignore
 PARTS_FORMAT = 2

@@ -157,6 +157,8 @@ def _halfway(flaps3: dict[str, tuple[np.ndarray, tuple[int, int]]],
             sides.setdefault((min(a, b), max(a, b)), []).append((pts.mean(axis=0), n / np.linalg.norm(n)))
     out = dict(flaps3)
     for key, (P, (u, v)) in flaps3.items():
+        if key.startswith("b"):
+            continue  # a tab lies against the face across its seam: nothing to guess
         two = sides.get((min(u, v), max(u, v)), [])
         if len(two) != 2:
             continue  # an edge of one face: no wedge
@@ -207,7 +209,7 @@ def _seam_side(region: str) -> tuple[str, str]:
 def _holes_on_flaps(part: dict[str, Any]) -> list[tuple[dict[str, Any], np.ndarray]]:
     """(flap region, hole centre (2,)) for every screw hole of a part that lies on a tuck
     half or a flange (its edge included), the first such region in the record's order."""
-    flaps = [r for r in part["regions"] if r["kind"] in ("tuck", "flange")]
+    flaps = [r for r in part["regions"] if r["kind"] in ("tuck", "flange", "tab")]
     H = np.asarray(part.get("screws", []), float).reshape(-1, 2)
     if not flaps or not len(H):
         return []
@@ -218,6 +220,24 @@ def _holes_on_flaps(part: dict[str, Any]) -> list[tuple[dict[str, Any], np.ndarr
     first = np.ones(len(hole), dtype=bool)
     first[1:] = hole[1:] != hole[:-1]
     return [(flaps[j], H[i]) for i, j in zip(hole[first].tolist(), flap[first].tolist())]
+
+
+def _holes_on_faces(part: dict[str, Any], on_flaps: int) -> list[tuple[dict[str, Any], np.ndarray]]:
+    """(face region, hole centre (2,)) for every screw hole on no flap (where a tab from
+    across a seam laps onto the face); ``on_flaps``: how many holes lie on flaps."""
+    H = np.asarray(part.get("screws", []), float).reshape(-1, 2)
+    if len(H) == on_flaps:
+        return []
+    flaps = [Polygon(r["polygon"]) for r in part["regions"] if r["kind"] != "face"]
+    faces = [r for r in part["regions"] if r["kind"] == "face"]
+    pts = points(H)
+    free = np.ones(len(H), dtype=bool)
+    if flaps:
+        free[np.unique(STRtree(flaps).query(pts, predicate="intersects")[0])] = False
+    hole, face = STRtree([Polygon(r["polygon"]) for r in faces]).query(pts[free], predicate="intersects")
+    first = np.unique(hole, return_index=True)[1]
+    idx = np.flatnonzero(free)
+    return [(faces[j], H[idx[i]]) for i, j in zip(hole[first].tolist(), face[first].tolist())]
 
 
 def _hole_pairs(holes: dict[str, dict[str, list[np.ndarray]]]) -> tuple[int, float, int]:
@@ -274,9 +294,13 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
                 poly = np.asarray(r["polygon"], float)
                 valley = poly[[3, 2]] if r["id"].endswith("f") else poly[[0, 1]]
                 cuts.setdefault((part.get("pattern", 0), r["id"][:-1]), []).append(valley + shift)
-        for r, h in _holes_on_flaps(part):
-            key, side = _seam_side(r["id"])
+        on_flaps = _holes_on_flaps(part)
+        for r, h in on_flaps:
+            # a tab's hole meets one through the face it laps onto: all such pairs by nearness
+            key, side = ("laps", "tab") if r["kind"] == "tab" else _seam_side(r["id"])
             holes.setdefault(key, {}).setdefault(side, []).append(_apply(poses[r["id"]], h[None])[0])
+        for r, h in _holes_on_faces(part, len(on_flaps)):
+            holes.setdefault("laps", {}).setdefault("face", []).append(_apply(poses[r["id"]], h[None])[0])
         if part_worst > worst:
             worst, worst_part = part_worst, part.get("id", "?")
     pairs, pair_gap, lone = _hole_pairs(holes)

@@ -57,6 +57,9 @@ class UnfoldOptions:
     hardware_margin: float = 1.0  # least steel between the hardware's rim and a crease or an edge
     bolt_spacing: float = BOLT_SPACING  # longest stretch of seam between bolts
     fastener: str = "M3"  # the hardware's name, for the reports
+    #: write a kit with seams that nothing joins (longer than a tab's side: no flange, no tab
+    #: fits); an error otherwise. Shorter seams are where parts meet at a point: reported only
+    allow_unjoined: bool = False
     #: least ETM width per surface edge (in poly_topology's edge order), above the hardware's:
     #: the member forces' widths of --tuck-width force (sfs.unfold.member_forces)
     edge_widths: tuple[float, ...] | None = None

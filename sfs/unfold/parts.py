@@ -27,6 +27,7 @@ from .flaps import flap_planes, flat_corners, tucked_edges
 from .marks import MarkRequest, place_marks
 from .options import UnfoldOptions
 from .polymesh import PolyTopology
+from .seam_tabs import seam_tab
 from .tuck import PatternLayout, etm_halves
 from .tuck_planes import Planes, wedge_direction
 
@@ -78,12 +79,15 @@ class Label:
 @dataclass(frozen=True)
 class Seam:
     """A cut between two parts along one surface edge: the id engraved on both sides
-    ("S17"), the part across it, the surface edge (u, v) and the bolts that close it."""
+    ("S17"), the part across it, the surface edge (u, v), the bolts that close it and what
+    joins it: "flanges" (back to back), "tab" (one side's, lapped on the other's face) or
+    "none" (the edges just meet)."""
 
     id: str
     other: str
     edge: tuple[int, int]
     bolts: int
+    join: str = "flanges"
 
 
 @dataclass(frozen=True)
@@ -141,10 +145,10 @@ class _Pieces:
     seams: list[Seam] = field(default_factory=list)
 
     def join(self, sid: int, other: str, edge: tuple[int, int], bolts: int, a: np.ndarray, b: np.ndarray,
-             text_h: float) -> None:
+             text_h: float, kind: str = "flanges") -> None:
         """Record a seam along a → b to part ``other`` and ask for its id to be engraved."""
         self.neighbours[other] = self.neighbours.get(other, 0) + 1
-        self.seams.append(Seam(f"S{sid}", other, edge, bolts))
+        self.seams.append(Seam(f"S{sid}", other, edge, bolts, kind))
         self.marks.append(_seam_mark(sid, other, a, b, text_h))
 
 
@@ -199,8 +203,9 @@ def _add_tucks(pieces: list[_Pieces], s: Surface, topo: PolyTopology, layouts: l
             a.screws += list(hole_f)
             b.screws += list(hole_g)
             sid = seam_ids.setdefault(e, len(seam_ids) + 1)
-            a.join(sid, names[pg], (u, v), len(hole_f), U_f, V_f, text_h)
-            b.join(sid, names[pf], (u, v), len(hole_g), V_g, U_g, text_h)
+            kind = "flanges" if len(hole_f) else "none"  # the split tuck's two flanges, if they take a bolt
+            a.join(sid, names[pg], (u, v), len(hole_f), U_f, V_f, text_h, kind)
+            b.join(sid, names[pf], (u, v), len(hole_g), V_g, U_g, text_h, kind)
     return unbolted
 
 
@@ -233,6 +238,47 @@ def _add_seam_flanges(pieces: list[_Pieces], s: Surface, topo: PolyTopology, fla
             pp.screws += list(bolts)
             sid = seam_ids.setdefault(e, len(seam_ids) + 1)
             pp.join(sid, names[part_of[other]], (ua, ub), len(bolts), a, b, text_h)
+
+
+def _add_seam_tabs(pieces: list[_Pieces], s: Surface, topo: PolyTopology, flat: np.ndarray, edges: list[int],
+                   part_of: np.ndarray, names: list[str], poses: dict[int, Pose], text_h: float,
+                   seam_ids: dict[int, int], opts: UnfoldOptions) -> set[int]:
+    """A tab (:mod:`.seam_tabs`) on every seam edge of ``edges`` that takes one: hinged on
+    the carrier's face, folded flat onto the face across, one bolt through both. Returns
+    the edges so joined."""
+    _, nxt, _ = face_corners(s.face_offsets)
+    fo, fv = s.face_offsets, s.face_vertices
+    done: set[int] = set()
+    for e in edges:
+        sides = [int(part_of[x]) for x in topo.edge_faces[e]]
+        tab = seam_tab(s, topo, flat, e, [pieces[p].polygons for p in sides], opts)
+        if tab is None:
+            continue
+        f, g = tab.face, tab.onto
+        c, cg = edge_corner(topo, fo, f, e), edge_corner(topo, fo, g, e)
+        u, v = int(fv[c]), int(fv[nxt[c]])
+        p0, p1 = tab.polygon[0], tab.polygon[1]
+        U, V = (s.vertices[u] + t * (s.vertices[v] - s.vertices[u]) for t in tab.hinge_t)
+        ga, gb = flat[cg], flat[nxt[cg]]
+        into_g = poses[g][0][:, :2] @ (_inward(ga, gb))  # into g, in its plane, across the edge
+        region = (f"b{e}:{f}", flap_pose(p0, p1, tab.polygon.mean(axis=0), U, V, into_g))
+        angle = crease_angle(poses[f], region[1], p0, p1)
+        carrier, other = pieces[part_of[f]], pieces[part_of[g]]
+        # its hinge ends lie inside the face's side, not on its corners: lapped a hair over
+        # the face, or the union may leave a float's gap along the hinge (two pieces)
+        lap = tab.polygon.copy()
+        lap[:2] -= 1e-6 * (tab.polygon[3] - tab.polygon[0])
+        carrier.polygons.append(Polygon(lap))
+        carrier.regions.append(Region(region[0], "tab", tab.polygon))
+        carrier.folds.append(Fold("mountain" if angle >= 0 else "valley", np.array([p0, p1]), (f"f{f}", region[0]),
+                                  angle, (u, v)))
+        carrier.screws.append(tab.hole)
+        other.screws.append(tab.hole_onto)
+        sid = seam_ids.setdefault(e, len(seam_ids) + 1)
+        carrier.join(sid, names[part_of[g]], (u, v), 1, flat[c], flat[nxt[c]], text_h, "tab")
+        other.join(sid, names[part_of[f]], (int(fv[cg]), int(fv[nxt[cg]])), 1, ga, gb, text_h, "tab")
+        done.add(e)
+    return done
 
 
 class BuiltParts(NamedTuple):
@@ -268,17 +314,20 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
     seam_ids: dict[int, int] = {}  # surface edge → the id engraved on both sides of its seam
     unbolted = _add_tucks(pieces, s, topo, layouts, part_of, names, poses, dirs, text_h, seam_ids, opts)
     _add_seam_flanges(pieces, s, topo, flat, flanged, part_of, names, poses, dirs, text_h, seam_ids, opts)
+    tabbed = _add_seam_tabs(pieces, s, topo, flat, list(bare), part_of, names, poses, text_h, seam_ids, opts)
     _, nxt, _ = face_corners(fo)
-    for e, why in bare.items():  # a bare seam: the edges just meet, named on both sides
+    for e, why in bare.items():  # a seam nothing joins: the edges just meet, named on both sides
+        if e in tabbed:
+            continue
         f, g = (int(x) for x in topo.edge_faces[e])
         sid = seam_ids.setdefault(e, len(seam_ids) + 1)
         for a, b in ((f, g), (g, f)):
             c = edge_corner(topo, fo, a, e)
             pieces[part_of[a]].join(sid, names[part_of[b]], (int(fv[c]), int(fv[nxt[c]])), 0, flat[c], flat[nxt[c]],
-                                    text_h)
+                                    text_h, "none")
         u, v = (int(x) for x in topo.edges[e])
         unbolted.append(f"seam on edge ({u}, {v}) of {names[part_of[f]]} / {names[part_of[g]]}: "
-                        f"{np.linalg.norm(s.vertices[u] - s.vertices[v]):.1f} mm, {why}")
+                        f"{np.linalg.norm(s.vertices[u] - s.vertices[v]):.1f} mm, {why}, and no room for a tab")
     parts: list[Part] = []
     problems: list[str] = []
     marks_missing: list[str] = []

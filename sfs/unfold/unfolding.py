@@ -81,6 +81,7 @@ class UnfoldReport(Record):
     hardware_mm: float = 0.0  # the widest hardware round a hole (washer, nut or head)
     unbolted: list[str] = field(default_factory=list)  # tucks and seams too short for a bolt (first 100)
     unbolted_count: int = 0
+    seam_tabs: int = 0  # seams too short for flanges (or whose flange would lie on steel) closed by a tab
     unplaced_marks: list[str] = field(default_factory=list)  # engraved marks that found no room (first 100)
     unplaced_mark_count: int = 0
     tuck_angles: str = "compact"  # the objective the turns were chosen by (options.UnfoldOptions)
@@ -239,6 +240,17 @@ def _with_halfway(planes: Planes, by_eye: list[Collision], tucked: set[int]) -> 
     return Planes(planes.fractions, crossing, pairs)
 
 
+def _unjoined_seams(s: Surface, parts: list[Part], least: float) -> list[str]:
+    """The seams at least ``least`` mm long that nothing joins, one line each, by id."""
+    out: dict[str, str] = {}
+    for p in parts:
+        for sm in p.seams:
+            length = float(np.linalg.norm(s.vertices[sm.edge[0]] - s.vertices[sm.edge[1]]))
+            if sm.join == "none" and length >= least and sm.id not in out:
+                out[sm.id] = f"{sm.id} on edge {sm.edge} of {p.id} / {sm.other}, {length:.1f} mm"
+    return list(out.values())
+
+
 def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None = None,
            progress: Callable[[str], None] | None = None) -> Unfolding:
     """Cut, flatten and split a planar-faced surface into parts (see module docstring)."""
@@ -297,6 +309,13 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
             f"{len(hole_problems)} screw holes leave their hardware no room (first: {hole_problems[0]}): "
             f"a {opts.washer:g} mm washer needs {opts.bolt_clearance:.2f} mm round its hole's centre; widen the "
             "tucks (--tuck-width) or take smaller hardware (the profile's [fastener], --washer)")
+    unjoined = _unjoined_seams(s, parts, 2.0 * opts.bolt_clearance)
+    if unjoined and not opts.allow_unjoined:
+        raise GeometryError(
+            f"{len(unjoined)} seams are joined by nothing (first: {unjoined[0]}): no flange there carries a bolt "
+            f"clear of other steel and neither face takes a {2.0 * opts.bolt_clearance:g} mm tab; cut the "
+            "surface into other patterns or parts (--patterns, --parts), or write the kit anyway and join them "
+            "by hand (--allow-unjoined)")
     patterns = [_pattern_report(k, piece, parts, topo, opts) for k, piece in enumerate(pieces)]
     face_area = float(topo.areas.sum())
     part_area = float(sum(p.polygon.area for p in parts))
@@ -310,7 +329,8 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         patterns_requested=opts.patterns, parts_requested=opts.parts, max_size_mm=list(opts.max_size),
         fastener=opts.fastener, partitions_tried=tried,
         tuck_widths="uniform" if opts.edge_widths is None else "force", bolts=sum(len(p.screws) for p in parts), bolt_spacing_mm=opts.bolt_spacing, hardware_mm=opts.washer,
-        unbolted=unbolted[:100], unbolted_count=len(unbolted), tuck_angles=opts.tuck_angles, flap_planes=opts.flap_planes,
+        unbolted=unbolted[:100], unbolted_count=len(unbolted),
+        seam_tabs=len({sm.id for p in parts for sm in p.seams if sm.join == "tab"}), tuck_angles=opts.tuck_angles, flap_planes=opts.flap_planes,
         reslit_edges=sorted(set(opts.slit_edges) - asked), crossing_tucks=len(crossing), cut_corners=corners,
         unplaced_marks=marks_missing[:100], unplaced_mark_count=len(marks_missing), counts_fitted=fitted,
         pattern_area_bound=math.ceil(part_area / (opts.max_size[0] * opts.max_size[1] * max(r.fill for r in patterns))
