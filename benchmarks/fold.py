@@ -5,7 +5,7 @@ For each surface (the built-in bridge, its 2 x 2 and 3 x 3 anticlastic subdivisi
 subdivision, the trial piece) and each option set, the surface is written as OBJ, unfolded
 through the command line, and its report.json read: patterns, the tuck-angle residual
 (median and worst, degrees), collisions folded into the written planes and folded halfway,
-the fold-back deviation from parts.json, the material overhead, and the folding simulation
+pieces sharing no vertex closer than their doubled steel needs (tight), the fold-back deviation from parts.json, the material overhead, and the folding simulation
 (folding.json): parts that fold from flat clear (at once or in an order of their own) of
 all, and the largest strain on the way. Targets: median at most 2 deg, no collision,
 deviation at most 0.1 mm, every part folding clear.
@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--modes", default=",".join(MODES), help="comma-separated, of " + ", ".join(MODES))
     args = ap.parse_args()
     names, modes = args.surfaces.split(","), args.modes.split(",")
-    print(f"{'surface':<11} {'options':<8} patterns  median  worst  collisions  halfway  deviation  overhead"
+    print(f"{'surface':<11} {'options':<8} patterns  median  worst  collisions  halfway  tight  deviation  overhead"
           "  fold clear (ordered)  strain    time")
     failed = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -108,7 +108,8 @@ def main() -> None:
                 failed += not ok
                 print(f"{name:<11} {mode:<8} {len(r['patterns']):>8}  {r['tuck_angle_residual_median_deg']:5.2f}°"
                       f" {r['tuck_angle_residual_max_deg']:5.1f}°  {fb['collision_count']:>10}  "
-                      f"{fb['halfway_collision_count']:>7}  {fb['max_vertex_deviation_mm']:9.1e}  "
+                      f"{fb['halfway_collision_count']:>7}  {fb.get('tight_pair_count', 0):>5}  "
+                      f"{fb['max_vertex_deviation_mm']:9.1e}  "
                       f"{r['material_overhead']:7.0%}  {clear:>5}/{fo['parts']:<4} ({len(fo['reordered']):>3})    "
                       f"{fo['max_strain']:7.1e}  {dt:4.0f} s{'' if ok else '  (misses a target)'}")
     print(f"{failed} row(s) miss a target (median <= 2 deg, no collision either way, deviation <= 0.1 mm, "

@@ -108,11 +108,14 @@ def run(args: argparse.Namespace) -> int:
     assert fb is not None  # write_unfolding measures it on the files it wrote
     print(f"folded back from parts.json: {fb.faces} faces within {fb.max_vertex_deviation_mm:.1e} mm of the surface, "
           f"{fb.hole_pairs} bolted hole pairs within {fb.max_hole_pair_gap_mm:.1e} mm; "
-          + (f"{fb.flaps} tucks and flanges folded into their {r.flap_planes} planes clear each other and the faces "
-             f"by the sheet's {fb.clearance_mm:g} mm" if not fb.collision_count else
+          + (f"{fb.flaps} tucks and flanges folded into their {r.flap_planes} planes run no deeper than the "
+             f"sheet's {fb.clearance_mm:g} mm into each other or the faces" if not fb.collision_count else
              f"{fb.collision_count} of {fb.flaps} tucks and flanges run through another deeper than "
              f"{fb.clearance_mm:g} mm (--allow-collisions; deepest {fb.collisions[0].depth_mm:.1f} mm: "
              f"{fb.collisions[0].a} and {fb.collisions[0].b}; all in report.json)")
+          + (f"; warning: {fb.tight_pair_count} pairs that share no vertex come closer than their steel needs "
+             f"(closest {fb.tight_pairs[0].a} and {fb.tight_pairs[0].b}, {fb.tight_pairs[0].gap_mm:.2f} mm apart "
+             f"where two doubled sheets need {fb.tight_pairs[0].need_mm:g}; in report.json)" if fb.tight_pair_count else "")
           + ("; folded halfway between their faces instead, by eye, none collide" if not fb.halfway_collision_count
              else f"; folded halfway between their faces instead, by eye, {fb.halfway_collision_count} pairs would "
                   f"(deepest {fb.halfway_collisions[0].depth_mm:.1f} mm): fold to the angles on the assembly sheet"))

@@ -26,6 +26,7 @@ from sfs_base.errors import InputError
 from sfs_base.record import Record
 from sfs_base.tol import FLOOR
 
+from .clearances import TightPair, tight_pairs
 from .collisions import Collision, collisions
 from .creases import Pose, cross3, face_pose, rotation_about
 
@@ -58,6 +59,10 @@ class FoldBackReport(Record):
     unpaired_holes: int = 0  # holes whose seam's other side has no hole to meet them
     #: the same flaps each folded halfway between its two faces instead (the first 100)
     halfway_collisions: list[Collision] = field(default_factory=list)
+    #: pieces sharing no vertex closer than their steel needs (doubled tucks and flange
+    #: pairs: a sheet each side of the middle plane; :mod:`.clearances`), the first 100
+    tight_pairs: list[TightPair] = field(default_factory=list)
+    tight_pair_count: int = 0
     halfway_collision_count: int = 0
 
     @property
@@ -309,9 +314,11 @@ def fold_back(parts: list[dict[str, Any]], vertices: np.ndarray, source: str = "
     alld = np.concatenate(devs) if devs else np.zeros(1)
     hits = sorted(collisions(flaps3, faces3, thickness), key=lambda c: -c.depth_mm)
     halfway = sorted(collisions(_halfway(flaps3, faces3, vertices), faces3, thickness), key=lambda c: -c.depth_mm)
+    tight = tight_pairs(flaps3, faces3, thickness)
     return FoldBackReport(parts=len(parts), faces=n_faces, creases=n_creases,
                           max_vertex_deviation_mm=float(alld.max()), mean_vertex_deviation_mm=float(alld.mean()),
                           max_loop_gap_mm=loop_gap, hole_pairs=pairs, max_hole_pair_gap_mm=pair_gap, unpaired_holes=lone,
                           split_tucks=len(split), max_placement_gap_mm=placement_gap, worst_part=worst_part,
                           flaps=len(flaps3), collisions=hits[:100], collision_count=len(hits), clearance_mm=thickness,
-                          halfway_collisions=halfway[:100], halfway_collision_count=len(halfway))
+                          halfway_collisions=halfway[:100], halfway_collision_count=len(halfway),
+                          tight_pairs=tight[:100], tight_pair_count=len(tight))
