@@ -114,8 +114,8 @@ def run(args: argparse.Namespace) -> int:
              f"{fb.clearance_mm:g} mm (--allow-collisions; deepest {fb.collisions[0].depth_mm:.1f} mm: "
              f"{fb.collisions[0].a} and {fb.collisions[0].b}; all in report.json)")
           + (f"; warning: {fb.tight_pair_count} pairs that share no vertex come closer than their steel needs "
-             f"(closest {fb.tight_pairs[0].a} and {fb.tight_pairs[0].b}, {fb.tight_pairs[0].gap_mm:.2f} mm apart "
-             f"where two doubled sheets need {fb.tight_pairs[0].need_mm:g}; in report.json)" if fb.tight_pair_count else "")
+             f"(closest {fb.tight_pairs[0].a} and {fb.tight_pairs[0].b}: {fb.tight_pairs[0].gap_mm:.2f} mm apart of "
+             f"{fb.tight_pairs[0].need_mm:g}; all in report.json)" if fb.tight_pair_count else "")
           + ("; folded halfway between their faces instead, by eye, none collide" if not fb.halfway_collision_count
              else f"; folded halfway between their faces instead, by eye, {fb.halfway_collision_count} pairs would "
                   f"(deepest {fb.halfway_collisions[0].depth_mm:.1f} mm): fold to the angles on the assembly sheet"))

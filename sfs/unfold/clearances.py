@@ -74,40 +74,41 @@ def _inside(X: np.ndarray, P: np.ndarray, n: np.ndarray) -> np.ndarray:
     """(m, q) bool: points X (m, q, 3), projected along n (m, 3) onto the plane of ring P
     (m, k, 3), fall inside it (crossing number in the plane's own axes)."""
     e1 = P[:, 1] - P[:, 0]
-    e1 /= np.maximum(np.linalg.norm(e1, axis=1), FLOOR)[:, None]
+    e1 = e1 / np.maximum(np.linalg.norm(e1, axis=1), FLOOR)[:, None]
     e2 = np.cross(n, e1)
     o = P[:, :1]
     px, py = np.einsum("mkj,mj->mk", P - o, e1), np.einsum("mkj,mj->mk", P - o, e2)
     x, y = np.einsum("mqj,mj->mq", X - o, e1), np.einsum("mqj,mj->mq", X - o, e2)
+    nxt = (np.arange(P.shape[1]) + 1) % P.shape[1]
     x0, y0 = px[:, None, :], py[:, None, :]
-    x1, y1 = np.roll(px, -1, axis=1)[:, None, :], np.roll(py, -1, axis=1)[:, None, :]
+    x1, y1 = px[:, None, nxt], py[:, None, nxt]
     X_, Y_ = x[:, :, None], y[:, :, None]
     straddles = (y0 > Y_) != (y1 > Y_)
     at = x0 + (Y_ - y0) * (x1 - x0) / np.where(y1 != y0, y1 - y0, 1.0)
     return (np.count_nonzero(straddles & (X_ < at), axis=2) % 2) == 1
 
 
-def polygon_distances(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+def polygon_distances(A: np.ndarray, B: np.ndarray, nA: np.ndarray | None = None,
+                      nB: np.ndarray | None = None) -> np.ndarray:
     """(m,) the least distance between planar polygons A[i] and B[i] (each (m, k, 3), rings
-    padded by repeating a corner): 0 where they cross."""
-    nA = np.array([prepare(P)[1] for P in A])  # type: ignore[index]
-    nB = np.array([prepare(P)[1] for P in B])  # type: ignore[index]
-    A1, B1 = np.roll(A, -1, axis=1), np.roll(B, -1, axis=1)
-    edges = _segment_distances(A[:, :, None], A1[:, :, None], B[:, None, :], B1[:, None, :]).min(axis=(1, 2))
-    best = edges
-    for P, Q, nQ in ((A, B, nB), (B, A, nA)):
-        # a corner of P over the inside of Q: its height above Q's plane
+    padded by repeating a corner; unit normals nA, nB (m, 3) if known): 0 where they cross."""
+    if nA is None:
+        nA = np.array([prepare(P)[1] for P in A])  # type: ignore[index]
+    if nB is None:
+        nB = np.array([prepare(P)[1] for P in B])  # type: ignore[index]
+    A1, B1 = A[:, (np.arange(A.shape[1]) + 1) % A.shape[1]], B[:, (np.arange(B.shape[1]) + 1) % B.shape[1]]
+    best = _segment_distances(A[:, :, None], A1[:, :, None], B[:, None, :], B1[:, None, :]).min(axis=(1, 2))
+    for P, P1, Q, nQ in ((A, A1, B, nB), (B, B1, A, nA)):
+        k = P.shape[1]
+        # a corner of P over the inside of Q (its height above Q's plane), and an edge of P
+        # through Q's plane inside Q (they cross): one inside test for both kinds of point
         h = np.einsum("mkj,mj->mk", P - Q[:, :1], nQ)
-        over = _inside(P, Q, nQ)
-        best = np.minimum(best, np.where(over, np.abs(h), np.inf).min(axis=1))
-        # an edge of P through Q's plane, inside Q: they cross
-        P1 = np.roll(P, -1, axis=1)
         h1 = np.einsum("mkj,mj->mk", P1 - Q[:, :1], nQ)
         through = (h * h1) < 0
         f = np.where(through, h / np.where(through, h - h1, 1.0), 0.0)
-        X = P + f[..., None] * (P1 - P)
-        pierce = through & _inside(X, Q, nQ)
-        best = np.where(pierce.any(axis=1), 0.0, best)
+        inside = _inside(np.concatenate([P, P + f[..., None] * (P1 - P)], axis=1), Q, nQ)
+        best = np.minimum(best, np.where(inside[:, :k], np.abs(h), np.inf).min(axis=1))
+        best = np.where((through & inside[:, k:]).any(axis=1), 0.0, best)
     return best
 
 

@@ -6,8 +6,10 @@ Around its edge a flap may swing through the back wedge between its two faces: f
 0 lies against the back of the first face, 1 against the second, 0.5 halfway (where a
 folder would put it). Every flap starts halfway; then, flap by flap, the fraction that
 overlaps the flaps and faces it can reach least is kept (planes through a neighbour's base
-first, a coarse sweep of the wedge, fine steps round a near miss), for a few sweeps. What
-still overlaps is returned, so the caller can slit those tucks into shallow flanges.
+first, a coarse sweep of the wedge, fine steps round a near miss), for a few sweeps. Among
+planes that run into nothing, the one whose steel keeps its distance from the pieces that
+share no vertex with it (:mod:`.clearances`) is preferred. What still overlaps is returned,
+so the caller can slit those tucks into shallow flanges.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from scipy.spatial import cKDTree
 from sfs_base.tol import ZERO
 
 from ..surface import Surface
+from .clearances import polygon_distances
 from .collisions import COPLANAR_MM, Prepared, may_run_into, penetration_prepared, prepare
 from .creases import cross3, flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
@@ -35,6 +38,10 @@ FINE_STEPS = tuple(sorted((k / 40 for k in range(-6, 7) if k), key=abs))
 FRACTIONS = COARSE
 #: mm of overlap left after the coarse sweep below which the fine steps are tried
 FINE_BELOW_MM = 2.0
+#: what a mm of steel lacking between pieces that share no vertex (:mod:`.clearances`) costs
+#: against a mm run into another beyond the clearance: a tie-break, so a plane that keeps
+#: its distance is taken where one as clear exists, never one that runs in deeper
+TIGHT_WEIGHT = 1e-3
 
 #: a flap to place: edge id, flat leg (a, b) on the edge's 3D vertices (u, v), a flat point
 #: inside it, and its flat polygon (k, 2)
@@ -241,10 +248,11 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
     face_N, face_D = _planes(face_prep)
     todo = set(range(len(flaps)))
 
-    def cost_at(k: int) -> Callable[..., float]:  # (P3, P, bound=inf) -> the summed overlap
+    def cost_at(k: int, tight: bool = True) -> Callable[..., float]:  # (P3, P, bound=inf) -> the summed overlap
         """Flap k's summed overlap, beyond the clearance, with what it can reach as they lie
-        now; the sum stops once it reaches ``bound`` (it cannot beat the best then), and
-        what the flap ran into last is tried first."""
+        now (and, if ``tight``, the steel it lacks from pieces sharing no vertex, at
+        TIGHT_WEIGHT); the sum stops once it reaches ``bound`` (it cannot beat the best
+        then), and what the flap ran into last is tried first."""
         nb = np.array([j for j in neighbours[k].tolist() if cur[j] is not None], dtype=np.int64)
         fn = faces_near[k]
         others = [cur[j] for j in nb.tolist()] + [face_prep[f] for f in fn.tolist()]
@@ -253,6 +261,25 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
         C = np.concatenate([flap_C[nb], face_C[fn]])
         N, D = np.concatenate([flap_N[nb], face_N[fn]]), np.concatenate([flap_D[nb], face_D[fn]])
         hits: set[int] = set()
+        # the others sharing no vertex with the flap, whose steel must stay apart from its own
+        mine = {flaps[k][3], flaps[k][4]}
+        apart = np.array([not mine & {flaps[j][3], flaps[j][4]} for j in nb.tolist()]
+                         + [not mine & set(fv[fo[f]:fo[f + 1]].tolist()) for f in fn.tolist()], dtype=bool)
+        need = np.concatenate([np.full(len(nb), 2.0 * clearance), np.full(len(fn), 1.5 * clearance)])
+        tight = tight and bool(apart.any())
+
+        def tight_of(P3: np.ndarray, P: Prepared, sq: np.ndarray, sp: np.ndarray) -> float:
+            """The steel flap k lacks, in this plane, from the pieces sharing no vertex it
+            comes near (boxes within twice the clearance, planes within the need)."""
+            idx = np.flatnonzero(apart & np.all(lo - clearance <= P3.max(axis=0), axis=1)
+                                 & np.all(hi + clearance >= P3.min(axis=0), axis=1)
+                                 & (sq.min(axis=1) < need) & (sq.max(axis=1) > -need)
+                                 & (sp.min(axis=0) < need) & (sp.max(axis=0) > -need))
+            if not len(idx):
+                return 0.0
+            A = np.broadcast_to(_padded([P3], C.shape[1])[0], (len(idx),) + C.shape[1:])
+            gaps = polygon_distances(A, C[idx], np.broadcast_to(P[1], (len(idx), 3)), N[idx])
+            return float(np.maximum(need[idx] - gaps, 0.0).sum())
 
         def cost_of(P3: np.ndarray, P: Prepared, bound: float = np.inf) -> float:
             if not others:
@@ -264,20 +291,22 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
                     & (sp.max(axis=0) > -COPLANAR_MM) & (sp.min(axis=0) < COPLANAR_MM))
             idx = np.flatnonzero(near)
             m = len(idx)
-            if not m:
-                return 0.0
-            order = idx[may_run_into(np.broadcast_to(P3, (m,) + P3.shape), np.broadcast_to(P[1], (m, 3)),
-                                     np.full(m, P[2]), C[idx], N[idx], D[idx], clearance)].tolist()
-            if hits:
-                order.sort(key=lambda i: i not in hits)
             total = 0.0
-            for i in order:
-                depth = penetration_prepared(P, others[i], above=clearance) - clearance
-                if depth > 0.0:
-                    total += depth
-                    hits.add(i)
-                    if total >= bound:
-                        break
+            if m:
+                order = idx[may_run_into(np.broadcast_to(P3, (m,) + P3.shape), np.broadcast_to(P[1], (m, 3)),
+                                         np.full(m, P[2]), C[idx], N[idx], D[idx], clearance)].tolist()
+                if hits:
+                    order.sort(key=lambda i: i not in hits)
+                for i in order:
+                    depth = penetration_prepared(P, others[i], above=clearance) - clearance
+                    if depth > 0.0:
+                        total += depth
+                        hits.add(i)
+                        if total >= bound:
+                            break
+            # only a plane that runs into nothing is weighed by the clearance: a tie-break
+            if total == 0.0 and tight:
+                total = TIGHT_WEIGHT * tight_of(P3, P, sq, sp)
             return total
 
         return cost_of
@@ -337,7 +366,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
     pairs: set[tuple[int, int]] = set()
     for k, fl in enumerate(flaps):
         P = cur[k]
-        if P is not None and (cost := cost_at(k)(cur3[k], P)) > 0.0:
+        if P is not None and (cost := cost_at(k, tight=False)(cur3[k], P)) > 0.0:
             crossing[fl[0]] = cost
             nb = np.array([j for j in neighbours[k].tolist() if cur[j] is not None], dtype=np.int64)
             P3, m = cur3[k], len(nb)

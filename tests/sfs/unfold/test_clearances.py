@@ -4,6 +4,7 @@ pieces closer than their steel needs (two doubled tucks: one sheet each side of 
 plane) are named, whatever the depth test lets pass."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
@@ -94,3 +95,30 @@ def test_crossing_pieces_that_graze_by_the_depth_test_are_at_zero():
     assert not collisions(flaps, {}, 0.5)
     got = tight_pairs(flaps, {}, 0.5)
     assert got and got[0].gap_mm == 0.0
+
+
+@pytest.mark.slow
+def test_the_planes_keep_the_doubled_sheet_apart_on_the_bridge_2x2(monkeypatch):
+    """The bridge --subdivide 2x2 by default: with the clearance in the plane search no two
+    pieces sharing no vertex come closer than their steel needs, and nothing collides; the
+    search without it (the weight 0: the planes chosen before) leaves two pairs of tucks
+    crossing, which the depth test passed, among 13 tight pairs."""
+    from sfs.design import DesignOptions, design
+    from sfs.examples import example
+    from sfs.unfold import tuck_planes
+    from sfs.unfold.files import part_record
+    from sfs.unfold.foldback import fold_back
+    from sfs.unfold.options import UnfoldOptions
+    from sfs.unfold.unfolding import unfold
+
+    s = design(example("bridge"), DesignOptions(size=620.0, subdivide=(2, 2))).solutions[0].surface
+
+    def folded():
+        u = unfold(s, UnfoldOptions(fit_counts=True, allow_unjoined=True))
+        return fold_back([part_record(p, 3.4) for p in u.parts], s.vertices)
+
+    fb = folded()
+    assert fb.tight_pair_count == 0 and fb.collision_count == 0
+    monkeypatch.setattr(tuck_planes, "TIGHT_WEIGHT", 0.0)
+    before = folded()
+    assert before.tight_pair_count >= 2 and sum(p.gap_mm == 0.0 for p in before.tight_pairs) >= 2
