@@ -9,11 +9,19 @@ reported, never given a bolt that the washer would overhang.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+import shapely
 
 from sfs_base.tol import FLOOR, REL
 
-__all__ = ["bolt_stations", "etm_bolts", "flange", "flange_bolts"]
+if TYPE_CHECKING:
+    from shapely.geometry import Polygon
+
+    from .options import UnfoldOptions
+
+__all__ = ["bolt_stations", "etm_bolts", "flange", "flange_bolts", "hole_problems"]
 
 
 def bolt_stations(ring: np.ndarray, a: np.ndarray, b: np.ndarray, clear: float, spacing: float) -> np.ndarray:
@@ -84,3 +92,28 @@ def flange_bolts(a: np.ndarray, b: np.ndarray, width: float, clear: float, spaci
     t = bolt_stations(flange(a, b, width), a + r, b + r, clear, spacing)
     t = (t + 1.0 - t[::-1]) / 2  # exactly symmetric (the chamfers are)
     return (a + r) + t[:, None] * (b - a)
+
+
+def hole_problems(geom: Polygon, holes: np.ndarray, creases: list[np.ndarray], opts: UnfoldOptions) -> list[str]:
+    """Holes (s, 2) of a part ``geom`` that break out of the material, lack their margin to
+    an edge, or sit too close to a crease (each (2, 2)); vectorised over the holes: a part
+    can hold hundreds."""
+    if not len(holes):
+        return []
+    clear = max(opts.hole, opts.washer) / 2 + opts.margin * 0.999  # the hardware must fit, not only the hole
+    pts = shapely.points(holes)
+    breaks = ~shapely.covers(geom, shapely.buffer(pts, opts.hole / 2, quad_segs=16))
+    edge = shapely.distance(geom.boundary, pts) < clear
+    crease = np.zeros(len(holes), dtype=bool)
+    if creases:
+        lines = shapely.multilinestrings(creases)
+        crease = shapely.distance(lines, pts) < clear
+    out = []
+    for h, b, e, c in zip(holes, breaks, edge, crease):
+        if b:
+            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) breaks out of the part")
+        elif e:
+            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to an edge")
+        elif c:
+            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to a crease")
+    return out

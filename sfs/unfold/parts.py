@@ -20,7 +20,7 @@ from sfs_base.errors import GeometryError
 from sfs_base.record import Record
 
 from ..surface import Surface, face_corners
-from .bolts import etm_bolts, flange, flange_bolts
+from .bolts import etm_bolts, flange, flange_bolts, hole_problems
 from .creases import Pose, crease_angle, face_pose, flap_pose
 from .flanges import edge_corner, seam_flanges
 from .flaps import flap_planes, flat_corners, tucked_edges
@@ -341,7 +341,7 @@ def build_parts(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], pa
         centres = [np.asarray(Polygon(flat[fo[f]:fo[f + 1]]).representative_point().coords[0])
                    for f in faces_p[np.argsort(-topo.areas[faces_p])]]
         holes = np.array(pp.screws) if pp.screws else np.zeros((0, 2))
-        problems += [f"{names[p]}: {msg}" for msg in _hole_problems(geom, holes, pp.folds, opts)]
+        problems += [f"{names[p]}: {msg}" for msg in hole_problems(geom, holes, [f.points for f in pp.folds], opts)]
         labels, unplaced = _marks(geom, pp, holes, names[p], centres, text_h, opts)
         marks_missing += [f"{names[p]}: no room for the mark {m}" for m in unplaced]
         parts.append(Part(
@@ -380,27 +380,3 @@ def _marks(geom: Polygon, pp: _Pieces, holes: np.ndarray, name: str, centres: li
     if 0 not in missing and placed[0][0] != requests[0].texts[0]:
         what.insert(0, f"UP of {name}")  # the name without its side: the folder cannot tell which is up
     return [Label(t, at, h, a) for t, at, h, a in placed], what
-
-
-def _hole_problems(geom: Polygon, holes: np.ndarray, folds: list[Fold], opts: UnfoldOptions) -> list[str]:
-    """Holes that break out of the material, lack their margin to an edge, or sit too close
-    to a crease (vectorised over the holes: a part can hold hundreds)."""
-    if not len(holes):
-        return []
-    clear = max(opts.hole, opts.washer) / 2 + opts.margin * 0.999  # the hardware must fit, not only the hole
-    pts = shapely.points(holes)
-    breaks = ~shapely.covers(geom, shapely.buffer(pts, opts.hole / 2, quad_segs=16))
-    edge = shapely.distance(geom.boundary, pts) < clear
-    crease = np.zeros(len(holes), dtype=bool)
-    if folds:
-        lines = shapely.multilinestrings([f.points for f in folds])
-        crease = shapely.distance(lines, pts) < clear
-    out = []
-    for h, b, e, c in zip(holes, breaks, edge, crease):
-        if b:
-            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) breaks out of the part")
-        elif e:
-            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to an edge")
-        elif c:
-            out.append(f"screw hole at ({h[0]:.1f}, {h[1]:.1f}) is closer than {clear:.2f} mm to a crease")
-    return out
