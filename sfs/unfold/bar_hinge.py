@@ -271,7 +271,7 @@ def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np
         JtJ = (J.T @ J).tocsc()
         diag = JtJ.diagonal()
         lu = splu(JtJ + sp.diags(damping[dof_part[free]] * diag + 1e-12 * diag.mean(), format="csc"),
-                  permc_spec="MMD_AT_PLUS_A")
+                  permc_spec="COLAMD", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         dx = np.zeros(3 * n)
         dx[free] = -lu.solve(J.T @ r)
         X = X + dx.reshape(n, 3)
