@@ -8,7 +8,9 @@ pairs, so a non-convex face works too). Along the stretch both cover, the deepes
 the farthest from the nearer of the two boundaries — says how far they run into each
 other. Flaps that only touch (at the vertex they share, along their own edge, or in a thin
 sliver where their ends cross) go in by next to nothing; deeper than the sheet thickness
-is a collision. A flap is not tested against the faces of its own edge.
+is a collision — for pieces that meet at a surface vertex; two that share none have no
+corner to graze at, and any crossing of theirs is one. A flap is not tested against the
+faces of its own edge.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ __all__ = ["Collision", "Prepared", "prepare", "overlap_prepared", "overlap_leng
 #: planes closer to parallel than this (sine of the angle) are one plane: their flaps
 #: overlap unless each side stops short of the other's
 PARALLEL_SIN = 1e-6
+#: mm: how deep two pieces that share no surface vertex may run into each other (float
+#: noise; pieces that meet at a vertex may graze there by the clearance)
+APART_MM = 1e-3
 
 
 @dataclass(frozen=True)
@@ -194,13 +199,13 @@ HULL_MARGIN_MM = 1e-6
 
 
 def may_run_into(A: np.ndarray, NA: np.ndarray, DA: np.ndarray, B: np.ndarray, NB: np.ndarray, DB: np.ndarray,
-                 above: float) -> np.ndarray:
+                 above: float | np.ndarray) -> np.ndarray:
     """(p,) False where the polygons A[i] (p, wa, 3) and B[i] (p, wb, 3), their corners padded
     by repeating the last, in the planes NA · x = DA and NB · x = DB, surely run into each
     other by no more than ``above`` (:func:`penetration_prepared` gives 0): their planes are
     parallel and apart, or the hulls of what each covers of the planes' common line overlap
-    by at most 2 x ``above`` (every shared stretch lies in that overlap, and no point of a
-    stretch is deeper than half its length). Pairs in one plane are kept: one test of
+    by at most 2 x ``above`` (a number, or one a pair: every shared stretch lies in that
+    overlap, and no point of a stretch is deeper than half its length). Pairs in one plane are kept: one test of
     whole arrays before the exact one, pair by pair."""
     sA = np.einsum("pwj,pj->pw", A, NB) - DB[:, None]  # A's corners against B's plane
     sB = np.einsum("pwj,pj->pw", B, NA) - DA[:, None]
@@ -332,14 +337,16 @@ def collisions(flaps: dict[str, tuple[np.ndarray, tuple[int, int]]], faces: dict
     wanted = None if only is None else np.array([k in only for k, _, _, _ in items])
     pairs = candidate_pairs(lo, hi, is_flap, C, N, D, wanted)
     a, b = pairs[:, 0], pairs[:, 1]
-    pairs = pairs[may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], clearance)]
+    # pieces that share no vertex may not graze at all: they have no common corner to meet at
+    limit = np.array([clearance if items[i][2] & items[j][2] else APART_MM for i, j in pairs.tolist()])
+    keep = may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], limit) if len(pairs) else np.zeros(0, bool)
     out: list[Collision] = []
-    for i, j in pairs.tolist():
+    for (i, j), lim in zip(pairs[keep].tolist(), limit[keep].tolist()):
         if not items[j][3] and items[i][2] <= items[j][2]:
             continue  # the faces of the flap's own edge
         if prep[i] is None or prep[j] is None:
             continue
-        depth = penetration_prepared(prep[i], prep[j], above=clearance)
-        if depth > clearance:
+        depth = penetration_prepared(prep[i], prep[j], above=lim)
+        if depth > lim:
             out.append(Collision(items[i][0], items[j][0], depth))
     return out

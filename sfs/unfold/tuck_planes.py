@@ -23,7 +23,7 @@ from sfs_base.tol import ZERO
 
 from ..surface import Surface
 from .clearances import polygon_distances
-from .collisions import COPLANAR_MM, Prepared, may_run_into, penetration_prepared, prepare
+from .collisions import APART_MM, COPLANAR_MM, Prepared, may_run_into, penetration_prepared, prepare
 from .creases import cross3, flap_pose, rotation_about, tuck_plane
 from .polymesh import PolyTopology
 
@@ -266,6 +266,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
         apart = np.array([not mine & {flaps[j][3], flaps[j][4]} for j in nb.tolist()]
                          + [not mine & set(fv[fo[f]:fo[f + 1]].tolist()) for f in fn.tolist()], dtype=bool)
         need = np.concatenate([np.full(len(nb), 2.0 * clearance), np.full(len(fn), 1.5 * clearance)])
+        limit = np.where(apart, APART_MM, clearance)  # how deep each may be run into (collisions.APART_MM)
         tight = tight and bool(apart.any())
 
         def tight_of(P3: np.ndarray, P: Prepared, sq: np.ndarray, sp: np.ndarray) -> float:
@@ -294,11 +295,11 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
             total = 0.0
             if m:
                 order = idx[may_run_into(np.broadcast_to(P3, (m,) + P3.shape), np.broadcast_to(P[1], (m, 3)),
-                                         np.full(m, P[2]), C[idx], N[idx], D[idx], clearance)].tolist()
+                                         np.full(m, P[2]), C[idx], N[idx], D[idx], limit[idx])].tolist()
                 if hits:
                     order.sort(key=lambda i: i not in hits)
                 for i in order:
-                    depth = penetration_prepared(P, others[i], above=clearance) - clearance
+                    depth = penetration_prepared(P, others[i], above=limit[i]) - limit[i]
                     if depth > 0.0:
                         total += depth
                         hits.add(i)
@@ -373,8 +374,9 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
             meets = np.all(box[nb, 0] - clearance <= P3.max(axis=0), axis=1) & np.all(
                 box[nb, 1] + clearance >= P3.min(axis=0), axis=1)
             meets &= may_run_into(np.broadcast_to(flap_C[k], (m,) + flap_C[k].shape), np.broadcast_to(P[1], (m, 3)),
-                                  np.full(m, P[2]), flap_C[nb], flap_N[nb], flap_D[nb], clearance)
+                                  np.full(m, P[2]), flap_C[nb], flap_N[nb], flap_D[nb], APART_MM)
             for j in nb[meets].tolist():
-                if penetration_prepared(P, cur[j], above=clearance) > clearance:
+                lim = clearance if {fl[3], fl[4]} & {flaps[j][3], flaps[j][4]} else APART_MM
+                if penetration_prepared(P, cur[j], above=lim) > lim:
                     pairs.add((min(fl[0], flaps[j][0]), max(fl[0], flaps[j][0])))
     return Planes(frac, crossing, sorted(pairs))

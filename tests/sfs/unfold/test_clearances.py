@@ -85,15 +85,18 @@ def test_a_face_needs_less_than_a_tuck():
         assert bool(got) == tight and (not got or got[0].need_mm == 0.75)
 
 
-def test_crossing_pieces_that_graze_by_the_depth_test_are_at_zero():
-    """A tuck whose corner runs 0.2 mm through another that shares no vertex with it: the
-    depth test lets it pass (0.2 of 0.5 mm; the issue's lattice pair crossed over 1.16 mm);
-    their distance is 0."""
+def test_crossing_pieces_that_share_no_vertex_collide_however_shallow():
+    """A tuck whose corner runs 0.2 mm through another that shares no vertex with it: under
+    the sheet's 0.5 mm, which pieces meeting at a vertex may graze by, but these have no
+    corner to meet at (the issue's lattice pair crossed by 0.527 mm over 1.16 mm): a
+    collision, and their distance is 0. Sharing a vertex, the same crossing passes the
+    depth test (mutation: the clearance for every pair reads none)."""
     A = _square([0, 0, 0], [0, 0, 1])  # a diamond, corners 5 mm out on the x and y axes
     B = _square([4.8, 0, 0], [1, 0, 0])  # upright, in the plane x = 4.8
-    flaps = {"t1": (A, (1, 2)), "t9": (B, (5, 6))}
-    assert not collisions(flaps, {}, 0.5)
-    got = tight_pairs(flaps, {}, 0.5)
+    hits = collisions({"t1": (A, (1, 2)), "t9": (B, (5, 6))}, {}, 0.5)
+    assert len(hits) == 1 and 0.1 < hits[0].depth_mm < 0.2  # 0.2 mm in, 0.14 from the nearer side
+    assert not collisions({"t1": (A, (1, 2)), "t9": (B, (2, 6))}, {}, 0.5)
+    got = tight_pairs({"t1": (A, (1, 2)), "t9": (B, (5, 6))}, {}, 0.5)
     assert got and got[0].gap_mm == 0.0
 
 
@@ -101,8 +104,9 @@ def test_crossing_pieces_that_graze_by_the_depth_test_are_at_zero():
 def test_the_planes_keep_the_doubled_sheet_apart_on_the_bridge_2x2(monkeypatch):
     """The bridge --subdivide 2x2 by default: with the clearance in the plane search no two
     pieces sharing no vertex come closer than their steel needs, and nothing collides; the
-    search without it (the weight 0: the planes chosen before) leaves two pairs of tucks
-    crossing, which the depth test passed, among 13 tight pairs."""
+    search as it was (no clearance weight, and pieces sharing no vertex let graze by the
+    sheet like those that share one) leaves 13 tight pairs (two of them tucks crossing
+    before the corner cuts counted such crossings too)."""
     from sfs.design import DesignOptions, design
     from sfs.examples import example
     from sfs.unfold import tuck_planes
@@ -120,5 +124,6 @@ def test_the_planes_keep_the_doubled_sheet_apart_on_the_bridge_2x2(monkeypatch):
     fb = folded()
     assert fb.tight_pair_count == 0 and fb.collision_count == 0
     monkeypatch.setattr(tuck_planes, "TIGHT_WEIGHT", 0.0)
+    monkeypatch.setattr(tuck_planes, "APART_MM", 0.5)
     before = folded()
-    assert before.tight_pair_count >= 2 and sum(p.gap_mm == 0.0 for p in before.tight_pairs) >= 2
+    assert before.tight_pair_count >= 5
