@@ -42,6 +42,9 @@ FINE_BELOW_MM = 2.0
 #: against a mm run into another beyond the clearance: a tie-break, so a plane that keeps
 #: its distance is taken where one as clear exists, never one that runs in deeper
 TIGHT_WEIGHT = 1e-3
+#: a cost below this is the tie-break alone (a flap that runs into nothing): the fine steps
+#: are for near misses of running in, not for it
+TIGHT_ONLY = 1e-2
 
 #: a flap to place: edge id, flat leg (a, b) on the edge's 3D vertices (u, v), a flat point
 #: inside it, and its flat polygon (k, 2)
@@ -247,6 +250,10 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
     flap_N, flap_D = _planes(cur)
     face_N, face_D = _planes(face_prep)
     todo = set(range(len(flaps)))
+    flap_uv = np.array([(fl[3], fl[4]) for fl in flaps], dtype=np.int64)  # each flap's surface vertices
+    face_ring = np.full((s.n_faces, int(np.diff(fo).max())), -1, dtype=np.int64)  # each face's, padded
+    sizes = np.diff(fo)
+    face_ring[np.repeat(np.arange(s.n_faces), sizes), np.arange(len(fv)) - np.repeat(fo[:-1], sizes)] = fv
 
     def cost_at(k: int, tight: bool = True) -> Callable[..., float]:  # (P3, P, bound=inf) -> the summed overlap
         """Flap k's summed overlap, beyond the clearance, with what it can reach as they lie
@@ -262,9 +269,9 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
         N, D = np.concatenate([flap_N[nb], face_N[fn]]), np.concatenate([flap_D[nb], face_D[fn]])
         hits: set[int] = set()
         # the others sharing no vertex with the flap, whose steel must stay apart from its own
-        mine = {flaps[k][3], flaps[k][4]}
-        apart = np.array([not mine & {flaps[j][3], flaps[j][4]} for j in nb.tolist()]
-                         + [not mine & set(fv[fo[f]:fo[f + 1]].tolist()) for f in fn.tolist()], dtype=bool)
+        u, v = flap_uv[k]
+        apart = ~np.concatenate([((flap_uv[nb] == u) | (flap_uv[nb] == v)).any(axis=1),
+                                 ((face_ring[fn] == u) | (face_ring[fn] == v)).any(axis=1)])
         need = np.concatenate([np.full(len(nb), 2.0 * clearance), np.full(len(fn), 1.5 * clearance)])
         limit = np.where(apart, APART_MM, clearance)  # how deep each may be run into (collisions.APART_MM)
         tight = tight and bool(apart.any())
@@ -312,7 +319,13 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
 
         return cost_of
 
-    for _ in range(sweeps):
+    # the sweeps against running in, then one more over every flap with the clearance's
+    # tie-break (a flap it moves runs into nothing in its new plane, so none of the others does)
+    sweep = 0
+    while sweep < sweeps + (sweeps > 0):
+        final = sweep == sweeps
+        if final:
+            todo = set(range(len(flaps)))
         changed: set[int] = set()
         for k in sorted(todo):
             fl = flaps[k]
@@ -320,7 +333,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
             best, best_P, best_P3 = frac[e], cur[k], cur3[k]
             if best_P is None:
                 continue
-            cost_of = cost_at(k)
+            cost_of = cost_at(k, tight=final)
             best_cost = cost_of(best_P3, best_P)
             if best_cost == 0.0:
                 continue
@@ -331,7 +344,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
                 xs: list[float] = []
                 if "aligned" in stage:
                     xs += _aligned(flaps, swings, k, flaps_at, cur3) + list(fractions[:len(COARSE)])
-                elif best_cost < FINE_BELOW_MM:  # a near miss: a small turn may clear it
+                elif TIGHT_ONLY <= best_cost < FINE_BELOW_MM:  # a near miss: a small turn may clear it
                     xs += [best + d for d in FINE_STEPS if 0.0 <= best + d <= 1.0]
                 for x in xs:
                     if x in tried:
@@ -360,8 +373,7 @@ def choose_planes(s: Surface, topo: PolyTopology, flaps: list[Flap], clearance: 
                 box[k], flap_C[k] = now, _padded([best_P3], width)[0]
                 flap_N[k], flap_D[k] = best_P[1], best_P[2]
                 changed.add(k)
-        if not changed:
-            break
+        sweep = sweeps + 1 if final else sweeps if not changed else sweep + 1  # settled: the final sweep next
         todo = changed  # only flaps whose neighbourhood moved are looked at again
     crossing: dict[int, float] = {}
     pairs: set[tuple[int, int]] = set()
