@@ -51,7 +51,8 @@ class BarHinge:
     what each crease folds (a tuck "t12", a flange "s7", or "faces"; "" for a panel's); length (h,) the side's flat length; faces:
     per FOLD face its vertex ids; corners (f, w) the same padded by repeating the last;
     face_part (f,); face_name (f,) region names; pinned (p,) vertices held in place (a
-    triangle of each part).
+    triangle of each part); surface (n,) the surface vertex each vertex lies on (the FOLD
+    field ``vertices_sfs:surfaceVertex``; −1 for none or unknown).
     """
 
     flat: np.ndarray
@@ -69,6 +70,7 @@ class BarHinge:
     face_part: np.ndarray
     face_name: list[str]
     pinned: np.ndarray
+    surface: np.ndarray
 
 
 def _triangles(ring: np.ndarray) -> np.ndarray:
@@ -101,7 +103,7 @@ def bar_hinge(folds: list[dict[str, Any]], source: str = "FOLD") -> BarHinge:
     """The model of FOLD objects (a ``creasePattern`` frame with ``edges_foldAngle``, in
     degrees). Raises :class:`InputError` for a file without the fields or a face that is
     not a simple polygon."""
-    flat, folded, part, faces, face_part, names = [], [], [], [], [], []
+    flat, folded, part, faces, face_part, names, surface = [], [], [], [], [], [], []
     bars: dict[tuple[int, int], int] = {}
     sides: dict[tuple[int, int], list[tuple[int, int, int]]] = {}  # (lo, hi) → (a, b, wing) per triangle
     angle: dict[tuple[int, int], float] = {}
@@ -121,6 +123,7 @@ def bar_hinge(folds: list[dict[str, Any]], source: str = "FOLD") -> BarHinge:
         flat.append(np.column_stack([V, np.zeros(len(V))]))
         folded.append(np.asarray(frame, float) if frame is not None else np.full((len(V), 3), np.nan))
         part.append(np.full(len(V), p))
+        surface.append(np.asarray(doc.get("vertices_sfs:surfaceVertex", [-1] * len(V)), np.int64).reshape(len(V)))
         face_of_side: dict[tuple[int, int], list[int]] = {}
         for fi, f in enumerate(F):
             ring = np.asarray(f, int)
@@ -166,7 +169,8 @@ def bar_hinge(folds: list[dict[str, Any]], source: str = "FOLD") -> BarHinge:
                     rest=np.linalg.norm(X[B[:, 1]] - X[B[:, 0]], axis=1), hinges=Hn, target=np.array(tgt, float),
                     crease=np.array(cr, bool), unit=units,
                     length=np.linalg.norm(X[Hn[:, 1]] - X[Hn[:, 0]], axis=1), faces=faces, corners=_padded(faces),
-                    face_part=np.array(face_part, np.int64), face_name=names, pinned=np.array(pinned, np.int64))
+                    face_part=np.array(face_part, np.int64), face_name=names, pinned=np.array(pinned, np.int64),
+                    surface=np.concatenate(surface) if surface else np.zeros(0, np.int64))
 
 
 def _padded(faces: list[np.ndarray]) -> np.ndarray:

@@ -6,7 +6,8 @@ FOLD crease pattern (:mod:`.fold_files`) is folded in steps by the bar-and-hinge
 *sequence*, the crease groups one after another: face creases, tucks, flanges). At every
 step the panels (the FOLD faces) of a part are tested against each other: two that share
 no side and run into each other deeper than the sheet thickness
-(:func:`.collisions.penetration_prepared`) meet there. Pairs that lie stacked in the
+(:func:`.collisions.penetration_prepared`) meet there — or at all, if they lie on no common
+surface vertex (they have no corner to graze at). Pairs that lie stacked in the
 folded form (a tuck's halves on the back of a face) are judged by the fold-back's test of
 the end state, not here.
 
@@ -25,7 +26,7 @@ from sfs_base.record import Record
 from sfs_base.tol import FLOOR
 
 from .bar_hinge import BarHinge, bar_hinge, bar_strains, equilibrium
-from .collisions import candidate_pairs, may_run_into, penetration_prepared, prepare
+from .collisions import APART_MM, candidate_pairs, may_run_into, penetration_prepared, prepare
 from .rigid_trees import tree_frames, tree_parts
 
 __all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows", "STEPS", "ROUNDS", "RETRIED", "LEAD", "FRAMES",
@@ -143,14 +144,20 @@ def _contacts(model: BarHinge, X: np.ndarray, skip: np.ndarray, clearance: float
     a, b = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
     keep = (model.face_part[a] == model.face_part[b]) & ok[a] & ok[b] & ~np.isin(a * len(C) + b, skip)
     a, b = a[keep], b[keep]
-    keep = may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], clearance)
+    # panels on no common surface vertex may not graze at all (collisions.APART_MM); a panel
+    # whose surface vertices are unknown (a FOLD file of another tool's) grazes as before
+    S = model.surface[model.corners]  # (f, w)
+    known = (S >= 0).any(axis=1)
+    common = ((S[a][:, :, None] == S[b][:, None, :]) & (S[a][:, :, None] >= 0)).any(axis=(1, 2))
+    limit = np.where(known[a] & known[b] & ~common, APART_MM, clearance)
+    keep = may_run_into(C[a], N[a], D[a], C[b], N[b], D[b], limit)
     out = []
-    for i, j in zip(a[keep].tolist(), b[keep].tolist()):
+    for i, j, lim in zip(a[keep].tolist(), b[keep].tolist(), limit[keep].tolist()):
         p, q = prepare(X[model.faces[i]]), prepare(X[model.faces[j]])
         if p is None or q is None:
             continue
-        depth = penetration_prepared(p, q, above=clearance)
-        if depth > clearance:
+        depth = penetration_prepared(p, q, above=lim)
+        if depth > lim:
             out.append((i, j, depth))
     return out
 

@@ -170,3 +170,34 @@ def test_a_part_whose_creases_lock_is_named_stuck():
     assert paths[0].end_mm > 100 and paths[1].end_mm < 1e-3
     s = _summary(paths)
     assert s.stuck == ["P33-4"] and "P33-4" not in s.reordered and s.together == 0
+
+
+def _two_panels(surface):
+    """One FOLD object of two loose square panels (surface vertex ids ``surface``, 8 of
+    them), and their vertices moved so that the second, upright, runs 0.2 mm through the
+    first's corner."""
+    flat = [[5, 0], [0, 5], [-5, 0], [0, -5], [20, -5], [30, -5], [30, 5], [20, 5]]
+    doc = {"vertices_coords": flat, "faces_vertices": [[0, 1, 2, 3], [4, 5, 6, 7]],
+           "edges_vertices": [[0, 1], [1, 2], [2, 3], [3, 0], [4, 5], [5, 6], [6, 7], [7, 4]],
+           "edges_assignment": ["B"] * 8, "edges_foldAngle": [0.0] * 8, "faces_sfs:region": ["f1", "f2"],
+           "vertices_sfs:surfaceVertex": surface}
+    X = np.array([[5, 0, 0], [0, 5, 0], [-5, 0, 0], [0, -5, 0],
+                  [4.8, -5, -5], [4.8, 5, -5], [4.8, 5, 5], [4.8, -5, 5]], float)
+    return bar_hinge([doc]), X
+
+
+def test_panels_on_no_common_surface_vertex_may_not_graze():
+    """Two panels of a part crossing by 0.2 mm: under the sheet's 0.5 mm, which panels that
+    meet at a surface vertex may graze by; on no common surface vertex, a contact. Panels
+    whose surface vertices a FOLD file does not give graze as before (mutation: the
+    sheet's clearance for every pair)."""
+    from sfs.unfold.folding import _contacts
+
+    none = np.zeros(0, np.int64)
+    model, X = _two_panels([0, 1, 2, 3, 10, 11, 12, 13])
+    hits = _contacts(model, X, none, 0.5)
+    assert len(hits) == 1 and 0.1 < hits[0][2] < 0.2
+    model, X = _two_panels([0, 1, 2, 3, 10, 11, 0, 13])
+    assert not _contacts(model, X, none, 0.5)
+    model, X = _two_panels([-1] * 8)
+    assert not _contacts(model, X, none, 0.5)
