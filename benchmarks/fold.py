@@ -7,7 +7,8 @@ through the command line, and its report.json read: patterns, the tuck-angle res
 (median and worst, degrees), collisions folded into the written planes and folded halfway,
 pieces sharing no vertex closer than their doubled steel needs (tight), the fold-back deviation from parts.json, the material overhead, and the folding simulation
 (folding.json): parts that fold from flat clear (at once or in an order of their own) of
-all, and the largest strain on the way. Targets: median at most 2 deg, no collision,
+all, and the largest strain on the way (in the settled states; how many part steps the
+solver left unsettled, snapping through, in brackets). Targets: median at most 2 deg, no collision,
 deviation at most 0.1 mm, every part folding clear.
 
 Run: python benchmarks/fold.py [--surfaces bridge,saddle] [--modes default,paper,halfway]
@@ -86,7 +87,7 @@ def main() -> None:
     args = ap.parse_args()
     names, modes = args.surfaces.split(","), args.modes.split(",")
     print(f"{'surface':<11} {'options':<8} patterns  median  worst  collisions  halfway  tight  deviation  overhead"
-          "  fold clear (ordered)  strain    time")
+          "  fold clear (ordered)  strain (unsettled)  time")
     failed = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
@@ -111,7 +112,8 @@ def main() -> None:
                       f"{fb['halfway_collision_count']:>7}  {fb.get('tight_pair_count', 0):>5}  "
                       f"{fb['max_vertex_deviation_mm']:9.1e}  "
                       f"{r['material_overhead']:7.0%}  {clear:>5}/{fo['parts']:<4} ({len(fo['reordered']):>3})    "
-                      f"{fo['max_strain']:7.1e}  {dt:4.0f} s{'' if ok else '  (misses a target)'}")
+                      f"{fo['max_strain']:7.1e} ({fo.get('unsettled', 0):>4})  {dt:6.0f} s"
+                      f"{'' if ok else '  (misses a target)'}")
     print(f"{failed} row(s) miss a target (median <= 2 deg, no collision either way, deviation <= 0.1 mm, "
           "every part folding clear in the simulation)")
 

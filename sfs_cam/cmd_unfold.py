@@ -126,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
               + (f", {len(fo.in_contact)} with panels meeting on the way (deepest {fo.deepest_mm:.1f} mm: "
                  f"{' and '.join(fo.deepest[1:])} of {fo.deepest[0]})" if fo.in_contact else "")
               + (f", {len(fo.stuck)} that lock on the way ({', '.join(fo.stuck[:5])})" if fo.stuck else "")
-              + f"; largest strain {fo.max_strain:.1e}")
+              + f"; largest strain {fo.max_strain:.1e}"
+              + (f" ({fo.unsettled} part steps snapping through, unsettled, not counted)" if fo.unsettled else ""))
     print(f"wrote {args.output}/ (parts.json, dxf/, svg/, assembly.html: the assembly sheet, print on A3)")
     return 0

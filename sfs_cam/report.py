@@ -141,7 +141,8 @@ def write_run_report(outdir: str | Path, title: str = "sfs-cam run", command: st
              f"{len(fo.in_contact)} parts, deepest {fo.deepest_mm:.1f} mm ({' and '.join(fo.deepest[1:])} of "
              f"{fo.deepest[0]})" if fo.in_contact else "none"),
             ("not reaching the folded form (a loop of creases locks)", ", ".join(fo.stuck) or "none"),
-            ("largest strain on the way", f"{fo.max_strain:.1e} ({fo.max_strain_part})"),
+            ("largest strain on the way (settled states)", f"{fo.max_strain:.1e} ({fo.max_strain_part})"),
+            ("part steps not settled (snapping through)", fo.unsettled),
             ("simulated end from the written folded form", f"{fo.max_end_mm:.1e} mm"),
         ]))
     parts.append(_table([

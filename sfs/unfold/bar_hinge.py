@@ -223,17 +223,19 @@ def _wrap(t: np.ndarray) -> np.ndarray:
 
 
 def _residuals(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.ndarray, wb: np.ndarray,
-               wh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(weighted residuals (b + h,), hinge angles (h,) followed on from ``previous``)."""
-    B = model.bars
-    theta = previous + _wrap(hinge_angles(X, model.hinges) - previous)
+               wh: np.ndarray, on_b: np.ndarray | slice = slice(None), on_h: np.ndarray | slice = slice(None)
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(weighted residuals of the bars ``on_b`` and then the hinges ``on_h``, their hinge
+    angles followed on from ``previous`` (h,))."""
+    B, H = model.bars[on_b], model.hinges[on_h]
+    theta = previous[on_h] + _wrap(hinge_angles(X, H) - previous[on_h])
     ln = np.linalg.norm(X[B[:, 1]] - X[B[:, 0]], axis=1)
-    return np.concatenate([wb * (ln - model.rest), wh * (theta - target)]), theta
+    return np.concatenate([wb[on_b] * (ln - model.rest[on_b]), wh[on_h] * (theta - target[on_h])]), theta
 
 
 def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np.ndarray,
                 iterations: int = 16, tolerance_mm: float = 1e-2, held: np.ndarray | None = None
-                ) -> tuple[np.ndarray, np.ndarray, float]:
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Damped Gauss–Newton from X (n, 3) toward the least weighted residuals with hinge
     targets (h,) rad; ``previous`` (h,) the hinge angles last seen, to follow angles past
     ±π. Each part is damped on its own: plain Gauss–Newton converges from a flat start,
@@ -243,49 +245,56 @@ def equilibrium(model: BarHinge, X: np.ndarray, target: np.ndarray, previous: np
     within ``tolerance_mm`` rests, and the system shrinks to the parts still moving.
     ``held`` (parts,) True: parts left where X has them (placed otherwise).
 
-    Returns (X, the hinge angles, the largest step of the last iteration in mm)."""
+    Returns (X, the hinge angles, per part (parts,) its last step in mm if it is still
+    moving after ``iterations``, else 0: a part whose last step is over ``tolerance_mm``
+    has not settled, and its X is no equilibrium)."""
     n = len(X)
     B, H = model.bars, model.hinges
     parts = int(model.part.max()) + 1 if n else 0
+    bar_part, hinge_part = model.part[B[:, 0]], model.part[H[:, 0]]
     dof_part = np.repeat(model.part, 3)
     pinned = np.zeros(3 * n, bool)
     pinned[(3 * model.pinned[:, None] + np.arange(3)).ravel()] = True
     wb = np.sqrt(BAR_STIFFNESS * model.rest / model.rest.mean()) / model.rest
     kh = np.where(model.crease, CREASE_STIFFNESS, PANEL_STIFFNESS)
     wh = np.sqrt(kh * model.length / model.length.mean())
-    rows_b = np.repeat(np.arange(len(B)), 6)
-    cols_b = (3 * B[:, [0, 0, 0, 1, 1, 1]] + np.tile(np.arange(3), 2)).ravel()
-    rows_h = len(B) + np.repeat(np.arange(len(H)), 12)
-    cols_h = (3 * np.repeat(H, 3, axis=1) + np.tile(np.arange(3), 4)).ravel()
-    rows, cols = np.concatenate([rows_b, rows_h]), np.concatenate([cols_b, cols_h])
+    cols_b = 3 * B[:, [0, 0, 0, 1, 1, 1]] + np.tile(np.arange(3), 2)  # (b, 6) the dofs of a bar's row
+    cols_h = 3 * np.repeat(H, 3, axis=1) + np.tile(np.arange(3), 4)  # (h, 12)
+    X = np.array(X, float)
+    flat = X.reshape(-1)  # a view: a step moves X
     r, theta = _residuals(model, X, target, previous, wb, wh)
     damping = np.full(parts, 1e-9)
     last = np.full(parts, np.inf)
     moving = np.ones(parts, bool) if held is None else ~held
-    step = 0.0
     for _ in range(iterations):
-        free = ~pinned & moving[dof_part]
-        if not free.any():
+        # the system of the parts still moving only, numbered afresh: the others rest
+        bi, hi = np.flatnonzero(moving[bar_part]), np.flatnonzero(moving[hinge_part])
+        dofs = np.flatnonzero(moving[dof_part] & ~pinned)
+        if not len(dofs):
             break
-        D = X[B[:, 1]] - X[B[:, 0]]
+        col = np.full(3 * n, -1)
+        col[dofs] = np.arange(len(dofs))
+        D = X[B[bi, 1]] - X[B[bi, 0]]
         u = D / np.linalg.norm(D, axis=1)[:, None]
-        vals = np.concatenate([(np.concatenate([-u, u], axis=1) * wb[:, None]).ravel(),
-                               (hinge_gradients(X, H).reshape(len(H), 12) * wh[:, None]).ravel()])
-        J = sp.csr_matrix((vals, (rows, cols)), shape=(len(B) + len(H), 3 * n))[:, free]
+        vals = np.concatenate([(np.concatenate([-u, u], axis=1) * wb[bi, None]).ravel(),
+                               (hinge_gradients(X, H[hi]).reshape(-1, 12) * wh[hi, None]).ravel()])
+        rows = np.concatenate([np.repeat(np.arange(len(bi)), 6), len(bi) + np.repeat(np.arange(len(hi)), 12)])
+        cols = col[np.concatenate([cols_b[bi].ravel(), cols_h[hi].ravel()])]
+        on = cols >= 0  # a pinned vertex's dofs are no unknowns
+        J = sp.csr_matrix((vals[on], (rows[on], cols[on])), shape=(len(bi) + len(hi), len(dofs)))
         JtJ = (J.T @ J).tocsc()
         diag = JtJ.diagonal()
-        lu = splu(JtJ + sp.diags(damping[dof_part[free]] * diag + 1e-12 * diag.mean(), format="csc"),
+        lu = splu(JtJ + sp.diags(damping[dof_part[dofs]] * diag + 1e-12 * diag.mean(), format="csc"),
                   permc_spec="COLAMD", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-        dx = np.zeros(3 * n)
-        dx[free] = -lu.solve(J.T @ r)
-        X = X + dx.reshape(n, 3)
-        r, theta = _residuals(model, X, target, theta, wb, wh)
+        dx = -lu.solve(J.T @ np.concatenate([r[bi], r[len(B) + hi]]))
+        flat[dofs] += dx
+        rb_rh, theta[hi] = _residuals(model, X, target, theta, wb, wh, bi, hi)
+        r[bi], r[len(B) + hi] = rb_rh[:len(bi)], rb_rh[len(bi):]
         part_step = np.zeros(parts)
-        np.maximum.at(part_step, dof_part, np.abs(dx))
-        step = float(part_step[moving].max())
+        np.maximum.at(part_step, dof_part[dofs], np.abs(dx))
         # a part whose steps stop shrinking is oscillating: damp it harder, else let it go
         shrinking = part_step < 0.7 * last
         moving &= ~(shrinking & (part_step < tolerance_mm) & (damping < 1e-3))
         damping = np.where(shrinking, np.maximum(damping / 10.0, 1e-9), np.minimum(damping * 10.0, 1e6))
         last = np.where(moving, part_step, last)
-    return X, theta, step
+    return X, theta, np.where(moving, last, 0.0)

@@ -36,6 +36,11 @@ __all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows",
 #: once (at 24 steps, 3 of the 56 parts of the 3 x 3 x 1 lattice piece passed as clear
 #: met between two of them; 96 steps find no more than 48)
 STEPS = 48
+#: iterations of the bar-and-hinge model a step, at most, and the step (mm) under which a
+#: part has settled: the few that snap through on the way take more, and the states they
+#: pass unsettled are no equilibria, so their strain is not counted (it is how many)
+SETTLE = 16
+SETTLED_MM = 1e-2
 #: the fractions of the way at which the parts are pictured
 FRAMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: how many times a part's order is changed to clear a contact, at most
@@ -62,13 +67,14 @@ class FoldingPath(Record):
 
     order: the stages, each what is folded together ("all creases" at once, "t12" a tuck,
     "s7" a seam's flange, "faces" the creases between faces, "the rest"); strain: the
-    largest bar strain on the way; bend_deg: the largest bend of a panel across a diagonal;
-    lag_deg: the largest lag of a crease behind its share; end_mm: the end from the
+    largest bar strain in the settled states on the way; bend_deg: the largest bend of a
+    panel across a diagonal; lag_deg: the largest lag of a crease behind its share; end_mm: the end from the
     written folded form (after the best rigid fit); contact_at: the first fraction of the
     way at which two panels run into each other deeper than the sheet (None: none do),
     contact the two regions and contact_mm how deep (1.0: they cross in the folded form);
     stacked: panel pairs lying on each other in one plane in the folded form (judged by
-    the fold-back's test of the end state, not here).
+    the fold-back's test of the end state, not here); unsettled: steps at which the part had
+    not settled into equilibrium (snapping through; their strain is not counted).
     """
 
     part: str
@@ -81,6 +87,7 @@ class FoldingPath(Record):
     contact: list[str] = field(default_factory=list)
     contact_mm: float = 0.0
     stacked: int = 0
+    unsettled: int = 0
 
 
 def plan_windows(plan: Plan, units: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -92,11 +99,12 @@ def plan_windows(plan: Plan, units: list[str]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fold_steps(model: BarHinge, start: np.ndarray, end: np.ndarray, steps: int = STEPS
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The vertices (steps + 1, n, 3) from flat to folded, each crease turning between the
-    fractions ``start`` and ``end`` (h,); the hinge angles and their targets (steps + 1, h).
-    Parts whose faces form a tree are folded rigidly (:mod:`.rigid_trees`), the others
-    solved (:func:`.bar_hinge.equilibrium`)."""
+    fractions ``start`` and ``end`` (h,); the hinge angles and their targets (steps + 1, h);
+    whether each part settled into equilibrium at each step (steps + 1, parts). Parts whose
+    faces form a tree are folded rigidly (:mod:`.rigid_trees`), the others solved
+    (:func:`.bar_hinge.equilibrium`, at most SETTLE iterations a step)."""
     shares = np.clip((np.arange(steps + 1)[:, None] / steps - start) / (end - start), 0.0, 1.0)
     trees = tree_parts(model)
     rigid = tree_frames(model, trees, shares)
@@ -104,16 +112,36 @@ def fold_steps(model: BarHinge, start: np.ndarray, end: np.ndarray, steps: int =
     X = model.flat.copy()
     theta = np.zeros(len(model.hinges))
     Xs, thetas, targets = [X], [theta], [theta]
+    settled = [np.ones(int(model.part.max()) + 1, bool)]
     for k in range(1, steps + 1):
         target = shares[k] * model.target
-        guess = X + (X - Xs[-2]) if len(Xs) > 1 else X  # on along the way so far
+        # on along the way so far: a parabola through the last three forms starts closer to
+        # the next than a line (the way curves), so fewer parts need a second iteration
+        guess = _predicted(Xs, model.part)
         guess = np.where(on_tree, rigid[k], guess)
         last = k == steps  # the written form is an equilibrium: reached to the micrometre
-        X, theta, _ = equilibrium(model, guess, target, theta, *((400, 1e-4) if last else (16, 1e-2)), held=trees)
+        tolerance = 1e-4 if last else SETTLED_MM
+        X, theta, moving = equilibrium(model, guess, target, theta, 400 if last else SETTLE, tolerance, held=trees)
+        settled.append(moving <= tolerance)
         Xs.append(X)
         thetas.append(theta)
         targets.append(target)
-    return np.stack(Xs), np.stack(thetas), np.stack(targets)
+    return np.stack(Xs), np.stack(thetas), np.stack(targets), np.stack(settled)
+
+
+def _predicted(Xs: list[np.ndarray], part: np.ndarray) -> np.ndarray:
+    """The next form (n, 3) from the forms so far (each (n, 3)): on along a parabola through
+    the last three where a part's way bends smoothly (the bend under half its last step),
+    else along a line (a part snapping through has no smooth way to follow)."""
+    if len(Xs) < 3:
+        return 2 * Xs[-1] - Xs[-2] if len(Xs) == 2 else Xs[-1]
+    step, bend = Xs[-1] - Xs[-2], Xs[-1] - 2 * Xs[-2] + Xs[-3]
+    parts = int(part.max()) + 1
+    s, b = np.zeros(parts), np.zeros(parts)
+    np.maximum.at(s, part, np.abs(step).max(axis=1))
+    np.maximum.at(b, part, np.abs(bend).max(axis=1))
+    smooth = (b < 0.5 * s)[part][:, None]
+    return Xs[-1] + step + np.where(smooth, bend, 0.0)
 
 
 def _adjacent(model: BarHinge) -> set[tuple[int, int]]:
@@ -199,7 +227,7 @@ def _paths(model: BarHinge, names: list[str], plans: list[Plan], thickness: floa
     for p, plan in enumerate(plans):
         on = np.flatnonzero(hinge_part == p)
         start[on], end[on] = plan_windows(plan, [model.unit[h] for h in on])
-    Xs, thetas, targets = fold_steps(model, start, end, steps)
+    Xs, thetas, targets, settled = fold_steps(model, start, end, steps)
     adjacent = _adjacent(model)
     nf = len(model.faces)
     at_end = _contacts(model, Xs[-1], np.array(sorted(a * nf + b for a, b in adjacent), np.int64), thickness)
@@ -212,8 +240,8 @@ def _paths(model: BarHinge, names: list[str], plans: list[Plan], thickness: floa
             p = int(model.face_part[a])
             if p not in first or (first[p][0] == k / steps and depth > first[p][3]):
                 first[p] = (k / steps, a, b, depth)
-    strain = np.abs(np.stack([bar_strains(X, model) for X in Xs]))
     bar_part = model.part[model.bars[:, 0]]
+    strain = np.where(settled[:, bar_part], np.abs(np.stack([bar_strains(X, model) for X in Xs])), 0.0)
     lag = np.degrees(np.abs(thetas - targets))
     out = []
     shown = Xs[np.round(np.asarray(FRAMES) * steps).astype(int)]
@@ -230,7 +258,8 @@ def _paths(model: BarHinge, names: list[str], plans: list[Plan], thickness: floa
             contact_at=None if hit is None else hit[0],
             contact=[] if hit is None else [model.face_name[hit[1]], model.face_name[hit[2]]],
             contact_mm=0.0 if hit is None else hit[3],
-            stacked=sum(1 for a, _ in stacked if model.face_part[a] == p)), shown[:, vs]))
+            stacked=sum(1 for a, _ in stacked if model.face_part[a] == p),
+            unsettled=int((~settled[:, p]).sum())), shown[:, vs]))
     return out
 
 

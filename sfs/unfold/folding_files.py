@@ -44,6 +44,8 @@ class FoldingSummary(Record):
     max_strain: float = 0.0
     max_strain_part: str = ""
     max_end_mm: float = 0.0  # the simulated end from the written folded form, after a rigid fit
+    #: steps, over all parts, at which a part had not settled into equilibrium (its strain uncounted)
+    unsettled: int = 0
 
 
 def _rigid(P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,4 +203,4 @@ def _summary(paths: list[FoldingPath]) -> FoldingSummary:
         in_contact=[p.part for p in hit], deepest_mm=deepest.contact_mm if deepest else 0.0,
         deepest=[deepest.part, *deepest.contact] if deepest else [],
         max_strain=strained.strain if strained else 0.0, max_strain_part=strained.part if strained else "",
-        max_end_mm=max((p.end_mm for p in paths), default=0.0))
+        max_end_mm=max((p.end_mm for p in paths), default=0.0), unsettled=sum(p.unsettled for p in paths))

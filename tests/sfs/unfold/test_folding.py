@@ -151,14 +151,42 @@ def test_the_rigid_trees_and_the_solve_fold_a_tree_alike(saddle_folds, monkeypat
     trees = tree_parts(m)
     assert trees.any() and not trees.all()
     h = len(m.hinges)
-    rigid, _, _ = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
+    rigid, _, _, _ = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
     monkeypatch.setattr(folding, "tree_parts", lambda model: np.zeros(int(model.part.max()) + 1, bool))
-    solved, _, _ = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
+    solved, _, _, _ = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
     on = trees[m.part]
     assert np.abs(rigid[:, on] - solved[:, on]).max() < 0.05
     # mutation: a tree folded with every crease the other way does not agree
     flipped = folding.tree_frames(m, trees, -np.ones((1, h)))[0]
     assert np.abs(flipped[on] - rigid[-1][on]).max() > 10
+
+
+def test_the_strain_counted_is_that_of_equilibria(saddle_folds, monkeypatch):
+    """A state the solver left unsettled is no equilibrium of the steel: solved on from
+    there it moves; a settled one stays. Only the settled ones' strain is reported."""
+    import sfs.unfold.folding as folding
+    from sfs.unfold.bar_hinge import bar_strains, equilibrium
+    from sfs.unfold.rigid_trees import tree_parts
+
+    doc = next(d for d in saddle_folds if not tree_parts(bar_hinge([d]))[0])  # a loop of creases: solved
+    m = bar_hinge([doc])
+    h = len(m.hinges)
+
+    def moved_on(X, theta, target):
+        Y, _, _ = equilibrium(m, X, target, theta, 400, 1e-6)
+        return np.abs(Y - X).max()
+
+    Xs, thetas, targets, settled = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
+    assert settled.all()
+    assert max(moved_on(Xs[k], thetas[k], targets[k]) for k in range(1, 13)) < 0.05
+    # mutation: one iteration a step leaves states unsettled, and those move when solved on
+    monkeypatch.setattr(folding, "SETTLE", 1)
+    Xs, thetas, targets, settled = folding.fold_steps(m, np.zeros(h), np.ones(h), 12)
+    loose = [k for k in range(1, 13) if not settled[k, 0]]
+    assert loose and max(moved_on(Xs[k], thetas[k], targets[k]) for k in loose) > 1e-2
+    [path], _ = folding_paths([doc], rounds=0, steps=12)
+    counted = [np.abs(bar_strains(Xs[k], m)).max() for k in range(13) if settled[k, 0]]
+    assert path.unsettled == len(loose) and path.strain == pytest.approx(max(counted))
 
 
 def test_a_part_whose_creases_lock_is_named_stuck():
