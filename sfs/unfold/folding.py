@@ -67,11 +67,12 @@ class FoldingPath(Record):
 
     order: the stages, each what is folded together ("all creases" at once, "t12" a tuck,
     "s7" a seam's flange, "faces" the creases between faces, "the rest"); strain: the
-    largest bar strain in the settled states on the way; bend_deg: the largest bend of a
-    panel across a diagonal; lag_deg: the largest lag of a crease behind its share; end_mm: the end from the
-    written folded form (after the best rigid fit); contact_at: the first fraction of the
-    way at which two panels run into each other deeper than the sheet (None: none do),
-    contact the two regions and contact_mm how deep (1.0: they cross in the folded form);
+    largest bar strain in the settled states on the way (as are the next two); bend_deg:
+    the largest bend of a panel across a diagonal; lag_deg: the largest lag of a crease
+    behind its share; end_mm: the end from the written folded form (after the best rigid
+    fit); contact_at: the first fraction of the way at which two panels run into each
+    other deeper than the sheet (None: none do), contact the two regions and contact_mm
+    how deep (1.0: they cross in the folded form);
     stacked: panel pairs lying on each other in one plane in the folded form (judged by
     the fold-back's test of the end state, not here); unsettled: steps at which the part had
     not settled into equilibrium (snapping through; their strain is not counted).
@@ -242,7 +243,7 @@ def _paths(model: BarHinge, names: list[str], plans: list[Plan], thickness: floa
                 first[p] = (k / steps, a, b, depth)
     bar_part = model.part[model.bars[:, 0]]
     strain = np.where(settled[:, bar_part], np.abs(np.stack([bar_strains(X, model) for X in Xs])), 0.0)
-    lag = np.degrees(np.abs(thetas - targets))
+    lag = np.where(settled[:, hinge_part], np.degrees(np.abs(thetas - targets)), 0.0)
     out = []
     shown = Xs[np.round(np.asarray(FRAMES) * steps).astype(int)]
     for p, name in enumerate(names):
