@@ -17,7 +17,10 @@ in each sequence of :data:`SEQUENCES`; the first that clears is the folder's ord
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
@@ -30,7 +33,7 @@ from .collisions import APART_MM, candidate_pairs, may_run_into, penetration_pre
 from .rigid_trees import tree_frames, tree_parts
 
 __all__ = ["FoldingPath", "Plan", "folding_paths", "fold_steps", "plan_windows", "STEPS", "ROUNDS", "RETRIED", "LEAD", "FRAMES",
-           "STRAIN_LIMIT"]
+           "STRAIN_LIMIT", "SHARED_FROM", "SHARES"]
 
 #: steps from flat to folded: a tuck's 180° valley turns 3.75° a step when all fold at
 #: once (at 24 steps, 3 of the 56 parts of the 3 x 3 x 1 lattice piece passed as clear
@@ -59,6 +62,13 @@ LEAD = 0.25
 #: the largest bar strain a change of order may bring: 0.5 mm stainless (304) yields at
 #: about 215 MPa / 193 GPa
 STRAIN_LIMIT = 1.1e-3
+#: panels from which a kit's parts are shared out into SHARES models, folded on as many
+#: cores as there are (starting a worker costs about a second). The shares, not the cores,
+#: fix the result: a part folds on its own, but the solver settles it only to SETTLED_MM,
+#: on a path that roundoff in factoring a larger or smaller system can change (on the
+#: 3,308-face kit, 5 of 818 parts' first contacts moved between one model and two)
+SHARED_FROM = 4000
+SHARES = 2
 
 
 @dataclass(frozen=True)
@@ -279,8 +289,44 @@ def _moved(plan: Plan, unit: str, ahead: bool) -> Plan:
     return (*kept, (unit, 0.0, 1.0 - LEAD) if ahead else (unit, LEAD, 1.0))
 
 
+def _paths_of(folds: list[dict[str, Any]], names: list[str], plans: list[Plan], thickness: float, steps: int
+              ) -> list[tuple[FoldingPath, np.ndarray]]:
+    """:func:`_paths` of these parts, in one model (what a worker runs)."""
+    return _paths(bar_hinge(folds), names, plans, thickness, steps)
+
+
+def _shares(weights: list[int], n: int) -> list[list[int]]:
+    """Indices 0 .. len(weights) − 1 dealt into at most n lists of about equal weight, the
+    heaviest first, each to the lightest list so far."""
+    shares: list[list[int]] = [[] for _ in range(min(n, len(weights)))]
+    load = [0] * len(shares)
+    for i in sorted(range(len(weights)), key=lambda i: -weights[i]):
+        k = load.index(min(load))
+        shares[k].append(i)
+        load[k] += weights[i]
+    return [sorted(s) for s in shares if s]
+
+
+def _folded(pool: Executor | None, folds: list[dict[str, Any]], names: list[str], plans: list[Plan],
+            thickness: float, steps: int) -> list[tuple[FoldingPath, np.ndarray]]:
+    """The parts folded by their plans: in one model, or from SHARED_FROM panels in SHARES,
+    on ``pool`` if there is one."""
+    weights = [len(d["faces_vertices"]) for d in folds]
+    shares = _shares(weights, SHARES if sum(weights) >= SHARED_FROM else 1)
+    args = [([folds[i] for i in s], [names[i] for i in s], [plans[i] for i in s], thickness, steps) for s in shares]
+    if pool is None or len(shares) == 1:
+        results = [_paths_of(*a) for a in args]
+    else:
+        results = [job.result() for job in [pool.submit(_paths_of, *a) for a in args]]
+    out: list[tuple[FoldingPath, np.ndarray] | None] = [None] * len(folds)
+    for s, paths in zip(shares, results):
+        for i, result in zip(s, paths):
+            out[i] = result
+    return [r for r in out if r is not None]
+
+
 def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: int = STEPS,
-                  rounds: int = ROUNDS) -> tuple[list[FoldingPath], list[np.ndarray]]:
+                  rounds: int = ROUNDS, workers: int | None = None) -> tuple[list[FoldingPath], list[np.ndarray]]:
     """Fold every FOLD crease pattern (one per part) with all its creases at once; a part
     whose panels run into each other is folded again with one of the two units that met
     (a tuck, a flange, the faces' creases) LEAD ahead of the rest, keeping the
@@ -288,12 +334,25 @@ def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: in
     the steel past STRAIN_LIMIT (or past what folding at once does), up to ``rounds``
     changes, retrying at most RETRIED of the kit's panels a round.
 
-    Every part of a round is folded in one model (:func:`.bar_hinge.bar_hinge`). Returns
+    Every part of a round is folded in one model (:func:`.bar_hinge.bar_hinge`), or, from
+    SHARED_FROM panels, in SHARES, on ``workers`` processes (default: every core; the
+    paths do not depend on it). Returns
     the paths and each part's vertices (len(FRAMES), n, 3) at the FRAMES along its path,
     numbered as its FOLD file's."""
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    if min(workers, SHARES) <= 1 or sum(len(d["faces_vertices"]) for d in folds) < SHARED_FROM:
+        return _folding_paths(None, folds, thickness, steps, rounds)
+    # spawned, not forked: a fork copies the caller's threads' locks (the shop console's)
+    with ProcessPoolExecutor(min(workers, SHARES), mp_context=get_context("spawn")) as pool:
+        return _folding_paths(pool, folds, thickness, steps, rounds)
+
+
+def _folding_paths(pool: Executor | None, folds: list[dict[str, Any]], thickness: float, steps: int, rounds: int
+                   ) -> tuple[list[FoldingPath], list[np.ndarray]]:
     names = [str(d.get("file_title", i)).removeprefix("part ") for i, d in enumerate(folds)]
     plans: list[Plan] = [TOGETHER] * len(folds)
-    first = _paths(bar_hinge(folds), names, plans, thickness, steps)
+    first = _folded(pool, folds, names, plans, thickness, steps)
     best, frames = [p for p, _ in first], [f for _, f in first]
     at_once = list(best)
     todo = [i for i, p in enumerate(best) if p.contact_at is not None]
@@ -308,8 +367,8 @@ def folding_paths(folds: list[dict[str, Any]], thickness: float = 0.5, steps: in
             if budget < 0 and tries:
                 break
             tries += [(i, _moved(plans[i], u, True)) for u in units]
-        paths = _paths(bar_hinge([folds[i] for i, _ in tries]), [names[i] for i, _ in tries],
-                       [plan for _, plan in tries], thickness, steps)
+        paths = _folded(pool, [folds[i] for i, _ in tries], [names[i] for i, _ in tries],
+                        [plan for _, plan in tries], thickness, steps)
         improved: set[int] = set()
         for (i, plan), (path, shown) in zip(tries, paths):
             now = best[i].contact_at

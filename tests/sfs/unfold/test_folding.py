@@ -229,3 +229,34 @@ def test_panels_on_no_common_surface_vertex_may_not_graze():
     assert not _contacts(model, X, none, 0.5)
     model, X = _two_panels([-1] * 8)
     assert not _contacts(model, X, none, 0.5)
+
+
+def test_a_large_kit_folds_alike_on_one_process_or_two(saddle_folds, monkeypatch):
+    """A large kit's parts are shared out into models of their own, folded on the cores
+    there are: each part comes back in its place, and on the same path whatever the number
+    of processes (the shares, not the cores, fix it)."""
+    import sfs.unfold.folding as folding
+
+    docs = [*saddle_folds, json.loads((DATA / "piece_P2-2.fold").read_text())]  # the last needs an order
+    whole, whole_frames = folding_paths(docs, workers=1)
+    shared: list[int] = []
+
+    class Counted(folding.ProcessPoolExecutor):
+        def submit(self, fn, /, *args, **kwargs):
+            shared.append(len(args[0]))
+            return super().submit(fn, *args, **kwargs)
+
+    monkeypatch.setattr(folding, "ProcessPoolExecutor", Counted)
+    monkeypatch.setattr(folding, "SHARED_FROM", 0)  # this small kit counts as large
+    one, one_frames = folding_paths(docs, workers=1)
+    assert not shared
+    two, two_frames = folding_paths(docs, workers=2)
+    assert len(shared) >= 3 and sum(shared[:folding.SHARES]) == len(docs), "both rounds shared out, each part once"
+    names = [str(d["file_title"]).removeprefix("part ") for d in docs]
+    assert [p.part for p in one] == [p.part for p in two] == [p.part for p in whole] == names
+    assert one == two and all(np.array_equal(a, b) for a, b in zip(one_frames, two_frames))
+    assert one[-1].order[0].startswith("t113"), "the retry round ran"
+    # folded in one model instead, a part settles on a path within the solver's 0.01 mm
+    for a, b, fa, fb in zip(whole, one, whole_frames, one_frames):
+        assert (a.order, a.contact, a.contact_at) == (b.order, b.contact, b.contact_at)
+        assert abs(b.strain - a.strain) < 1e-5 and np.abs(fa - fb).max() < 0.05
