@@ -10,6 +10,12 @@ moves along the valley, both halves lose the same mirror-image corner (they are 
 each other), and the vertex's cut-out grows by that notch. Of the two tucks, the one that
 loses less steel is cut.
 
+Tucks whose planes lie within STACKED_DEG of each other (opposite edges of a vertex, or a
+fan of flat ones) are cut as if they lay in one plane: each side stops short of the other's.
+Folded, such a pair may clear each other stacked, one wedge over the other — but on the
+way from flat they swing in toward each other edge first, and wedges that overlap then
+run through each other (the folding simulation, :mod:`.folding`, meets them there).
+
 Tucks that meet away from a vertex — deep tucks behind one narrow face, or a tuck and a
 face — cover a stretch of that line together. There the cheapest of the tucks' four
 corners (or two, against a face or a flange) whose cut takes the whole stretch away is cut,
@@ -35,7 +41,13 @@ from .polymesh import PolyTopology
 from .tuck import PatternLayout
 from .tuck_planes import flap_pose_at, wedge_direction
 
-__all__ = ["cut_vertex_corners", "cut_crossing_corners"]
+__all__ = ["cut_vertex_corners", "cut_crossing_corners", "STACKED_DEG"]
+
+#: degrees: tucks at a vertex whose planes lie closer than this are cut as if in one plane.
+#: Measured by the folding simulation with the default options: 30 degrees (or 45) clears
+#: 30 of the lattice piece's 35 parts (2 cut in the crossing line alone), 45 clears 27 of
+#: the trial piece's 28 (15, of which 2 in an order of their own), 60 clears fewer
+STACKED_DEG = 45.0
 
 
 def _cross_line(a: np.ndarray, d: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
@@ -128,7 +140,8 @@ class _Ends:
 def cut_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
                        opts: UnfoldOptions) -> tuple[list[PatternLayout], int]:
     """The layouts with tuck corners cut back (``PatternLayout.valley``) wherever two tucks
-    at a vertex, folded halfway between their faces, would cut into each other; and how many
+    at a vertex, folded halfway between their faces, would cut into each other (or, lying
+    within STACKED_DEG, overlap and meet on the way from flat); and how many
     corners were cut. The side of the tuck that is cut runs clear of the other tuck's plane
     by the sheet's thickness at the valley, and no tuck loses its last bolt to a cut."""
     ends = _Ends(s, topo, layouts)
@@ -241,39 +254,58 @@ def _keeps_a_bolt(ends: _Ends, i: int, end: int, t_new: float, opts: UnfoldOptio
     return after >= min(before, 1)
 
 
+def _crossing_inside(r: np.ndarray, norm: float, ba: np.ndarray, da: np.ndarray, bb: np.ndarray, db: np.ndarray,
+                     alpha_a: float, alpha_b: float) -> tuple[float, float] | None:
+    """Where the two planes' crossing line ``r`` (3,) (not unit; ``norm`` its length) leaves
+    the vertex, as an angle in each tuck's wedge from its edge, if it runs inside both."""
+    if norm < PARALLEL_SIN:
+        return None
+    r = r / norm
+    if np.dot(r, da) < 0:
+        r = -r
+    if np.dot(r, db) <= 0:
+        return None  # the line leaves the vertex into one flap's half-plane only
+    phi_a = float(np.arctan2(np.dot(r, da), np.dot(r, ba)))
+    phi_b = float(np.arctan2(np.dot(r, db), np.dot(r, bb)))
+    return None if phi_a >= alpha_a or phi_b >= alpha_b else (phi_a, phi_b)
+
+
+def _overlapping(norm: float, ba: np.ndarray, da: np.ndarray, bb: np.ndarray, db: np.ndarray, alpha_a: float,
+                 alpha_b: float) -> tuple[float, float] | None:
+    """For planes within STACKED_DEG (as if one plane): the angle of each tuck's side in the
+    other's wedge, if each side runs inside the other's wedge."""
+    if norm >= np.sin(np.radians(STACKED_DEG)) or np.dot(da, db) <= 0:
+        return None
+    side_a, side_b = (np.cos(x) * b + np.sin(x) * d for x, b, d in ((alpha_a, ba, da), (alpha_b, bb, db)))
+    phi_a = float(np.arctan2(np.dot(side_b, da), np.dot(side_b, ba)))
+    phi_b = float(np.arctan2(np.dot(side_a, db), np.dot(side_a, bb)))
+    return (phi_a, phi_b) if 0 < phi_a < alpha_a and 0 < phi_b < alpha_b else None
+
+
 def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], opts: UnfoldOptions) -> int:
     """Cut back one of two tuck ends at a shared vertex if their halfway planes' crossing
-    line runs inside both; 1 if a corner was cut."""
+    line runs inside both (or, for planes within STACKED_DEG, if their wedges overlap seen
+    across them); 1 if a corner was cut."""
     (i, ea), (j, eb) = A, B
     ba, da = ends.frame3(i, ea)
     bb, db = ends.frame3(j, eb)
     alpha_a, alpha_b = ends.side_angle(i, ea), ends.side_angle(j, eb)
     r = cross3(cross3(ba, da), cross3(bb, db))
-    norm = np.linalg.norm(r)
-    if norm < PARALLEL_SIN:  # one plane: each side must stop short of the other's side
-        if np.dot(da, db) <= 0:
-            return 0
-        side_a, side_b = (np.cos(x) * b + np.sin(x) * d for x, b, d in ((alpha_a, ba, da), (alpha_b, bb, db)))
-        phi_a = float(np.arctan2(np.dot(side_b, da), np.dot(side_b, ba)))
-        phi_b = float(np.arctan2(np.dot(side_a, db), np.dot(side_a, bb)))
-        if not (0 < phi_a < alpha_a and 0 < phi_b < alpha_b):
-            return 0
-    else:
-        r /= norm
-        if np.dot(r, da) < 0:
-            r = -r
-        if np.dot(r, db) <= 0:
-            return 0  # the line leaves the vertex into one flap's half-plane only
-        phi_a = float(np.arctan2(np.dot(r, da), np.dot(r, ba)))
-        phi_b = float(np.arctan2(np.dot(r, db), np.dot(r, bb)))
-        if phi_a >= alpha_a or phi_b >= alpha_b:
-            return 0  # the line runs outside one of the wedges: they meet at the vertex only
+    norm = float(np.linalg.norm(r))
+    meets = [m for m in (_crossing_inside(r, norm, ba, da, bb, db, alpha_a, alpha_b),
+                         _overlapping(norm, ba, da, bb, db, alpha_a, alpha_b)) if m is not None]
+    if len(meets) == 2:  # a cut that clears both first; else one that clears the crossing
+        meets.insert(0, (min(meets[0][0], meets[1][0]), min(meets[0][1], meets[1][1])))
     options = []
-    for k, end, phi in ((i, ea, phi_a), (j, eb, phi_b)):
-        depth = abs(np.dot(ends.valley_point(k, ends.t[k, end]) - ends.flat_frame(k, end)[0], ends.flat_frame(k, end)[2]))
-        got = ends.cut(k, end, phi - np.arctan2(opts.thickness, max(depth, opts.thickness)))
-        if got is not None and _keeps_a_bolt(ends, k, end, got[0], opts):
-            options.append((got[1], k, end, got[0]))
+    for phi_a, phi_b in meets:
+        for k, end, phi in ((i, ea, phi_a), (j, eb, phi_b)):
+            a, _, n = ends.flat_frame(k, end)
+            depth = abs(np.dot(ends.valley_point(k, ends.t[k, end]) - a, n))
+            got = ends.cut(k, end, phi - np.arctan2(opts.thickness, max(depth, opts.thickness)))
+            if got is not None and _keeps_a_bolt(ends, k, end, got[0], opts):
+                options.append((got[1], k, end, got[0]))
+        if options:
+            break
     if not options:
         return 0
     _, k, end, t = min(options)

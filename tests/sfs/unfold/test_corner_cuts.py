@@ -126,3 +126,31 @@ def test_halfway_planes_are_cleared_by_slits_where_asked():
     h = unfold(s, UnfoldOptions(flap_planes="halfway"))
     _, fb = _folded(h, s)
     assert h.report.reslit_edges and fb.collision_count == 0 and fb.halfway_collision_count == 0
+
+
+def test_stacked_tucks_are_cut_so_the_part_folds_from_flat_clear(monkeypatch):
+    """A 6 x 6 saddle as one part: at its degree-4 vertices the tucks of opposite edges fold
+    into planes a few degrees apart, their wedges overlapping seen across them. Folded they
+    clear each other, stacked; on the way from flat (the folding simulation, from the part's
+    FOLD file) they meet unless a corner is cut back as if they lay in one plane."""
+    from sfs.unfold import corner_cuts
+    from sfs.unfold.fold_files import part_fold
+    from sfs.unfold.folding import folding_paths
+
+    s = saddle(6, 300.0, k=0.004)
+    opts = UnfoldOptions(patterns=1, parts=1, max_size=(2000.0, 2000.0))
+
+    def folded_from_flat():
+        u = unfold(s, opts)
+        records, fb = _folded(u, s)
+        assert fb.worst_mm < 1e-4 and fb.collision_count == 0
+        [path], _ = folding_paths([part_fold(r, s.vertices) for r in records], rounds=0)
+        return u, path
+
+    u, path = folded_from_flat()
+    assert path.contact_at is None and path.end_mm < 1e-3
+    # the mutation: only tucks in exactly one plane cut so
+    monkeypatch.setattr(corner_cuts, "STACKED_DEG", 1e-4)
+    bare, met = folded_from_flat()
+    assert met.contact_at is not None and met.contact[0][:1] == met.contact[1][:1] == "t"
+    assert u.report.cut_corners > bare.report.cut_corners and u.report.material_overhead < bare.report.material_overhead
