@@ -48,6 +48,8 @@ __all__ = ["cut_vertex_corners", "cut_crossing_corners", "STACKED_DEG"]
 #: 30 of the lattice piece's 35 parts (2 cut in the crossing line alone), 45 clears 27 of
 #: the trial piece's 28 (15, of which 2 in an order of their own), 60 clears fewer
 STACKED_DEG = 45.0
+#: rays across a wedge at which it is seen from another's plane
+WEDGE_SAMPLES = 17
 
 
 def _cross_line(a: np.ndarray, d: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
@@ -59,16 +61,17 @@ def _cross_line(a: np.ndarray, d: np.ndarray, p: np.ndarray, q: np.ndarray) -> f
 
 
 class _Ends:
-    """Every tuck's two ends (k, end), end 0 at u, 1 at v: the 3D frame of its halfway flap
+    """Every tuck's two ends (k, end), end 0 at u, 1 at v: the 3D frame of its flap (halfway, or at its fraction)
     and the flat wedge of its first half there, with the valley's end as it is cut back."""
 
-    def __init__(self, s: Surface, topo: PolyTopology, layouts: list[PatternLayout]) -> None:
+    def __init__(self, s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
+                 fractions: dict[int, float] | None = None) -> None:
         self.keys: list[tuple[int, int]] = []  # (layout, tuck)
         vert, base3, dir3, flat_leg, flat_in, valley = [], [], [], [], [], []
         for li, lay in enumerate(layouts):
             for k in range(len(lay.tucks)):
                 u, v = (int(x) for x in lay.tuck_uv[k])
-                d = wedge_direction(s, topo, int(lay.tucks[k]), 0.5)
+                d = wedge_direction(s, topo, int(lay.tucks[k]), (fractions or {}).get(int(lay.tucks[k]), 0.5))
                 U_f, V_f, V_g, U_g = lay.etm[k]
                 Um, Vm = (U_f + U_g) / 2, (V_f + V_g) / 2
                 self.keys.append((li, k))
@@ -137,14 +140,15 @@ class _Ends:
         return t, abs(old[0] * new[1] - old[1] * new[0])  # two halves of half a cross product
 
 
-def cut_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout],
-                       opts: UnfoldOptions) -> tuple[list[PatternLayout], int]:
+def cut_vertex_corners(s: Surface, topo: PolyTopology, layouts: list[PatternLayout], opts: UnfoldOptions,
+                       fractions: dict[int, float] | None = None) -> tuple[list[PatternLayout], int]:
     """The layouts with tuck corners cut back (``PatternLayout.valley``) wherever two tucks
-    at a vertex, folded halfway between their faces, would cut into each other (or, lying
+    at a vertex, folded halfway between their faces (or at ``fractions`` of their back
+    wedges, edge → fraction), would cut into each other (or, lying
     within STACKED_DEG, overlap and meet on the way from flat); and how many
     corners were cut. The side of the tuck that is cut runs clear of the other tuck's plane
     by the sheet's thickness at the valley, and no tuck loses its last bolt to a cut."""
-    ends = _Ends(s, topo, layouts)
+    ends = _Ends(s, topo, layouts, fractions)
     at: dict[int, list[tuple[int, int]]] = {}
     for i, (u, v) in enumerate(ends.vert.tolist()):
         at.setdefault(u, []).append((i, 0))
@@ -272,14 +276,22 @@ def _crossing_inside(r: np.ndarray, norm: float, ba: np.ndarray, da: np.ndarray,
 
 def _overlapping(norm: float, ba: np.ndarray, da: np.ndarray, bb: np.ndarray, db: np.ndarray, alpha_a: float,
                  alpha_b: float) -> tuple[float, float] | None:
-    """For planes within STACKED_DEG (as if one plane): the angle of each tuck's side in the
-    other's wedge, if each side runs inside the other's wedge."""
+    """For planes within STACKED_DEG (as if one plane): where each tuck's wedge, seen across
+    the other's plane, first enters the other's wedge, as an angle from that one's edge
+    (its side must stop short of it), if the wedges overlap so."""
     if norm >= np.sin(np.radians(STACKED_DEG)) or np.dot(da, db) <= 0:
         return None
-    side_a, side_b = (np.cos(x) * b + np.sin(x) * d for x, b, d in ((alpha_a, ba, da), (alpha_b, bb, db)))
-    phi_a = float(np.arctan2(np.dot(side_b, da), np.dot(side_b, ba)))
-    phi_b = float(np.arctan2(np.dot(side_a, db), np.dot(side_a, bb)))
-    return (phi_a, phi_b) if 0 < phi_a < alpha_a and 0 < phi_b < alpha_b else None
+    x = np.linspace(0.0, 1.0, WEDGE_SAMPLES)[:, None]
+
+    def entry(b: np.ndarray, d: np.ndarray, alpha: float, b2: np.ndarray, d2: np.ndarray, alpha2: float) -> float:
+        """The least angle, in the wedge (b, d, alpha), at which the wedge (b2, d2, alpha2) lies."""
+        rays = np.cos(x * alpha2) * b2 + np.sin(x * alpha2) * d2  # (k, 3) across the second wedge
+        seen = np.arctan2(rays @ d, rays @ b)
+        inside = seen[(seen > 0.0) & (seen < alpha)]
+        return float(inside.min()) if len(inside) else np.inf
+
+    phi_a, phi_b = entry(ba, da, alpha_a, bb, db, alpha_b), entry(bb, db, alpha_b, ba, da, alpha_a)
+    return (phi_a, phi_b) if np.isfinite(phi_a) and np.isfinite(phi_b) else None
 
 
 def _clear_pair(ends: _Ends, A: tuple[int, int], B: tuple[int, int], opts: UnfoldOptions) -> int:

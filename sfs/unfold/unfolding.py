@@ -301,6 +301,9 @@ def unfold(s: Surface, opts: UnfoldOptions = UnfoldOptions(), source: str | None
         opts = replace(opts, slit_edges=tuple(sorted({*opts.slit_edges, *cut})))
     assert best is not None
     opts, pieces, tried, part_of, names, layouts, corners, planes, crossing, _ = best
+    # the corners cut again where the planes chosen stack two tucks (cuts only take steel off)
+    layouts, more = cut_vertex_corners(s, topo, layouts, opts, planes.fractions)
+    corners += more
     if progress:
         progress("parts")
     parts, hole_problems, marks_missing, unbolted = build_parts(s, topo, layouts, part_of, names, opts, planes)

@@ -44,7 +44,7 @@ def test_cut_corners_clear_the_tucks_folded_halfway(monkeypatch):
     assert fb.worst_mm < 1e-4 and fb.collision_count == 0 and fb.halfway_collision_count == 0
     assert hardware_clearance(records) >= opts.bolt_clearance - 1e-6
     # the mutation: no corner cut
-    monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts: (list(layouts), 0))
+    monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts, fractions=None: (list(layouts), 0))
     _, bare = _folded(unfold(s, opts), s)
     assert bare.halfway_collision_count > 0
 
@@ -154,3 +154,58 @@ def test_stacked_tucks_are_cut_so_the_part_folds_from_flat_clear(monkeypatch):
     bare, met = folded_from_flat()
     assert met.contact_at is not None and met.contact[0][:1] == met.contact[1][:1] == "t"
     assert u.report.cut_corners > bare.report.cut_corners and u.report.material_overhead < bare.report.material_overhead
+
+
+def test_stacked_wedges_overlap_whichever_way_they_lie():
+    """Two tuck wedges at one vertex in planes 30 degrees apart: B's edge seen inside A's
+    wedge (the configuration the bridge 2x2 left meeting on the way), each side inside the
+    other's (opposite edges), and B turned away (no overlap)."""
+    from sfs.unfold.corner_cuts import _overlapping
+
+    ba, da = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])  # A's edge, and into A
+    n = np.cross(ba, da)
+
+    def wedge_b(edge_deg, opening):  # B's edge at edge_deg in A's frame, B's plane tilted 30 degrees
+        e = np.radians(edge_deg)
+        bb = np.cos(e) * ba + np.sin(e) * da
+        p = opening * (-np.sin(e) * ba + np.cos(e) * da)
+        return bb, np.cos(np.radians(30)) * p + np.sin(np.radians(30)) * n
+
+    sin30 = np.sin(np.radians(30.0))
+    alpha_a, alpha_b = np.radians(93.0), np.radians(80.8)
+    bb, db = wedge_b(65.0, 1.0)  # B opens on from its edge, away from A's edge
+    phi_a, phi_b = _overlapping(sin30, ba, da, bb, db, alpha_a, alpha_b)
+    assert np.degrees(phi_a) == pytest.approx(65.0, abs=0.5), "A's side must stop short of B's edge"
+    assert 0 < phi_b < alpha_b
+    bb, db = wedge_b(160.0, -1.0)  # opposite edges, the wedges swinging toward each other
+    assert _overlapping(sin30, ba, da, bb, db, alpha_a, alpha_b) is not None
+    bb, db = wedge_b(120.0, 1.0)  # beyond A's wedge, opening away from it
+    assert _overlapping(sin30, ba, da, bb, db, alpha_a, alpha_b) is None
+    assert _overlapping(np.sin(np.radians(60.0)), ba, da, *wedge_b(65.0, 1.0), alpha_a, alpha_b) is None
+
+
+@pytest.mark.slow
+def test_tucks_stacked_by_the_chosen_planes_are_cut_too(monkeypatch):
+    """The bridge with --subdivide 2x2: the plane search lays tucks 221 and 222 against the
+    backs of their faces, 32 degrees apart and overlapping, where halfway they were not
+    stacked. The corners cut again in the chosen planes clear their way from flat; cut only
+    for the halfway planes (the mutation), the part holding both meets there."""
+    from sfs.design import DesignOptions, design
+    from sfs.examples import example
+    from sfs.unfold import corner_cuts
+    from sfs.unfold.fold_files import part_fold
+    from sfs.unfold.folding import folding_paths
+
+    s = design(example("bridge"), DesignOptions(size=620.0, subdivide=(2, 2))).solutions[0].surface
+
+    def contacts():
+        records, fb = _folded(unfold(s, UnfoldOptions()), s)
+        assert fb.collision_count == 0 and fb.worst_mm < 1e-4
+        paths, _ = folding_paths([part_fold(r, s.vertices) for r in records], rounds=0)
+        return [{c[:-1] for c in p.contact} for p in paths]
+
+    assert {"t221", "t222"} not in contacts()
+    halfway_only = corner_cuts.cut_vertex_corners
+    monkeypatch.setattr(unfolding, "cut_vertex_corners",
+                        lambda s, topo, layouts, opts, fractions=None: halfway_only(s, topo, layouts, opts))
+    assert {"t221", "t222"} in contacts()

@@ -113,7 +113,7 @@ def uncut(monkeypatch):
     """Tuck corners never cut back (sfs.unfold.corner_cuts): tucks keep their full ETMs."""
     from sfs.unfold import unfolding
 
-    monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts: (list(layouts), 0))
+    monkeypatch.setattr(unfolding, "cut_vertex_corners", lambda s, topo, layouts, opts, fractions=None: (list(layouts), 0))
     monkeypatch.setattr(unfolding, "cut_crossing_corners", lambda s, topo, layouts, part_of, opts: (list(layouts), 0, []))
 
 
